@@ -1,0 +1,17 @@
+"""fine2coarse: learning fine-to-coarse cuboid shape abstraction.
+
+A network looks at a shape's surface point cloud and predicts a set of cuboids. Training starts with
+many cuboids (a fine reconstruction) and the target function Gamma(phi) lowers their number until a few
+remain (a coarse abstraction) that are consistent across the whole collection.
+
+Core modules (only torch, numpy, scipy and trimesh are needed to import them):
+    config      the Config dataclass and its presets (paper, cpu, smoke)
+    schedules   the target functions Gamma(phi)
+    geometry    cuboids as batched differentiable tensors: sampling, distances, bounding boxes, meshes
+    cuboids     CuboidSet, one shape's abstraction, and its JSON format
+"""
+
+__version__ = "0.1.0"
+
+from fine2coarse.config import Config, preset  # noqa: E402,F401
+from fine2coarse.cuboids import CuboidSet  # noqa: E402,F401

@@ -1,0 +1,5 @@
+import sys
+
+from fine2coarse.cli import main
+
+sys.exit(main())

@@ -1,0 +1,312 @@
+"""One configuration for everything the paper names, with named presets.
+
+    >>> from fine2coarse.config import Config, preset
+    >>> cfg = preset("paper")                      # exactly the paper's hyper-parameters
+    >>> cfg = preset("cpu").override(["epochs=50", "kappa_max=32"])
+    >>> cfg.save("run/config.yaml"); Config.load("run/config.yaml") == cfg
+    True
+
+Every field carries its allowed range (or choices) in its metadata; `Config.validate` checks them and
+names the key and the range in its error. The paper's values (section "Hyper-Parameters",
+"Architecture Design", "Merging primitives", "Partial Symmetry Detection") are the defaults.
+
+Decisions where the paper is silent are marked DECISION beside the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fine2coarse.schedules import KINDS as SCHEDULE_KINDS
+
+CATEGORIES = ("airplane", "chair", "table", "human")
+
+
+def _range(lo: float | None, hi: float | None, help: str) -> dict:
+    return {"range": (lo, hi), "help": help}
+
+
+def _choices(choices: tuple, help: str) -> dict:
+    return {"choices": choices, "help": help}
+
+
+@dataclass
+class Config:
+    # --- data -------------------------------------------------------------------------------------
+    num_points: int = field(default=2048, metadata=_range(16, None, "|X_S| surface points fed to the encoder"))
+    num_volume_points: int = field(default=2048, metadata=_range(16, None, "|X_V| volume points for L_vol"))
+    # --- encoder (section "Local shape features", after 3DILG) ------------------------------------
+    num_centres: int = field(default=128, metadata=_range(1, None, "N furthest-point-sampled patch centres"))
+    num_neighbours: int = field(default=32, metadata=_range(1, None, "K nearest neighbours per patch"))
+    width: int = field(default=128, metadata=_range(8, None, "token width of f_l, f_g, l_c and f_c"))
+    # DECISION: the paper only says "a small PointNet"; 3DILG uses 256 hidden channels.
+    patch_hidden: int = field(default=256, metadata=_range(8, None, "hidden width of the patch PointNet"))
+    # --- transformers ("Global shape features", "Abstract cuboid features") -----------------------
+    encoder_layers: int = field(default=6, metadata=_range(0, None, "layers of ViT 1 (f_l -> f_g)"))
+    decoder_layers: int = field(default=6, metadata=_range(1, None, "layers of ViT 2 ([f_g, l_c] -> f_c)"))
+    # DECISION: the paper gives no head count; 4 heads of width 32 divide the width 128 exactly.
+    heads: int = field(default=4, metadata=_range(1, None, "attention heads per layer"))
+    mlp_ratio: float = field(default=4.0, metadata=_range(1.0, None, "MLP width / token width in a layer"))
+    architecture: str = field(
+        default="two_vits",
+        metadata=_choices(
+            ("two_vits", "single_vit", "no_latents"),
+            "two_vits: the paper's [f_g, l_c]; single_vit: one ViT on [l_c, f_l] (ablation); "
+            "no_latents: f_c = all output tokens of one ViT (ablation)",
+        ),
+    )
+    # --- cuboid budget and the target function Gamma(phi) ------------------------------------------
+    kappa_max: int = field(default=128, metadata=_range(1, None, "kappa_max: cuboid latents M at the start"))
+    kappa_min: int = field(default=7, metadata=_range(1, None, "kappa_min: cuboids at the end (chairs: 10)"))
+    kappa_min_by_category: dict = field(
+        default_factory=lambda: {"chair": 10},
+        metadata={"help": "per-category kappa_min that replaces kappa_min (the paper: 10 for chairs)"},
+    )
+    schedule: str = field(default="half-cos", metadata=_choices(SCHEDULE_KINDS, "target function Gamma(phi)"))
+    # --- loss ("Loss Formulation") -----------------------------------------------------------------
+    lambda_vol: float = field(default=10.0, metadata=_range(0.0, None, "lambda_vol, weight of L_vol"))
+    lambda_surf: float = field(default=1.0, metadata=_range(0.0, None, "lambda_surf, weight of L_surf"))
+    lambda_abs: float = field(default=1e-3, metadata=_range(0.0, None, "lambda_abs, weight of L_abs"))
+    alpha: float = field(default=1.2, metadata=_range(0.0, None, "alpha, weight of L_{P->X}"))
+    beta: float = field(default=0.8, metadata=_range(0.0, None, "beta, weight of L_{X->P}"))
+    # DECISION: the paper keeps the sample density constant; we keep M_active * J = this total.
+    primitive_samples: int = field(
+        default=4096, metadata=_range(6, None, "total samples over active cuboids: J = ceil(total / active)")
+    )
+    min_samples_per_cuboid: int = field(default=6, metadata=_range(1, None, "lower bound on J"))
+    x_to_p_distance: str = field(
+        default="sampled",
+        metadata=_choices(
+            ("sampled", "analytic"),
+            "Delta_i^m of Eq. 4: min over the cuboid's samples (paper) or the exact point-cuboid distance",
+        ),
+    )
+    # --- optimisation ("Hyper-Parameters") ---------------------------------------------------------
+    epochs: int = field(default=1000, metadata=_range(1, None, "training epochs (phi = epoch / epochs)"))
+    batch_size: int = field(default=16, metadata=_range(1, None, "shapes per batch"))
+    lr: float = field(default=1e-3, metadata=_range(0.0, 1.0, "AdamW learning rate"))
+    # DECISION: the paper does not give AdamW's weight decay; PyTorch's default 0.01.
+    weight_decay: float = field(default=0.01, metadata=_range(0.0, 1.0, "AdamW weight decay"))
+    warmup_epochs: int = field(default=5, metadata=_range(0, None, "linear warm-up epochs before cosine annealing"))
+    prune_threshold: float = field(
+        default=0.01, metadata=_range(0.0, 1.0, "mask latents with gamma below this on every training shape")
+    )
+    # --- merging and downstream tasks --------------------------------------------------------------
+    merge_threshold: dict = field(
+        default_factory=lambda: {"airplane": 1.2, "chair": 1.4, "table": 1.0, "human": 1.0},
+        metadata={"help": "theta_merge per category (paper: plane 1.2, chair 1.4, table 1.0, human 1.0)"},
+    )
+    default_merge_threshold: float = field(
+        default=1.2, metadata=_range(0.0, None, "theta_merge for a category the table above does not name")
+    )
+    # DECISION: the paper calls eps_size "a small fraction" without a value. We enlarge every half-size by
+    # this absolute amount, on shapes normalised to unit bounding-box diagonal (about 1% of the diagonal).
+    eps_size: float = field(default=0.01, metadata=_range(0.0, 1.0, "eps_size: enlargement of half-sizes"))
+    symmetry_threshold: dict = field(
+        default_factory=lambda: {"table": 1e-3},
+        metadata={"help": "theta_sym per category where it differs from default_symmetry_threshold"},
+    )
+    default_symmetry_threshold: float = field(default=5e-4, metadata=_range(0.0, None, "theta_sym"))
+    # --- run ---------------------------------------------------------------------------------------
+    seed: int = field(default=0, metadata=_range(0, None, "seed of every random generator"))
+    device: str = field(default="auto", metadata=_choices(("auto", "cpu", "cuda"), "where to train"))
+    num_workers: int = field(default=0, metadata=_range(0, None, "DataLoader worker processes"))
+    threads: int = field(default=0, metadata=_range(0, None, "torch CPU threads (0 = torch's default)"))
+
+    # ------------------------------------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> "Config":
+        """Raise ValueError naming the key and its allowed range for any bad value."""
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            expected = f.type if isinstance(f.type, type) else _TYPES.get(f.name)
+            meta = f.metadata
+            if "range" in meta:
+                lo, hi = meta["range"]
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ValueError(f"config key '{f.name}': expected a number, got {value!r}")
+                if expected is int and not isinstance(value, int):
+                    raise ValueError(f"config key '{f.name}': expected an integer, got {value!r}")
+                if (lo is not None and value < lo) or (hi is not None and value > hi):
+                    raise ValueError(f"config key '{f.name}' = {value!r} is out of range {_fmt_range(lo, hi)}")
+            if "choices" in meta and value not in meta["choices"]:
+                raise ValueError(f"config key '{f.name}' = {value!r}: allowed values are {list(meta['choices'])}")
+        if self.kappa_min > self.kappa_max:
+            raise ValueError(f"config: kappa_min ({self.kappa_min}) must not exceed kappa_max ({self.kappa_max})")
+        for cat, k in self.kappa_min_by_category.items():
+            if not isinstance(k, int) or not 1 <= k <= self.kappa_max:
+                raise ValueError(
+                    f"config key 'kappa_min_by_category': {cat!r} -> {k!r}, expected an integer in "
+                    f"[1, kappa_max={self.kappa_max}]"
+                )
+        if self.num_neighbours > self.num_points or self.num_centres > self.num_points:
+            raise ValueError(
+                f"config: num_centres ({self.num_centres}) and num_neighbours ({self.num_neighbours}) "
+                f"must not exceed num_points ({self.num_points})"
+            )
+        return self
+
+    # ------------------------------------------------------------------------------------------------
+    def kappa_min_for(self, category: str | None) -> int:
+        """kappa_min for `category` (the paper uses 10 for chairs, 7 otherwise)."""
+        return int(self.kappa_min_by_category.get(category, self.kappa_min)) if category else self.kappa_min
+
+    def merge_threshold_for(self, category: str | None) -> float:
+        """theta_merge for `category`."""
+        return float(self.merge_threshold.get(category, self.default_merge_threshold))
+
+    def symmetry_threshold_for(self, category: str | None) -> float:
+        """theta_sym for `category` (the paper: 5e-4, 1e-3 for tables)."""
+        return float(self.symmetry_threshold.get(category, self.default_symmetry_threshold))
+
+    # ------------------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return copy.deepcopy(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "config") -> "Config":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"{source}: unknown config key(s) {unknown}; known keys are {sorted(known)}")
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> "Config":
+        return Config.from_dict({**self.to_dict(), **changes})
+
+    def override(self, assignments: list[str] | tuple[str, ...]) -> "Config":
+        """Apply command-line overrides such as ``["epochs=10", "schedule=linear"]``."""
+        changes: dict[str, Any] = {}
+        types = {f.name: f for f in dataclasses.fields(self)}
+        for item in assignments:
+            if "=" not in item:
+                raise ValueError(f"override {item!r}: expected key=value")
+            key, raw = item.split("=", 1)
+            key = key.strip()
+            if key not in types:
+                raise ValueError(f"override {item!r}: unknown config key '{key}'; known keys are {sorted(types)}")
+            changes[key] = _parse_value(key, raw.strip(), getattr(self, key))
+        return self.replace(**changes)
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix in (".yaml", ".yml"):
+            import yaml
+
+            text = yaml.safe_dump(self.to_dict(), sort_keys=False)
+        elif path.suffix == ".json":
+            text = json.dumps(self.to_dict(), indent=2)
+        else:
+            raise ValueError(f"{path}: expected a .yaml, .yml or .json file")
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Config":
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such config file")
+        if path.suffix in (".yaml", ".yml"):
+            import yaml
+
+            values = yaml.safe_load(path.read_text())
+        elif path.suffix == ".json":
+            values = json.loads(path.read_text())
+        else:
+            raise ValueError(f"{path}: expected a .yaml, .yml or .json file")
+        if not isinstance(values, dict):
+            raise ValueError(f"{path}: expected a mapping of config keys, got {type(values).__name__}")
+        return cls.from_dict(values, source=str(path))
+
+
+_TYPES = {f.name: f.type for f in dataclasses.fields(Config)}
+for _name, _t in list(_TYPES.items()):
+    _TYPES[_name] = {"int": int, "float": float, "str": str, "dict": dict}.get(str(_t), _t)
+
+
+def _fmt_range(lo, hi) -> str:
+    return f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+
+
+def _parse_value(key: str, raw: str, current: Any) -> Any:
+    try:
+        if isinstance(current, bool):
+            return raw.lower() in ("1", "true", "yes", "on")
+        if isinstance(current, int):
+            return int(raw)
+        if isinstance(current, float):
+            return float(raw)
+        if isinstance(current, dict):
+            value = json.loads(raw)
+            if not isinstance(value, dict):
+                raise ValueError
+            return value
+    except ValueError:
+        kind = "a JSON object" if isinstance(current, dict) else type(current).__name__
+        raise ValueError(f"override '{key}={raw}': expected {kind}") from None
+    return raw
+
+
+# -------------------------------------------------------------------------------------------------
+# Presets. `paper` is exactly the paper; `cpu` trains one category of data_samples/ on 2 CPU cores in
+# minutes; `smoke` runs in seconds for tests.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "cpu": dict(
+        num_points=1024,
+        num_volume_points=1024,
+        num_centres=64,
+        num_neighbours=16,
+        width=64,
+        patch_hidden=64,
+        encoder_layers=2,
+        decoder_layers=2,
+        kappa_max=32,
+        primitive_samples=1024,
+        epochs=200,
+        batch_size=16,
+        warmup_epochs=5,
+    ),
+    "smoke": dict(
+        num_points=256,
+        num_volume_points=256,
+        num_centres=16,
+        num_neighbours=8,
+        width=32,
+        patch_hidden=32,
+        encoder_layers=1,
+        decoder_layers=1,
+        heads=2,
+        kappa_max=12,
+        kappa_min=3,
+        kappa_min_by_category={},
+        primitive_samples=192,
+        epochs=4,
+        batch_size=4,
+        warmup_epochs=1,
+    ),
+}
+
+
+def preset(name: str) -> Config:
+    """The named preset as a Config: one of `paper`, `cpu`, `smoke`."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; allowed presets are {sorted(PRESETS)}")
+    return Config(**copy.deepcopy(PRESETS[name]))
+
+
+def resolve(spec: str | Path) -> Config:
+    """A preset name or a path to a saved YAML/JSON config."""
+    spec = str(spec)
+    if spec in PRESETS:
+        return preset(spec)
+    return Config.load(spec)

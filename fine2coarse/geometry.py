@@ -1,0 +1,339 @@
+"""Cuboids as batched, differentiable tensors.
+
+Convention (used everywhere in fine2coarse)
+-------------------------------------------
+A cuboid is a unit quaternion ``rotation`` q = (w, x, y, z), a ``translation`` t (its centre) and a
+``half_size`` s (half extents, all > 0):
+
+    world = R(q) @ local + t          local = R(q)^T @ (world - t)
+
+so the columns of R(q) are the cuboid's axes in world coordinates. Batched shapes: rotation (B, M, 4),
+translation (B, M, 3), half_size (B, M, 3). Letters: B batch, N points, M cuboids, J samples per cuboid.
+
+Corners and faces, in the local frame (corner k has bit i of k set where its axis-i coordinate is +s_i)::
+
+            6 ----------- 7              corner k = ((k>>0)&1, (k>>1)&1, (k>>2)&1) -> -s or +s
+           /|            /|               0 (-,-,-)  1 (+,-,-)  2 (-,+,-)  3 (+,+,-)
+          / |           / |               4 (-,-,+)  5 (+,-,+)  6 (-,+,+)  7 (+,+,+)
+         4 ----------- 5  |
+         |  2 ---------|- 3     z        face f: axis f // 2, side -1 (f even) or +1 (f odd)
+         | /           | /      |  y      0: -x  1: +x  2: -y  3: +y  4: -z  5: +z
+         |/            |/       | /
+         0 ----------- 1        |/___ x   each face = 2 triangles wound counter-clockwise seen
+                                           from outside (outward normals): 12 triangles in all.
+
+Distances are exact and unsquared. Everything here is differentiable with respect to rotation,
+translation and half_size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+EPS = 1e-8
+
+# -------------------------------------------------------------------------------------------------
+# Corner and face tables (built once; see the diagram above).
+CORNER_SIGNS = torch.tensor([[(k >> i) & 1 for i in range(3)] for k in range(8)], dtype=torch.float64) * 2 - 1
+
+
+def _face_tables() -> tuple[np.ndarray, np.ndarray]:
+    quads = []
+    for f in range(6):
+        axis, side = f // 2, (1 if f % 2 else -1)
+        u, v = (axis + 1) % 3, (axis + 2) % 3  # u x v = +axis (cyclic order)
+        cycle = [(-1, -1), (1, -1), (1, 1), (-1, 1)]  # counter-clockwise seen from +axis
+        if side < 0:
+            cycle = cycle[::-1]
+        quad = []
+        for cu, cv in cycle:
+            bits = [0, 0, 0]
+            bits[axis] = 1 if side > 0 else 0
+            bits[u] = 1 if cu > 0 else 0
+            bits[v] = 1 if cv > 0 else 0
+            quad.append(bits[0] + 2 * bits[1] + 4 * bits[2])
+        quads.append(quad)
+    quads = np.array(quads)
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], axis=0)
+    triangles = triangles[np.argsort(np.r_[np.arange(6), np.arange(6)], kind="stable")]
+    return quads, triangles
+
+
+FACE_QUADS, FACE_TRIANGLES = _face_tables()  # (6, 4) corner indices; (12, 3), triangles 2f and 2f+1 on face f
+
+
+# -------------------------------------------------------------------------------------------------
+# Quaternions and rotations
+def normalize_quaternion(q: Tensor, eps: float = EPS) -> Tensor:
+    """q / max(|q|, eps) along the last axis. (..., 4) -> (..., 4)."""
+    return q / q.norm(dim=-1, keepdim=True).clamp_min(eps)
+
+
+def quaternion_to_matrix(q: Tensor) -> Tensor:
+    """Rotation matrices of quaternions (w, x, y, z), normalised first. (..., 4) -> (..., 3, 3)."""
+    w, x, y, z = normalize_quaternion(q).unbind(-1)
+    row0 = torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1)
+    row1 = torch.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1)
+    row2 = torch.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)
+    return torch.stack([row0, row1, row2], -2)
+
+
+def matrix_to_quaternion(R: Tensor) -> Tensor:
+    """Unit quaternion (w, x, y, z) with w >= 0 of rotation matrices. (..., 3, 3) -> (..., 4).
+
+    Shepperd's method: the largest of 4w^2, 4x^2, 4y^2, 4z^2 picks the numerically safe branch.
+    """
+    m = R
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    trace = m00 + m11 + m22
+    cands = torch.stack(
+        [
+            torch.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+            torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+            torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m00 + m11 - m22, m[..., 1, 2] + m[..., 2, 1]], -1),
+            torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m00 - m11 + m22], -1),
+        ],
+        -2,
+    )  # (..., 4 branches, 4)
+    diag = torch.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    best = diag.argmax(-1)
+    q = torch.gather(cands, -2, best[..., None, None].expand(*best.shape, 1, 4)).squeeze(-2)
+    q = normalize_quaternion(q)
+    return torch.where(q[..., :1] < 0, -q, q)
+
+
+def to_local(points: Tensor, rotation: Tensor, translation: Tensor) -> Tensor:
+    """Points in every cuboid's frame: R^T (x - t). points (B, N, 3) -> (B, N, M, 3)."""
+    R = quaternion_to_matrix(rotation)  # (B, M, 3, 3)
+    d = points[:, :, None, :] - translation[:, None, :, :]  # (B, N, M, 3)
+    return torch.einsum("bmji,bnmj->bnmi", R, d)
+
+
+def to_world(local: Tensor, rotation: Tensor, translation: Tensor) -> Tensor:
+    """Cuboid-frame points to world: R p + t. local (B, M, J, 3) -> (B, M, J, 3)."""
+    R = quaternion_to_matrix(rotation)  # (B, M, 3, 3)
+    return torch.einsum("bmij,bmkj->bmki", R, local) + translation[:, :, None, :]
+
+
+# -------------------------------------------------------------------------------------------------
+# Corners, meshes, area, volume
+def corners(rotation: Tensor, translation: Tensor, half_size: Tensor) -> Tensor:
+    """The 8 corners in the order of the diagram. -> (B, M, 8, 3)."""
+    signs = CORNER_SIGNS.to(half_size)  # (8, 3)
+    local = signs[None, None] * half_size[:, :, None, :]  # (B, M, 8, 3)
+    return to_world(local, rotation, translation)
+
+
+def surface_area(half_size: Tensor) -> Tensor:
+    """8 (s_x s_y + s_y s_z + s_z s_x). (..., 3) -> (...)."""
+    sx, sy, sz = half_size.unbind(-1)
+    return 8 * (sx * sy + sy * sz + sz * sx)
+
+
+def volume(half_size: Tensor) -> Tensor:
+    """8 s_x s_y s_z. (..., 3) -> (...)."""
+    return 8 * half_size.prod(-1)
+
+
+def face_areas(half_size: Tensor) -> Tensor:
+    """Area of faces 0..5 (-x, +x, -y, +y, -z, +z). (..., 3) -> (..., 6)."""
+    sx, sy, sz = half_size.unbind(-1)
+    per_axis = torch.stack([4 * sy * sz, 4 * sz * sx, 4 * sx * sy], -1)  # face normal to x, y, z
+    return per_axis.repeat_interleave(2, dim=-1)
+
+
+# -------------------------------------------------------------------------------------------------
+# Sampling
+def _local_face_points(face: Tensor, uv: Tensor) -> Tensor:
+    """Points on the unit cube [-1, 1]^3: face ids (...,) and uv in [-1, 1]^2 (..., 2) -> (..., 3)."""
+    axis = face // 2
+    side = (face % 2).to(uv.dtype) * 2 - 1
+    out = torch.zeros(*face.shape, 3, dtype=uv.dtype, device=uv.device)
+    u_axis = (axis + 1) % 3
+    v_axis = (axis + 2) % 3
+    out.scatter_(-1, axis[..., None], side[..., None])
+    out.scatter_(-1, u_axis[..., None], uv[..., :1])
+    out.scatter_(-1, v_axis[..., None], uv[..., 1:])
+    return out
+
+
+def sample_surface(
+    rotation: Tensor,
+    translation: Tensor,
+    half_size: Tensor,
+    J: int,
+    generator: torch.Generator | None = None,
+    return_faces: bool = False,
+):
+    """J points per cuboid, uniform over its surface. -> (B, M, J, 3) (and face ids (B, M, J)).
+
+    Faces are chosen in proportion to their area by stratified inverse-CDF sampling: sample j takes
+    u_j = (j + U[0, 1)) / J and the face whose area-CDF interval holds u_j, so each face gets its
+    area share of the J samples up to one sample. Within a face, the point is uniform. The point is
+    s * unit_point rotated and translated (reparameterised): gradients reach rotation, translation and
+    half_size. The choice of face is piecewise constant in the sizes and carries no gradient.
+    """
+    B, M, _ = half_size.shape
+    dev, dt = half_size.device, half_size.dtype
+    areas = face_areas(half_size.detach())  # (B, M, 6)
+    cdf = torch.cumsum(areas, -1)
+    cdf = cdf / cdf[..., -1:].clamp_min(EPS)
+    u = (torch.arange(J, device=dev, dtype=dt) + torch.rand(B, M, J, device=dev, dtype=dt, generator=generator)) / J
+    face = torch.searchsorted(cdf.contiguous(), u.contiguous(), right=True).clamp_max(5)  # (B, M, J)
+    uv = torch.rand(B, M, J, 2, device=dev, dtype=dt, generator=generator) * 2 - 1
+    unit = _local_face_points(face, uv)  # (B, M, J, 3) on [-1, 1]^3
+    points = to_world(unit * half_size[:, :, None, :], rotation, translation)
+    return (points, face) if return_faces else points
+
+
+def sample_volume(
+    rotation: Tensor, translation: Tensor, half_size: Tensor, J: int, generator: torch.Generator | None = None
+) -> Tensor:
+    """J points per cuboid, uniform inside: s * U[-1, 1]^3 in the local frame. -> (B, M, J, 3)."""
+    B, M, _ = half_size.shape
+    u = torch.rand(B, M, J, 3, device=half_size.device, dtype=half_size.dtype, generator=generator) * 2 - 1
+    return to_world(u * half_size[:, :, None, :], rotation, translation)
+
+
+# -------------------------------------------------------------------------------------------------
+# Distances and inside tests
+def _safe_norm(v: Tensor) -> Tensor:
+    """Euclidean norm over the last axis with a zero (not NaN) gradient at v = 0."""
+    sq = (v * v).sum(-1)
+    return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), torch.zeros_like(sq))
+
+
+def point_cuboid_distance(
+    points: Tensor, rotation: Tensor, translation: Tensor, half_size: Tensor, solid: bool = False
+) -> Tensor:
+    """Exact Euclidean distance of every point to every cuboid. points (B, N, 3) -> (B, N, M).
+
+    With q = |local| - s (per axis):
+      solid=True:  || max(q, 0) ||                      (0 inside the solid cuboid)
+      solid=False: || max(q, 0) || + max(-max_i q_i, 0)   (distance to the surface, also from inside)
+    Memory O(B N M) (the local coordinates); no samples.
+    """
+    q = to_local(points, rotation, translation).abs() - half_size[:, None, :, :]  # (B, N, M, 3)
+    outside = _safe_norm(q.clamp_min(0))
+    if solid:
+        return outside
+    inside = (-q.max(-1).values).clamp_min(0)
+    return outside + inside
+
+
+def points_inside(points: Tensor, rotation: Tensor, translation: Tensor, half_size: Tensor) -> Tensor:
+    """Whether each point lies in each (closed) cuboid. points (B, N, 3) -> (B, N, M) bool."""
+    local = to_local(points, rotation, translation)
+    return (local.abs() <= half_size[:, None, :, :]).all(-1)
+
+
+# -------------------------------------------------------------------------------------------------
+# Oriented bounding boxes
+def _box_in_frames(points: Tensor, frames: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Axis-aligned box of `points` in each candidate frame.
+
+    points (B, P, 3), frames (B, C, 3, 3) with columns = axes. -> centre (B, C, 3) world, half (B, C, 3), volume (B, C).
+    """
+    local = torch.einsum("bcji,bpj->bcpi", frames, points)  # (B, C, P, 3)
+    lo, hi = local.min(2).values, local.max(2).values
+    half = (hi - lo) / 2
+    centre = torch.einsum("bcij,bcj->bci", frames, (hi + lo) / 2)
+    return centre, half, volume(half)
+
+
+def _pca_frames(points: Tensor) -> Tensor:
+    """Right-handed principal axes of each point set. (B, P, 3) -> (B, 3, 3)."""
+    centred = points - points.mean(1, keepdim=True)
+    cov = centred.transpose(1, 2) @ centred / max(points.shape[1], 1)
+    _, vecs = torch.linalg.eigh(cov.double())
+    return _fix_handedness(vecs.to(points.dtype))
+
+
+def _fix_handedness(frames: Tensor) -> Tensor:
+    det = torch.linalg.det(frames)
+    flip = torch.where(det < 0, -torch.ones_like(det), torch.ones_like(det))
+    return torch.cat([frames[..., :2], frames[..., 2:] * flip[..., None, None]], -1)
+
+
+def oriented_bounding_box(points: Tensor, candidate_frames: Tensor | None = None):
+    """Oriented bounding box of point sets. points (B, P, 3) -> (rotation (B, 4), translation (B, 3), half_size (B, 3)).
+
+    Method (DECISION): the smallest-volume box among candidate frames, the PCA frame of the points and
+    any `candidate_frames` (B, C, 3, 3) given. It is exact when the points come from one box or from
+    boxes that share a frame, and an upper bound of the minimal-volume box otherwise; tests compare it
+    with trimesh's `bounds.oriented_bounds` (minimal volume, from the convex hull). Vectorised, so it
+    scores every pair of a merge round at once.
+    """
+    frames = _pca_frames(points)[:, None]  # (B, 1, 3, 3)
+    if candidate_frames is not None:
+        frames = torch.cat([frames, candidate_frames.to(points)], 1)
+    centre, half, vol = _box_in_frames(points, frames)
+    best = vol.argmin(1)
+    idx = torch.arange(points.shape[0], device=points.device)
+    return matrix_to_quaternion(frames[idx, best]), centre[idx, best], half[idx, best]
+
+
+def cuboids_bounding_box(rotation: Tensor, translation: Tensor, half_size: Tensor):
+    """Oriented bounding box of each group of cuboids (the union of their corners).
+
+    rotation (B, G, 4), translation (B, G, 3), half_size (B, G, 3) -> (B, 4), (B, 3), (B, 3).
+    Candidate frames: each cuboid's own frame and the PCA frame of all 8G corners.
+    """
+    B, G, _ = half_size.shape
+    pts = corners(rotation, translation, half_size).reshape(B, G * 8, 3)
+    return oriented_bounding_box(pts, quaternion_to_matrix(rotation))
+
+
+# -------------------------------------------------------------------------------------------------
+# Meshes for export and viewing (numpy; one cuboid set, not batched)
+def cuboid_mesh_arrays(rotation, translation, half_size):
+    """Vertices (8M, 3) and outward-wound triangles (12M, 3) and the cuboid of every triangle (12M,)."""
+    r = torch.as_tensor(np.asarray(rotation), dtype=torch.float64).reshape(1, -1, 4)
+    t = torch.as_tensor(np.asarray(translation), dtype=torch.float64).reshape(1, -1, 3)
+    s = torch.as_tensor(np.asarray(half_size), dtype=torch.float64).reshape(1, -1, 3)
+    M = s.shape[1]
+    verts = corners(r, t, s)[0].reshape(M * 8, 3).numpy()
+    faces = (FACE_TRIANGLES[None] + 8 * np.arange(M)[:, None, None]).reshape(M * 12, 3)
+    owner = np.repeat(np.arange(M), 12)
+    return verts, faces, owner
+
+
+def index_colors(index, alpha: int = 255) -> np.ndarray:
+    """A stable RGBA colour (uint8) per global cuboid index: the same index, the same colour everywhere."""
+    index = np.asarray(index, dtype=np.int64)
+    golden = 0.618033988749895
+    hue = np.mod(index * golden, 1.0)
+    import colorsys
+
+    rgb = np.array([colorsys.hsv_to_rgb(h, 0.65, 0.95) for h in hue.ravel()]).reshape(*index.shape, 3)
+    rgba = np.concatenate([rgb * 255, np.full((*index.shape, 1), alpha)], -1)
+    return rgba.astype(np.uint8)
+
+
+def to_trimesh(rotation, translation, half_size, index=None):
+    """One trimesh.Trimesh holding all cuboids, faces coloured by cuboid index.
+
+    Vertices are not shared between cuboids, so each cuboid stays its own closed component.
+    """
+    import trimesh
+
+    verts, faces, owner = cuboid_mesh_arrays(rotation, translation, half_size)
+    idx = np.arange(len(verts) // 8) if index is None else np.asarray(index)
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    mesh.visual.face_colors = index_colors(idx[owner])
+    return mesh
+
+
+def to_pyvista(rotation, translation, half_size, index=None):
+    """A pyvista.PolyData of the cuboids with cell data 'index' (global cuboid index) and 'rgba'."""
+    import pyvista as pv
+
+    verts, faces, owner = cuboid_mesh_arrays(rotation, translation, half_size)
+    idx = np.arange(len(verts) // 8) if index is None else np.asarray(index)
+    cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
+    poly = pv.PolyData(verts, cells)
+    poly.cell_data["index"] = idx[owner]
+    poly.cell_data["rgba"] = index_colors(idx[owner])
+    return poly
