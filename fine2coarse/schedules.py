@@ -10,6 +10,8 @@ phi = epoch_cur / epoch_max in [0, 1]:
 
 linear, cosine and half-cos run from kappa_max at phi = 0 to kappa_min at phi = 1. exp ignores kappa_min
 in its formula (it ends at kappa_max / 16); the integer count below never goes under kappa_min.
+constant  Gamma = kappa_min   (no fine-to-coarse schedule: the `fixed_count` baseline)
+
 half-cos drops fastest at the start (slope -pi/2 * (kappa_max - kappa_min)) and flattens at the end,
 which leaves the network time to settle on the final count.
 
@@ -26,7 +28,7 @@ from typing import Callable, Union
 
 import numpy as np
 
-KINDS = ("linear", "exp", "cosine", "half-cos")
+KINDS = ("linear", "exp", "cosine", "half-cos", "constant")
 
 # A user-defined target function: f(phi, kappa_max, kappa_min) -> Gamma.
 TargetFunction = Callable[[np.ndarray, float, float], np.ndarray]
@@ -62,6 +64,8 @@ def target_count(phi, kind: Kind = "half-cos", kappa_max: float = 128, kappa_min
         out = k_min + (k_max - k_min) * 0.5 * (np.cos(math.pi * p) + 1.0)
     elif kind == "half-cos":
         out = k_min + (k_max - k_min) * (np.cos(0.5 * math.pi + 0.5 * math.pi * p) + 1.0)
+    elif kind == "constant":
+        out = np.full_like(p, k_min)
     else:
         raise ValueError(f"unknown target function kind {kind!r}; allowed kinds are {list(KINDS)} or a callable")
     return float(out) if scalar else out
