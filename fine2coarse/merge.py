@@ -1,0 +1,175 @@
+"""Merging primitives: the paper's greedy post-processing that turns predicted cuboids C into the abstraction Ĉ.
+
+Paper, section "Merging primitives". Only cuboids with existence γ > 0.5 take part. For every pair
+(C_i, C_j) the oriented bounding box BB_ij of both is computed and scored by the volume ratio
+
+    V^ratio_ij = (V(C_i) + V(C_j)) / V(BB_ij)                                        (merge ratio)
+
+V^ratio > 1 means the two overlap along an axis, V^ratio ≈ 1 that they touch along a face. The pair
+with the largest ratio is merged while V^ratio > θ_merge: C_i ← BB_ij with γ_i = 1, C_j is dropped,
+and the merged cuboid takes part in the later rounds. The ratio is computed on cuboids whose half
+sizes are enlarged by ε_size ("to counteract inaccurate alignment of thin cuboids").
+
+Every final cuboid keeps a bit mask of the predicted cuboids it came from (the paper's binary
+ancestor encoding): bit m is set when the predicted cuboid with global index m was merged into it.
+Masks are Python ints, so any number of latents fits.
+
+    >>> merged = merge_cuboids(cuboid_set, threshold=1.2, eps_size=0.01)
+
+Greedy merging is deterministic and the pair it picks in a round does not depend on θ_merge; θ_merge
+only decides when to stop. So the merges for a lower threshold extend those for a higher one, and
+`MergeTrace` records the sequence once and gives the result for any θ_merge (the merge sweep).
+
+Pair scoring is vectorised: the first round scores all K(K-1)/2 pairs in one batched bounding-box
+call; after a merge only the K-1 pairs of the merged cuboid are re-scored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.geometry import cuboids_bounding_box, volume
+
+# Guards for degenerate cuboids: a half size below MIN_HALF_SIZE counts as MIN_HALF_SIZE in the ratio,
+# and a bounding-box volume never drops below MIN_VOLUME, so a flat or collapsed cuboid gives a finite ratio.
+MIN_HALF_SIZE = 1e-6
+MIN_VOLUME = 1e-18
+
+
+@dataclass
+class MergeStep:
+    """One greedy merge: cuboid `keep` (a position in the γ > 0.5 set) absorbed cuboid `drop` at this ratio."""
+
+    keep: int
+    drop: int
+    ratio: float
+    rotation: np.ndarray  # (4,) the merged cuboid BB_ij
+    translation: np.ndarray  # (3,)
+    half_size: np.ndarray  # (3,)
+
+
+@dataclass
+class MergeTrace:
+    """The greedy merge sequence of one shape, down to `stop_below`. `at(θ)` replays it for any θ >= stop_below."""
+
+    initial: CuboidSet  # the cuboids with γ > 0.5, in their original order
+    steps: list = field(default_factory=list)
+    stop_below: float = 1.0
+
+    def at(self, threshold: float) -> CuboidSet:
+        """Ĉ for θ_merge = threshold: the prefix of merges whose ratio exceeds it."""
+        if threshold < self.stop_below - 1e-12:
+            raise ValueError(
+                f"merge trace was recorded down to theta_merge={self.stop_below}; cannot replay {threshold}"
+            )
+        r = self.initial.rotation.copy()
+        t = self.initial.translation.copy()
+        s = self.initial.half_size.copy()
+        g = self.initial.existence.copy()
+        anc = list(self.initial.ancestors)
+        alive = np.ones(len(self.initial), dtype=bool)
+        for step in self.steps:
+            if not step.ratio > threshold:
+                break
+            i, j = step.keep, step.drop
+            r[i], t[i], s[i], g[i] = step.rotation, step.translation, step.half_size, 1.0
+            anc[i] = anc[i] | anc[j]
+            alive[j] = False
+        keep = np.flatnonzero(alive)
+        c = self.initial
+        return CuboidSet(
+            r[keep], t[keep], s[keep], g[keep], c.index[keep], [anc[k] for k in keep], c.source, c.center, c.scale
+        )
+
+
+def _enlarged(half_size: torch.Tensor, eps_size: float) -> torch.Tensor:
+    return half_size.clamp_min(MIN_HALF_SIZE) + eps_size
+
+
+def pair_ratios(
+    rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, pairs: torch.Tensor, eps_size: float
+):
+    """V^ratio and the merged box BB_ij for a batch of pairs.
+
+    rotation (K, 4), translation (K, 3), half_size (K, 3) float64; pairs (P, 2) long.
+    Returns ratio (P,), and the bounding box of the *un-enlarged* pair: rotation (P, 4), translation (P, 3),
+    half_size (P, 3).
+
+    DECISION: the ratio uses cuboids enlarged by ε_size (the paper), but the merged cuboid is the bounding
+    box of the cuboids as predicted, so merging never grows the abstraction by ε_size.
+    """
+    i, j = pairs[:, 0], pairs[:, 1]
+    r2 = torch.stack([rotation[i], rotation[j]], 1)  # (P, 2, 4)
+    t2 = torch.stack([translation[i], translation[j]], 1)  # (P, 2, 3)
+    s2 = torch.stack([half_size[i], half_size[j]], 1)  # (P, 2, 3)
+    big = _enlarged(s2, eps_size)
+    _, _, s_bb_big = cuboids_bounding_box(r2, t2, big)
+    ratio = volume(big).sum(1) / volume(s_bb_big).clamp_min(MIN_VOLUME)  # (P,)
+    r_bb, t_bb, s_bb = cuboids_bounding_box(r2, t2, s2)
+    return ratio, r_bb, t_bb, s_bb
+
+
+def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, existence_threshold: float = 0.5) -> MergeTrace:
+    """Run the greedy merge on the cuboids with γ > existence_threshold until the best ratio is <= stop_below."""
+    if eps_size < 0:
+        raise ValueError(f"eps_size = {eps_size}: expected a non-negative enlargement of the half sizes")
+    initial = cuboid_set.existing(existence_threshold)
+    trace = MergeTrace(initial=initial, stop_below=float(stop_below))
+    K = len(initial)
+    if K < 2:
+        return trace
+    r = torch.as_tensor(initial.rotation, dtype=torch.float64).clone()
+    t = torch.as_tensor(initial.translation, dtype=torch.float64).clone()
+    s = torch.as_tensor(initial.half_size, dtype=torch.float64).clone()
+    if not (torch.isfinite(r).all() and torch.isfinite(t).all() and torch.isfinite(s).all()):
+        raise ValueError(f"{initial.source or 'cuboid set'}: non-finite cuboid parameters, cannot merge")
+    # Tie-break between equal ratios: the lower (i, j) pair in row-major order wins (argmax takes the first).
+    iu = torch.triu_indices(K, K, offset=1).T  # (P, 2), i < j
+    ratio = torch.full((K, K), -torch.inf, dtype=torch.float64)
+    bb_r = torch.zeros(K, K, 4, dtype=torch.float64)
+    bb_t = torch.zeros(K, K, 3, dtype=torch.float64)
+    bb_s = torch.zeros(K, K, 3, dtype=torch.float64)
+    rat, br, bt, bs = pair_ratios(r, t, s, iu, eps_size)
+    ratio[iu[:, 0], iu[:, 1]] = rat
+    bb_r[iu[:, 0], iu[:, 1]], bb_t[iu[:, 0], iu[:, 1]], bb_s[iu[:, 0], iu[:, 1]] = br, bt, bs
+    alive = torch.ones(K, dtype=torch.bool)
+    vol = volume(s)
+    while alive.sum() > 1:
+        flat = int(torch.argmax(ratio))
+        i, j = divmod(flat, K)
+        best = float(ratio[i, j])
+        if not best > stop_below:
+            break
+        # DECISION: the larger of the two (by volume; ties: the earlier one) plays C_i and keeps its global
+        # index, so a merged cuboid carries the index of its dominant part.
+        keep, drop = (i, j) if vol[i] >= vol[j] else (j, i)
+        r[keep], t[keep], s[keep] = bb_r[i, j], bb_t[i, j], bb_s[i, j]
+        vol[keep] = volume(s[keep])
+        alive[drop] = False
+        trace.steps.append(MergeStep(keep, drop, best, r[keep].numpy().copy(), t[keep].numpy().copy(), s[keep].numpy().copy()))
+        ratio[drop, :] = -torch.inf
+        ratio[:, drop] = -torch.inf
+        others = torch.nonzero(alive).flatten()
+        others = others[others != keep]
+        if len(others) == 0:
+            break
+        lo = torch.minimum(others, torch.tensor(keep))
+        hi = torch.maximum(others, torch.tensor(keep))
+        pairs = torch.stack([lo, hi], 1)
+        rat, br, bt, bs = pair_ratios(r, t, s, pairs, eps_size)
+        ratio[lo, hi] = rat
+        bb_r[lo, hi], bb_t[lo, hi], bb_s[lo, hi] = br, bt, bs
+    return trace
+
+
+def merge_cuboids(cuboid_set: CuboidSet, threshold: float, eps_size: float) -> CuboidSet:
+    """Ĉ: the cuboids with γ > 0.5, greedily merged while the best V^ratio exceeds θ_merge = threshold.
+
+    Merged cuboids get γ = 1 and the OR of their parts' ancestor masks; the rest keep their parameters.
+    The result is in the same frame and carries the same source and normalisation as the input.
+    """
+    return merge_trace(cuboid_set, threshold, eps_size).at(threshold)

@@ -1,0 +1,209 @@
+"""The paper's reconstruction metrics: Chamfer distance (CD), volumetric IoU on 128³, and Num.
+
+Paper, section "Structured Shape Reconstruction": "We uniformly sample 2048 points on the ground-truth
+shape surface and the predicted cuboid surface" (CD), "Intersection over Union (IoU) on a uniformly
+sampled grid with the size of 128³", and "the mean number of used cuboid primitives (Num)".
+
+Every metric here works in the normalised frame of the data (unit bounding-box diagonal, centred;
+see grid.py), on the cuboids that are kept (γ > 0.5, after merging if merging was asked for), and is
+seeded: the same cuboids, data and seed give the same numbers.
+
+Chamfer distance, which variant
+-------------------------------
+With a = 2048 points on the ground truth and b = 2048 on the cuboids, and d(x, Y) = min_y ||x - y||:
+
+    CD = 1/2 ( mean_a d(a, b) + mean_b d(b, a) )          default: unsquared, mean of the two directions
+    squared=True   uses d² (the Paschalidou / PyTorch3D / point-cloud-utils convention)
+    reduction="sum" adds the two directions instead of averaging them (3DILG's `cd`)
+
+The paper does not define its CD. We take the default to be its table's: its values (0.025 to 0.04
+on shapes of unit diagonal) are the size of a mean point-to-surface distance of a coarse abstraction
+(1 to 4 % of the diagonal). Squared distances of that size would mean a typical error of 16 to 20 %
+of the diagonal, which the paper's pictures do not show; and a public re-evaluation of CAS (the
+paper's main comparison) with squared distances gave 0.004 against CAS's published 0.04. The factor 2
+between "mean" and "sum" cannot be settled from the paper; the mean is the 0.5 · (a→b + b→a) reduction
+of the ONet and DPF-Net evaluations, so it is the default, and `reduction="sum"` is one switch away.
+
+IoU
+---
+Prediction: the union of the kept cuboids, tested at the 128³ cell centres of grid.py (closed boxes:
+a centre on a face is inside). Ground truth: the dataset's `occupancy` (grid.pack of the robust inside
+test made by `prepare` at the same cell centres). IoU = |P ∧ G| / |P ∨ G| per shape, as a fraction;
+the category value is the mean over shapes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from fine2coarse import grid
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.geometry import corners, points_inside, sample_surface, surface_area
+
+NUM_CD_POINTS = 2048  # the paper: 2048 points on each side
+
+
+# -------------------------------------------------------------------------------------------------
+# Chamfer distance
+def chamfer_distance(a: np.ndarray, b: np.ndarray, squared: bool = False, reduction: str = "mean") -> float:
+    """Symmetric Chamfer distance between point sets a (N, 3) and b (N', 3), in float64 (see the module docstring)."""
+    if reduction not in ("mean", "sum"):
+        raise ValueError(f"chamfer_distance: reduction={reduction!r}, expected 'mean' or 'sum'")
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+    if len(a) == 0 or len(b) == 0:
+        raise ValueError(f"chamfer_distance: empty point set ({len(a)} and {len(b)} points)")
+    d_ab = cKDTree(b).query(a, k=1)[0]  # (N,)
+    d_ba = cKDTree(a).query(b, k=1)[0]  # (N',)
+    if squared:
+        d_ab, d_ba = d_ab**2, d_ba**2
+    total = d_ab.mean() + d_ba.mean()
+    return float(total / 2 if reduction == "mean" else total)
+
+
+def sample_cuboid_surfaces(cuboids: CuboidSet, n: int = NUM_CD_POINTS, seed: int = 0) -> np.ndarray:
+    """n points uniform on the union of the cuboids' surfaces (area-proportional across cuboids). -> (n, 3).
+
+    Each cuboid gets its share of the n points by stratified inverse-CDF sampling over the cuboid areas
+    (u_k = (k + U) / n), so the counts are proportional to the areas up to one point; within a cuboid,
+    `geometry.sample_surface` spreads them over its faces by area. Overlaps are not removed: like the
+    surface the network is trained on, this is the surface of every kept cuboid.
+    """
+    M = len(cuboids)
+    if M == 0:
+        raise ValueError(f"{cuboids.source or 'cuboid set'}: no cuboids to sample")
+    gen = torch.Generator().manual_seed(int(seed))
+    r, t, s = cuboids.tensors(torch.float64)  # (1, M, 4), (1, M, 3), (1, M, 3)
+    areas = surface_area(s[0]).clamp_min(0)  # (M,)
+    if not float(areas.sum()) > 0:
+        raise ValueError(f"{cuboids.source or 'cuboid set'}: all cuboids have zero surface area")
+    cdf = torch.cumsum(areas, 0) / areas.sum()
+    u = (torch.arange(n, dtype=torch.float64) + torch.rand(n, dtype=torch.float64, generator=gen)) / n
+    owner = torch.searchsorted(cdf, u, right=True).clamp_max(M - 1)  # (n,)
+    counts = torch.bincount(owner, minlength=M)
+    out = []
+    for m in torch.nonzero(counts).flatten().tolist():
+        pts = sample_surface(r[:, m : m + 1], t[:, m : m + 1], s[:, m : m + 1], int(counts[m]), generator=gen)
+        out.append(pts.reshape(-1, 3))
+    return torch.cat(out).numpy()
+
+
+def sample_ground_truth(surface_points: np.ndarray, n: int = NUM_CD_POINTS, seed: int = 0) -> np.ndarray:
+    """n of the dataset's surface points (uniform on the mesh), drawn without replacement. -> (n, 3)."""
+    P = len(surface_points)
+    if P < n:
+        raise ValueError(f"surface_points: {P} points, but the Chamfer distance needs at least {n}")
+    rng = np.random.default_rng(int(seed))
+    return np.asarray(surface_points, dtype=np.float64)[rng.choice(P, n, replace=False)]
+
+
+def cuboid_chamfer(
+    cuboids: CuboidSet,
+    surface_points: np.ndarray,
+    n: int = NUM_CD_POINTS,
+    seed: int = 0,
+    squared: bool = False,
+    reduction: str = "mean",
+) -> float:
+    """CD between n ground-truth surface points and n points on the cuboids' surfaces, both seeded by `seed`."""
+    gt = sample_ground_truth(surface_points, n, seed)
+    pred = sample_cuboid_surfaces(cuboids, n, seed)
+    return chamfer_distance(gt, pred, squared=squared, reduction=reduction)
+
+
+# -------------------------------------------------------------------------------------------------
+# IoU
+def cuboid_occupancy(cuboids: CuboidSet, points: np.ndarray | None = None, chunk: int = 1 << 21) -> np.ndarray:
+    """Whether each point lies in the union of the cuboids. points (N, 3) -> bool (N,).
+
+    Chunked so that at most `chunk` point-cuboid pairs are tested at once (memory O(chunk)).
+    For the evaluation grid use `grid_occupancy`, which tests only the cells near each cuboid.
+    """
+    points = np.asarray(points)
+    N, M = len(points), len(cuboids)
+    occ = np.zeros(N, dtype=bool)
+    if M == 0:
+        return occ
+    r, t, s = cuboids.tensors(torch.float64)
+    pts = torch.as_tensor(points, dtype=torch.float64)
+    step = max(1024, chunk // M)
+    for lo in range(0, N, step):
+        inside = points_inside(pts[None, lo : lo + step], r, t, s)  # (1, n, M)
+        occ[lo : lo + step] = inside[0].any(-1).numpy()
+    return occ
+
+
+def grid_occupancy(cuboids: CuboidSet, resolution: int = grid.RESOLUTION) -> np.ndarray:
+    """The union of the cuboids at the cell centres of grid.py. -> bool (res³,) in 'ij' order.
+
+    Each cuboid is tested only at the cell centres inside its axis-aligned bounding box (the exact
+    inside test of geometry.points_inside on that block), so the cost is the cuboids' box volume,
+    not res³ × M.
+    """
+    occ = np.zeros((resolution,) * 3, dtype=bool)
+    if len(cuboids) == 0:
+        return occ.ravel()
+    centres = grid.cell_centres(resolution)
+    step = 2 * grid.EXTENT / resolution
+    r, t, s = cuboids.tensors(torch.float64)
+    box = corners(r, t, s)[0]  # (M, 8, 3)
+    lo_w, hi_w = box.min(1).values.numpy(), box.max(1).values.numpy()  # (M, 3)
+    # index range of the cell centres c_i = -extent + step (i + 1/2) within [lo, hi], one cell of slack
+    lo_i = np.clip(np.floor((lo_w + grid.EXTENT) / step - 0.5).astype(int) - 1, 0, resolution)
+    hi_i = np.clip(np.ceil((hi_w + grid.EXTENT) / step - 0.5).astype(int) + 2, 0, resolution)
+    for m in range(len(cuboids)):
+        (x0, y0, z0), (x1, y1, z1) = lo_i[m], hi_i[m]
+        if x1 <= x0 or y1 <= y0 or z1 <= z0:
+            continue
+        block = np.stack(np.meshgrid(centres[x0:x1], centres[y0:y1], centres[z0:z1], indexing="ij"), -1)
+        pts = torch.as_tensor(block.reshape(1, -1, 3))
+        inside = points_inside(pts, r[:, m : m + 1], t[:, m : m + 1], s[:, m : m + 1])[0, :, 0]
+        occ[x0:x1, y0:y1, z0:z1] |= inside.numpy().reshape(block.shape[:3])
+    return occ.ravel()
+
+
+def iou(pred: np.ndarray, gt: np.ndarray) -> float:
+    """|pred ∧ gt| / |pred ∨ gt| of two boolean occupancies of the same shape (1 when both are empty)."""
+    pred, gt = np.asarray(pred, dtype=bool).ravel(), np.asarray(gt, dtype=bool).ravel()
+    if pred.shape != gt.shape:
+        raise ValueError(f"iou: occupancies of different sizes {pred.shape} and {gt.shape}")
+    union = np.count_nonzero(pred | gt)
+    # DECISION: an empty prediction of an empty shape is a perfect reconstruction.
+    return 1.0 if union == 0 else float(np.count_nonzero(pred & gt) / union)
+
+
+def cuboid_iou(cuboids: CuboidSet, occupancy_packed: np.ndarray, resolution: int = grid.RESOLUTION) -> float:
+    """IoU of the union of the cuboids with the dataset's packed ground-truth occupancy on the res³ grid."""
+    gt = grid.unpack(occupancy_packed, resolution)
+    pred = grid_occupancy(cuboids, resolution)
+    return iou(pred, gt)
+
+
+# -------------------------------------------------------------------------------------------------
+# All three for one shape
+def shape_metrics(
+    cuboids: CuboidSet,
+    shape: dict,
+    seed: int = 0,
+    squared: bool = False,
+    reduction: str = "mean",
+    resolution: int = grid.RESOLUTION,
+) -> dict:
+    """{"num", "cd", "iou"} of kept cuboids against one prepared shape (a dict with `surface_points`, `occupancy`)."""
+    for key in ("surface_points", "occupancy"):
+        if key not in shape:
+            raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key '{key}'")
+    return {
+        "num": int(len(cuboids)),
+        "cd": cuboid_chamfer(cuboids, shape["surface_points"], seed=seed, squared=squared, reduction=reduction),
+        "iou": cuboid_iou(cuboids, shape["occupancy"], resolution),
+    }
+
+
+def shape_seed(seed: int, source: str) -> int:
+    """A per-shape seed from the run seed and the shape's source name: independent of order and subset."""
+    import zlib
+
+    return (int(seed) * 1_000_003 + zlib.crc32(str(source).encode())) % (2**31)
