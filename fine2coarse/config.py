@@ -60,6 +60,11 @@ class Config:
             "no_latents: f_c = all output tokens of one ViT (ablation)",
         ),
     )
+    # DECISION: the paper's head (from CAS) uses a bare sigmoid; we add this floor to every half-size so that
+    # no cuboid degenerates to zero area or volume (superquadric_parsing adds 0.03 for the same reason).
+    min_half_size: float = field(
+        default=0.005, metadata=_range(1e-6, 0.5, "floor of every predicted half-size (unit-diagonal shapes)")
+    )
     # --- cuboid budget and the target function Gamma(phi) ------------------------------------------
     kappa_max: int = field(default=128, metadata=_range(1, None, "kappa_max: cuboid latents M at the start"))
     kappa_min: int = field(default=7, metadata=_range(1, None, "kappa_min: cuboids at the end (chairs: 10)"))

@@ -1,0 +1,73 @@
+"""A small Vision Transformer over a set of tokens (paper, "Global shape features", "Abstract cuboid features").
+
+Pre-LayerNorm blocks (as in ViT/3DILG): x <- x + Attn(LN(x)); x <- x + MLP(LN(x)); a final LayerNorm.
+There is no positional encoding inside: tokens carry their own (the centre embedding of f_l, or the
+learnable cuboid latents l_c). Tokens (B, T, D); T = N shape tokens and/or M cuboid tokens.
+
+DECISION: no dropout and no drop-path. The paper gives none; our training sets are small and short.
+Attention uses head_dim = D // heads and an inner width head_dim * heads (3DILG), so D need not be a
+multiple of the head count.
+"""
+
+from __future__ import annotations
+
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+
+class Attention(nn.Module):
+    """Multi-head self-attention. x (B, T, D) -> (B, T, D)."""
+
+    def __init__(self, width: int, heads: int):
+        super().__init__()
+        self.heads = heads
+        self.head_dim = max(1, width // heads)
+        inner = self.head_dim * heads
+        self.qkv = nn.Linear(width, 3 * inner)
+        self.proj = nn.Linear(inner, width)
+
+    def forward(self, x: Tensor) -> Tensor:
+        B, T, _ = x.shape
+        q, k, v = self.qkv(x).view(B, T, 3, self.heads, self.head_dim).permute(2, 0, 3, 1, 4)  # (B, H, T, d) each
+        out = F.scaled_dot_product_attention(q, k, v)
+        return self.proj(out.transpose(1, 2).reshape(B, T, -1))
+
+
+class Block(nn.Module):
+    def __init__(self, width: int, heads: int, mlp_ratio: float):
+        super().__init__()
+        self.norm1 = nn.LayerNorm(width, eps=1e-6)
+        self.attn = Attention(width, heads)
+        self.norm2 = nn.LayerNorm(width, eps=1e-6)
+        hidden = int(round(width * mlp_ratio))
+        self.mlp = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width))
+
+    def forward(self, x: Tensor) -> Tensor:
+        x = x + self.attn(self.norm1(x))
+        return x + self.mlp(self.norm2(x))
+
+
+class ViT(nn.Module):
+    """`layers` pre-LN blocks and a final LayerNorm. (B, T, D) -> (B, T, D); layers = 0 is the identity."""
+
+    def __init__(self, width: int, layers: int, heads: int, mlp_ratio: float):
+        super().__init__()
+        self.blocks = nn.ModuleList(Block(width, heads, mlp_ratio) for _ in range(layers))
+        self.norm = nn.LayerNorm(width, eps=1e-6) if layers > 0 else nn.Identity()
+        self.apply(_init)
+
+    def forward(self, x: Tensor) -> Tensor:
+        for blk in self.blocks:
+            x = blk(x)
+        return self.norm(x)
+
+
+def _init(m: nn.Module) -> None:
+    """ViT initialisation: truncated normal (std 0.02) weights, zero biases, unit LayerNorms."""
+    if isinstance(m, nn.Linear):
+        nn.init.trunc_normal_(m.weight, std=0.02)
+        if m.bias is not None:
+            nn.init.zeros_(m.bias)
+    elif isinstance(m, nn.LayerNorm):
+        nn.init.ones_(m.weight)
+        nn.init.zeros_(m.bias)
