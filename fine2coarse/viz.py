@@ -83,9 +83,9 @@ def plot_schedules(
     ax.axhline(kappa_min, color="0.5", lw=0.6, ls=":")
     ax.set_xlim(0, epochs)
     ax.set_ylim(0, kappa_max * 1.05)
-    ax.set_xlabel(f"epoch  (phi = epoch / {epochs})")
-    ax.set_ylabel("Gamma(phi): target number of cuboids")
-    ax.set_title(f"target functions, kappa_max = {kappa_max}, kappa_min = {kappa_min}")
+    ax.set_xlabel(f"epoch  (φ = epoch / {epochs})")
+    ax.set_ylabel("Γ(φ): target number of cuboids")
+    ax.set_title(f"target functions, κ_max = {kappa_max}, κ_min = {kappa_min}")
     ax.legend(title="thin steps: integer count" if integer else None, fontsize=8, title_fontsize=8)
     ax.grid(alpha=0.3)
     return fig

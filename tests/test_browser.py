@@ -1,0 +1,350 @@
+"""The course as a learner uses it: JupyterLab in a real headless Chromium.
+
+The suite starts JupyterLab on 127.0.0.1 (a token, a free port) over a temporary copy of notebooks/, drives Debian's
+Chromium through Playwright, opens a notebook, runs all cells, moves a slider and checks that the picture in the
+slider panel changed. Screenshots go to the test's temporary folder and to outputs/browser/.
+
+Run alone with `pytest -m browser tests/test_browser.py`. Needs `/usr/bin/chromium` (`apt-get install chromium`;
+`.ci/run` installs it) and the Python package `playwright` (its own browser download is not used).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = os.environ.get("F2C_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+]
+SERVER_START_S = 90
+KERNEL_IDLE_S = 120
+RUN_ALL_S = 420
+REDRAW_S = 90
+SHOTS = ROOT / "outputs" / "browser"
+
+
+def _kernel_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("MPLBACKEND", None)  # the kernel's inline backend
+    env.update(
+        F2C_FAST="1",
+        PYVISTA_OFF_SCREEN="true",
+        PYVISTA_JUPYTER_BACKEND="static",
+        VTK_DEFAULT_OPENGL_WINDOW="vtkEGLRenderWindow",
+        OMP_NUM_THREADS=env.get("OMP_NUM_THREADS", "1"),
+        MKL_NUM_THREADS=env.get("MKL_NUM_THREADS", "1"),
+        PYDEVD_DISABLE_FILE_VALIDATION="1",
+    )
+    return env
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _course_copy(dst: Path) -> Path:
+    """notebooks/ copied (JupyterLab may write into it), every other top-level folder linked (data_samples, ...)."""
+    dst.mkdir()
+    shutil.copytree(ROOT / "notebooks", dst / "notebooks", ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    for entry in ROOT.iterdir():
+        if entry.name not in ("notebooks", ".git", ".venv") and not entry.name.startswith("."):
+            (dst / entry.name).symlink_to(entry)
+    return dst
+
+
+def _lab_settings(dst: Path) -> Path:
+    """User settings: no autosave, no news or update checks."""
+    for plugin, values in {
+        "@jupyterlab/docmanager-extension/plugin": {"autosave": False},
+        "@jupyterlab/apputils-extension/notification": {"fetchNews": "false", "checkForUpdates": False},
+    }.items():
+        path = dst / (plugin + ".jupyterlab-settings")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(values))
+    return dst
+
+
+class Lab:
+    """A JupyterLab server in its own process group; `stop()` shuts it and its kernels down."""
+
+    def __init__(self, root: Path, work: Path):
+        self.port = _free_port()
+        self.token = os.urandom(12).hex()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.log_path = work / "jupyterlab.log"
+        env = _kernel_env()
+        env["JUPYTER_RUNTIME_DIR"] = str(work / "runtime")
+        cmd = [
+            str(Path(sys.executable).with_name("jupyter")), "lab", "--no-browser",
+            "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={self.port}", "--ServerApp.port_retries=0",
+            f"--IdentityProvider.token={self.token}", f"--ServerApp.root_dir={root}",
+            "--LabApp.expose_app_in_browser=True",
+            f"--LabApp.user_settings_dir={_lab_settings(work / 'settings')}",
+            f"--LabApp.workspaces_dir={work / 'workspaces'}",
+        ]
+        if os.geteuid() == 0:  # CI containers run as root
+            cmd.append("--ServerApp.allow_root=True")
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        deadline = time.monotonic() + SERVER_START_S
+        while True:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"JupyterLab exited with {self.proc.returncode}:\n{self.log()}")
+            try:
+                with urllib.request.urlopen(f"{self.url}/api/status?token={self.token}", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                self.stop()
+                raise RuntimeError(f"JupyterLab did not answer within {SERVER_START_S} s:\n{self.log()}")
+            time.sleep(0.5)
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()[-4000:]
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:  # the clean way: the server shuts its kernels down and exits
+                req = urllib.request.Request(f"{self.url}/api/shutdown?token={self.token}", method="POST")
+                urllib.request.urlopen(req, timeout=5).close()
+                self.proc.wait(timeout=20)
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+        try:  # whatever is left of the process group (the server, kernels)
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            time.sleep(1)
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        if self.proc.poll() is None:
+            self.proc.wait(timeout=10)
+        self._log.close()
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
+    pytest.importorskip("playwright.sync_api", reason="the playwright Python package is not installed")
+    work = tmp_path_factory.mktemp("lab")
+    server = Lab(_course_copy(work / "course"), work)
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser_context(lab, tmp_path_factory):
+    from playwright.sync_api import sync_playwright
+
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    with sync_playwright() as p:
+        context = p.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS,
+            viewport={"width": 1400, "height": 1000},
+        )
+        try:
+            yield context
+        finally:
+            context.close()
+
+
+# -------------------------------------------------------------------------------------------------
+# JupyterLab, driven through its public command registry (window.jupyterapp) and the page itself.
+_NOTEBOOK_STATE = """() => {
+  const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;
+  if (!w || !w.content || !w.content.widgets || !w.sessionContext) return null;
+  const kernel = w.sessionContext.session && w.sessionContext.session.kernel;
+  const cells = w.content.widgets.filter(c => c.model.type === 'code');
+  const errors = [];
+  for (const c of w.content.widgets) {
+    if (c.model.type !== 'code') continue;
+    for (const o of c.model.outputs.toJSON()) {
+      if (o.output_type === 'error') errors.push(o.ename + ': ' + o.evalue);
+    }
+  }
+  return {
+    kernel: kernel ? kernel.status : null,
+    status: w.sessionContext.kernelDisplayStatus,
+    cells: cells.length,
+    executed: cells.filter(c => c.model.executionCount !== null).length,
+    running: Array.from(w.node.querySelectorAll('.jp-InputPrompt')).some(p => p.textContent.includes('*')),
+    errors: errors,
+  };
+}"""
+
+
+def _wait(page, predicate, timeout_s: float, what: str, poll_s: float = 1.0):
+    deadline = time.monotonic() + timeout_s
+    last = None
+    while time.monotonic() < deadline:
+        last = predicate()
+        if last:
+            return last
+        page.wait_for_timeout(poll_s * 1000)
+    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what} (last state: {last})")
+
+
+def _state(page):
+    return page.evaluate(_NOTEBOOK_STATE)
+
+
+def _open_and_run(page, lab: Lab, relpath: str) -> dict:
+    page.goto(f"{lab.url}/lab/tree/{relpath}?token={lab.token}", wait_until="domcontentloaded", timeout=120_000)
+    page.wait_for_function("() => window.jupyterapp && window.jupyterapp.shell.currentWidget", timeout=120_000)
+    _wait(page, lambda: (s := _state(page)) and s["kernel"] == "idle" and s["cells"] > 0 and s, KERNEL_IDLE_S,
+          f"the kernel of {relpath} to start")
+    page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
+    # Wait for every code cell to have run and the kernel to be idle again (twice in a row: no cell left queued).
+    done = lambda: (s := _state(page)) and s["kernel"] == "idle" and not s["running"] and s["executed"] == s["cells"] and s  # noqa: E731
+    _wait(page, done, RUN_ALL_S, f"all cells of {relpath} to run")
+    page.wait_for_timeout(1500)
+    state = _wait(page, done, RUN_ALL_S, f"all cells of {relpath} to run")
+    assert not state["errors"], f"{relpath}: cells raised {state['errors']}"
+    return state
+
+
+def _slider(page, label: str):
+    """The ipywidgets slider whose description is `label` (exactly)."""
+    slider = page.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=label))
+    slider = slider.filter(has=page.get_by_text(label, exact=True))
+    _wait(page, lambda: slider.count() > 0, 60, f"a slider labelled {label!r}")
+    return slider.first
+
+
+def _panel_image(slider):
+    """The image in the slider panel that holds `slider`: the first output image after the slider."""
+    return slider.locator("xpath=following::div[contains(@class,'widget-output')]//img").first
+
+
+def _readout(slider) -> str:
+    return slider.locator(".widget-readout").first.inner_text().strip()
+
+
+def _move_slider(page, slider, steps: int = 3) -> None:
+    """Move the handle like a user: drag it to the right; fall back to the arrow keys if it did not move."""
+    slider.scroll_into_view_if_needed()
+    handle = slider.locator(".noUi-handle").first
+    before = _readout(slider)
+    box = handle.bounding_box()
+    track = slider.locator(".noUi-target").first.bounding_box()
+    x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    x1 = min(x0 + max(30.0, 0.15 * track["width"]), track["x"] + track["width"] - 2)
+    if x1 - x0 < 10:  # the handle sits at the right end: move left instead
+        x1 = x0 - max(30.0, 0.15 * track["width"])
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x1, y0, steps=8)
+    page.mouse.up()
+    page.wait_for_timeout(500)
+    if _readout(slider) == before:
+        handle.focus()
+        for _ in range(steps):
+            page.keyboard.press("ArrowRight")
+        page.wait_for_timeout(500)
+    assert _readout(slider) != before, f"the slider did not move (readout stayed {before!r})"
+
+
+def _wait_image_change(page, image, before: str, what: str) -> str:
+    def changed():
+        src = image.get_attribute("src") if image.count() else None
+        return src if src and src != before else None
+
+    return _wait(page, changed, REDRAW_S, what, poll_s=0.5)
+
+
+def _screenshot(page, tmp_path: Path, name: str) -> Path:
+    path = tmp_path / name
+    page.screenshot(path=str(path), full_page=False)
+    try:
+        SHOTS.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, SHOTS / name)
+    except OSError:
+        pass
+    return path
+
+
+def _slider_changes_picture(context, lab, tmp_path, relpath: str, label: str, shot: str) -> dict:
+    page = context.new_page()
+    try:
+        start = time.perf_counter()
+        _open_and_run(page, lab, relpath)
+        ran = time.perf_counter() - start
+        slider = _slider(page, label)
+        slider.scroll_into_view_if_needed()
+        image = _panel_image(slider)
+        _wait(page, lambda: image.count() > 0 and image.get_attribute("src"), REDRAW_S, f"the picture under {label!r}")
+        before_src, before_value = image.get_attribute("src"), _readout(slider)
+        _screenshot(page, tmp_path, shot.replace(".png", "_before.png"))
+        _move_slider(page, slider)
+        after_src = _wait_image_change(page, image, before_src, f"the picture to change after moving {label!r}")
+        image.scroll_into_view_if_needed()
+        path = _screenshot(page, tmp_path, shot)
+        assert path.stat().st_size > 10_000
+        return {"page": page, "before": before_src, "after": after_src, "value": (before_value, _readout(slider)),
+                "run_all_s": ran}
+    except BaseException:
+        _screenshot(page, tmp_path, shot.replace(".png", "_failed.png"))
+        page.close()
+        raise
+
+
+def test_target_function_sliders_redraw(browser_context, lab, tmp_path):
+    r = _slider_changes_picture(browser_context, lab, tmp_path, "notebooks/01_target_functions.ipynb", "κ_min",
+                                "01_target_functions.png")
+    page = r["page"]
+    try:
+        assert r["before"].startswith("data:image/png") or r["before"].startswith("blob:")
+        print(f"01: run all {r['run_all_s']:.1f} s, κ_min {r['value'][0]} -> {r['value'][1]}")
+        # The kind dropdown redraws too.
+        kind = page.locator(".widget-dropdown").filter(has=page.get_by_text("kind", exact=True)).first
+        image = _panel_image(_slider(page, "κ_min"))
+        before = image.get_attribute("src")
+        kind.locator("select").select_option("linear")
+        _wait_image_change(page, image, before, "the picture to change after choosing kind = linear")
+        text = page.locator(".widget-output").first.inner_text()
+        assert "linear" in text and "cuboids" in text
+        _screenshot(page, tmp_path, "01_target_functions_linear.png")
+    finally:
+        page.close()
+
+
+MERGING = ROOT / "notebooks" / "07_merging.ipynb"
+MERGE_LABEL = "θ_merge"
+
+
+@pytest.mark.skipif(not MERGING.exists(), reason="notebooks/07_merging.ipynb is not part of the course yet")
+def test_merging_threshold_slider_redraws(browser_context, lab, tmp_path):
+    if MERGE_LABEL not in MERGING.read_text():
+        pytest.fail(f"{MERGING.name} has no slider described {MERGE_LABEL!r} (the label this test drives)")
+    r = _slider_changes_picture(browser_context, lab, tmp_path, "notebooks/07_merging.ipynb", MERGE_LABEL,
+                                "07_merging.png")
+    print(f"07: run all {r['run_all_s']:.1f} s, {MERGE_LABEL} {r['value'][0]} -> {r['value'][1]}")
+    r["page"].close()
