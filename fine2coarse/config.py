@@ -84,6 +84,11 @@ class Config:
         default=4096, metadata=_range(6, None, "total samples over active cuboids: J = ceil(total / active)")
     )
     min_samples_per_cuboid: int = field(default=6, metadata=_range(1, None, "lower bound on J"))
+    # DECISION: the paper leaves open whether S_m is normalised; see losses.size_weights.
+    primitive_size_weight: str = field(
+        default="normalized",
+        metadata=_choices(("normalized", "raw"), "S_m in Eq. 1: area/volume divided by its sum over the shape, or raw"),
+    )
     x_to_p_distance: str = field(
         default="sampled",
         metadata=_choices(

@@ -17,23 +17,22 @@ import torch
 from torch import Tensor, nn
 
 
-def furthest_point_sampling(points: Tensor, n: int, deterministic: bool = True,
-                            generator: torch.Generator | None = None) -> Tensor:
+def furthest_point_sampling(points: Tensor, n: int, start: Tensor | None = None) -> Tensor:
     """Indices of n furthest-point-sampled points. points (B, P, 3) -> (B, n) int64.
 
-    The first point is the point furthest from the centroid (deterministic=True, used in evaluation) or a
-    uniformly random point (training). Each next point maximises the distance to the points chosen so
-    far; ties go to the lowest index (torch.argmax).
+    The first point is `start` (B,) when given (training draws it at random), else the point furthest
+    from the centroid (deterministic, used in evaluation). Each next point maximises the distance to the
+    points chosen so far; ties go to the lowest index (torch.argmax).
     """
     B, P, _ = points.shape
     if n > P:
         raise ValueError(f"furthest_point_sampling: asked for {n} centres from only {P} points")
     pts = points.detach()
     arange = torch.arange(B, device=pts.device)
-    if deterministic:
+    if start is None:
         far = ((pts - pts.mean(1, keepdim=True)) ** 2).sum(-1).argmax(-1)
     else:
-        far = torch.randint(P, (B,), device=pts.device, generator=generator)
+        far = torch.as_tensor(start, dtype=torch.long, device=pts.device).reshape(B)
     idx = torch.empty(B, n, dtype=torch.long, device=pts.device)
     dist = torch.full((B, P), float("inf"), dtype=pts.dtype, device=pts.device)
     for i in range(n):
@@ -85,20 +84,24 @@ class PatchEncoder(nn.Module):
         self.global_mlp = nn.Sequential(nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, width))
         self.centre_embedding = nn.Linear(e, width)
 
-    def group(self, points: Tensor, deterministic: bool, generator: torch.Generator | None = None):
+    def group(self, points: Tensor, start: Tensor | None = None):
         """Centres (B, N, 3) and neighbour offsets (B, N, K, 3). No gradient flows through the choice."""
-        idx = furthest_point_sampling(points, self.num_centres, deterministic, generator)
+        idx = furthest_point_sampling(points, self.num_centres, start)
         centres = gather_points(points, idx)
         nbr = k_nearest_neighbours(centres, points, self.num_neighbours)
         return centres, gather_points(points, nbr) - centres[:, :, None, :]
 
-    def forward(self, points: Tensor, deterministic: bool | None = None,
-                generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+    def forward(self, points: Tensor, start: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """points (B, P, 3), optional FPS start indices (B,) -> f_l (B, N, D), centres (B, N, 3).
+
+        Without `start`, FPS starts deterministically in eval mode and at a random point (global torch RNG)
+        in training mode.
+        """
         if points.ndim != 3 or points.shape[-1] != 3:
             raise ValueError(f"PatchEncoder: expected surface points of shape (B, P, 3), got {tuple(points.shape)}")
-        if deterministic is None:
-            deterministic = not self.training
-        centres, offsets = self.group(points, deterministic, generator)
+        if start is None and self.training:
+            start = torch.randint(points.shape[1], (points.shape[0],), device=points.device)
+        centres, offsets = self.group(points, start)
         h = self.local_mlp(self.embed(offsets)).max(dim=2).values  # (B, N, hidden)
         f_l = self.global_mlp(h) + self.centre_embedding(self.embed(centres))
         return f_l, centres

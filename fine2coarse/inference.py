@@ -80,7 +80,7 @@ def predict(model: Fine2CoarseNet, surface_points) -> dict[str, torch.Tensor]:
     was_training = model.training
     model.eval()
     try:
-        out = model(pts, deterministic=True)
+        out = model(pts)  # eval mode: deterministic FPS
     finally:
         model.train(was_training)
     return out

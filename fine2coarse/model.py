@@ -119,10 +119,9 @@ class Fine2CoarseNet(nn.Module):
         return int(self.active.sum())
 
     # --------------------------------------------------------------------------------------------
-    def encode(self, points: Tensor, deterministic: bool | None = None,
-               generator: torch.Generator | None = None) -> Tensor:
-        """Local features f_l (B, N, D)."""
-        return self.encoder(points, deterministic, generator)[0]
+    def encode(self, points: Tensor, start: Tensor | None = None) -> Tensor:
+        """Local features f_l (B, N, D). start: FPS start indices (B,) (see PatchEncoder.forward)."""
+        return self.encoder(points, start)[0]
 
     def cuboid_features(self, f_l: Tensor) -> Tensor:
         """f_l (B, N, D) -> f_c (B, M, D) for the M active latents, by cfg.architecture."""
@@ -137,11 +136,13 @@ class Fine2CoarseNet(nn.Module):
             return self.vit2(torch.cat([f_g, l_c], 1))[:, N:]  # discard the tokens at the positions of f_g
         return self.vit1(torch.cat([l_c, f_l], 1))[:, :M]  # single_vit ablation
 
-    def forward(self, points: Tensor, deterministic: bool | None = None,
-                generator: torch.Generator | None = None) -> dict[str, Tensor]:
+    def forward(self, points: Tensor, start: Tensor | None = None) -> dict[str, Tensor]:
         """points (B, P, 3) -> dict: rotation (B, M, 4), translation (B, M, 3), half_size (B, M, 3),
-        existence_logit (B, M), existence (B, M), index (M,)."""
-        out = self.heads(self.cuboid_features(self.encode(points, deterministic, generator)))
+        existence_logit (B, M), existence (B, M), index (M,).
+
+        start: FPS start indices (B,); without it FPS is deterministic in eval mode, random in training mode.
+        """
+        out = self.heads(self.cuboid_features(self.encode(points, start)))
         out["index"] = self.active_index()
         return out
 

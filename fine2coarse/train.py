@@ -1,0 +1,312 @@
+"""Training the fine-to-coarse network (paper, "Hyper-Parameters", "Abstraction loss").
+
+    for epoch e = 0 .. epochs-1:
+        phi = e / epochs;  count = integer Gamma(phi)            (schedules.count_at_epoch)
+        every batch: L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs(count)   (losses.total_loss)
+                     AdamW step, learning rate: linear warm-up, then cosine annealing (per step)
+        end of epoch: prune the active latents whose gamma < prune_threshold on every training shape
+                      of the epoch (never below kappa_min), write RUN/checkpoint.pt and a line of RUN/log.jsonl
+
+Files in RUN:
+    config.yaml     the configuration
+    log.jsonl       one JSON object per epoch: epoch, phi, target_count, active_latents, mean_cuboids, loss,
+                    every named loss term, lr, seconds
+    checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
+                    scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...)
+
+Reproducibility: every random draw of an epoch comes from generators seeded by (seed, epoch, shape index):
+the shuffle, the FPS start of each shape, the cuboid samples of each shape. So `resume` continues with
+the same weights as an uninterrupted run, and several processes (DistributedDataParallel through
+`torchrun`) compute the same update as one process with the whole batch.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.distributed as dist
+
+from fine2coarse.config import Config
+from fine2coarse.inference import read_checkpoint, resolve_device
+from fine2coarse.losses import total_loss
+from fine2coarse.model import Fine2CoarseNet
+from fine2coarse.schedules import count_at_epoch, target_count
+
+LOSS_TERMS = ("loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p")
+
+
+class TrainingDiverged(RuntimeError):
+    """The loss became NaN or infinite; the last good checkpoint is kept."""
+
+
+# -------------------------------------------------------------------------------------------------
+def mix_seed(*parts: int) -> int:
+    """A 63-bit seed from integers (seed, epoch, shape index, ...), stable across runs and processes."""
+    h = 0x243F6A8885A308D3
+    for p in parts:
+        h = (h ^ (int(p) + 0x9E3779B97F4A7C15 + (h << 6) + (h >> 2))) & 0xFFFFFFFFFFFFFFFF
+    return h & 0x7FFFFFFFFFFFFFFF
+
+
+def lr_factor(step: int, warmup_steps: int, total_steps: int) -> float:
+    """Linear warm-up to 1 over warmup_steps, then cosine annealing to 0 at total_steps."""
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    span = max(1, total_steps - warmup_steps)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - warmup_steps) / span)))
+
+
+def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) -> torch.Tensor:
+    """Which active latents to keep: max gamma over the training shapes >= threshold, never fewer than kappa_min.
+
+    max_gamma (M,) -> keep (M,) bool. When fewer than kappa_min would stay, the kappa_min latents of largest
+    max gamma stay (ties: lower position first). Never prunes when M <= kappa_min.
+    """
+    keep = max_gamma >= threshold
+    M = max_gamma.numel()
+    if M <= kappa_min:
+        return torch.ones_like(keep)
+    if int(keep.sum()) < kappa_min:
+        order = torch.sort(max_gamma, descending=True, stable=True).indices
+        keep = torch.zeros_like(keep)
+        keep[order[:kappa_min]] = True
+    return keep
+
+
+def _atomic_save(obj, path: Path) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _rng_state() -> dict:
+    state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def _set_rng_state(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _progress(total: int, initial: int, disable: bool):
+    from tqdm.auto import tqdm  # the notebook bar inside Jupyter, the terminal bar elsewhere
+
+    return tqdm(total=total, initial=initial, disable=disable, desc="train", unit="step", dynamic_ncols=True)
+
+
+# -------------------------------------------------------------------------------------------------
+def open_dataset(cfg: Config, data: str | Path, category: str | None, split: str = "train", train: bool = True):
+    """The ShapeDataset of a prepared dataset folder, with the config's point counts."""
+    from fine2coarse.data.dataset import ShapeDataset
+
+    return ShapeDataset(data, split=split, num_points=cfg.num_points, num_volume_points=cfg.num_volume_points,
+                        train=train, seed=cfg.seed, category=category)
+
+
+def _distributed() -> tuple[int, int]:
+    """(rank, world size); initialises the process group when torchrun started several processes."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    if not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() and os.environ.get("F2C_DIST_BACKEND") != "gloo" else "gloo"
+        dist.init_process_group(backend=backend)
+    return dist.get_rank(), dist.get_world_size()
+
+
+def train(
+    cfg: Config,
+    out: str | Path,
+    data: str | Path | None = None,
+    dataset=None,
+    category: str | None = None,
+    resume: bool = False,
+    device: str | None = None,
+    progress: bool = True,
+    on_epoch_end: Callable[[int, Fine2CoarseNet, dict], None] | None = None,
+    stop_after: int | None = None,
+) -> dict:
+    """Train `cfg` on a prepared dataset folder `data` (or a ready `dataset`) and write RUN = `out`.
+
+    category: train on one category (None = all). resume: continue from RUN/checkpoint.pt.
+    device: 'cpu', 'cuda' or 'auto' (default cfg.device). on_epoch_end(epoch, model, record) is called on
+    rank 0 after each epoch (for live plots). stop_after: stop after this many epochs of this call (to test
+    resuming). Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
+    """
+    rank, world = _distributed()
+    out = Path(out)
+    dev = resolve_device(device or cfg.device)
+    if dev.type == "cuda" and world > 1:
+        dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+        torch.cuda.set_device(dev)
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    ckpt_path = out / "checkpoint.pt"
+    ckpt = None
+    if resume:
+        if not ckpt_path.is_file():
+            raise FileNotFoundError(f"{ckpt_path}: nothing to resume (train without --resume first)")
+        ckpt = read_checkpoint(ckpt_path, "cpu")
+        saved = Config.from_dict(ckpt["config"], source=str(ckpt_path))
+        diff = sorted(k for k, v in cfg.to_dict().items() if saved.to_dict()[k] != v and k not in ("device", "threads", "num_workers"))
+        if diff:
+            raise ValueError(f"{ckpt_path}: its config differs from the requested one in {diff}; resume with the same config")
+    if dataset is None:
+        if data is None:
+            raise ValueError("train: give a prepared dataset folder (--data) or a dataset")
+        dataset = open_dataset(cfg, data, category)
+    if len(dataset) < world:
+        raise ValueError(f"train: {len(dataset)} training shapes for {world} processes")
+    kappa_min = cfg.kappa_min_for(category)
+
+    torch.manual_seed(cfg.seed)
+    model = Fine2CoarseNet(cfg).to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    B = cfg.batch_size
+    steps_per_epoch = len(_epoch_batches(len(dataset), B, world, cfg.seed, 0))
+    warmup, total = cfg.warmup_epochs * steps_per_epoch, cfg.epochs * steps_per_epoch
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(step, warmup, total))
+    start_epoch = 0
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        sched.load_state_dict(ckpt["scheduler"])
+        _set_rng_state(ckpt["rng"])
+        start_epoch = int(ckpt["epoch"])
+    net = model
+    if world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[dev.index] if dev.type == "cuda" else None)
+
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        cfg.save(out / "config.yaml")
+        _truncate_log(out / "log.jsonl", start_epoch)
+    meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world}
+    bar = _progress(cfg.epochs * steps_per_epoch, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
+    record: dict = {}
+    try:
+        last = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
+        for epoch in range(start_epoch, last):
+            t0 = time.perf_counter()
+            phi = epoch / cfg.epochs
+            count = count_at_epoch(epoch, cfg.epochs, cfg.schedule, cfg.kappa_max, kappa_min)
+            if hasattr(dataset, "set_epoch"):
+                dataset.set_epoch(epoch)
+            model.train()
+            M = int(model.active.sum())
+            max_gamma = torch.zeros(M, device=dev)
+            sums = torch.zeros(len(LOSS_TERMS) + 2, dtype=torch.float64, device=dev)  # terms, #gamma>0.5, #shapes
+            for step, idx in enumerate(_epoch_batches(len(dataset), B, world, cfg.seed, epoch)):
+                mine = torch.tensor_split(idx, world)[rank].tolist()
+                batch = torch.utils.data.default_collate([dataset[i] for i in mine])
+                xs = batch["surface_points"].to(dev, torch.float32)
+                xv = batch["volume_points"].to(dev, torch.float32)
+                gens = [torch.Generator(dev).manual_seed(mix_seed(cfg.seed, epoch, i)) for i in mine]
+                start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=dev) for g in gens]).view(-1)
+                pred = net(xs, start=start)
+                terms = total_loss(pred, xs, xv, cfg, count, generators=gens)
+                loss = terms["loss"]
+                # Scale so that the processes' mean gradient is the gradient of the mean over the whole batch.
+                scaled = loss * (len(mine) * world / len(idx))
+                bad = torch.tensor([0.0 if torch.isfinite(loss) else 1.0], device=dev)
+                if world > 1:
+                    dist.all_reduce(bad)
+                if bad.item() > 0:
+                    good = (f"the last good checkpoint {ckpt_path} ({epoch} epochs completed)" if ckpt_path.is_file()
+                            else "no checkpoint (none was written yet)")
+                    raise TrainingDiverged(f"loss became {loss.item()} at epoch {epoch} step {step}; stopped, keeping {good}")
+                opt.zero_grad(set_to_none=True)
+                scaled.backward()
+                opt.step()
+                sched.step()
+                with torch.no_grad():
+                    g = pred["existence"].detach()
+                    max_gamma = torch.maximum(max_gamma, g.max(0).values)
+                    n = len(mine)
+                    sums[: len(LOSS_TERMS)] += torch.stack([terms[k].detach().double() for k in LOSS_TERMS]) * n
+                    sums[-2] += (g > 0.5).sum().double()
+                    sums[-1] += n
+                bar.update(1)
+                bar.set_postfix(loss=f"{loss.item():.4f}", L_surf=f"{terms['L_surf'].item():.4f}",
+                                L_vol=f"{terms['L_vol'].item():.4f}", L_abs=f"{terms['L_abs'].item():.3f}",
+                                active=M, target=count)
+            if world > 1:
+                dist.all_reduce(max_gamma, op=dist.ReduceOp.MAX)
+                dist.all_reduce(sums)
+            # Pruning (paper, end of "Abstraction loss"): mask l_c^m with gamma < threshold on every shape.
+            keep = prune_decision(max_gamma, cfg.prune_threshold, kappa_min)
+            active_after = model.prune(keep)
+            means = (sums[: len(LOSS_TERMS)] / sums[-1]).tolist()
+            record = {
+                "epoch": epoch,
+                "phi": phi,
+                "target_count": count,
+                "target_gamma": target_count(phi, cfg.schedule, cfg.kappa_max, kappa_min),
+                "active_latents": M,
+                "active_after_pruning": active_after,
+                "mean_cuboids": float(sums[-2] / sums[-1]),
+                **dict(zip(LOSS_TERMS, means)),
+                "lr": opt.param_groups[0]["lr"],
+                "seconds": time.perf_counter() - t0,
+            }
+            if rank == 0:
+                meta_now = {**meta, "epoch": epoch + 1}
+                _atomic_save({
+                    "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "config": cfg.to_dict(), "rng": _rng_state(), "epoch": epoch + 1, "meta": meta_now,
+                }, ckpt_path)
+                with open(out / "log.jsonl", "a") as f:
+                    f.write(json.dumps(record) + "\n")
+                if on_epoch_end is not None:
+                    on_epoch_end(epoch, model, record)
+    finally:
+        bar.close()
+    return record
+
+
+def _epoch_batches(n: int, batch_size: int, world: int, seed: int, epoch: int) -> list[torch.Tensor]:
+    """The epoch's batches of shape indices: a seeded permutation cut into batches of batch_size.
+
+    A trailing batch with fewer shapes than processes is dropped (every process needs at least one).
+    """
+    perm = torch.randperm(n, generator=torch.Generator().manual_seed(mix_seed(seed, epoch, 0x5EED)))
+    batches = list(torch.split(perm, batch_size))
+    return [b for b in batches if len(b) >= world]
+
+
+def _truncate_log(path: Path, start_epoch: int) -> None:
+    """Drop log lines of epochs >= start_epoch (a run that stopped after logging but before its checkpoint)."""
+    if not path.is_file():
+        return
+    keep = []
+    for line in path.read_text().splitlines():
+        try:
+            if json.loads(line)["epoch"] < start_epoch:
+                keep.append(line)
+        except (json.JSONDecodeError, KeyError, TypeError):
+            continue
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(x + "\n" for x in keep))
+    tmp.replace(path)
+
+
+def read_log(run: str | Path) -> list[dict]:
+    """The records of RUN/log.jsonl."""
+    path = Path(run) / "log.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no training log")
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
