@@ -1,0 +1,305 @@
+"""Partial symmetry detection from a cuboid abstraction (the paper's section "Partial Symmetry Detection").
+
+The paper's protocol, step by step:
+
+1. Sample a surface point cloud X_S of the shape and take, for each kept cuboid C_m, the points it encloses,
+   X_m = {x in X_S : x inside C_m enlarged by eps_size} (`part_point_sets`).
+2. Register every pair X_i, X_j with the iterative closest point algorithm (Besl & McKay), reflections
+   allowed: x -> A x + b with A orthogonal, det(A) = +1 or -1 (`register`).
+3. Mark the pair symmetric, M^sym_ij = 1, when the Chamfer distance after registration is below theta_sym:
+   Delta_ij < theta_sym.
+4. Symmetry groups = the connected components of the graph M^sym (`detect_symmetries`).
+
+The distance and its scale (what theta_sym refers to)
+-----------------------------------------------------
+Delta_ij is the *squared* Chamfer distance summed over both directions::
+
+    Delta(X, Y) = mean_{x in X} min_{y in Y} |x - y|^2  +  mean_{y in Y} min_{x in X} |x - y|^2
+
+on shapes normalised to unit bounding-box diagonal (the frame of every prepared dataset and of
+ShapeNetCore v2's `model_normalized.obj`, which the paper used). DECISION: this is the default of
+PyTorch3D's `chamfer_distance`, which the first author's own ICP symmetry code scores with
+(references.md section 7); the paper's theta_sym = 5e-4 (1e-3 for tables) is read on this scale. It
+corresponds to a root-mean-square gap of about sqrt(5e-4 / 2) = 0.016, i.e. 1.6 % of the diagonal.
+
+ICP with reflections
+--------------------
+Each iteration pairs every moved source point with its nearest target point (scipy's cKDTree) and solves
+the orthogonal Procrustes problem without the det(A) = +1 constraint:
+
+    min_{A orthogonal, b} sum_p |A x_p + b - y_p|^2
+    H = sum_p (x_p - x_mean)(y_p - y_mean)^T = U S V^T   ->   A = V U^T,   b = y_mean - A x_mean
+
+Initialisations (ICP only finds the nearest local minimum): the 8 axis reflections diag(+-1, +-1, +-1),
+the same composed with quarter turns about each axis, and the 8 transforms that map cuboid i's axes onto
+cuboid j's axes (R_j D R_i^T), all centroid to centroid. Every start runs a few iterations; the best few
+run to convergence (coarse to fine). The smallest Delta over all starts is the pair's distance.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from fine2coarse import geometry
+from fine2coarse.cuboids import CuboidSet
+
+# The 8 axis reflections / sign matrices diag(+-1, +-1, +-1), identity first.
+AXIS_REFLECTIONS = np.array([np.diag(s) for s in itertools.product((1.0, -1.0), repeat=3)])
+
+
+def _quarter_turns() -> np.ndarray:
+    """Rotations by 90 degrees about x, y and z, (3, 3, 3)."""
+    out = []
+    for axis in range(3):
+        R = np.zeros((3, 3))
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        R[axis, axis] = 1.0
+        R[v, u], R[u, v] = 1.0, -1.0
+        out.append(R)
+    return np.array(out)
+
+
+QUARTER_TURNS = _quarter_turns()
+
+
+# -------------------------------------------------------------------------------------------------
+# Step 1: the points each cuboid encloses
+def part_point_sets(points: np.ndarray, cuboids: CuboidSet, eps_size: float) -> list[np.ndarray]:
+    """X_m: the surface points inside each cuboid enlarged by eps_size. points (N, 3) -> list of M arrays (N_m, 3).
+
+    The enlargement adds eps_size to every half-size (the convention of merging, config.eps_size), so
+    points lying on a cuboid's face, or just off it, belong to it. A point may belong to several cuboids.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"part_point_sets: expected surface points of shape (N, 3) with N > 0, got {points.shape}")
+    if len(cuboids) == 0:
+        raise ValueError(f"part_point_sets: the cuboid set of {cuboids.source or 'this shape'!r} is empty")
+    r, t, s = cuboids.tensors()
+    inside = geometry.points_inside(torch.as_tensor(points)[None], r, t, s + eps_size)[0].numpy()  # (N, M)
+    return [points[inside[:, m]] for m in range(len(cuboids))]
+
+
+# -------------------------------------------------------------------------------------------------
+# Step 2: ICP with reflections
+def chamfer_squared(x: np.ndarray, y: np.ndarray, tree_x=None, tree_y=None) -> float:
+    """Delta(X, Y) = mean_x min_y |x-y|^2 + mean_y min_x |x-y|^2 (squared, summed over both directions)."""
+    tree_x = tree_x or cKDTree(x)
+    tree_y = tree_y or cKDTree(y)
+    d_xy, _ = tree_y.query(x)
+    d_yx, _ = tree_x.query(y)
+    return float(np.mean(d_xy**2) + np.mean(d_yx**2))
+
+
+def best_orthogonal_transform(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """argmin over orthogonal A (det +-1) and b of sum_p |A x_p + b - y_p|^2. x, y (P, 3) -> A (3, 3), b (3,)."""
+    cx, cy = x.mean(0), y.mean(0)
+    H = (x - cx).T @ (y - cy)
+    U, _, Vt = np.linalg.svd(H)
+    A = Vt.T @ U.T  # no det correction: reflections allowed
+    return A, cy - A @ cx
+
+
+@dataclass
+class Registration:
+    """The result of `register`: y ~ A x + b, and Delta after registration."""
+
+    A: np.ndarray
+    b: np.ndarray
+    chamfer: float
+    iterations: int
+    reflection: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.reflection = bool(np.linalg.det(self.A) < 0)
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return x @ self.A.T + self.b
+
+
+def _icp(source, target, tree_t, A, b, iterations, tol):
+    prev = np.inf
+    it = 0
+    for it in range(1, iterations + 1):
+        d, nn = tree_t.query(source @ A.T + b)
+        err = float(np.mean(d**2))
+        if prev - err <= tol * max(prev, 1e-12):
+            break
+        prev = err
+        A, b = best_orthogonal_transform(source, target[nn])
+    return A, b, it
+
+
+def _subsample(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    return x if len(x) <= n else x[rng.choice(len(x), n, replace=False)]
+
+
+def register(
+    source: np.ndarray,
+    target: np.ndarray,
+    inits: np.ndarray | None = None,
+    coarse_iterations: int = 6,
+    coarse_points: int = 256,
+    keep: int = 4,
+    iterations: int = 60,
+    tol: float = 1e-6,
+    stop_below: float | None = None,
+) -> Registration:
+    """Register `source` (P, 3) onto `target` (Q, 3) by ICP over orthogonal transforms, from several starts.
+
+    inits (K, 3, 3): orthogonal start matrices, applied about the source centroid and moved onto the
+    target centroid (default: the 8 axis reflections and their quarter turns, 32 starts). Coarse stage:
+    each start runs `coarse_iterations` on at most `coarse_points` points of each set (fixed seed). Fine
+    stage: the best `keep` run on all points up to `iterations` (relative tolerance `tol`). With
+    `stop_below`, the fine stage stops at the first result whose Delta is below it (enough to call a pair
+    symmetric). Returns the registration with the smallest Delta (computed on all points).
+    """
+    source = np.asarray(source, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    if len(source) < 3 or len(target) < 3:
+        raise ValueError(f"register: need at least 3 points per set, got {len(source)} and {len(target)}")
+    if inits is None:
+        inits = default_inits()
+    rng = np.random.default_rng(0)
+    src_c, tgt_c = _subsample(source, coarse_points, rng), _subsample(target, coarse_points, rng)
+    tree_c = cKDTree(tgt_c)
+    cs, ct = source.mean(0), target.mean(0)
+    coarse = []
+    for A0 in inits:
+        A, b, _ = _icp(src_c, tgt_c, tree_c, A0, ct - A0 @ cs, coarse_iterations, tol)
+        d, _ = tree_c.query(src_c @ A.T + b)
+        coarse.append((float(np.mean(d**2)), A, b))
+    coarse.sort(key=lambda c: c[0])
+    tree_t = cKDTree(target)
+    best = None
+    for _, A, b in coarse[:keep]:
+        A, b, it = _icp(source, target, tree_t, A, b, iterations, tol)
+        cd = chamfer_squared(source @ A.T + b, target, tree_y=tree_t)
+        if best is None or cd < best.chamfer:
+            best = Registration(A, b, cd, it)
+        if stop_below is not None and best.chamfer < stop_below:
+            break
+    return best
+
+
+def default_inits(frame_i: np.ndarray | None = None, frame_j: np.ndarray | None = None) -> np.ndarray:
+    """Start matrices (K, 3, 3): the 8 axis reflections D, D composed with a quarter turn about x, y, z,
+    and, given the two cuboids' frames (columns = axes), the 8 maps R_j D R_i^T of cuboid axes onto cuboid axes."""
+    mats = list(AXIS_REFLECTIONS)
+    mats += [D @ Q for Q in QUARTER_TURNS for D in AXIS_REFLECTIONS]
+    if frame_i is not None and frame_j is not None:
+        mats += [frame_j @ D @ frame_i.T for D in AXIS_REFLECTIONS]
+    return np.array(mats)
+
+
+# -------------------------------------------------------------------------------------------------
+# Steps 3 and 4: the symmetry matrix and its connected components
+@dataclass
+class SymmetryResult:
+    """Partial symmetries of one shape.
+
+    cuboids: the kept cuboids C_m (M). part_points: X_m per cuboid (after subsampling).
+    chamfer (M, M): Delta after registering X_i onto X_j for i < j, mirrored; inf where a part had too
+    few points to register; 0 on the diagonal. symmetric (M, M) bool: M^sym. groups: the connected
+    components of M^sym as lists of cuboid positions, every cuboid in exactly one group (a part
+    symmetric to nothing is a group of one); largest first. theta_sym: the threshold used.
+    """
+
+    cuboids: CuboidSet
+    part_points: list
+    chamfer: np.ndarray
+    symmetric: np.ndarray
+    groups: list
+    theta_sym: float
+    registrations: dict = field(default_factory=dict)
+
+    def group_of(self) -> np.ndarray:
+        """(M,) the group number of each cuboid (position in `groups`)."""
+        out = np.zeros(len(self.cuboids), dtype=np.int64)
+        for g, members in enumerate(self.groups):
+            out[members] = g
+        return out
+
+    def to_dict(self) -> dict:
+        """JSON: the cuboids as `abstract` writes them, plus `groups` (indices into `cuboids`), theta_sym
+        and the symmetric pairs with their Delta."""
+        pairs = [
+            [int(i), int(j), float(self.chamfer[i, j])]
+            for i, j in zip(*np.nonzero(np.triu(self.symmetric, 1)))
+        ]
+        return {
+            **self.cuboids.to_dict(),
+            "groups": [[int(i) for i in g] for g in self.groups],
+            "theta_sym": self.theta_sym,
+            "symmetric_pairs": pairs,
+        }
+
+
+def symmetry_groups(symmetric: np.ndarray) -> list[list[int]]:
+    """Connected components of a boolean (M, M) matrix, largest first, then by smallest member."""
+    M = len(symmetric)
+    if M == 0:
+        return []
+    _, comp = connected_components(csr_matrix(np.asarray(symmetric, dtype=bool)), directed=False)
+    groups = [sorted(np.flatnonzero(comp == c).tolist()) for c in np.unique(comp)]
+    return sorted(groups, key=lambda g: (-len(g), g[0]))
+
+
+def detect_symmetries(
+    points: np.ndarray,
+    cuboids: CuboidSet,
+    theta_sym: float,
+    eps_size: float,
+    max_points: int = 2048,
+    min_points: int = 16,
+    seed: int = 0,
+    progress: bool = False,
+) -> SymmetryResult:
+    """Partial symmetry groups of one shape. points (N, 3): its surface points X_S, in the frame of the
+    cuboids (normalised to unit bounding-box diagonal, see the module docstring for the scale of theta_sym).
+
+    Delta has a sampling floor: two independent uniform samplings of the same part of area A_m with
+    n_m points each are about 2 A_m / (pi n_m) apart (twice the mean squared nearest-neighbour distance of
+    a planar Poisson sample). Pass dense X_S (the prepared datasets store >= 4096 points; 8192 for large
+    parts such as table tops) so that the floor stays well below theta_sym.
+
+    DECISION: each X_m is subsampled to at most `max_points` (fixed seed) to bound the cost; ICP starts
+    on at most 256 points and refines on all of them (`register`). A part with fewer than `min_points`
+    points is not registered (too few to judge) and stays a group of its own. Only pairs i < j are
+    registered (X_i onto X_j).
+    """
+    if len(cuboids) == 0:
+        raise ValueError(f"detect_symmetries: the cuboid set of {cuboids.source or 'this shape'!r} is empty")
+    if theta_sym <= 0:
+        raise ValueError(f"detect_symmetries: theta_sym must be > 0, got {theta_sym}")
+    rng = np.random.default_rng(seed)
+    parts = []
+    for X in part_point_sets(points, cuboids, eps_size):
+        if len(X) > max_points:
+            X = X[rng.choice(len(X), max_points, replace=False)]
+        parts.append(X)
+    M = len(cuboids)
+    frames = geometry.quaternion_to_matrix(torch.as_tensor(cuboids.rotation)).numpy()  # (M, 3, 3)
+    chamfer = np.full((M, M), np.inf)
+    np.fill_diagonal(chamfer, 0.0)
+    registrations = {}
+    pairs = [(i, j) for i in range(M) for j in range(i + 1, M) if min(len(parts[i]), len(parts[j])) >= min_points]
+    iterator = pairs
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(pairs, desc=f"ICP {cuboids.source or 'shape'}", leave=False)
+    for i, j in iterator:
+        reg = register(parts[i], parts[j], default_inits(frames[i], frames[j]), stop_below=theta_sym / 4)
+        chamfer[i, j] = chamfer[j, i] = reg.chamfer
+        registrations[(i, j)] = reg
+    symmetric = chamfer < theta_sym
+    np.fill_diagonal(symmetric, False)
+    return SymmetryResult(cuboids, parts, chamfer, symmetric, symmetry_groups(symmetric), float(theta_sym), registrations)
