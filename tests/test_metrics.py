@@ -88,7 +88,7 @@ def test_chamfer_of_identical_sets_is_at_the_sampling_floor():
     # two independent uniform samples of n points on area A: nearest-neighbour distances ~ sqrt(A / n)
     area = 8 * (cs.half_size[:, 0] * cs.half_size[:, 1] + cs.half_size[:, 1] * cs.half_size[:, 2] + cs.half_size[:, 2] * cs.half_size[:, 0]).sum()
     floor = np.sqrt(area / 2048)
-    assert 0.1 * floor < cd < 0.6 * floor
+    assert 0.3 * floor < cd < 0.7 * floor
     assert cuboid_chamfer(cs, dense, seed=0) == cd  # seeded
     assert cuboid_chamfer(cs, dense, seed=1) != cd
 

@@ -1,0 +1,156 @@
+"""`fine2coarse abstract`: predict, merge and export the cuboid abstraction of shapes.
+
+    fine2coarse abstract --checkpoint CKPT INPUT --out OUT [--merge-threshold T] [--format json,obj,ply,glb]
+                         [--frame normalised|original] [--category CAT]
+
+INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
+manifest.csv). Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the
+normalised frame of the input, normalised = (original - center) / scale, with that center and scale
+under "normalization"; `--frame original` writes them in the input's own frame instead (and an identity
+"normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index. Shapes whose
+JSON exists are skipped (resume) unless --overwrite; a shape that cannot be read is skipped with a reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+FORMATS = ("json", "obj", "ply", "glb")
+MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf")
+SURFACE_SAMPLES = 16384  # points sampled on a raw mesh before the network's seeded subset
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", metavar="INPUT", help="a mesh file, a folder of meshes or a prepared dataset")
+    p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained checkpoint")
+    p.add_argument("--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--merge-threshold", type=float, metavar="T",
+                   help="theta_merge (default: the category's, see --category; 0 or less: no merging)")
+    p.add_argument("--category", help="pick this category's theta_merge (default: the checkpoint's category)")
+    p.add_argument("--format", default="json,obj", help="comma-separated subset of json,obj,ply,glb (default: json,obj)")
+    p.add_argument("--frame", default="normalised", choices=("normalised", "original"),
+                   help="coordinates of the written cuboids (default: normalised)")
+    p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
+    p.add_argument("--seed", type=int, default=0, help="seed of the point sampling (default: 0)")
+    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def parse_formats(text: str) -> list[str]:
+    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise ValueError(f"--format {text!r}: expected a comma-separated subset of {','.join(FORMATS)}")
+    return list(dict.fromkeys(["json", *fmts]))  # the JSON is always written: it is the abstraction
+
+
+# -------------------------------------------------------------------------------------------------
+# Inputs: (name, load) pairs; load() -> dict with surface_points, center, scale, source (normalised frame)
+def list_inputs(path: Path, split: str | None = None, category: str | None = None) -> list[tuple[str, object]]:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such mesh file, folder or prepared dataset")
+    if path.is_dir() and (path / "manifest.csv").is_file():
+        from fine2coarse.data.dataset import PreparedDataset
+
+        ds = PreparedDataset(path)
+        recs = ds.records(split=split, category=category)
+        if not recs:
+            raise ValueError(f"{path}: prepared dataset has no usable shapes (split={split}, category={category})")
+        return [(str(Path(r["file"]).with_suffix("")), (lambda r=r: _prepared(ds, r))) for r in recs]
+    if path.is_dir():
+        files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
+        if not files:
+            raise ValueError(f"{path}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
+        return [(str(f.relative_to(path).with_suffix("")), (lambda f=f: _mesh(f))) for f in files]
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ValueError(f"{path}: expected a mesh file ({', '.join(MESH_SUFFIXES)}), a folder or a prepared dataset")
+    return [(path.stem, lambda: _mesh(path))]
+
+
+def _prepared(ds, rec) -> dict:
+    d = ds.load(rec)
+    return {
+        "surface_points": d["surface_points"], "center": d["center"], "scale": float(d["scale"]),
+        "source": str(d.get("source", rec.get("source", rec["file"]))), "category": str(d.get("category", "")),
+    }
+
+
+def _mesh(path: Path) -> dict:
+    """A raw mesh: read, normalise to unit bounding-box diagonal, sample its surface (seeded)."""
+    from fine2coarse.data import meshes
+
+    mesh = meshes.load_mesh(path)
+    center, scale = meshes.normalization(mesh)
+    points = meshes.sample_surface_points(mesh, SURFACE_SAMPLES, seed=0)
+    return {"surface_points": (points - center) / scale, "center": center, "scale": scale, "source": str(path)}
+
+
+# -------------------------------------------------------------------------------------------------
+def _atomic_bytes(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    if isinstance(data, str):
+        tmp.write_text(data)
+    else:
+        tmp.write_bytes(data)
+    tmp.replace(path)
+
+
+def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: str, extra: dict) -> list[Path]:
+    """Write OUT/name.json (+ meshes). cuboids: a CuboidSet in the normalised frame. -> written paths."""
+    written = []
+    cs = cuboids.in_original_frame() if frame == "original" else cuboids
+    info = {"frame": frame, **extra}
+    if frame == "original":
+        info["input_normalization"] = {"center": cuboids.center.tolist(), "scale": cuboids.scale}
+    for fmt in formats:
+        path = out / f"{name}.{fmt}"
+        if fmt == "json":
+            cs.save_json(path, extra=info)
+        else:
+            if len(cs) == 0:
+                continue
+            _atomic_bytes(path, cs.to_trimesh().export(file_type=fmt))
+        written.append(path)
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
+    formats = parse_formats(args.format)
+    model, cfg, meta = load_model(args.checkpoint, args.device)
+    category = args.category or meta.get("category")
+    theta = cfg.merge_threshold_for(category) if args.merge_threshold is None else float(args.merge_threshold)
+    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None)
+    out = Path(args.out)
+    done = skipped = 0
+    for name, load in tqdm(items, desc="abstract", disable=args.no_progress):
+        if (out / f"{name}.json").is_file() and not args.overwrite:
+            done += 1
+            continue
+        try:
+            shape = load()
+            pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(args.seed, shape["source"]))
+            (cs,) = predict_cuboid_sets(model, [pts], sources=[shape["source"]], centers=[shape["center"]],
+                                        scales=[shape["scale"]])
+            cat = category or shape.get("category") or None
+            th = theta if args.merge_threshold is not None or category else cfg.merge_threshold_for(cat)
+            merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
+            if len(merged) == 0:
+                raise ValueError("no cuboid has existence > 0.5")
+            extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint)}
+            write_abstraction(merged, out, name, formats, args.frame, extra)
+            done += 1
+        except (ValueError, OSError, KeyError) as e:
+            print(f"abstract: skipped {name}: {e}")
+            skipped += 1
+    print(f"abstract: {done} shapes in {out}" + (f", {skipped} skipped" if skipped else ""))
+    return 0 if done else 2

@@ -1,0 +1,53 @@
+"""`fine2coarse evaluate`: the paper's reconstruction table (Num, CD, IoU) with baselines and the merge sweep.
+
+    fine2coarse evaluate --checkpoint CKPT --data DATASET --split test --out metrics.json [--baselines]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", required=True, nargs="+", metavar="CKPT",
+                   help="fine-to-coarse checkpoint(s); one per category, or one trained on several")
+    p.add_argument("--data", required=True, metavar="DATASET", help="a prepared dataset (fine2coarse prepare)")
+    p.add_argument("--split", default="test", choices=("train", "test"), help="which split to score (default: test)")
+    p.add_argument("--out", default="metrics.json", help="the table as JSON (default: metrics.json)")
+    p.add_argument("--baselines", action="store_true",
+                   help="also score single_box, kmeans_obb and fixed_count (a schedule=constant checkpoint)")
+    p.add_argument("--fixed-count", nargs="+", metavar="CKPT",
+                   help="fixed_count checkpoint(s) (default with --baselines: one trained with schedule=constant "
+                        "beside each --checkpoint, if there is one)")
+    p.add_argument("--category", nargs="+", help="only these categories")
+    p.add_argument("--merge-threshold", type=float, help="theta_merge for f2c (default: the category's)")
+    p.add_argument("--limit", type=int, help="at most this many shapes per category")
+    p.add_argument("--seed", type=int, default=0, help="seed of every sampling step (default: 0)")
+    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--per-shape", metavar="JSONL",
+                   help="per-shape rows (default: OUT with suffix .per_shape.jsonl); a rerun resumes from it")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+
+    out = Path(args.out)
+    if args.limit is not None and args.limit < 1:
+        raise ValueError(f"--limit {args.limit}: expected a positive number of shapes")
+    rows_path = Path(args.per_shape) if args.per_shape else out.with_suffix(".per_shape.jsonl")
+    table, rows = evaluate(
+        args.checkpoint, args.data, split=args.split, with_baselines=args.baselines,
+        fixed_count=args.fixed_count, categories=args.category, limit=args.limit, seed=args.seed,
+        merge_threshold=args.merge_threshold, device=args.device, rows_path=rows_path,
+        progress=not args.no_progress,
+    )
+    if not rows:
+        raise ValueError(f"{args.data}: no shape could be scored")
+    write_json(table, out)
+    print(format_table(table))
+    for line in check_against_kmeans(table):
+        print(line)
+    print(f"{len(rows)} shapes; wrote {out} and {rows_path}")
+    return 0

@@ -1,0 +1,354 @@
+"""The paper's reconstruction table (Num, CD, IoU per category) with baselines and the merge sweep.
+
+Paper, "Structured Shape Reconstruction" (Table "reconstruction") and the merge ablation (Table
+"ablation_merge"). For every test shape of a prepared dataset and every method we compute
+metrics.shape_metrics and average per category:
+
+    f2c            the network's cuboids (γ > 0.5), merged at the category's θ_merge
+    f2c_unmerged   the same cuboids, not merged (the ablation's "w/o" row)
+    fixed_count    the network trained with a constant target function (if a checkpoint is given), merged
+                   like f2c; fixed_count_unmerged alongside
+    single_box, kmeans_obb   baselines.py (kmeans_obb with κ_min clusters of the f2c checkpoint)
+    merge_sweep    f2c merged at θ_merge = 1.0, 1.1, ..., 1.5
+
+The result is `{category: {method: {"num", "cd", "iou"}, "merge_sweep": {"1.0": {...}, ...}}}` with IoU
+a fraction in [0, 1]. Per-shape rows go to a JSON-lines file beside the table; a run with the same
+settings picks up the shapes already done there (resume).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse import baselines
+from fine2coarse.merge import merge_trace
+from fine2coarse.metrics import shape_metrics, shape_seed
+
+SWEEP = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5)
+METRICS = ("num", "cd", "iou")
+
+
+def sweep_key(theta: float) -> str:
+    return f"{theta:.1f}"
+
+
+# -------------------------------------------------------------------------------------------------
+# Checkpoints
+class Predictor:
+    """A loaded checkpoint and what the table needs from it: category, κ_min, θ_merge, ε_size."""
+
+    def __init__(self, path: str | Path, device: str = "cpu"):
+        from fine2coarse.inference import load_model
+
+        self.path = Path(path)
+        self.model, self.cfg, self.meta = load_model(self.path, device)
+        self.category = self.meta.get("category") or None
+
+    def covers(self, category: str) -> bool:
+        """A checkpoint trained on one category scores only that category; one trained on several, all."""
+        return self.category is None or self.category == category
+
+    def cuboid_sets(self, clouds: list, shapes: list) -> list:
+        from fine2coarse.inference import predict_cuboid_sets
+
+        return predict_cuboid_sets(
+            self.model, clouds,
+            sources=[str(s.get("source", "")) for s in shapes],
+            centers=[s.get("center", np.zeros(3)) for s in shapes],
+            scales=[float(s.get("scale", 1.0)) for s in shapes],
+        )
+
+    def signature(self) -> str:
+        st = self.path.stat()
+        return f"{self.path.resolve()}:{st.st_size}:{int(st.st_mtime)}"
+
+
+def find_fixed_count(predictor: Predictor) -> Path | None:
+    """A checkpoint trained with schedule=constant on the same category beside `predictor`'s, if any:
+    a *.pt file in the same folder, or RUN/checkpoint.pt of a sibling run folder."""
+    from fine2coarse.inference import read_checkpoint
+
+    here = predictor.path.parent
+    candidates = sorted(here.glob("*.pt")) + sorted(here.parent.glob("*/checkpoint.pt"))
+    for path in candidates:
+        if path.resolve() == predictor.path.resolve():
+            continue
+        try:
+            ckpt = read_checkpoint(path)
+        except (ValueError, FileNotFoundError):
+            continue
+        cat = (ckpt.get("meta") or {}).get("category") or None
+        if ckpt["config"].get("schedule") == "constant" and cat == predictor.category:
+            return path
+    return None
+
+
+# -------------------------------------------------------------------------------------------------
+# One shape
+def score_shape(
+    shape: dict,
+    f2c_set,
+    cfg,
+    category: str,
+    seed: int,
+    fixed_set=None,
+    with_baselines: bool = True,
+    merge_threshold: float | None = None,
+) -> dict:
+    """{method: {"num", "cd", "iou"}} and {"merge_sweep": {θ: {...}}} of one shape."""
+    s = shape_seed(seed, shape.get("source", ""))
+    theta = cfg.merge_threshold_for(category) if merge_threshold is None else float(merge_threshold)
+    cache: dict = {}
+
+    def score(cuboids) -> dict:
+        key = (tuple(cuboids.ancestors), cuboids.half_size.tobytes(), cuboids.translation.tobytes())
+        if key not in cache:
+            if len(cuboids) == 0:
+                raise ValueError(f"{shape.get('source', 'shape')}: no cuboid has existence > 0.5")
+            cache[key] = shape_metrics(cuboids, shape, seed=s)
+        return cache[key]
+
+    out: dict = {}
+    low = min(min(SWEEP), theta)
+    trace = merge_trace(f2c_set, low, cfg.eps_size)
+    out["f2c"] = score(trace.at(theta))
+    out["f2c_unmerged"] = score(trace.initial)
+    out["merge_sweep"] = {sweep_key(t): score(trace.at(t)) for t in SWEEP}
+    if fixed_set is not None:
+        ftrace = merge_trace(fixed_set, theta, cfg.eps_size)
+        out["fixed_count"] = score(ftrace.at(theta))
+        out["fixed_count_unmerged"] = score(ftrace.initial)
+    if with_baselines:
+        cache.clear()
+        out["single_box"] = shape_metrics(baselines.single_box(shape), shape, seed=s)
+        out["kmeans_obb"] = shape_metrics(baselines.kmeans_obb(shape, cfg.kappa_min_for(category), seed=s), shape, seed=s)
+    return out
+
+
+# -------------------------------------------------------------------------------------------------
+# The table
+def aggregate(rows: list[dict]) -> dict:
+    """Per-shape rows {"category", "source", "methods"} -> the table {category: {method: means}}."""
+    table: dict = {}
+    by_cat: dict = {}
+    for row in rows:
+        by_cat.setdefault(row["category"], []).append(row["methods"])
+    for cat, shapes in sorted(by_cat.items()):
+        entry: dict = {}
+        methods = sorted({m for s in shapes for m in s if m != "merge_sweep"})
+        for m in methods:
+            vals = [s[m] for s in shapes if m in s]
+            entry[m] = {k: float(np.mean([v[k] for v in vals])) for k in METRICS}
+        sweeps = [s["merge_sweep"] for s in shapes if "merge_sweep" in s]
+        if sweeps:
+            entry["merge_sweep"] = {
+                t: {k: float(np.mean([sw[t][k] for sw in sweeps])) for k in METRICS} for t in sweeps[0]
+            }
+        table[cat] = entry
+    return table
+
+
+def _signature(predictors, fixed, args: dict) -> str:
+    text = json.dumps(
+        {"f2c": [p.signature() for p in predictors], "fixed": [p.signature() for p in fixed], **args}, sort_keys=True
+    )
+    return hashlib.sha1(text.encode()).hexdigest()
+
+
+def read_rows(path: str | Path) -> tuple[str | None, list[dict]]:
+    """(signature, per-shape rows) of a per-shape JSON-lines file written by `evaluate`."""
+    path = Path(path)
+    if not path.is_file():
+        return None, []
+    lines = path.read_text().splitlines()
+    if not lines:
+        return None, []
+    try:
+        head = json.loads(lines[0])
+        rows = [json.loads(line) for line in lines[1:] if line.strip()]
+    except json.JSONDecodeError:
+        # DECISION: a run killed mid-line leaves a partial last line; keep the complete ones.
+        rows = []
+        head = json.loads(lines[0])
+        for line in lines[1:]:
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return head.get("signature"), rows
+
+
+def evaluate(
+    checkpoints: list,
+    data: str | Path,
+    split: str = "test",
+    with_baselines: bool = True,
+    fixed_count: list | None = None,
+    categories: list | None = None,
+    limit: int | None = None,
+    seed: int = 0,
+    merge_threshold: float | None = None,
+    device: str = "cpu",
+    rows_path: str | Path | None = None,
+    progress: bool = True,
+) -> tuple[dict, list[dict]]:
+    """Score every shape of `split` with every method. -> (table, per-shape rows).
+
+    checkpoints: fine-to-coarse checkpoints (one per category, or one for several); fixed_count: checkpoints
+    trained with schedule=constant (matched by category; None: look beside each checkpoint when
+    with_baselines). rows_path: the per-shape JSON-lines file (resumed when its signature matches).
+    """
+    from tqdm.auto import tqdm
+
+    from fine2coarse.inference import fit_point_count
+
+    predictors = [Predictor(p, device) for p in checkpoints]
+    if not predictors:
+        raise ValueError("evaluate: give at least one checkpoint")
+    from fine2coarse.data.dataset import PreparedDataset
+
+    if fixed_count is None and with_baselines:
+        fixed_count = [f for f in (find_fixed_count(p) for p in predictors) if f is not None]
+    fixed = [Predictor(p, device) for p in (fixed_count or [])]
+    ds = PreparedDataset(data)
+    records = ds.records(split=split)
+    if not records:
+        raise ValueError(f"{data}: no usable shapes in split '{split}'")
+    cats = sorted({r["category"] for r in records})
+    if categories:
+        missing = sorted(set(categories) - set(cats))
+        if missing:
+            raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
+        cats = [c for c in cats if c in categories]
+    sig = _signature(predictors, fixed, dict(split=split, b=with_baselines, limit=limit, seed=seed, theta=merge_threshold))
+    done: dict = {}
+    if rows_path is not None:
+        old_sig, old_rows = read_rows(rows_path)
+        if old_sig == sig:
+            done = {(r["category"], r["source"]): r for r in old_rows}
+        rows_path = Path(rows_path)
+        rows_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(rows_path, "w") as f:
+            f.write(json.dumps({"signature": sig}) + "\n")
+            for r in done.values():
+                f.write(json.dumps(r) + "\n")
+    rows: list[dict] = list(done.values())
+    for cat in cats:
+        f2c = [p for p in predictors if p.covers(cat)]
+        if not f2c:
+            print(f"evaluate: no checkpoint covers category '{cat}'; skipped")
+            continue
+        pred = f2c[0]
+        fc = next((p for p in fixed if p.covers(cat)), None)
+        recs = [r for r in records if r["category"] == cat][: limit or None]
+        todo = [r for r in recs if (cat, _source(r)) not in done]
+        bar = tqdm(total=len(todo), desc=f"evaluate {cat}", disable=not progress or not todo)
+        for start in range(0, len(todo), 16):
+            chunk, shapes = [], []
+            for rec in todo[start : start + 16]:
+                try:
+                    shape = ds.load(rec)
+                except (ValueError, OSError, KeyError) as e:
+                    print(f"evaluate: skipped {_source(rec)}: {e}")
+                    bar.update(1)
+                    continue
+                shape.setdefault("source", _source(rec))
+                chunk.append(rec)
+                shapes.append(shape)
+            if not shapes:
+                continue
+            clouds = [
+                fit_point_count(s["surface_points"], pred.cfg.num_points, shape_seed(seed, _source(r)))
+                for s, r in zip(shapes, chunk)
+            ]
+            sets = pred.cuboid_sets(clouds, shapes)
+            fsets = fc.cuboid_sets(clouds, shapes) if fc is not None else [None] * len(shapes)
+            for rec, shape, cs, fs in zip(chunk, shapes, sets, fsets):
+                try:
+                    methods = score_shape(shape, cs, pred.cfg, cat, seed, fs, with_baselines, merge_threshold)
+                except ValueError as e:
+                    print(f"evaluate: skipped {_source(rec)}: {e}")
+                    bar.update(1)
+                    continue
+                row = {"category": cat, "source": _source(rec), "methods": methods}
+                rows.append(row)
+                if rows_path is not None:
+                    with open(rows_path, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+                bar.update(1)
+        bar.close()
+    rows = [r for r in rows if r["category"] in cats]
+    return aggregate(rows), rows
+
+
+def _source(rec: dict) -> str:
+    return str(rec.get("source") or rec.get("file"))
+
+
+def write_json(table: dict, path: str | Path) -> None:
+    """Atomically write the table as JSON."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(table, indent=1))
+    tmp.replace(path)
+
+
+# -------------------------------------------------------------------------------------------------
+# Printing
+ORDER = ("single_box", "kmeans_obb", "fixed_count_unmerged", "fixed_count", "f2c_unmerged", "f2c")
+
+
+def format_table(table: dict) -> str:
+    """The paper's layout: Num / CD / IoU% blocks, one row per method, one column per category;
+    then the merge sweep, one row per θ_merge with Num, CD, IoU% per category."""
+    cats = list(table)
+    methods = [m for m in ORDER if any(m in table[c] for c in cats)]
+    methods += sorted({m for c in cats for m in table[c] if m not in methods and m != "merge_sweep"})
+    w = max([len(m) for m in methods] + [8])
+    lines = [f"{'':6}{'method':<{w}} " + " ".join(f"{c:>10}" for c in cats)]
+    for metric, label, fmt in (("num", "Num↓", "{:10.2f}"), ("cd", "CD↓", "{:10.4f}"), ("iou", "IoU%↑", "{:10.1f}")):
+        lines.append("-" * len(lines[0]))
+        for k, m in enumerate(methods):
+            vals = []
+            for c in cats:
+                v = table[c].get(m, {}).get(metric)
+                vals.append(f"{'-':>10}" if v is None else fmt.format(v * 100 if metric == "iou" else v))
+            lines.append(f"{label if k == 0 else '':6}{m:<{w}} " + " ".join(vals))
+    sweep_cats = [c for c in cats if "merge_sweep" in table[c]]
+    if sweep_cats:
+        lines.append("")
+        lines.append("merge sweep (f2c merged at theta_merge; 'w/o' = unmerged)")
+        head = f"{'theta':>6} " + " ".join(f"{c + ' Num':>12} {'CD':>7} {'IoU%':>6}" for c in sweep_cats)
+        lines.append(head)
+        lines.append("-" * len(head))
+        thetas = list(table[sweep_cats[0]]["merge_sweep"])
+        for t in thetas + ["w/o"]:
+            cells = []
+            for c in sweep_cats:
+                v = table[c]["merge_sweep"].get(t) if t != "w/o" else table[c].get("f2c_unmerged")
+                cells.append(f"{v['num']:12.2f} {v['cd']:7.4f} {v['iou'] * 100:6.1f}" if v else f"{'-':>27}")
+            lines.append(f"{t:>6} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def check_against_kmeans(table: dict) -> list[str]:
+    """The claim the table must support: f2c beats kmeans_obb on IoU and CD at the same or a lower Num.
+    -> one line per category saying whether it holds (with the numbers)."""
+    out = []
+    for cat, entry in table.items():
+        if "f2c" not in entry or "kmeans_obb" not in entry:
+            continue
+        a, b = entry["f2c"], entry["kmeans_obb"]
+        ok = a["iou"] > b["iou"] and a["cd"] < b["cd"] and a["num"] <= b["num"] + 1e-9
+        out.append(
+            f"{cat}: f2c {'beats' if ok else 'does NOT beat'} kmeans_obb "
+            f"(Num {a['num']:.2f} vs {b['num']:.2f}, CD {a['cd']:.4f} vs {b['cd']:.4f}, "
+            f"IoU {a['iou'] * 100:.1f}% vs {b['iou'] * 100:.1f}%)"
+        )
+    return out

@@ -1,0 +1,227 @@
+"""The reconstruction table, the baselines and the `abstract` / `evaluate` commands, on union-of-boxes
+shapes whose exact abstraction is known, and end to end with a smoke-trained checkpoint."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fine2coarse import grid
+from fine2coarse.baselines import kmeans_obb, single_box
+from fine2coarse.cli import main
+from fine2coarse.config import preset
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.evaluate import SWEEP, aggregate, check_against_kmeans, format_table, score_shape, sweep_key
+from fine2coarse.metrics import grid_occupancy
+from synthetic_shapes import SyntheticTables, sample_union, table_boxes
+
+IDENTITY = [1.0, 0.0, 0.0, 0.0]
+
+
+def boxes_set(t, s, gamma=None):
+    M = len(t)
+    return CuboidSet(np.tile(IDENTITY, (M, 1)), t, s, np.ones(M) if gamma is None else gamma, np.arange(M))
+
+
+def table_shape(seed: int, n_surface=4096, n_volume=2048) -> tuple[dict, CuboidSet]:
+    t, s = table_boxes(np.random.default_rng(seed))
+    surf, lab, vol = sample_union(t, s, n_surface, n_volume, seed=seed)
+    exact = boxes_set(t, s)
+    shape = {
+        "surface_points": surf.numpy(), "surface_normals": np.zeros_like(surf.numpy()),
+        "surface_labels": lab.numpy().astype(np.int16), "part_names": np.array(["top", "leg", "leg", "leg", "leg"]),
+        "volume_points": vol.numpy(), "occupancy": grid.pack(grid_occupancy(exact)),
+        "center": np.zeros(3), "scale": np.float64(1.0), "category": "table", "source": f"synthetic/table_{seed}",
+        "subtype": "",
+    }
+    return shape, exact
+
+
+def write_prepared(root: Path, n_train=6, n_test=3) -> Path:
+    """A prepared dataset folder following the data contract (manifest.csv + one npz per shape)."""
+    rows = []
+    for i in range(n_train + n_test):
+        shape, _ = table_shape(100 + i)
+        rel = f"table/table_{i}.npz"
+        (root / "table").mkdir(parents=True, exist_ok=True)
+        np.savez(root / rel, **shape)
+        rows.append({"source": shape["source"], "status": "ok", "reason": "", "category": "table",
+                     "split": "train" if i < n_train else "test", "file": rel, "subtype": ""})
+    with open(root / "manifest.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return root
+
+
+# -------------------------------------------------------------------------------------------------
+def test_exact_boxes_score_perfectly_and_the_table_has_the_documented_layout():
+    shape, exact = table_shape(0)
+    cfg = preset("smoke")
+    # a 'prediction' = the exact parts plus a non-existing cuboid
+    pred = CuboidSet(
+        np.tile(IDENTITY, (6, 1)), np.r_[exact.translation, [[0.4, 0.4, 0.4]]],
+        np.r_[exact.half_size, [[0.05, 0.05, 0.05]]], np.r_[np.ones(5), 0.2], np.arange(6),
+    )
+    methods = score_shape(shape, pred, cfg, "table", seed=0, merge_threshold=9.0)
+    assert methods["f2c_unmerged"]["num"] == 5
+    assert methods["f2c_unmerged"]["iou"] == 1.0
+    assert methods["f2c_unmerged"]["cd"] < 0.02  # 2048 vs 2048 points: the sampling floor
+    assert set(methods["merge_sweep"]) == {sweep_key(t) for t in SWEEP} == {"1.0", "1.1", "1.2", "1.3", "1.4", "1.5"}
+    table = aggregate([{"category": "table", "source": "a", "methods": methods}])
+    assert set(table) == {"table"}
+    assert set(table["table"]) == {"f2c", "f2c_unmerged", "single_box", "kmeans_obb", "merge_sweep"}
+    for m in ("f2c", "f2c_unmerged", "single_box", "kmeans_obb"):
+        assert set(table["table"][m]) == {"num", "cd", "iou"} and 0 <= table["table"][m]["iou"] <= 1
+    text = format_table(table)
+    assert "Num" in text and "IoU%" in text and "w/o" in text and "1.5" in text
+
+
+def test_merge_sweep_counts_fall_with_the_threshold():
+    shape, exact = table_shape(1)
+    # split the top into two touching halves: merging at θ <= ~1.05 reunites them
+    t, s = exact.translation.copy(), exact.half_size.copy()
+    top_t, top_s = t[0], s[0]
+    halves_t = [top_t - [top_s[0] / 2, 0, 0], top_t + [top_s[0] / 2, 0, 0]]
+    halves_s = [top_s * [0.5, 1, 1]] * 2
+    pred = boxes_set(np.r_[halves_t, t[1:]], np.r_[halves_s, s[1:]])
+    methods = score_shape(shape, pred, preset("smoke"), "table", seed=0, with_baselines=False)
+    sweep = methods["merge_sweep"]
+    assert sweep["1.0"]["num"] <= 5 < sweep["1.5"]["num"] == 6
+    assert [sweep[k]["num"] for k in sorted(sweep)] == sorted(sweep[k]["num"] for k in sorted(sweep))
+    assert methods["f2c_unmerged"]["num"] == 6
+
+
+def test_baselines_on_a_box_and_on_a_table():
+    shape, exact = table_shape(2)
+    one = single_box(shape)
+    assert len(one) == 1
+    # the single box bounds all surface points
+    lo, hi = shape["surface_points"].min(0), shape["surface_points"].max(0)
+    box = one.translation[0], one.half_size[0]
+    assert np.all(np.sort(2 * box[1]) >= np.sort(hi - lo) - 1e-6)
+    km = kmeans_obb(shape, 5, seed=0)
+    assert len(km) == 5
+    assert kmeans_obb(shape, 5, seed=0).translation.tolist() == km.translation.tolist()  # seeded
+    from fine2coarse.metrics import shape_metrics
+
+    m1, m5 = shape_metrics(one, shape), shape_metrics(km, shape)
+    assert m5["iou"] > m1["iou"]  # five clusters fit a table better than one box
+    with pytest.raises(ValueError, match="surface_points"):
+        single_box({"source": "bad.npz"})
+
+
+def test_check_against_kmeans_reports_both_outcomes():
+    win = {"f2c": {"num": 5, "cd": 0.02, "iou": 0.6}, "kmeans_obb": {"num": 7, "cd": 0.03, "iou": 0.5}}
+    lose = {"f2c": {"num": 8, "cd": 0.02, "iou": 0.6}, "kmeans_obb": {"num": 7, "cd": 0.03, "iou": 0.5}}
+    lines = check_against_kmeans({"a": win, "b": lose})
+    assert "a: f2c beats" in lines[0] and "b: f2c does NOT beat" in lines[1]
+
+
+# -------------------------------------------------------------------------------------------------
+# End to end with a smoke-trained checkpoint
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    pytest.importorskip("fine2coarse.data.dataset", reason="the prepared-dataset reader is not available")
+    from fine2coarse.train import train
+
+    root = tmp_path_factory.mktemp("e2e")
+    data = write_prepared(root / "data")
+    cfg = preset("smoke").replace(kappa_min=3, epochs=3)
+    train(cfg, root / "f2c", dataset=SyntheticTables(8, cfg.num_points, cfg.num_volume_points), category="table",
+          progress=False)
+    fixed = cfg.replace(schedule="constant")
+    train(fixed, root / "fixed", dataset=SyntheticTables(8, cfg.num_points, cfg.num_volume_points), category="table",
+          progress=False)
+    return root, data
+
+
+@pytest.mark.slow
+def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
+    root, data = trained
+    out = root / "metrics.json"
+    args = ["evaluate", "--checkpoint", str(root / "f2c/checkpoint.pt"), "--data", str(data), "--split", "test",
+            "--out", str(out), "--baselines", "--no-progress"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    table = json.loads(out.read_text())
+    assert set(table) == {"table"}
+    entry = table["table"]
+    # the fixed-count checkpoint beside the run folder is found (schedule=constant, same category)
+    assert {"f2c", "f2c_unmerged", "single_box", "kmeans_obb", "fixed_count", "merge_sweep"} <= set(entry)
+    assert set(entry["merge_sweep"]) == {"1.0", "1.1", "1.2", "1.3", "1.4", "1.5"}
+    for m, v in entry.items():
+        values = v.values() if m == "merge_sweep" else [v]
+        for x in values:
+            assert set(x) == {"num", "cd", "iou"} and 0 <= x["iou"] <= 1 and x["cd"] > 0
+    assert entry["single_box"]["num"] == 1 and entry["kmeans_obb"]["num"] == 3
+    assert "kmeans_obb" in printed and "merge sweep" in printed
+    rows = out.with_suffix(".per_shape.jsonl").read_text().splitlines()
+    assert len(rows) == 1 + 3
+    # same run again: every shape comes from the per-shape file and the table is identical (seeded)
+    assert main(args) == 0
+    assert json.loads(out.read_text()) == table
+    # a fresh run with no resume file gives the same numbers: evaluation is deterministic
+    out2 = root / "again.json"
+    assert main(args[:-4] + ["--out", str(out2), "--baselines", "--no-progress"]) == 0
+    assert json.loads(out2.read_text()) == table
+
+
+@pytest.mark.slow
+def test_abstract_command_json_round_trips_and_writes_meshes(trained):
+    import trimesh
+
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
+    root, data = trained
+    ckpt = root / "f2c/checkpoint.pt"
+    out = root / "abstract"
+    assert main(["abstract", "--checkpoint", str(ckpt), str(data), "--out", str(out), "--split", "test",
+                 "--format", "json,obj,ply,glb", "--merge-threshold", "1.0", "--no-progress"]) == 0
+    files = sorted(out.rglob("*.json"))
+    assert len(files) == 3
+    # the JSON holds exactly the merged cuboids that the library computes for the same shape
+    model, cfg, _ = load_model(ckpt)
+    ds = PreparedDataset(data)
+    rec = ds.records(split="test")[0]
+    shape = ds.load(rec)
+    pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(0, str(shape["source"])))
+    (cs,) = predict_cuboid_sets(model, [pts], sources=[str(shape["source"])], centers=[shape["center"]],
+                                scales=[float(shape["scale"])])
+    expected = merge_cuboids(cs, 1.0, cfg.eps_size)
+    path = out / Path(rec["file"]).with_suffix(".json")
+    got = CuboidSet.load_json(path)
+    np.testing.assert_allclose(got.translation, expected.translation, atol=1e-12)
+    np.testing.assert_allclose(got.half_size, expected.half_size, atol=1e-12)
+    np.testing.assert_allclose(got.rotation, expected.rotation, atol=1e-12)
+    assert got.ancestors == expected.ancestors and got.index.tolist() == expected.index.tolist()
+    d = json.loads(path.read_text())
+    assert set(d) >= {"source", "cuboids", "normalization"} and d["frame"] == "normalised"
+    assert set(d["cuboids"][0]) == {"rotation", "translation", "half_size", "existence", "index", "ancestors"}
+    for fmt in ("obj", "ply", "glb"):
+        mesh = trimesh.load(path.with_suffix(f".{fmt}"), force="mesh")
+        assert len(mesh.faces) == 12 * len(got)
+    # --frame original maps back: original = normalised * scale + center
+    out2 = root / "abstract_original"
+    assert main(["abstract", "--checkpoint", str(ckpt), str(data), "--out", str(out2), "--split", "test",
+                 "--frame", "original", "--merge-threshold", "1.0", "--no-progress"]) == 0
+    orig = CuboidSet.load_json(out2 / path.relative_to(out))
+    np.testing.assert_allclose(orig.translation, got.translation * got.scale + got.center, atol=1e-12)
+    np.testing.assert_allclose(orig.half_size, got.half_size * got.scale, atol=1e-12)
+
+
+def test_abstract_and_evaluate_name_bad_inputs(tmp_path, capsys):
+    assert main(["abstract", "--checkpoint", str(tmp_path / "none.pt"), str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert "none.pt" in capsys.readouterr().err
+    assert main(["evaluate", "--checkpoint", str(tmp_path / "none.pt"), "--data", str(tmp_path)]) == 2
+    assert "none.pt" in capsys.readouterr().err
+    from fine2coarse.commands.abstract import parse_formats
+
+    with pytest.raises(ValueError, match="json,obj,ply,glb"):
+        parse_formats("json,stl")
+    assert parse_formats("obj") == ["json", "obj"]
