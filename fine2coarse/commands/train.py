@@ -1,0 +1,43 @@
+"""`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
+
+    fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
+                      [--resume] [--device cpu|cuda|auto]
+
+Several GPUs or nodes: `torchrun --nproc_per_node=G -m fine2coarse train ...` (DistributedDataParallel).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from fine2coarse.config import CATEGORIES, PRESETS
+
+    p.add_argument("--config", default="cpu", help=f"a preset {sorted(PRESETS)} or a saved .yaml/.json config (default: cpu)")
+    p.add_argument("--data", required=True, help="prepared dataset folder (made by `fine2coarse prepare`)")
+    p.add_argument("--out", required=True, help="run folder: config.yaml, log.jsonl, checkpoint.pt")
+    p.add_argument("--category", default=None, help=f"train on one category (e.g. {', '.join(CATEGORIES)}); default all")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. epochs=50")
+    p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from fine2coarse.config import resolve
+    from fine2coarse.train import TrainingDiverged, train
+
+    cfg = resolve(args.config).override(args.set)
+    try:
+        rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
+                    device=args.device, progress=not args.no_progress)
+    except TrainingDiverged as e:
+        print(f"fine2coarse train: {e}", file=sys.stderr)
+        return 1
+    if rec:
+        print(f"trained {rec['epoch'] + 1} epochs: {rec['active_latents']} active latents, "
+              f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; wrote {args.out}")
+    return 0
