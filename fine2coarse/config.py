@@ -122,6 +122,13 @@ class Config:
         metadata={"help": "theta_sym per category where it differs from default_symmetry_threshold"},
     )
     default_symmetry_threshold: float = field(default=5e-4, metadata=_range(0.0, None, "theta_sym"))
+    # DECISION: the paper does not say on which scale theta_sym is read. We read it on the squared Chamfer
+    # distance (summed over both directions) of shapes scaled to bounding-box diagonal 2 (our unit-diagonal
+    # frame times this factor, about the [-1, 1] frame of 3DILG), where it separates congruent parts from
+    # distinct ones on the procedural collections; see fine2coarse/downstream/symmetry.py.
+    symmetry_frame_scale: float = field(
+        default=2.0, metadata=_range(0.0, None, "length unit of theta_sym: the shape diagonal it is read on")
+    )
     # --- run ---------------------------------------------------------------------------------------
     seed: int = field(default=0, metadata=_range(0, None, "seed of every random generator"))
     device: str = field(default="auto", metadata=_choices(("auto", "cpu", "cuda"), "where to train"))
@@ -300,6 +307,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         kappa_min=3,
         kappa_min_by_category={},
         primitive_samples=192,
+        lambda_abs=0.3,
         epochs=4,
         batch_size=4,
         warmup_epochs=1,

@@ -11,6 +11,7 @@ multiple of the head count.
 
 from __future__ import annotations
 
+import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
@@ -23,12 +24,18 @@ class Attention(nn.Module):
         self.heads = heads
         self.head_dim = max(1, width // heads)
         inner = self.head_dim * heads
-        self.qkv = nn.Linear(width, 3 * inner)
+        # Biases for q and v only (as 3DILG/BEiT): a key bias shifts every score of a query by the same amount,
+        # which the softmax cancels, so its gradient is zero up to rounding (and Adam would amplify that noise).
+        self.qkv = nn.Linear(width, 3 * inner, bias=False)
+        self.q_bias = nn.Parameter(torch.zeros(inner))
+        self.v_bias = nn.Parameter(torch.zeros(inner))
         self.proj = nn.Linear(inner, width)
 
     def forward(self, x: Tensor) -> Tensor:
         B, T, _ = x.shape
-        q, k, v = self.qkv(x).view(B, T, 3, self.heads, self.head_dim).permute(2, 0, 3, 1, 4)  # (B, H, T, d) each
+        bias = torch.cat([self.q_bias, torch.zeros_like(self.q_bias), self.v_bias])
+        qkv = F.linear(x, self.qkv.weight, bias)
+        q, k, v = qkv.view(B, T, 3, self.heads, self.head_dim).permute(2, 0, 3, 1, 4)  # (B, H, T, d) each
         out = F.scaled_dot_product_attention(q, k, v)
         return self.proj(out.transpose(1, 2).reshape(B, T, -1))
 
