@@ -1,0 +1,171 @@
+"""dataset.py
+----------
+Reading a prepared dataset (made by `fine2coarse prepare`, see prepare.py) for training and evaluation.
+
+    >>> from fine2coarse.data.dataset import PreparedDataset, ShapeDataset, make_loader
+    >>> ds = PreparedDataset("data_samples/chair")
+    >>> rows = ds.records(split="test")              # manifest rows with status ok
+    >>> arrays = ds.load(rows[0])                    # the npz arrays as a dict
+    >>> train = ShapeDataset("data_samples/chair", split="train", num_points=1024)
+    >>> loader = make_loader(train, batch_size=16, shuffle=True, seed=0)
+    >>> for epoch in range(E):
+    ...     train.set_epoch(epoch)                   # new point subsets every epoch
+    ...     for batch in loader: ...                 # batch["surface_points"] (B, N, 3)
+
+Item of ShapeDataset: ``surface_points`` (N, 3) float32, ``surface_normals`` (N, 3) float32,
+``surface_labels`` (N,) int64, ``volume_points`` (Nv, 3) float32, ``index`` int (the position in
+`records`). In training mode (train=True) the N of P stored surface points (and Nv of Q volume points)
+are drawn afresh from `numpy.random.default_rng([seed, epoch, index])`; in evaluation mode
+(train=False) from `default_rng([seed, index])`, the same subset on every call.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse import grid
+
+
+class PreparedDataset:
+    """A prepared dataset folder: manifest rows and per-shape arrays."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        manifest = self.root / "manifest.csv"
+        if not manifest.is_file():
+            hint = (" (an unfinished prepare: run it again to finish)" if (self.root / "progress.jsonl").is_file()
+                    else " (make one with `fine2coarse prepare INPUT --out DATASET`)")
+            raise FileNotFoundError(f"{manifest}: no manifest.csv in the dataset folder{hint}")
+        with open(manifest, newline="") as f:
+            self.rows = list(csv.DictReader(f))
+        missing = {"source", "status", "reason", "category", "split", "file"} - set(self.rows[0] if self.rows else {})
+        if self.rows and missing:
+            raise ValueError(f"{manifest}: missing column(s) {sorted(missing)}")
+
+    def records(self, split: str | None = None, category: str | None = None) -> list[dict]:
+        """The ok rows, optionally of one split ('train' | 'test') and one category, in manifest order."""
+        if split not in (None, "train", "test"):
+            raise ValueError(f"split {split!r}: expected 'train', 'test' or None")
+        return [
+            r for r in self.rows
+            if r["status"] == "ok" and (split is None or r["split"] == split)
+            and (category is None or r["category"] == category)
+        ]
+
+    def categories(self) -> list[str]:
+        return sorted({r["category"] for r in self.records()})
+
+    def path(self, record: dict) -> Path:
+        return self.root / record["file"]
+
+    def load(self, record: dict) -> dict:
+        """The npz arrays of a record (strings as Python str, part_names as a list)."""
+        path = self.path(record)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: listed in {self.root / 'manifest.csv'} but missing")
+        with np.load(path, allow_pickle=False) as z:
+            out = {k: z[k] for k in z.files}
+        for k in ("category", "source", "subtype"):
+            if k in out:
+                out[k] = str(out[k])
+        if "part_names" in out:
+            out["part_names"] = [str(n) for n in out["part_names"]]
+        return out
+
+    def __len__(self) -> int:
+        return len(self.records())
+
+
+def occupancy_of(arrays: dict, resolution: int = grid.RESOLUTION) -> np.ndarray:
+    """The bool 128^3 occupancy ('ij' order over grid.grid_points) of loaded arrays: unpacked from
+    `occupancy`, or computed from `mesh_vertices` / `mesh_faces` (datasets prepared without occupancy)."""
+    if "occupancy" in arrays and len(arrays["occupancy"]):
+        return grid.unpack(arrays["occupancy"], resolution)
+    if "mesh_vertices" in arrays:
+        from fine2coarse.data.inside import occupancy_grid
+
+        return occupancy_grid(arrays["mesh_vertices"], arrays["mesh_faces"], resolution)
+    raise ValueError(f"{arrays.get('source', 'shape')}: no occupancy and no mesh stored (a point cloud?)")
+
+
+# -------------------------------------------------------------------------------------------------
+try:  # torch is a core dependency; the guard keeps PreparedDataset usable in a torch-free script
+    from torch.utils.data import Dataset as _TorchDataset
+except ImportError:  # pragma: no cover
+    _TorchDataset = object
+
+
+class ShapeDataset(_TorchDataset):
+    """Torch Dataset of X_S / X_V subsets of a prepared dataset (see the module docstring)."""
+
+    def __init__(self, root, split: str | None = "train", num_points: int = 2048, num_volume_points: int = 2048,
+                 train: bool = True, seed: int = 0, category: str | None = None, cache: bool = True):
+        self.data = root if isinstance(root, PreparedDataset) else PreparedDataset(root)
+        self.split, self.category = split, category
+        self.records = self.data.records(split=split, category=category)
+        if not self.records:
+            raise ValueError(
+                f"{self.data.root}: no ok shapes with split={split!r} category={category!r} "
+                f"(categories there: {self.data.categories()})"
+            )
+        self.num_points, self.num_volume_points = int(num_points), int(num_volume_points)
+        self.train, self.seed, self.epoch = bool(train), int(seed), 0
+        self.cache = cache
+        self._cache: dict[int, dict] = {}
+
+    def set_epoch(self, epoch: int) -> None:
+        """Per-epoch resampling in training mode (call before iterating over the epoch)."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def arrays(self, index: int) -> dict:
+        if index in self._cache:
+            return self._cache[index]
+        a = self.data.load(self.records[index])
+        keep = {k: a[k] for k in ("surface_points", "surface_normals", "surface_labels", "volume_points")}
+        if self.num_volume_points and len(keep["volume_points"]) == 0:
+            raise ValueError(
+                f"{self.data.path(self.records[index])}: no volume points (a point cloud); "
+                "use num_volume_points=0 for co-segmentation on point clouds"
+            )
+        if self.cache:
+            self._cache[index] = keep
+        return keep
+
+    def __getitem__(self, index: int) -> dict:
+        import torch
+
+        a = self.arrays(index)
+        rng = np.random.default_rng([self.seed, self.epoch, index] if self.train else [self.seed, index])
+        P, Q = len(a["surface_points"]), len(a["volume_points"])
+        s = rng.choice(P, self.num_points, replace=P < self.num_points)
+        v = rng.choice(Q, self.num_volume_points, replace=Q < self.num_volume_points) if self.num_volume_points else []
+        return {
+            "surface_points": torch.from_numpy(np.ascontiguousarray(a["surface_points"][s], dtype=np.float32)),
+            "surface_normals": torch.from_numpy(np.ascontiguousarray(a["surface_normals"][s], dtype=np.float32)),
+            "surface_labels": torch.from_numpy(a["surface_labels"][s].astype(np.int64)),
+            "volume_points": torch.from_numpy(np.ascontiguousarray(a["volume_points"][v], dtype=np.float32).reshape(-1, 3)),
+            "index": int(index),
+        }
+
+
+def make_loader(dataset: ShapeDataset, batch_size: int = 16, shuffle: bool | None = None, seed: int = 0,
+                num_workers: int = 0, drop_last: bool = False):
+    """A DataLoader over a ShapeDataset: shuffled (with a seeded generator) in training mode by default.
+
+    Worker processes get a copy of the dataset when an epoch starts (persistent_workers is off), so
+    `set_epoch` before the epoch reaches them.
+    """
+    import torch
+    from torch.utils.data import DataLoader
+
+    shuffle = dataset.train if shuffle is None else shuffle
+    g = torch.Generator()
+    g.manual_seed(int(seed))
+    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=g, num_workers=num_workers,
+                      drop_last=drop_last, persistent_workers=False)

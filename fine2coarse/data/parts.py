@@ -1,0 +1,179 @@
+"""parts.py
+--------
+Solid part builders and the labelled union that turns parts into one procedural shape.
+
+Every procedural shape is a list of labelled solids (boxes, cylinders, capsules, ellipsoids, convex
+hulls) united with manifold3d into one watertight manifold. manifold3d keeps, for every output
+triangle, the id of the input solid it came from (`MeshGL.run_original_id` / `run_index`), which gives
+an exact per-face part label.
+
+The union rule (measured, see the platform notes): parts that touch only on a shared face plane or a
+tangent surface give an output that is not manifold after vertex merging. So attachments always
+*overlap* by a few millimetres (shapes are built in metres, before normalisation) and never share a
+face plane. The builders below take their positions in metres; the generators keep that rule.
+
+Conventions: y is up, the front of a shape faces +z, x is left-right. Builders return
+`manifold3d.Manifold` objects; `Assembly` collects them with their part label.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Circular segments of cylinders and spheres. DECISION: 16 keeps a chair around 2-4k triangles, far
+# finer than the 1/128 evaluation grid needs, and the union stays at a few milliseconds.
+SEGMENTS = 16
+
+
+def _manifold():
+    from manifold3d import Manifold
+
+    return Manifold
+
+
+def box(center, size):
+    """Axis-aligned box with the given centre and full size (metres)."""
+    return _manifold().cube(tuple(float(s) for s in size), True).translate(tuple(float(c) for c in center))
+
+
+def rotation_to(direction) -> np.ndarray:
+    """A rotation matrix (3, 3) that maps +z onto the unit vector `direction`."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, d)
+    c = float(np.dot(z, d))
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1 + c)  # Rodrigues' formula for the rotation z -> d
+
+
+def transform(solid, R: np.ndarray, t) -> object:
+    """Apply x -> R x + t to a solid."""
+    m = np.zeros((3, 4))
+    m[:, :3] = R
+    m[:, 3] = t
+    return solid.transform(m)
+
+
+def cylinder(p0, p1, r0, r1=None, segments: int = SEGMENTS):
+    """Cylinder (or cone frustum) from point p0 (radius r0) to p1 (radius r1)."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    h = float(np.linalg.norm(p1 - p0))
+    c = _manifold().cylinder(h, float(r0), float(r0 if r1 is None else r1), segments)
+    return transform(c, rotation_to(p1 - p0), p0)
+
+
+def sphere(center, radius, segments: int = SEGMENTS):
+    return _manifold().sphere(float(radius), segments).translate(tuple(float(c) for c in center))
+
+
+def ellipsoid(center, radii, segments: int = SEGMENTS, R: np.ndarray | None = None):
+    """Ellipsoid with semi-axes `radii` along x, y, z (then rotated by R about its centre)."""
+    e = _manifold().sphere(1.0, segments).scale(tuple(float(r) for r in radii))
+    return transform(e, np.eye(3) if R is None else R, center)
+
+
+def capsule(p0, p1, r0, r1=None, segments: int = SEGMENTS):
+    """Convex hull of a sphere of radius r0 at p0 and one of radius r1 at p1 (a limb segment)."""
+    M = _manifold()
+    return M.batch_hull([sphere(p0, r0, segments), sphere(p1, r0 if r1 is None else r1, segments)])
+
+
+def hull(points):
+    """Convex hull of points (K, 3)."""
+    return _manifold().hull_points(np.asarray(points, dtype=np.float64))
+
+
+def box_points(center, size) -> np.ndarray:
+    """The 8 corners (8, 3) of an axis-aligned box, for building tapered hulls."""
+    c, h = np.asarray(center, float), np.asarray(size, float) / 2
+    signs = np.array([[(k >> i) & 1 for i in range(3)] for k in range(8)]) * 2 - 1
+    return c + signs * h
+
+
+def beam(p0, p1, width, height=None):
+    """A prism with a horizontal square (width x height in x/z) cross-section from p0 to p1.
+
+    Both end faces are horizontal (the hull of two axis-aligned flat squares), so a splayed leg
+    stands flat on the floor.
+    """
+    height = width if height is None else height
+    thin = 1e-3
+    return hull(np.concatenate([box_points(p0, (width, thin, height)), box_points(p1, (width, thin, height))]))
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+# -------------------------------------------------------------------------------------------------
+@dataclass
+class LabelledShape:
+    """One procedural (or imported) shape with a part label per face.
+
+    vertices (V, 3) float64, faces (F, 3) int64, face_labels (F,) int16 index into part_names (-1 unknown).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_labels: np.ndarray
+    part_names: tuple
+    category: str = ""
+    subtype: str = ""
+    seed: int | None = None
+    index: int | None = None
+    parts_used: tuple = ()  # labels the generator put in (each must own faces in the output)
+    params: dict = field(default_factory=dict)
+
+    def to_trimesh(self):
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+class Assembly:
+    """Collects labelled solids and unites them: `add(label, solid)`, then `build(...)`."""
+
+    def __init__(self, part_names: tuple[str, ...]):
+        self.part_names = tuple(part_names)
+        self.solids: list = []
+        self.labels: list[int] = []
+
+    def add(self, label: int | str, *solids) -> None:
+        if isinstance(label, str):
+            label = self.part_names.index(label)
+        for s in solids:
+            if s.is_empty():
+                raise ValueError(f"empty solid for part {self.part_names[label]!r}")
+            self.solids.append(s)
+            self.labels.append(int(label))
+
+    def build(self, **meta) -> LabelledShape:
+        """Union of all solids (manifold3d batch union) with the exact label of every output face."""
+        from manifold3d import Manifold, OpType
+
+        originals = [s.as_original() for s in self.solids]
+        label_of_id = {s.original_id(): lab for s, lab in zip(originals, self.labels)}
+        mesh = Manifold.batch_boolean(originals, OpType.Add).to_mesh()
+        V = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+        F = np.asarray(mesh.tri_verts, dtype=np.int64)
+        labels = np.full(len(F), -1, dtype=np.int16)
+        run_index = np.asarray(mesh.run_index, dtype=np.int64) // 3  # vertex-index offsets -> triangles
+        for k, oid in enumerate(mesh.run_original_id):
+            labels[run_index[k] : run_index[k + 1]] = label_of_id.get(int(oid), -1)
+        return LabelledShape(V, F, labels, self.part_names, parts_used=tuple(sorted(set(self.labels))), **meta)

@@ -1,0 +1,318 @@
+"""prepare.py
+----------
+Turn meshes (a file, a folder, a ShapeNet tree) into a training dataset: `fine2coarse prepare`.
+
+For every shape: read, check, clean, normalise (normalize.py), then sample X_S (surface points,
+normals, part labels) and X_V (volume points), and compute the 128^3 ground-truth occupancy of the
+evaluation grid with the winding number (inside.py). One compressed ``.npz`` per shape::
+
+    surface_points  float32 (P, 3)   X_S, normalised frame
+    surface_normals float32 (P, 3)
+    surface_labels  int16   (P,)     part id, -1 unknown
+    part_names      str     (L,)
+    volume_points   float32 (Q, 3)   X_V, uniform inside ((0, 3) for point clouds)
+    occupancy       uint8            grid.pack(bool 128^3 over grid.grid_points())   [with occupancy]
+    mesh_vertices   float32 (V, 3), mesh_faces int32 (F, 3): the normalised mesh     [without occupancy]
+    center float64 (3,), scale float64 (), up_rotation float64 (3, 3):
+                    normalised = up_rotation (original - center) / scale
+    category, source, subtype  str
+
+and ``DATASET/manifest.csv`` with the columns of `MANIFEST_COLUMNS` (status ok | skipped; skipped rows
+carry a one-line reason; split train | test, a fixed-seed 4:1 split per category).
+
+DECISION: the occupancy is precomputed (about a second per shape, a few kB per shape bit-packed and
+compressed) so evaluation needs no mesh; ``--no-occupancy`` stores the normalised mesh instead and
+`dataset.occupancy_of` computes the grid when it is needed.
+
+Resuming: each finished shape is written to ``NAME.npz.tmp`` and renamed (atomic), and only then
+appended to ``DATASET/progress.jsonl``. A rerun skips every shape in the journal whose file exists;
+anything else (a stray .tmp, a file that never made it into the journal) is redone. The settings are
+kept in ``DATASET/prepare.json``; a rerun with other settings is refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io as _io
+import json
+import os
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse import grid
+from fine2coarse.data import io as shape_io
+from fine2coarse.data.inside import occupancy_grid
+from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
+from fine2coarse.data.sampling import estimate_normals, face_areas_normals, sample_surface, sample_volume
+
+MANIFEST_COLUMNS = (
+    "source", "status", "reason", "category", "split", "file", "subtype", "kind",
+    "num_faces", "part_names", "seed", "index",
+)
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PrepareSettings:
+    points: int = 4096  # P, |X_S| stored per shape (training draws its num_points from these)
+    volume_points: int = 4096  # Q, |X_V| stored per shape
+    occupancy: bool = True  # precompute the 128^3 occupancy (else store the normalised mesh)
+    up: str = "y"
+    seed: int = 0  # sampling seeds and the train/test split
+    category: str | None = None  # forces the category of every shape
+    test_fraction: float = 0.2  # the paper's 4:1 split
+
+    def check(self) -> "PrepareSettings":
+        if self.points < 1 or self.volume_points < 0:
+            raise ValueError(f"points ({self.points}) must be >= 1 and volume_points ({self.volume_points}) >= 0")
+        if self.up not in ("y", "z"):
+            raise ValueError(f"up axis {self.up!r}: expected 'y' or 'z'")
+        if not 0.0 <= self.test_fraction < 1.0:
+            raise ValueError(f"test_fraction {self.test_fraction}: expected a value in [0, 1)")
+        return self
+
+
+@dataclass
+class Summary:
+    ok: int
+    skipped: int
+    reused: int  # finished in an earlier run
+    rows: list
+    out: Path
+
+    def lines(self) -> list[str]:
+        out = [f"{self.ok} shapes prepared ({self.reused} from an earlier run), {self.skipped} skipped -> {self.out}"]
+        out += [f"  skipped {r['source']}: {r['reason']}" for r in self.rows if r["status"] == "skipped"]
+        return out
+
+
+# -------------------------------------------------------------------------------------------------
+def shape_seed(seed: int, key: str) -> np.random.Generator:
+    """The sampling generator of one shape: independent of the order and the worker that prepares it."""
+    return np.random.default_rng([int(seed), zlib.crc32(key.encode())])
+
+
+def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.random.Generator, name: str = "",
+                   kind: str = "mesh") -> dict:
+    """The npz arrays of one shape (see the module docstring). Raises ShapeError with the skip reason."""
+    err = shape_io.ShapeError
+    V = np.asarray(raw.vertices, dtype=np.float64)
+    F = np.asarray(raw.faces, dtype=np.int64)
+    is_points = kind == "points"
+    if len(V) == 0:
+        raise err(f"{name}: empty (no vertices)")
+    if not np.isfinite(V).all():
+        bad = int((~np.isfinite(V)).any(1).sum())
+        raise err(f"{name}: NaN/inf vertex coordinates ({bad} of {len(V)} vertices)")
+    if len(F) == 0 and not is_points:
+        raise err(f"{name}: no faces ({len(V)} vertices and no triangles)")
+    center, scale, R = normalization(V, settings.up) if np.ptp(V, 0).any() else (None, 0.0, None)
+    if not scale:
+        raise err(f"{name}: zero area (all {len(V)} vertices coincide)")
+    out = dict(center=center, scale=np.float64(scale), up_rotation=R)
+    if is_points:
+        P = apply_normalization(V, center, scale, R)
+        labels = raw.labels if raw.labels is not None else np.full(len(P), -1, np.int16)
+        pick = rng.choice(len(P), settings.points, replace=len(P) < settings.points)
+        normals = estimate_normals(P)
+        out.update(surface_points=P[pick].astype(np.float32), surface_normals=normals[pick],
+                   surface_labels=np.asarray(labels, np.int16)[pick], volume_points=np.zeros((0, 3), np.float32))
+        if settings.occupancy:
+            out["occupancy"] = np.zeros(0, np.uint8)  # unknown for point clouds (see manifest kind)
+        return out
+    V, F, labels = clean_mesh(V, F, raw.labels)
+    if len(F) == 0 or face_areas_normals(V, F)[0].sum() <= 0:
+        raise err(f"{name}: zero area (every face is degenerate)")
+    Vn = apply_normalization(V, center, scale, R)
+    P, N, L = sample_surface(Vn, F, settings.points, rng, labels)
+    try:
+        X_V = sample_volume(Vn, F, settings.volume_points, rng) if settings.volume_points else np.zeros((0, 3), np.float32)
+    except ValueError as e:
+        raise err(f"{name}: {e}") from None
+    out.update(surface_points=P, surface_normals=N, surface_labels=L, volume_points=X_V)
+    if settings.occupancy:
+        out["occupancy"] = grid.pack(occupancy_grid(Vn, F))
+    else:
+        out["mesh_vertices"] = Vn.astype(np.float32)
+        out["mesh_faces"] = F.astype(np.int32)
+    out["_num_faces"] = len(F)
+    return out
+
+
+def _category(item: shape_io.Item, raw: shape_io.RawShape, settings: PrepareSettings) -> str:
+    if settings.category:
+        return settings.category
+    if raw.category:
+        return raw.category
+    if item.category:
+        return item.category
+    info = shape_io.shapenet_info(item.path)
+    if info:
+        return info[0]
+    parts = item.key.split("/")
+    return parts[0] if len(parts) > 1 else "unknown"
+
+
+def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, source: str, file: str) -> dict:
+    """Prepare one item and write its npz atomically. -> its manifest row (status ok or skipped)."""
+    row = dict.fromkeys(MANIFEST_COLUMNS, "")
+    row.update(source=source, kind=item.kind, file=file)
+    try:
+        if item.kind == "points":
+            raw = shape_io.load_points(item.path, item.seg)
+        else:
+            raw = shape_io.load_mesh(item.path)
+        category = _category(item, raw, settings)
+        arrays = prepare_arrays(raw, settings, shape_seed(settings.seed, item.key), str(item.path), item.kind)
+    except (ValueError, FileNotFoundError, OSError) as e:
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        prefix = f"{item.path}: "
+        row.update(status="skipped", reason=reason[len(prefix):] if reason.startswith(prefix) else reason, file="")
+        return row
+    except Exception as e:  # noqa: BLE001 - a batch job reports any failure of one shape and goes on
+        row.update(status="skipped", reason=f"failed ({type(e).__name__}: {shape_io._first_line(e)})", file="")
+        return row
+    num_faces = arrays.pop("_num_faces", 0)
+    arrays.update(
+        part_names=np.array(list(raw.part_names), dtype=str),
+        category=np.array(category),
+        source=np.array(source),
+        subtype=np.array(raw.subtype or ""),
+    )
+    target = out_dir / file
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(target.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, target)
+    extra = {}
+    side = shape_io.sidecar_path(item.path)
+    if item.kind == "mesh" and side.is_file():
+        try:
+            meta = json.loads(side.read_text())
+            extra = {k: meta.get(k, "") for k in ("seed", "index")}
+        except (OSError, json.JSONDecodeError):
+            pass
+    row.update(status="ok", category=category, subtype=raw.subtype or "", num_faces=num_faces,
+               part_names="|".join(raw.part_names), **extra)
+    return row
+
+
+def _work(args) -> dict:
+    return process_item(*args)
+
+
+# -------------------------------------------------------------------------------------------------
+def _read_journal(path: Path) -> dict[str, dict]:
+    done: dict[str, dict] = {}
+    if not path.is_file():
+        return done
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut short by an interruption
+        if isinstance(row, dict) and "source" in row:
+            done[row["source"]] = row
+    return done
+
+
+def assign_splits(rows: list[dict], seed: int, test_fraction: float = 0.2) -> None:
+    """The fixed-seed split (in place): per category, the ok rows sorted by source are permuted with
+    `seed` and the first round(n * test_fraction) become 'test', the rest 'train' (4:1 for 0.2)."""
+    by_cat: dict[str, list[dict]] = {}
+    for r in rows:
+        r["split"] = ""
+        if r["status"] == "ok":
+            by_cat.setdefault(r["category"], []).append(r)
+    for cat, group in sorted(by_cat.items()):
+        group.sort(key=lambda r: r["source"])
+        perm = np.random.default_rng([int(seed), zlib.crc32(cat.encode())]).permutation(len(group))
+        n_test = int(round(len(group) * test_fraction))
+        for rank, k in enumerate(perm):
+            group[k]["split"] = "test" if rank < n_test else "train"
+
+
+def write_manifest(path: Path, rows: list[dict]) -> None:
+    buf = _io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(MANIFEST_COLUMNS), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in sorted(rows, key=lambda r: r["source"]):
+        w.writerow(r)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, path)
+
+
+def prepare(input, out, settings: PrepareSettings | None = None, workers: int = 1, progress: bool = True,
+            overwrite: bool = False) -> Summary:
+    """Prepare every shape under `input` into the dataset folder `out` (resumable). -> Summary."""
+    settings = (settings or PrepareSettings()).check()
+    input, out = Path(input), Path(out)
+    items = shape_io.discover(input)
+    out.mkdir(parents=True, exist_ok=True)
+    settings_path, journal_path = out / "prepare.json", out / "progress.jsonl"
+    wanted = {"format_version": FORMAT_VERSION, **dataclasses.asdict(settings)}
+    if settings_path.is_file() and not overwrite:
+        have = json.loads(settings_path.read_text())
+        have.pop("input", None)
+        if have != wanted:
+            diff = {k: (have.get(k), v) for k, v in wanted.items() if have.get(k) != v}
+            raise ValueError(
+                f"{out}: was prepared with other settings {diff} (earlier, now); "
+                "use another --out, or --overwrite to start again"
+            )
+    if overwrite and journal_path.exists():
+        journal_path.unlink()
+    tmp = settings_path.with_name("prepare.json.tmp")
+    tmp.write_text(json.dumps({**wanted, "input": str(input)}, indent=2))
+    os.replace(tmp, settings_path)
+
+    base = input if input.is_dir() else input.parent
+    jobs, rows, reused = [], [], 0
+    done = _read_journal(journal_path)
+    seen: set[str] = set()
+    for it in items:
+        source = it.path.relative_to(base).as_posix() if it.path.is_relative_to(base) else str(it.path)
+        file = it.key + ".npz"
+        seen.add(source)
+        prev = done.get(source)
+        if prev is not None and (prev["status"] == "skipped" or (out / prev["file"]).is_file()):
+            rows.append(prev)
+            reused += 1
+            continue
+        jobs.append((it, out, settings, source, file))
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(items), initial=reused, desc="prepare", unit="shape", disable=not progress)
+    with open(journal_path, "a") as journal:
+
+        def record(row: dict) -> None:
+            journal.write(json.dumps(row) + "\n")
+            journal.flush()
+            os.fsync(journal.fileno())
+            rows.append(row)
+            bar.update(1)
+            if row["status"] == "skipped":
+                bar.write(f"skipped {row['source']}: {row['reason']}")
+
+        if workers <= 1 or len(jobs) <= 1:
+            for job in jobs:
+                record(process_item(*job))
+        else:
+            import multiprocessing as mp
+
+            with mp.get_context("spawn").Pool(workers) as pool:
+                for row in pool.imap_unordered(_work, jobs, chunksize=1):
+                    record(row)
+    bar.close()
+    rows = [r for r in rows if r["source"] in seen]
+    assign_splits(rows, settings.seed, settings.test_fraction)
+    write_manifest(out / "manifest.csv", rows)
+    ok = sum(r["status"] == "ok" for r in rows)
+    return Summary(ok=ok, skipped=len(rows) - ok, reused=reused, rows=rows, out=out)

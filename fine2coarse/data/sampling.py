@@ -1,0 +1,91 @@
+"""sampling.py
+-----------
+The paper's training samples of a shape (section "CUBOID SHAPE ABSTRACTION"):
+
+- X_S, surface points with normals (and part labels where known): uniform over the surface area.
+  A face f is chosen with probability A_f / sum A, then a point uniform in the triangle,
+      x = (1 - sqrt(u)) a + sqrt(u) (1 - v) b + sqrt(u) v c,   u, v ~ U[0, 1),
+  and its normal is the face normal (exact for the flat faces of procedural shapes).
+- X_V, points uniform inside the shape: rejection sampling in the bounding box with the robust
+  inside test of inside.py (accepted with probability vol / vol(box), so the accepted points are
+  uniform in the volume).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fine2coarse.data.inside import inside
+
+
+def face_areas_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Areas (F,) and unit normals (F, 3) of triangles (a zero-area face gets a zero normal)."""
+    V = np.asarray(vertices, dtype=np.float64)
+    a, b, c = V[faces[:, 0]], V[faces[:, 1]], V[faces[:, 2]]
+    cross = np.cross(b - a, c - a)
+    norm = np.linalg.norm(cross, axis=1)
+    return norm / 2, cross / np.maximum(norm, 1e-300)[:, None]
+
+
+def sample_surface(vertices, faces, count: int, rng: np.random.Generator, face_labels=None):
+    """X_S: -> points (count, 3) float32, normals (count, 3) float32, labels (count,) int16 (-1 unknown)."""
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    area, normal = face_areas_normals(V, F)
+    total = area.sum()
+    if not np.isfinite(total) or total <= 0:
+        raise ValueError("cannot sample the surface: total area is zero")
+    f = rng.choice(len(F), size=count, p=area / total)
+    u, v = rng.random(count), rng.random(count)
+    su = np.sqrt(u)
+    w0, w1, w2 = 1 - su, su * (1 - v), su * v
+    P = w0[:, None] * V[F[f, 0]] + w1[:, None] * V[F[f, 1]] + w2[:, None] * V[F[f, 2]]
+    labels = np.full(count, -1, dtype=np.int16) if face_labels is None else np.asarray(face_labels, np.int16)[f]
+    return P.astype(np.float32), normal[f].astype(np.float32), labels
+
+
+def sample_volume(vertices, faces, count: int, rng: np.random.Generator, max_candidates: int = 4_000_000):
+    """X_V: `count` points uniform inside the shape (float32 (count, 3)).
+
+    Raises ValueError when the surface encloses no volume that the winding number can find (an open
+    sheet, for instance) within max_candidates bounding-box samples.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    lo, hi = V.min(0), V.max(0)
+    got, tried, batch = [], 0, max(8 * count, 20000)
+    n = 0
+    while n < count and tried < max_candidates:
+        q = lo + (hi - lo) * rng.random((batch, 3))
+        keep = q[inside(V, faces, q)]
+        got.append(keep)
+        n += len(keep)
+        tried += batch
+        if n < count:  # grow the batch to what the measured acceptance needs
+            rate = max(n / tried, 1.0 / max_candidates)
+            batch = int(min(max_candidates - tried, max(batch, 1.2 * (count - n) / rate)))
+            batch = max(batch, 1)
+    if n < count:
+        frac = n / max(tried, 1)
+        raise ValueError(
+            f"no enclosed volume: {n} of {tried} bounding-box samples were inside (fraction {frac:.2g}); "
+            "the surface does not wrap around any volume"
+        )
+    return np.concatenate(got)[:count].astype(np.float32)
+
+
+def estimate_normals(points: np.ndarray, k: int = 16) -> np.ndarray:
+    """Normals of a point cloud (N, 3) -> (N, 3): the smallest principal axis of each point's k nearest
+    neighbours. DECISION: oriented away from the centroid, which is right for convex-ish parts only;
+    point clouds are used for co-segmentation, where the normals do not enter."""
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(points, dtype=np.float64)
+    k = min(k, len(P))
+    _, nn = cKDTree(P).query(P, k=k)
+    nb = P[nn] - P[nn].mean(1, keepdims=True)  # (N, k, 3)
+    cov = np.einsum("nki,nkj->nij", nb, nb)
+    _, vecs = np.linalg.eigh(cov)
+    n = vecs[:, :, 0]
+    flip = np.einsum("ni,ni->n", n, P - P.mean(0)) < 0
+    n[flip] *= -1
+    return n.astype(np.float32)
