@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import baselines
+from fine2coarse.cuboids import CuboidSet
 from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
 
@@ -90,6 +91,22 @@ def find_fixed_count(predictor: Predictor) -> Path | None:
 
 # -------------------------------------------------------------------------------------------------
 # One shape
+def keep_at_least_one(cuboids):
+    """(cuboids, False), or when no cuboid has γ > 0.5: (the same with the most likely one's γ set to 1, True).
+
+    DECISION: a prediction with no existing cuboid has no surface for the Chamfer distance. Skipping such
+    shapes would hide the failure, so the most likely cuboid stands in and the row is marked "empty";
+    the table's printout counts them. A trained network keeps κ_min cuboids above 0.5 (L_abs), so this
+    only happens to barely trained ones.
+    """
+    if len(cuboids) == 0 or (cuboids.existence > 0.5).any():
+        return cuboids, False
+    g = cuboids.existence.copy()
+    g[int(np.argmax(g))] = 1.0
+    return CuboidSet(cuboids.rotation, cuboids.translation, cuboids.half_size, g, cuboids.index,
+                     list(cuboids.ancestors), cuboids.source, cuboids.center, cuboids.scale), True
+
+
 def score_shape(
     shape: dict,
     f2c_set,
@@ -108,12 +125,16 @@ def score_shape(
     def score(cuboids) -> dict:
         key = (tuple(cuboids.ancestors), cuboids.half_size.tobytes(), cuboids.translation.tobytes())
         if key not in cache:
-            if len(cuboids) == 0:
-                raise ValueError(f"{shape.get('source', 'shape')}: no cuboid has existence > 0.5")
             cache[key] = shape_metrics(cuboids, shape, seed=s)
         return cache[key]
 
     out: dict = {}
+    f2c_set, empty = keep_at_least_one(f2c_set)
+    if fixed_set is not None:
+        fixed_set, fixed_empty = keep_at_least_one(fixed_set)
+        empty = empty or fixed_empty
+    if empty:
+        out["empty"] = True
     low = min(min(SWEEP), theta)
     trace = merge_trace(f2c_set, low, cfg.eps_size)
     out["f2c"] = score(trace.at(theta))
@@ -140,7 +161,7 @@ def aggregate(rows: list[dict]) -> dict:
         by_cat.setdefault(row["category"], []).append(row["methods"])
     for cat, shapes in sorted(by_cat.items()):
         entry: dict = {}
-        methods = sorted({m for s in shapes for m in s if m != "merge_sweep"})
+        methods = sorted({m for s in shapes for m in s if m not in ("merge_sweep", "empty")})
         for m in methods:
             vals = [s[m] for s in shapes if m in s]
             entry[m] = {k: float(np.mean([v[k] for v in vals])) for k in METRICS}
@@ -254,7 +275,7 @@ def evaluate(
                 try:
                     shape = ds.load(rec)
                 except (ValueError, OSError, KeyError) as e:
-                    print(f"evaluate: skipped {_source(rec)}: {e}")
+                    _skip(rec, e)
                     bar.update(1)
                     continue
                 shape.setdefault("source", _source(rec))
@@ -272,7 +293,7 @@ def evaluate(
                 try:
                     methods = score_shape(shape, cs, pred.cfg, cat, seed, fs, with_baselines, merge_threshold)
                 except ValueError as e:
-                    print(f"evaluate: skipped {_source(rec)}: {e}")
+                    _skip(rec, e)
                     bar.update(1)
                     continue
                 row = {"category": cat, "source": _source(rec), "methods": methods}
@@ -284,6 +305,11 @@ def evaluate(
         bar.close()
     rows = [r for r in rows if r["category"] in cats]
     return aggregate(rows), rows
+
+
+def _skip(rec: dict, err: Exception) -> None:
+    name, text = _source(rec), str(err)
+    print(f"evaluate: skipped {name}: {text}" if name not in text else f"evaluate: skipped: {text}")
 
 
 def _source(rec: dict) -> str:

@@ -174,11 +174,24 @@ def iou(pred: np.ndarray, gt: np.ndarray) -> float:
     return 1.0 if union == 0 else float(np.count_nonzero(pred & gt) / union)
 
 
-def cuboid_iou(cuboids: CuboidSet, occupancy_packed: np.ndarray, resolution: int = grid.RESOLUTION) -> float:
-    """IoU of the union of the cuboids with the dataset's packed ground-truth occupancy on the res³ grid."""
-    gt = grid.unpack(occupancy_packed, resolution)
+def cuboid_iou(cuboids: CuboidSet, occupancy: np.ndarray, resolution: int = grid.RESOLUTION) -> float:
+    """IoU of the union of the cuboids with the ground-truth occupancy on the res³ grid: the dataset's
+    packed bits (uint8, grid.pack) or an unpacked bool array (res³,)."""
+    occupancy = np.asarray(occupancy)
+    gt = occupancy.ravel() if occupancy.dtype == bool else grid.unpack(occupancy, resolution)
     pred = grid_occupancy(cuboids, resolution)
     return iou(pred, gt)
+
+
+def ground_truth_occupancy(shape: dict, resolution: int = grid.RESOLUTION) -> np.ndarray:
+    """bool (res³,) of a prepared shape: its packed `occupancy`, or computed from a stored mesh."""
+    if "occupancy" in shape and len(shape["occupancy"]):
+        return grid.unpack(shape["occupancy"], resolution)
+    if "mesh_vertices" in shape:
+        from fine2coarse.data.dataset import occupancy_of
+
+        return occupancy_of(shape, resolution)
+    raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key 'occupancy'")
 
 
 # -------------------------------------------------------------------------------------------------
@@ -192,13 +205,15 @@ def shape_metrics(
     resolution: int = grid.RESOLUTION,
 ) -> dict:
     """{"num", "cd", "iou"} of kept cuboids against one prepared shape (a dict with `surface_points`, `occupancy`)."""
-    for key in ("surface_points", "occupancy"):
-        if key not in shape:
-            raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key '{key}'")
+    if "surface_points" not in shape:
+        raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key 'surface_points'")
+    key = f"_gt_occupancy_{resolution}"
+    if key not in shape:  # unpacked once per shape, reused by every method
+        shape[key] = ground_truth_occupancy(shape, resolution)
     return {
         "num": int(len(cuboids)),
         "cd": cuboid_chamfer(cuboids, shape["surface_points"], seed=seed, squared=squared, reduction=reduction),
-        "iou": cuboid_iou(cuboids, shape["occupancy"], resolution),
+        "iou": cuboid_iou(cuboids, shape[key], resolution),
     }
 
 

@@ -174,6 +174,7 @@ def test_abstract_command_json_round_trips_and_writes_meshes(trained):
     import trimesh
 
     from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.evaluate import keep_at_least_one
     from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
     from fine2coarse.merge import merge_cuboids
     from fine2coarse.metrics import shape_seed
@@ -193,7 +194,7 @@ def test_abstract_command_json_round_trips_and_writes_meshes(trained):
     pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(0, str(shape["source"])))
     (cs,) = predict_cuboid_sets(model, [pts], sources=[str(shape["source"])], centers=[shape["center"]],
                                 scales=[float(shape["scale"])])
-    expected = merge_cuboids(cs, 1.0, cfg.eps_size)
+    expected = merge_cuboids(keep_at_least_one(cs)[0], 1.0, cfg.eps_size)
     path = out / Path(rec["file"]).with_suffix(".json")
     got = CuboidSet.load_json(path)
     np.testing.assert_allclose(got.translation, expected.translation, atol=1e-12)
@@ -225,3 +226,36 @@ def test_abstract_and_evaluate_name_bad_inputs(tmp_path, capsys):
     with pytest.raises(ValueError, match="json,obj,ply,glb"):
         parse_formats("json,stl")
     assert parse_formats("obj") == ["json", "obj"]
+
+
+@pytest.mark.slow
+def test_abstract_command_on_mesh_files_and_folders(trained, tmp_path):
+    import trimesh
+
+    root, _ = trained
+    ckpt = root / "f2c/checkpoint.pt"
+    meshes = tmp_path / "meshes"
+    (meshes / "sub").mkdir(parents=True)
+    a = trimesh.creation.box(extents=[2.0, 1.0, 0.5])
+    a.apply_translation([10.0, -3.0, 1.0])
+    a.export(meshes / "box.obj")
+    trimesh.creation.cylinder(radius=0.3, height=2.0).export(meshes / "sub" / "cyl.ply")
+    (meshes / "notes.txt").write_text("not a mesh")
+    out = tmp_path / "out"
+    assert main(["abstract", "--checkpoint", str(ckpt), str(meshes), "--out", str(out), "--no-progress"]) == 0
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*.json")) == ["box.json", "sub/cyl.json"]
+    d = json.loads((out / "box.json").read_text())
+    # normalised = (original - center) / scale with the bounding-box centre and diagonal of the mesh
+    np.testing.assert_allclose(d["normalization"]["center"], [10.0, -3.0, 1.0], atol=1e-9)
+    assert d["normalization"]["scale"] == pytest.approx(np.linalg.norm([2.0, 1.0, 0.5]), rel=1e-9)
+    # one mesh file, in the input's own frame: the cuboid centres come back near the mesh
+    single = tmp_path / "single"
+    assert main(["abstract", "--checkpoint", str(ckpt), str(meshes / "box.obj"), "--out", str(single),
+                 "--frame", "original", "--format", "glb", "--no-progress"]) == 0
+    orig = CuboidSet.load_json(single / "box.json")
+    assert np.all(np.abs(orig.translation - [10.0, -3.0, 1.0]) < 1.5)
+    assert (single / "box.glb").is_file()
+    # resume: a second run skips the shapes already written
+    mtime = (out / "box.json").stat().st_mtime_ns
+    assert main(["abstract", "--checkpoint", str(ckpt), str(meshes), "--out", str(out), "--no-progress"]) == 0
+    assert (out / "box.json").stat().st_mtime_ns == mtime

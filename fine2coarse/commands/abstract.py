@@ -79,13 +79,21 @@ def _prepared(ds, rec) -> dict:
 
 
 def _mesh(path: Path) -> dict:
-    """A raw mesh: read, normalise to unit bounding-box diagonal, sample its surface (seeded)."""
-    from fine2coarse.data import meshes
+    """A raw mesh: read (data.io), normalise to unit bounding-box diagonal (data.normalize, +y up as
+    given), sample its surface uniformly by area (data.sampling), seeded."""
+    import numpy as np
 
-    mesh = meshes.load_mesh(path)
-    center, scale = meshes.normalization(mesh)
-    points = meshes.sample_surface_points(mesh, SURFACE_SAMPLES, seed=0)
-    return {"surface_points": (points - center) / scale, "center": center, "scale": scale, "source": str(path)}
+    from fine2coarse.data.io import load_mesh
+    from fine2coarse.data.normalize import apply_normalization, normalization
+    from fine2coarse.data.sampling import sample_surface
+
+    raw = load_mesh(path, labels=False)
+    if len(raw.faces) == 0:
+        raise ValueError(f"{path}: no faces to sample (a point cloud?)")
+    center, scale, R = normalization(raw.vertices)
+    points, _, _ = sample_surface(raw.vertices, raw.faces, SURFACE_SAMPLES, np.random.default_rng(0))
+    return {"surface_points": apply_normalization(points, center, scale, R), "center": center, "scale": scale,
+            "source": str(path)}
 
 
 # -------------------------------------------------------------------------------------------------
@@ -121,6 +129,7 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
+    from fine2coarse.evaluate import keep_at_least_one
     from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
     from fine2coarse.merge import merge_cuboids
     from fine2coarse.metrics import shape_seed
@@ -143,9 +152,10 @@ def run(args: argparse.Namespace) -> int:
                                         scales=[shape["scale"]])
             cat = category or shape.get("category") or None
             th = theta if args.merge_threshold is not None or category else cfg.merge_threshold_for(cat)
+            cs, empty = keep_at_least_one(cs)
+            if empty:
+                print(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
             merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
-            if len(merged) == 0:
-                raise ValueError("no cuboid has existence > 0.5")
             extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint)}
             write_abstraction(merged, out, name, formats, args.frame, extra)
             done += 1

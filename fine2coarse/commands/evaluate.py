@@ -49,5 +49,8 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(table))
     for line in check_against_kmeans(table):
         print(line)
+    empty = sum(1 for r in rows if r["methods"].get("empty"))
+    if empty:
+        print(f"{empty} shape(s) had no cuboid with existence > 0.5; their most likely cuboid was scored instead")
     print(f"{len(rows)} shapes; wrote {out} and {rows_path}")
     return 0
