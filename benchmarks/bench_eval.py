@@ -1,0 +1,69 @@
+"""Evaluation speed: seconds per shape for the 128³ IoU and the 2048↔2048 Chamfer distance, k-means
+boxes, and greedy merging against the number of cuboids M (the first round scores M(M-1)/2 pairs).
+
+Shapes are random rotated cuboid sets in the normalised cube (the cost depends on the cuboids' size and
+number, not on where they come from). Timings are the median of `repeats` runs on this machine's
+threads (torch.get_num_threads()).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import torch
+
+
+def _random_set(M: int, seed: int, size=(0.02, 0.12)):
+    from fine2coarse.cuboids import CuboidSet
+
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(M, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return CuboidSet(q, rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(*size, (M, 3)), np.ones(M), np.arange(M))
+
+
+def _median_seconds(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def run(quick: bool = False) -> dict:
+    from fine2coarse import grid
+    from fine2coarse.baselines import kmeans_obb
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import cuboid_chamfer, cuboid_iou, grid_occupancy, sample_cuboid_surfaces
+
+    repeats = 2 if quick else 5
+    out: dict = {"threads": torch.get_num_threads()}
+    gt = _random_set(12, 1, size=(0.05, 0.2))
+    shape = {
+        "surface_points": sample_cuboid_surfaces(gt, 8192, seed=0),
+        "volume_points": np.random.default_rng(0).uniform(-0.3, 0.3, (2048, 3)),
+        "occupancy": grid.pack(grid_occupancy(gt)),
+    }
+    gt_bool = grid.unpack(shape["occupancy"])
+    for M in (7, 10, 32) if quick else (7, 10, 32, 128):
+        pred = _random_set(M, 2)
+        out[f"iou_s_per_shape_M{M}"] = round(_median_seconds(lambda: cuboid_iou(pred, gt_bool), repeats), 4)
+        out[f"cd_s_per_shape_M{M}"] = round(
+            _median_seconds(lambda: cuboid_chamfer(pred, shape["surface_points"], seed=0), repeats), 4
+        )
+    out["kmeans_obb_s_per_shape_k7"] = round(_median_seconds(lambda: kmeans_obb(shape, 7, seed=0), repeats), 4)
+    for M in (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128):
+        cs = _random_set(M, 3, size=(0.05, 0.15))
+        # θ = 0.5 merges far down, so the loop runs many rounds as well as the first all-pairs scoring
+        out[f"merge_s_M{M}"] = round(_median_seconds(lambda: merge_cuboids(cs, 0.5, 0.01), repeats), 4)
+        out[f"merge_rounds_M{M}"] = M - len(merge_cuboids(cs, 0.5, 0.01))
+    return out
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run(quick=True), indent=1))
