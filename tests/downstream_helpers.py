@@ -86,3 +86,28 @@ def swept_wing_plane(rng: np.random.Generator, sweep: float = 0.35):
         (3, 4, [0.15, -0.05, 0.0], [0.025, 0.025, 0.06], None),
         (3, 5, [-0.15, -0.05, 0.0], [0.025, 0.025, 0.06], None),
     ]
+
+
+def generated_part_boxes(category: str, index: int, num_points: int = 16384, seed: int = 0):
+    """A procedural shape (fine2coarse.data.generators) with one oriented box per part piece, in the
+    dataset frame. -> (points, labels, part names, piece names per cuboid, CuboidSet, subtype)."""
+    from fine2coarse.data.generators import generate_shape
+    from fine2coarse.downstream.part_boxes import mesh_part_cuboids
+
+    sh = generate_shape(category, seed, index)
+    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index,
+                                                 source=f"{category}_{index}")
+    names = [sh.part_names[labels[pieces == p][0]] for p in cub.index]
+    return pts, labels, list(sh.part_names), names, cub, sh.subtype
+
+
+def label_rank_index(cuboids: CuboidSet, names, part_names, per_label: int = 8) -> np.ndarray:
+    """A collection-consistent global index for part boxes: label * per_label + rank of the box among the
+    boxes of its label, ordered by centre x, then z (what a consistent abstraction would assign)."""
+    index = np.zeros(len(cuboids), dtype=np.int64)
+    for lbl, name in enumerate(part_names):
+        members = [m for m in range(len(cuboids)) if names[m] == name]
+        members.sort(key=lambda m: (round(cuboids.translation[m, 0], 3), round(cuboids.translation[m, 2], 3)))
+        for rank, m in enumerate(members):
+            index[m] = lbl * per_label + min(rank, per_label - 1)
+    return index

@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+import torch
 
-from downstream_helpers import box_shape, four_legged_chair, pedestal_chair
+from downstream_helpers import box_shape, four_legged_chair, generated_part_boxes, label_rank_index, pedestal_chair
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import clustering as cl
 from fine2coarse.downstream import retrieval as rt
@@ -25,11 +26,11 @@ def _two_subtypes(n_each=8, seed=0):
 def test_feature_layout_over_global_slots():
     q = np.array([[-0.5, 0.5, 0.5, 0.5], [1, 0, 0, 0]])
     cub = CuboidSet(q, [[1, 2, 3], [4, 5, 6]], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], [0.5, 1.0], [7, 2], source="a")
-    f = cl.shape_feature(cub, slots=np.array([2, 5, 7])).reshape(3, 10)
+    f = cl.shape_feature(cub, slots=np.array([2, 5, 7]), canonical=False).reshape(3, 10)
     assert np.allclose(f[0], [1, 0, 0, 0, 4, 5, 6, 0.4, 0.5, 0.6])  # slot 2
     assert np.allclose(f[1], 0)  # slot 5: no cuboid
     assert np.allclose(f[2], 0.5 * np.r_[[0.5, -0.5, -0.5, -0.5], [1, 2, 3], [0.1, 0.2, 0.3]])  # w >= 0, times gamma
-    g = cl.shape_feature(cub, slots=np.array([2, 5, 7]), append_existence=True).reshape(3, 11)
+    g = cl.shape_feature(cub, slots=np.array([2, 5, 7]), append_existence=True, canonical=False).reshape(3, 11)
     assert g[2, -1] == 0.5 and g[1, -1] == 0
     feats, slots = cl.shape_features([cub, cub.subset([1])])
     assert slots.tolist() == [2, 7] and feats.shape == (2, 20) and np.allclose(feats[1, 10:], 0)
@@ -86,3 +87,38 @@ def test_bad_inputs_give_clear_errors():
         rt.retrieve(sets, k=4)
     with pytest.raises(ValueError, match="collection is empty"):
         cl.shape_features([])
+
+
+def test_generated_airliners_and_fighters_cluster_into_their_sub_types():
+    sets, subtypes = [], []
+    for i in range(18):  # sub-types cycle airliner, fighter, light; keep the first two
+        if i % 3 == 2:
+            continue
+        _, _, part_names, names, cub, subtype = generated_part_boxes("airplane", i, num_points=2000)
+        cub.index = label_rank_index(cub, names, part_names)
+        sets.append(cub)
+        subtypes.append(subtype)
+    assert set(subtypes) == {"airliner", "fighter"}
+    res = cl.cluster_shapes(sets, k=2, subtypes=subtypes)
+    assert res.purity == 1.0 and res.adjusted_rand == pytest.approx(1.0)
+    assert rt.retrieve(sets, k=3, subtypes=subtypes).precision > 0.85
+
+
+def test_canonical_parameters_describe_the_same_cuboid():
+    from scipy.spatial.transform import Rotation
+
+    from fine2coarse import geometry
+
+    q = Rotation.random(6, random_state=0).as_quat()[:, [3, 0, 1, 2]]
+    cub = CuboidSet(q, np.zeros((6, 3)), np.random.default_rng(0).uniform(0.1, 1, (6, 3)), np.ones(6), range(6))
+    q2, h2 = cl.canonical_parameters(cub)
+    same = CuboidSet(q2, cub.translation, h2, cub.existence, cub.index)
+    c1 = geometry.corners(*cub.tensors()).sort(2).values
+    c2 = geometry.corners(*same.tensors()).sort(2).values
+    assert np.allclose(c1.numpy(), c2.numpy(), atol=1e-12)
+    R2 = geometry.quaternion_to_matrix(torch.as_tensor(q2)).numpy()
+    assert (np.trace(R2, axis1=1, axis2=2) >= 1 - 1e-9).all()  # closest to identity: angle <= 90 degrees
+    # A box turned by 90 degrees about y with x/z extents swapped is the same box: one feature.
+    turned = CuboidSet([[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]], [[0, 0, 0]], [[0.3, 0.1, 0.2]], [1], [0])
+    plain = CuboidSet([[1, 0, 0, 0]], [[0, 0, 0]], [[0.2, 0.1, 0.3]], [1], [0])
+    assert np.allclose(cl.shape_feature(turned, [0]), cl.shape_feature(plain, [0]))

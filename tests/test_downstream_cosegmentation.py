@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from downstream_helpers import CHAIR_PARTS, box_shape, four_legged_chair
+from downstream_helpers import CHAIR_PARTS, box_shape, four_legged_chair, generated_part_boxes, label_rank_index
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import cosegmentation as cs
 
@@ -116,3 +116,24 @@ def test_bad_inputs_give_clear_errors():
     with pytest.raises(ValueError, match=r"part name\(s\) \['wheel'\]"):
         cs.LabelledShape(train[0].points, train[0].labels, ["wheel", "seat", "leg", "arm"], train[0].cuboids,
                          "x").labels_in(CHAIR_PARTS)
+
+
+# --- procedural chairs, one box fitted to every part piece (no network involved) ---------------------
+def _generated(indices, shuffle_seed=None):
+    rng = np.random.default_rng(shuffle_seed)
+    shapes = []
+    for i in indices:
+        pts, labels, part_names, names, cub, _ = generated_part_boxes("chair", i, num_points=3000)
+        cub.index = label_rank_index(cub, names, part_names)
+        if shuffle_seed is not None:
+            cub.index = rng.permutation(cub.index)
+        cub.ancestors = [1 << int(i) for i in cub.index]
+        shapes.append(cs.LabelledShape(pts, labels, part_names, cub, cub.source))
+    return shapes
+
+
+def test_generated_chairs_with_part_boxes_cosegment_well_and_shuffled_do_not():
+    scores, _ = cs.cosegment(_generated(range(0, 9)), _generated(range(9, 13)))
+    assert scores["mIoU"] > 0.85 and scores["mAcc"] > 0.85
+    shuffled, _ = cs.cosegment(_generated(range(0, 9), 1), _generated(range(9, 13), 2))
+    assert shuffled["mIoU"] < scores["mIoU"] - 0.3

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from downstream_helpers import box_shape, four_legged_chair, swept_wing_plane
+from downstream_helpers import box_shape, four_legged_chair, generated_part_boxes, swept_wing_plane
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import symmetry as sym
 
@@ -41,7 +41,7 @@ def test_icp_registers_a_mirror_image_that_no_rotation_reaches():
 
 def test_four_legs_form_one_group_and_seat_and_back_are_alone():
     rng = np.random.default_rng(0)
-    pts, _, cuboids = box_shape(four_legged_chair(rng), n=4096, seed=0, source="chair")
+    pts, _, cuboids = box_shape(four_legged_chair(rng), n=16384, seed=0, source="chair")
     res = sym.detect_symmetries(pts, cuboids, theta_sym=5e-4, eps_size=0.01)
     legs = [2, 3, 4, 5]
     assert sorted(res.groups[0]) == legs
@@ -54,7 +54,7 @@ def test_four_legs_form_one_group_and_seat_and_back_are_alone():
 
 def test_swept_wings_mirror_each_other():
     rng = np.random.default_rng(1)
-    pts, _, cuboids = box_shape(swept_wing_plane(rng), n=4096, seed=1, source="plane")
+    pts, _, cuboids = box_shape(swept_wing_plane(rng), n=16384, seed=1, source="plane")
     res = sym.detect_symmetries(pts, cuboids, theta_sym=5e-4, eps_size=0.01)
     groups = [sorted(g) for g in res.groups]
     assert [1, 2] in groups  # wings
@@ -67,7 +67,7 @@ def test_swept_wings_mirror_each_other():
 
 def test_threshold_decides():
     rng = np.random.default_rng(0)
-    pts, _, cuboids = box_shape(four_legged_chair(rng), n=4096, seed=0)
+    pts, _, cuboids = box_shape(four_legged_chair(rng), n=16384, seed=0)
     strict = sym.detect_symmetries(pts, cuboids, theta_sym=1e-7, eps_size=0.01)
     assert all(len(g) == 1 for g in strict.groups)  # sampling noise alone exceeds 1e-7
     loose = sym.detect_symmetries(pts, cuboids, theta_sym=1.0, eps_size=0.01)
@@ -101,7 +101,7 @@ def test_bad_inputs_give_clear_errors():
 
 def test_small_parts_are_not_registered():
     rng = np.random.default_rng(0)
-    pts, _, cuboids = box_shape(four_legged_chair(rng), n=4096, seed=0)
+    pts, _, cuboids = box_shape(four_legged_chair(rng), n=16384, seed=0)
     far = CuboidSet([[1, 0, 0, 0]], [[5, 5, 5]], [[0.1, 0.1, 0.1]], [1.0], [99])
     both = CuboidSet(
         np.r_[cuboids.rotation, far.rotation], np.r_[cuboids.translation, far.translation],
@@ -109,3 +109,27 @@ def test_small_parts_are_not_registered():
     )
     res = sym.detect_symmetries(pts, both, 5e-4, 0.01)
     assert np.isinf(res.chamfer[6, :6]).all() and [6] in res.groups
+
+
+# --- procedural shapes, one box fitted to every part piece (no network involved) ---------------------
+def _groups_by_name(res, names):
+    return sorted(sorted(names[m] for m in g) for g in res.groups)
+
+
+def test_generated_chair_legs_form_one_group_and_the_seat_is_alone():
+    pts, _, _, names, cub, subtype = generated_part_boxes("chair", 0)
+    assert subtype == "four_legs" and names.count("leg") == 4 and names.count("arm") == 2
+    res = sym.detect_symmetries(pts, cub, theta_sym=5e-4, eps_size=0.01)
+    assert _groups_by_name(res, names) == [["arm", "arm"], ["back"], ["leg"] * 4, ["seat"]]
+    seat = names.index("seat")
+    assert [seat] in res.groups and np.sort(res.chamfer[seat])[1] > 5e-4
+
+
+def test_generated_airliner_wings_mirror_each_other():
+    pts, _, _, names, cub, subtype = generated_part_boxes("airplane", 3)
+    assert subtype == "airliner"
+    res = sym.detect_symmetries(pts, cub, theta_sym=5e-4, eps_size=0.01)
+    wings = sorted(m for m, n in enumerate(names) if n == "wing")
+    assert len(wings) == 2 and wings in [sorted(g) for g in res.groups]
+    assert [names.index("body")] in res.groups
+    assert cub.translation[wings[0], 0] * cub.translation[wings[1], 0] < 0  # one on each side

@@ -14,8 +14,11 @@ DECISIONS
 - Use the *unmerged* predictions (every active latent with its soft gamma): only there is gamma a
   probability and every slot a single latent. A set with two cuboids of one index (a merged set whose
   indices repeat) is rejected with a clear error.
-- q and -q are the same rotation; the feature uses the representative with w >= 0 so that equal
-  rotations give equal vectors.
+- A cuboid's parameters are not unique: q and -q are the same rotation, and the 24 rotations of a box
+  onto itself permute its axes (and half sizes) without changing the cuboid. `canonical_parameters`
+  picks, per cuboid, the representation whose rotation is closest to the identity (largest trace) with
+  w >= 0, so that equal cuboids give equal vectors (references.md section 9 warns about exactly this).
+  `canonical=False` uses the parameters as predicted (only the w >= 0 sign is fixed).
 - The figure caption of the paper writes [r, t, s, gamma]; `append_existence=True` appends gamma_m to
   each slot for that reading. The default follows the text (no extra gamma).
 
@@ -38,6 +41,43 @@ from fine2coarse.cuboids import CuboidSet
 SLOT_WIDTH = 10  # r (4) + t (3) + s (3)
 
 
+def _box_symmetries() -> np.ndarray:
+    """The 24 signed permutation matrices with det +1: the rotations that map a box onto itself."""
+    import itertools
+
+    mats = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            P = np.zeros((3, 3))
+            P[list(perm), range(3)] = signs
+            if np.linalg.det(P) > 0:
+                mats.append(P)
+    return np.array(mats)
+
+
+BOX_SYMMETRIES = _box_symmetries()  # (24, 3, 3)
+
+
+def canonical_parameters(cuboids: CuboidSet) -> tuple[np.ndarray, np.ndarray]:
+    """Per cuboid the equivalent (rotation, half_size) whose rotation matrix is closest to the identity.
+
+    R' = R P for the box symmetry P maximising trace(R P); the local axis k of R' is axis perm(k) of R,
+    so half_size'_k = half_size_perm(k). -> rotation (M, 4) with w >= 0, half_size (M, 3).
+    """
+    import torch
+
+    from fine2coarse import geometry
+
+    R = geometry.quaternion_to_matrix(torch.as_tensor(cuboids.rotation, dtype=torch.float64)).numpy()  # (M, 3, 3)
+    cand = np.einsum("mij,pjk->mpik", R, BOX_SYMMETRIES)  # (M, 24, 3, 3)
+    best = np.trace(cand, axis1=2, axis2=3).argmax(1)  # (M,)
+    P = BOX_SYMMETRIES[best]  # (M, 3, 3)
+    R_new = cand[np.arange(len(R)), best]
+    half = np.einsum("mjk,mj->mk", np.abs(P), cuboids.half_size)  # column k of P picks the old axis
+    q = geometry.matrix_to_quaternion(torch.as_tensor(R_new)).numpy()
+    return q, half
+
+
 def collection_slots(cuboid_sets: Sequence[CuboidSet]) -> np.ndarray:
     """The sorted global indices present in a collection (the G feature slots)."""
     if not cuboid_sets:
@@ -45,7 +85,9 @@ def collection_slots(cuboid_sets: Sequence[CuboidSet]) -> np.ndarray:
     return np.unique(np.concatenate([np.asarray(cs.index, dtype=np.int64) for cs in cuboid_sets]))
 
 
-def shape_feature(cuboids: CuboidSet, slots: np.ndarray, append_existence: bool = False) -> np.ndarray:
+def shape_feature(
+    cuboids: CuboidSet, slots: np.ndarray, append_existence: bool = False, canonical: bool = True
+) -> np.ndarray:
     """f(shape) for one cuboid set: gamma_m [r_m, t_m, s_m] per slot. -> (10 G,) or (11 G,)."""
     name = cuboids.source or "shape"
     if len(cuboids) == 0:
@@ -65,9 +107,13 @@ def shape_feature(cuboids: CuboidSet, slots: np.ndarray, append_existence: bool 
         raise ValueError(f"cuboid features: {name!r} has global index {unknown[0]}, which is not among the slots")
     width = SLOT_WIDTH + int(append_existence)
     out = np.zeros((len(slots), width))
-    q = np.where(cuboids.rotation[:, :1] < 0, -cuboids.rotation, cuboids.rotation)  # w >= 0
+    if canonical:
+        q, half = canonical_parameters(cuboids)
+    else:
+        q = np.where(cuboids.rotation[:, :1] < 0, -cuboids.rotation, cuboids.rotation)  # w >= 0
+        half = cuboids.half_size
     gamma = cuboids.existence[:, None]
-    params = np.concatenate([q, cuboids.translation, cuboids.half_size], 1) * gamma  # (M, 10)
+    params = np.concatenate([q, cuboids.translation, half], 1) * gamma  # (M, 10)
     if append_existence:
         params = np.concatenate([params, gamma], 1)
     out[[pos[int(i)] for i in index]] = params
@@ -75,11 +121,12 @@ def shape_feature(cuboids: CuboidSet, slots: np.ndarray, append_existence: bool 
 
 
 def shape_features(
-    cuboid_sets: Sequence[CuboidSet], slots: np.ndarray | None = None, append_existence: bool = False
+    cuboid_sets: Sequence[CuboidSet], slots: np.ndarray | None = None, append_existence: bool = False,
+    canonical: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Features of a collection. -> (features (S, 10 G), slots (G,))."""
     slots = collection_slots(cuboid_sets) if slots is None else np.asarray(slots, dtype=np.int64)
-    return np.stack([shape_feature(cs, slots, append_existence) for cs in cuboid_sets]), slots
+    return np.stack([shape_feature(cs, slots, append_existence, canonical) for cs in cuboid_sets]), slots
 
 
 def kmeans(features: np.ndarray, k: int = 5, seed: int = 0) -> np.ndarray:
@@ -146,9 +193,10 @@ def cluster_shapes(
     seed: int = 0,
     slots: np.ndarray | None = None,
     append_existence: bool = False,
+    canonical: bool = True,
 ) -> Clustering:
     """Features, k-means, and (where `subtypes` are known) purity, adjusted Rand index and NMI."""
-    features, slots = shape_features(cuboid_sets, slots, append_existence)
+    features, slots = shape_features(cuboid_sets, slots, append_existence, canonical)
     clusters = kmeans(features, k, seed)
     subtypes = [str(t) for t in subtypes] if subtypes is not None else [""] * len(cuboid_sets)
     if len(subtypes) != len(cuboid_sets):

@@ -16,11 +16,19 @@ Delta_ij is the *squared* Chamfer distance summed over both directions::
 
     Delta(X, Y) = mean_{x in X} min_{y in Y} |x - y|^2  +  mean_{y in Y} min_{x in X} |x - y|^2
 
-on shapes normalised to unit bounding-box diagonal (the frame of every prepared dataset and of
-ShapeNetCore v2's `model_normalized.obj`, which the paper used). DECISION: this is the default of
-PyTorch3D's `chamfer_distance`, which the first author's own ICP symmetry code scores with
-(references.md section 7); the paper's theta_sym = 5e-4 (1e-3 for tables) is read on this scale. It
-corresponds to a root-mean-square gap of about sqrt(5e-4 / 2) = 0.016, i.e. 1.6 % of the diagonal.
+the default of PyTorch3D's `chamfer_distance`, which the first author's own ICP symmetry code scores with
+(references.md section 7). The paper gives theta_sym = 5e-4 (1e-3 for tables) but not the frame.
+DECISION: Delta is measured on the shape scaled to bounding-box diagonal `frame_scale` = 2
+(`config.symmetry_frame_scale`): our unit-diagonal frame times 2, about the [-1, 1] frame of 3DILG whose
+pipeline the paper's encoder follows. Evidence, on the procedural collections with one box per part
+(`part_boxes`) and 8192 surface points, Delta in the unit-diagonal frame: congruent parts (legs, wings,
+engines, arms) 0.3e-4 .. 1.4e-4; distinct parts (seat vs. back, tail fin vs. engine) 2.5e-4 and more. Read on
+diagonal 2 (4x these values), theta_sym = 5e-4 falls between the two; read on unit diagonal it would call
+a chair's seat and its back symmetric.
+
+Delta has a sampling floor: two independent uniform samplings of one part of area A with n points each
+are about 2 A / (pi n) apart (twice the mean squared nearest-neighbour distance of a planar Poisson sample).
+Dense X_S keeps the floor below theta_sym: `fine2coarse symmetry` samples 16384 points on a mesh.
 
 ICP with reflections
 --------------------
@@ -207,9 +215,10 @@ class SymmetryResult:
 
     cuboids: the kept cuboids C_m (M). part_points: X_m per cuboid (after subsampling).
     chamfer (M, M): Delta after registering X_i onto X_j for i < j, mirrored; inf where a part had too
-    few points to register; 0 on the diagonal. symmetric (M, M) bool: M^sym. groups: the connected
-    components of M^sym as lists of cuboid positions, every cuboid in exactly one group (a part
-    symmetric to nothing is a group of one); largest first. theta_sym: the threshold used.
+    few points to register; 0 on the diagonal; on the scale of `frame_scale`. symmetric (M, M) bool:
+    M^sym. groups: the connected components of M^sym as lists of cuboid positions, every cuboid in exactly
+    one group (a part symmetric to nothing is a group of one); largest first. theta_sym: the threshold
+    used. registrations[(i, j)]: the map of X_i onto X_j (in the cuboids' frame).
     """
 
     cuboids: CuboidSet
@@ -218,6 +227,7 @@ class SymmetryResult:
     symmetric: np.ndarray
     groups: list
     theta_sym: float
+    frame_scale: float = 2.0
     registrations: dict = field(default_factory=dict)
 
     def group_of(self) -> np.ndarray:
@@ -238,6 +248,8 @@ class SymmetryResult:
             **self.cuboids.to_dict(),
             "groups": [[int(i) for i in g] for g in self.groups],
             "theta_sym": self.theta_sym,
+            "chamfer": "squared, summed over both directions, on shapes of bounding-box diagonal "
+                       f"{self.frame_scale:g}",
             "symmetric_pairs": pairs,
         }
 
@@ -257,18 +269,17 @@ def detect_symmetries(
     cuboids: CuboidSet,
     theta_sym: float,
     eps_size: float,
-    max_points: int = 2048,
+    frame_scale: float = 2.0,
+    max_points: int = 4096,
     min_points: int = 16,
     seed: int = 0,
     progress: bool = False,
 ) -> SymmetryResult:
-    """Partial symmetry groups of one shape. points (N, 3): its surface points X_S, in the frame of the
-    cuboids (normalised to unit bounding-box diagonal, see the module docstring for the scale of theta_sym).
+    """Partial symmetry groups of one shape.
 
-    Delta has a sampling floor: two independent uniform samplings of the same part of area A_m with
-    n_m points each are about 2 A_m / (pi n_m) apart (twice the mean squared nearest-neighbour distance of
-    a planar Poisson sample). Pass dense X_S (the prepared datasets store >= 4096 points; 8192 for large
-    parts such as table tops) so that the floor stays well below theta_sym.
+    points (N, 3): its surface points X_S, in the frame of the cuboids, normalised to unit bounding-box
+    diagonal. Delta is measured after scaling both by `frame_scale` (the diagonal theta_sym is read on;
+    module docstring), so `chamfer` and theta_sym are on that scale. Pass dense X_S (module docstring).
 
     DECISION: each X_m is subsampled to at most `max_points` (fixed seed) to bound the cost; ICP starts
     on at most 256 points and refines on all of them (`register`). A part with fewer than `min_points`
@@ -279,6 +290,8 @@ def detect_symmetries(
         raise ValueError(f"detect_symmetries: the cuboid set of {cuboids.source or 'this shape'!r} is empty")
     if theta_sym <= 0:
         raise ValueError(f"detect_symmetries: theta_sym must be > 0, got {theta_sym}")
+    if frame_scale <= 0:
+        raise ValueError(f"detect_symmetries: frame_scale must be > 0, got {frame_scale}")
     rng = np.random.default_rng(seed)
     parts = []
     for X in part_point_sets(points, cuboids, eps_size):
@@ -297,9 +310,12 @@ def detect_symmetries(
 
         iterator = tqdm(pairs, desc=f"ICP {cuboids.source or 'shape'}", leave=False)
     for i, j in iterator:
-        reg = register(parts[i], parts[j], default_inits(frames[i], frames[j]), stop_below=theta_sym / 4)
+        reg = register(frame_scale * parts[i], frame_scale * parts[j], default_inits(frames[i], frames[j]),
+                       stop_below=theta_sym / 4)
         chamfer[i, j] = chamfer[j, i] = reg.chamfer
+        reg.b = reg.b / frame_scale  # the map in the cuboids' frame: x -> A x + b
         registrations[(i, j)] = reg
     symmetric = chamfer < theta_sym
     np.fill_diagonal(symmetric, False)
-    return SymmetryResult(cuboids, parts, chamfer, symmetric, symmetry_groups(symmetric), float(theta_sym), registrations)
+    return SymmetryResult(cuboids, parts, chamfer, symmetric, symmetry_groups(symmetric), float(theta_sym),
+                          float(frame_scale), registrations)
