@@ -69,6 +69,41 @@ class Predictor:
         return f"{self.path.resolve()}:{st.st_size}:{int(st.st_mtime)}"
 
 
+def find_checkpoints(folder: str | Path) -> list[dict]:
+    """Every readable checkpoint under `folder` (*.pt, searched recursively), as dicts with `path`,
+    `category` (None: several) and `schedule` (the target function it was trained with), sorted by path."""
+    from fine2coarse.inference import read_checkpoint
+
+    out = []
+    for path in sorted(Path(folder).rglob("*.pt")):
+        try:
+            ckpt = read_checkpoint(path)
+        except (ValueError, FileNotFoundError):
+            continue
+        out.append({"path": path, "category": (ckpt.get("meta") or {}).get("category") or None,
+                    "schedule": ckpt["config"].get("schedule")})
+    return out
+
+
+def expand_checkpoints(paths: list) -> tuple[list[Path], list[Path]]:
+    """Checkpoint arguments -> (fine-to-coarse checkpoints, schedule=constant ones found in folders).
+
+    A file is taken as given; a folder contributes all its checkpoints, the constant-schedule ones
+    as fixed_count candidates."""
+    f2c, fixed = [], []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = find_checkpoints(p)
+            if not found:
+                raise FileNotFoundError(f"{p}: no fine2coarse checkpoints (*.pt) in this folder")
+            f2c += [c["path"] for c in found if c["schedule"] != "constant"]
+            fixed += [c["path"] for c in found if c["schedule"] == "constant"]
+        else:
+            f2c.append(p)
+    return f2c, fixed
+
+
 def find_fixed_count(predictor: Predictor) -> Path | None:
     """A checkpoint trained with schedule=constant on the same category beside `predictor`'s, if any:
     a *.pt file in the same folder, or RUN/checkpoint.pt of a sibling run folder."""
@@ -220,7 +255,7 @@ def evaluate(
 ) -> tuple[dict, list[dict]]:
     """Score every shape of `split` with every method. -> (table, per-shape rows).
 
-    checkpoints: fine-to-coarse checkpoints (one per category, or one for several); fixed_count: checkpoints
+    checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them; fixed_count: checkpoints
     trained with schedule=constant (matched by category; None: look beside each checkpoint when
     with_baselines). rows_path: the per-shape JSON-lines file (resumed when its signature matches).
     """
@@ -228,9 +263,12 @@ def evaluate(
 
     from fine2coarse.inference import fit_point_count
 
+    checkpoints, fixed_in_folders = expand_checkpoints(checkpoints)
     predictors = [Predictor(p, device) for p in checkpoints]
     if not predictors:
         raise ValueError("evaluate: give at least one checkpoint")
+    if fixed_count is None and fixed_in_folders:
+        fixed_count = fixed_in_folders
     from fine2coarse.data.dataset import PreparedDataset
 
     if fixed_count is None and with_baselines:

@@ -60,6 +60,16 @@ class MergeTrace:
     steps: list = field(default_factory=list)
     stop_below: float = 1.0
 
+    def groups(self, threshold: float) -> np.ndarray:
+        """For each initial cuboid, the position in `at(threshold)` of the cuboid it ended in. -> (K,) int."""
+        merged = self.at(threshold)
+        out = np.full(len(self.initial), -1, dtype=np.int64)
+        for k, mask in enumerate(merged.ancestors):
+            for i, a in enumerate(self.initial.ancestors):
+                if a & mask:
+                    out[i] = k
+        return out
+
     def at(self, threshold: float) -> CuboidSet:
         """Ĉ for θ_merge = threshold: the prefix of merges whose ratio exceeds it."""
         if threshold < self.stop_below - 1e-12:

@@ -167,6 +167,11 @@ def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
     out2 = root / "again.json"
     assert main(args[:-4] + ["--out", str(out2), "--baselines", "--no-progress"]) == 0
     assert json.loads(out2.read_text()) == table
+    # a folder of checkpoints: the half-cos one is f2c, the constant-schedule one fixed_count
+    out3 = root / "folder.json"
+    assert main(["evaluate", "--checkpoint", str(root), "--data", str(data), "--out", str(out3), "--baselines",
+                 "--no-progress"]) == 0
+    assert json.loads(out3.read_text()) == table
 
 
 @pytest.mark.slow

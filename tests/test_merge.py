@@ -206,3 +206,10 @@ def test_pair_ratio_of_identical_boxes_is_two():
     s = torch.tensor([[0.1, 0.2, 0.3]] * 2, dtype=torch.float64)
     ratio, *_ = pair_ratios(r, t, s, torch.tensor([[0, 1]]), 0.0)
     assert float(ratio) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_groups_name_the_merged_cuboid_of_every_predicted_one():
+    cs = boxes([[-0.2, 0, 0], [0, 0, 0], [0.2, 0, 0], [0, 0.4, 0]], [[0.1, 0.05, 0.05]] * 3 + [[0.02] * 3])
+    trace = merge_trace(cs, 1.0, 0.01)
+    assert trace.groups(1.0).tolist() == [0, 0, 0, 1]
+    assert trace.groups(5.0).tolist() == [0, 1, 2, 3]

@@ -11,7 +11,8 @@ from pathlib import Path
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", required=True, nargs="+", metavar="CKPT",
-                   help="fine-to-coarse checkpoint(s); one per category, or one trained on several")
+                   help="fine-to-coarse checkpoint(s): one per category, one trained on several, or a folder of them "
+                        "(whose schedule=constant checkpoints become the fixed_count baseline)")
     p.add_argument("--data", required=True, metavar="DATASET", help="a prepared dataset (fine2coarse prepare)")
     p.add_argument("--split", default="test", choices=("train", "test"), help="which split to score (default: test)")
     p.add_argument("--out", default="metrics.json", help="the table as JSON (default: metrics.json)")
