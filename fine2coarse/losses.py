@@ -12,10 +12,10 @@ unsquared, as the paper writes them.
             L_abs  = sum_m BCE(logit_m, t_m),  t_m = 1 for the Gamma(phi) cuboids of largest gamma
             L      = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs
 
-Every term is averaged over the batch. Memory: the nearest neighbours are found in chunks of the (B, n, M*J)
-distance matrix without autograd, then the distances to the chosen neighbours are recomputed with autograd
+Every term is averaged over the batch. Memory: the nearest neighbours are found in chunks of the (B, M*J, N)
+and (B, N, M*J) squared-distance matrices without autograd, then the distances to the chosen neighbours are recomputed with autograd
 (the same value and the same gradient as differentiating through the min, since the min's gradient flows
-only to its argmin). Nothing of size B*M*J*N*3 is ever built; the largest tensor is one chunk (B, n, M*J).
+only to its argmin). Nothing of size B*M*J*N*3 is ever built; the largest temporary is one chunk (CHUNK_ELEMENTS).
 """
 
 from __future__ import annotations
@@ -28,8 +28,9 @@ from torch import Tensor
 
 from fine2coarse import geometry
 
-# Elements of one chunk of the (B, n, M*J) squared-distance matrix (64 MiB in float32).
-CHUNK_ELEMENTS = 1 << 24
+# Elements of one chunk of a squared-distance matrix. DECISION: 1 MiB of float32; measured on 2 cores, chunks of
+# 64 MiB ran twice as slow (every fresh large buffer is page-faulted in), and below 64 KiB the loop overhead shows.
+CHUNK_ELEMENTS = 1 << 18
 
 
 def _norm(v: Tensor) -> Tensor:
@@ -38,48 +39,59 @@ def _norm(v: Tensor) -> Tensor:
     return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), torch.zeros_like(sq))
 
 
+def _augmented(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+    """[a, 1, |a|^2] and [-2b, |b|^2, 1]: their product is the squared distance |a - b|^2 in one matmul.
+
+    a (B, R, 3), b (B, C, 3) -> (B, R, 5), (B, C, 5).
+    """
+    one_a, one_b = a.new_ones(*a.shape[:-1], 1), b.new_ones(*b.shape[:-1], 1)
+    return (torch.cat([a, one_a, (a * a).sum(-1, keepdim=True)], -1),
+            torch.cat([-2 * b, (b * b).sum(-1, keepdim=True), one_b], -1))
+
+
 @torch.no_grad()
-def nearest_indices(prim_points: Tensor, points: Tensor, chunk_elements: int = CHUNK_ELEMENTS):
-    """Nearest-neighbour indices between cuboid samples and target points, in chunks over N.
+def nearest_indices(prim_points: Tensor, points: Tensor, x_to_p: bool = True,
+                    chunk_elements: int = CHUNK_ELEMENTS):
+    """Nearest-neighbour indices between cuboid samples and target points, in chunks.
 
     prim_points (B, M, J, 3), points (B, N, 3) ->
       nearest_x (B, M*J): index in N of the target point closest to each sample p_j^m        (Eq. 2)
       nearest_j (B, N, M): index in J of the sample of cuboid m closest to each point x_i     (Eq. 4)
+                           (None when x_to_p is False: the analytic distance replaces Eq. 4)
+    Each chunk is one (B, rows, cols) squared-distance matrix from a single batched matmul, reduced
+    along its contiguous last axis.
     """
     B, M, J, _ = prim_points.shape
     N = points.shape[1]
     p = prim_points.reshape(B, M * J, 3)
-    p_sq = (p * p).sum(-1)  # (B, MJ)
-    x_sq = (points * points).sum(-1)  # (B, N)
+    pa, xb = _augmented(p, points)  # rows: samples, cols: points
+    c = max(1, min(M * J, chunk_elements // max(1, B * N)))
+    nearest_x = torch.cat([torch.bmm(pa[:, s:s + c], xb.transpose(1, 2)).argmin(-1) for s in range(0, M * J, c)], 1)
+    if not x_to_p:
+        return nearest_x, None
+    xa, pb = _augmented(points, p)  # rows: points, cols: samples
     n = max(1, min(N, chunk_elements // max(1, B * M * J)))
-    best_d = torch.full((B, M * J), float("inf"), dtype=p.dtype, device=p.device)
-    best_x = torch.zeros(B, M * J, dtype=torch.long, device=p.device)
-    nearest_j = torch.empty(B, N, M, dtype=torch.long, device=p.device)
-    for s in range(0, N, n):
-        x = points[:, s:s + n]
-        # ||x||^2 + ||p||^2 - 2 x.p as one batched matrix product (B, n, MJ)
-        d = torch.baddbmm(x_sq[:, s:s + n, None] + p_sq[:, None, :], x, p.transpose(1, 2), alpha=-2.0)
-        nearest_j[:, s:s + n] = d.view(B, -1, M, J).argmin(-1)
-        dmin, arg = d.min(1)  # over this chunk's points
-        better = dmin < best_d
-        best_d = torch.where(better, dmin, best_d)
-        best_x = torch.where(better, arg + s, best_x)
-    return best_x, nearest_j
+    nearest_j = torch.cat([torch.bmm(xa[:, s:s + n], pb.transpose(1, 2)).view(B, -1, M, J).min(-1).indices
+                           for s in range(0, N, n)], 1)
+    return nearest_x, nearest_j
 
 
-def sample_distances(prim_points: Tensor, points: Tensor, chunk_elements: int = CHUNK_ELEMENTS):
+def sample_distances(prim_points: Tensor, points: Tensor, x_to_p: bool = True,
+                     chunk_elements: int = CHUNK_ELEMENTS):
     """Both nearest distances, differentiable in prim_points (and points).
 
     prim_points (B, M, J, 3), points (B, N, 3) ->
       delta_p (B, M, J): Delta_j^m = min_x ||x - p_j^m||      (Eq. 2)
-      delta_x (B, N, M): Delta_i^m = min_j ||x_i - p_j^m||    (Eq. 4)
+      delta_x (B, N, M): Delta_i^m = min_j ||x_i - p_j^m||    (Eq. 4; None when x_to_p is False)
     """
     B, M, J, _ = prim_points.shape
     N = points.shape[1]
-    nearest_x, nearest_j = nearest_indices(prim_points, points, chunk_elements)
+    nearest_x, nearest_j = nearest_indices(prim_points, points, x_to_p, chunk_elements)
     p = prim_points.reshape(B, M * J, 3)
     x_nn = torch.gather(points, 1, nearest_x[..., None].expand(-1, -1, 3))  # (B, MJ, 3)
     delta_p = _norm(p - x_nn).view(B, M, J)
+    if nearest_j is None:
+        return delta_p, None
     flat = (nearest_j + torch.arange(M, device=p.device) * J).view(B, N * M)  # index into MJ
     p_nn = torch.gather(p, 1, flat[..., None].expand(-1, -1, 3)).view(B, N, M, 3)
     delta_x = _norm(points[:, :, None, :] - p_nn)
@@ -162,12 +174,12 @@ def reconstruction_term(kind: str, rotation: Tensor, translation: Tensor, half_s
         size = geometry.volume(half_size)
     else:
         raise ValueError(f"reconstruction term {kind!r}: expected 'surf' or 'vol'")
-    delta_p, delta_x = sample_distances(prim, target)
+    if x_to_p not in ("sampled", "analytic"):
+        raise ValueError(f"x_to_p_distance {x_to_p!r}: expected 'sampled' or 'analytic'")
+    delta_p, delta_x = sample_distances(prim, target, x_to_p=(x_to_p == "sampled"))
     if x_to_p == "analytic":
         # The exact distance to the cuboid's surface (L_surf) or to the solid cuboid (L_vol: P_V fills it).
         delta_x = geometry.point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
-    elif x_to_p != "sampled":
-        raise ValueError(f"x_to_p_distance {x_to_p!r}: expected 'sampled' or 'analytic'")
     p_to_x = primitives_to_points(prim, target, gamma, size_weights(size, size_mode), delta_p=delta_p)
     x_to_pp = points_to_primitives(delta_x, gamma)
     return {"p_to_x": p_to_x, "x_to_p": x_to_pp, "total": alpha * p_to_x + beta * x_to_pp}
