@@ -1,7 +1,7 @@
 """Pictures for the downstream tasks (PyVista; imported inside the functions).
 
-Every function returns a `pyvista.Plotter` (off screen where PYVISTA_OFF_SCREEN says so); call `.show()`
-in a notebook or `.screenshot(path)` to write a PNG.
+Every function returns a `pyvista.Plotter` (off screen where PYVISTA_OFF_SCREEN says so, or as
+`off_screen` asks); call `.show()` in a notebook or `fine2coarse.viz.save_png(plotter, path)` to write a PNG.
 
 - `cluster_grid`: one column per cluster, a few of its shapes' cuboids below each other (the paper's
   clustering figure).
@@ -32,18 +32,26 @@ def palette(i: int) -> np.ndarray:
     return PALETTE[int(i) % len(PALETTE)]
 
 
-def _plotter(shape, window_size):
+def _plotter(shape, window_size, off_screen=None):
     import pyvista as pv
 
-    return pv.Plotter(shape=shape, window_size=window_size, border=False)
+    off = pv.OFF_SCREEN if off_screen is None else off_screen
+    return pv.Plotter(shape=shape, window_size=list(window_size), border=False, off_screen=off)
 
 
 def _add_cuboids(pl, cuboids: CuboidSet, color=None, opacity: float = 1.0):
+    """Cuboid faces (coloured by global index, or one colour) and their 12 edges in black."""
+    if len(cuboids) == 0:
+        return
     poly = cuboids.to_pyvista()
     if color is None:
-        pl.add_mesh(poly, scalars="rgba", rgba=True, show_edges=True, opacity=opacity)
+        pl.add_mesh(poly, scalars="rgba", rgba=True, opacity=opacity)
     else:
-        pl.add_mesh(poly, color=color, show_edges=True, opacity=opacity)
+        pl.add_mesh(poly, color=color, opacity=opacity)
+    edges = poly.extract_feature_edges(boundary_edges=False, non_manifold_edges=False, feature_angle=45,
+                                       manifold_edges=False)
+    if edges.n_points:
+        pl.add_mesh(edges, color="black", line_width=1)
 
 
 def _camera(pl, up: str = "y"):
@@ -57,7 +65,7 @@ def _camera(pl, up: str = "y"):
 
 def cluster_grid(
     cuboid_sets: Sequence[CuboidSet], clusters: Sequence[int], per_cluster: int = 4, cell: int = 180,
-    titles: Sequence[str] | None = None, up: str = "y",
+    titles: Sequence[str] | None = None, up: str = "y", off_screen: bool | None = None,
 ):
     """A grid: column c shows up to `per_cluster` shapes of cluster c, coloured by global cuboid index."""
     clusters = np.asarray(clusters)
@@ -65,7 +73,7 @@ def cluster_grid(
     if not ids:
         raise ValueError("cluster_grid: no shapes to show")
     rows = per_cluster
-    pl = _plotter((rows, len(ids)), (cell * len(ids), cell * rows))
+    pl = _plotter((rows, len(ids)), (cell * len(ids), cell * rows), off_screen)
     for col, c in enumerate(ids):
         members = np.flatnonzero(clusters == c)[:per_cluster]
         for row in range(rows):
@@ -81,12 +89,12 @@ def cluster_grid(
 
 def retrieval_rows(
     cuboid_sets: Sequence[CuboidSet], queries: Sequence[int], neighbours: np.ndarray, cell: int = 160,
-    labels: Sequence[str] | None = None, up: str = "y",
+    labels: Sequence[str] | None = None, up: str = "y", off_screen: bool | None = None,
 ):
     """Per query one row: the query (first column), then its neighbours in order of distance."""
     neighbours = np.asarray(neighbours)
     k = neighbours.shape[1]
-    pl = _plotter((len(queries), k + 1), (cell * (k + 1), cell * len(queries)))
+    pl = _plotter((len(queries), k + 1), (cell * (k + 1), cell * len(queries)), off_screen)
     for r, (q, row) in enumerate(zip(queries, neighbours)):
         for c, idx in enumerate([q, *row]):
             pl.subplot(r, c)
@@ -99,14 +107,14 @@ def retrieval_rows(
     return pl
 
 
-def symmetry_view(result, points: bool = True, window_size=(480, 480), up: str = "y"):
+def symmetry_view(result, points: bool = True, window_size=(480, 480), up: str = "y", off_screen: bool | None = None):
     """A shape's kept cuboids (translucent) and their points X_m, coloured by symmetry group (groups of one grey).
 
     result: a `symmetry.SymmetryResult`.
     """
     import pyvista as pv
 
-    pl = _plotter((1, 1), window_size)
+    pl = _plotter((1, 1), window_size, off_screen)
     for g, members in enumerate(result.groups):
         color = palette(g) if len(members) > 1 else SINGLE
         for m in members:
@@ -119,12 +127,13 @@ def symmetry_view(result, points: bool = True, window_size=(480, 480), up: str =
 
 
 def segmentation_view(points: np.ndarray, labels: np.ndarray, part_names: Sequence[str] | None = None,
-                      window_size=(420, 420), up: str = "y", title: str | None = None):
+                      window_size=(420, 420), up: str = "y", title: str | None = None,
+                      off_screen: bool | None = None):
     """A point cloud coloured by part label (-1 black), with a legend of the part names."""
     import pyvista as pv
 
     labels = np.asarray(labels)
-    pl = _plotter((1, 1), window_size)
+    pl = _plotter((1, 1), window_size, off_screen)
     legend = []
     for lbl in sorted(set(labels.tolist())):
         color = palette(lbl) if lbl >= 0 else np.zeros(3)
