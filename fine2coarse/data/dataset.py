@@ -3,10 +3,10 @@
 Reading a prepared dataset (made by `fine2coarse prepare`, see prepare.py) for training and evaluation.
 
     >>> from fine2coarse.data.dataset import PreparedDataset, ShapeDataset, make_loader
-    >>> ds = PreparedDataset("data_samples/chair")
+    >>> ds = PreparedDataset(SAMPLES)                # data_samples/shapes: 4 categories x 40 shapes
     >>> rows = ds.records(split="test")              # manifest rows with status ok
     >>> arrays = ds.load(rows[0])                    # the npz arrays as a dict
-    >>> train = ShapeDataset("data_samples/chair", split="train", num_points=1024)
+    >>> train = ShapeDataset(SAMPLES, split="train", category="chair", num_points=1024)
     >>> loader = make_loader(train, batch_size=16, shuffle=True, seed=0)
     >>> for epoch in range(E):
     ...     train.set_epoch(epoch)                   # new point subsets every epoch
@@ -27,6 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import grid
+
+# The bundled samples (made by scripts/make_data_samples.py): chair, table, airplane and human,
+# 40 shapes each, 32 train / 8 test.
+SAMPLES = Path(__file__).resolve().parents[2] / "data_samples" / "shapes"
 
 
 class PreparedDataset:

@@ -45,7 +45,7 @@ import numpy as np
 
 from fine2coarse import grid
 from fine2coarse.data import io as shape_io
-from fine2coarse.data.inside import occupancy_grid
+from fine2coarse.data.inside import candidate_cells, occupancy_grid
 from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
 from fine2coarse.data.sampling import estimate_normals, face_areas_normals, sample_surface, sample_volume
 
@@ -65,12 +65,18 @@ class PrepareSettings:
     seed: int = 0  # sampling seeds and the train/test split
     category: str | None = None  # forces the category of every shape
     test_fraction: float = 0.2  # the paper's 4:1 split
+    # DECISION: point coordinates are rounded to multiples of 2^-precision_bits (2^-14 = 6e-5 of the unit
+    # diagonal, 1/128 of a grid cell) before they are stored: the compressed npz shrinks by a third,
+    # which keeps data_samples/ small. 0 stores full float32.
+    precision_bits: int = 14
 
     def check(self) -> "PrepareSettings":
         if self.points < 1 or self.volume_points < 0:
             raise ValueError(f"points ({self.points}) must be >= 1 and volume_points ({self.volume_points}) >= 0")
         if self.up not in ("y", "z"):
             raise ValueError(f"up axis {self.up!r}: expected 'y' or 'z'")
+        if not 0 <= self.precision_bits <= 23:
+            raise ValueError(f"precision_bits {self.precision_bits}: expected 0 (full float32) .. 23")
         if not 0.0 <= self.test_fraction < 1.0:
             raise ValueError(f"test_fraction {self.test_fraction}: expected a value in [0, 1)")
         return self
@@ -119,7 +125,7 @@ def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.ra
         labels = raw.labels if raw.labels is not None else np.full(len(P), -1, np.int16)
         pick = rng.choice(len(P), settings.points, replace=len(P) < settings.points)
         normals = estimate_normals(P)
-        out.update(surface_points=P[pick].astype(np.float32), surface_normals=normals[pick],
+        out.update(surface_points=_round(P[pick], settings), surface_normals=normals[pick],
                    surface_labels=np.asarray(labels, np.int16)[pick], volume_points=np.zeros((0, 3), np.float32))
         if settings.occupancy:
             out["occupancy"] = np.zeros(0, np.uint8)  # unknown for point clouds (see manifest kind)
@@ -129,18 +135,27 @@ def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.ra
         raise err(f"{name}: zero area (every face is degenerate)")
     Vn = apply_normalization(V, center, scale, R)
     P, N, L = sample_surface(Vn, F, settings.points, rng, labels)
+    occ = occupancy_grid(Vn, F) if settings.occupancy else None
+    cells = candidate_cells(occ, Vn, F) if occ is not None else None
     try:
-        X_V = sample_volume(Vn, F, settings.volume_points, rng) if settings.volume_points else np.zeros((0, 3), np.float32)
+        X_V = sample_volume(Vn, F, settings.volume_points, rng, cells) if settings.volume_points else np.zeros((0, 3), np.float32)
     except ValueError as e:
         raise err(f"{name}: {e}") from None
-    out.update(surface_points=P, surface_normals=N, surface_labels=L, volume_points=X_V)
-    if settings.occupancy:
-        out["occupancy"] = grid.pack(occupancy_grid(Vn, F))
+    out.update(surface_points=_round(P, settings), surface_normals=N, surface_labels=L, volume_points=_round(X_V, settings))
+    if occ is not None:
+        out["occupancy"] = grid.pack(occ)
     else:
         out["mesh_vertices"] = Vn.astype(np.float32)
         out["mesh_faces"] = F.astype(np.int32)
     out["_num_faces"] = len(F)
     return out
+
+
+def _round(x: np.ndarray, settings: PrepareSettings) -> np.ndarray:
+    if not settings.precision_bits:
+        return np.asarray(x, np.float32)
+    q = float(2**settings.precision_bits)
+    return (np.round(np.asarray(x, np.float64) * q) / q).astype(np.float32)
 
 
 def _category(item: shape_io.Item, raw: shape_io.RawShape, settings: PrepareSettings) -> str:
@@ -185,10 +200,7 @@ def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, 
     )
     target = out_dir / file
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(target.name + ".tmp")
-    with open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
-    os.replace(tmp, target)
+    save_npz(target, arrays)
     extra = {}
     side = shape_io.sidecar_path(item.path)
     if item.kind == "mesh" and side.is_file():
@@ -200,6 +212,23 @@ def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, 
     row.update(status="ok", category=category, subtype=raw.subtype or "", num_faces=num_faces,
                part_names="|".join(raw.part_names), **extra)
     return row
+
+
+def save_npz(path: Path, arrays: dict) -> None:
+    """np.savez_compressed, but byte-for-byte reproducible (fixed zip timestamps) and atomic
+    (written to NAME.npz.tmp, then renamed)."""
+    import zipfile
+
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for key, value in arrays.items():
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            buf = _io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            zf.writestr(info, buf.getvalue())
+    os.replace(tmp, path)
 
 
 def _work(args) -> dict:

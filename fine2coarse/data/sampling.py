@@ -44,30 +44,44 @@ def sample_surface(vertices, faces, count: int, rng: np.random.Generator, face_l
     return P.astype(np.float32), normal[f].astype(np.float32), labels
 
 
-def sample_volume(vertices, faces, count: int, rng: np.random.Generator, max_candidates: int = 4_000_000):
+def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: np.ndarray | None = None,
+                  max_candidates: int = 4_000_000):
     """X_V: `count` points uniform inside the shape (float32 (count, 3)).
 
+    Candidates are uniform in the bounding box, or, given `cells` (K, 3) of the evaluation grid that
+    cover the whole inside (`inside.candidate_cells`), uniform in those cells (a cell drawn uniformly,
+    then a point uniform in it: uniform over their union). Candidates that pass the inside test are
+    kept, so the points are uniform over the inside either way.
+
     Raises ValueError when the surface encloses no volume that the winding number can find (an open
-    sheet, for instance) within max_candidates bounding-box samples.
+    sheet, for instance) within max_candidates samples.
     """
+    from fine2coarse import grid
+
     V = np.asarray(vertices, dtype=np.float64)
     lo, hi = V.min(0), V.max(0)
-    got, tried, batch = [], 0, max(8 * count, 20000)
-    n = 0
+    step = 2 * grid.EXTENT / grid.RESOLUTION
+
+    def propose(k):
+        if cells is None or len(cells) == 0:
+            return lo + (hi - lo) * rng.random((k, 3))
+        pick = cells[rng.integers(0, len(cells), k)]
+        return -grid.EXTENT + (pick + rng.random((k, 3))) * step
+
+    got, tried, batch, n = [], 0, max(4 * count, 20000), 0
     while n < count and tried < max_candidates:
-        q = lo + (hi - lo) * rng.random((batch, 3))
+        q = propose(batch)
         keep = q[inside(V, faces, q)]
         got.append(keep)
         n += len(keep)
         tried += batch
         if n < count:  # grow the batch to what the measured acceptance needs
             rate = max(n / tried, 1.0 / max_candidates)
-            batch = int(min(max_candidates - tried, max(batch, 1.2 * (count - n) / rate)))
-            batch = max(batch, 1)
+            batch = max(1, int(min(max_candidates - tried, max(batch, 1.2 * (count - n) / rate))))
     if n < count:
         frac = n / max(tried, 1)
         raise ValueError(
-            f"no enclosed volume: {n} of {tried} bounding-box samples were inside (fraction {frac:.2g}); "
+            f"no enclosed volume: {n} of {tried} candidate samples were inside (fraction {frac:.2g}); "
             "the surface does not wrap around any volume"
         )
     return np.concatenate(got)[:count].astype(np.float32)

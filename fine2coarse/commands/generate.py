@@ -1,0 +1,49 @@
+"""`fine2coarse generate`: procedural part-labelled shapes as mesh files with label sidecars.
+
+    fine2coarse generate --category chair --count 64 --seed 0 --out DIR
+
+writes DIR/chair_0000.ply ... and, beside each mesh, chair_0000.parts.json with one part label per
+face (the format is described in fine2coarse/data/labels.py). `--category all` writes one
+sub-folder per category.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fine2coarse.data.export import FORMATS
+from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--category", required=True, choices=CATEGORIES + ("all",), help="which collection")
+    p.add_argument("--count", type=int, default=64, help="shapes per category (default: 64)")
+    p.add_argument("--seed", type=int, default=0, help="collection seed (default: 0)")
+    p.add_argument("--start", type=int, default=0, help="index of the first shape (default: 0)")
+    p.add_argument("--format", default="ply", choices=FORMATS, help="mesh file format (default: ply)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from fine2coarse.data.export import write_shape
+    from fine2coarse.data.generators import generate_shape
+
+    if args.count < 1:
+        raise ValueError(f"--count {args.count}: expected at least 1")
+    if args.start < 0 or args.seed < 0:
+        raise ValueError(f"--start {args.start} and --seed {args.seed}: expected values >= 0")
+    cats = CATEGORIES if args.category == "all" else (args.category,)
+    out = Path(args.out)
+    total = 0
+    for cat in cats:
+        folder = out / cat if len(cats) > 1 else out
+        for i in tqdm(range(args.start, args.start + args.count), desc=cat, unit="shape", disable=args.quiet):
+            write_shape(generate_shape(cat, args.seed, i), folder / f"{cat}_{i:04d}.{args.format}")
+            total += 1
+        print(f"{cat}: {args.count} shapes -> {folder} (parts: {', '.join(f'{k} {n}' for k, n in enumerate(PART_NAMES[cat]))}; "
+              f"sub-types: {', '.join(SUBTYPES[cat])})")
+    return 0
