@@ -34,6 +34,31 @@ KIND_COLORS = {"linear": "#1f77b4", "exp": "#ff7f0e", "cosine": "#2ca02c", "half
 
 
 # -------------------------------------------------------------------------------------------------
+# Figures
+_FIGURE_CLASS = None
+
+
+def new_figure(figsize: tuple[float, float] = (6.4, 4.0), **kwargs):
+    """A matplotlib Figure that is not registered with pyplot and shows itself as a PNG in notebooks.
+
+    DECISION: plain `Figure` objects (no pyplot state, nothing to close, no double display by the inline
+    backend) that carry their own `_repr_png_`, so a figure returned by a cell displays even when pyplot
+    was never imported.
+    """
+    global _FIGURE_CLASS
+    if _FIGURE_CLASS is None:
+        from matplotlib.figure import Figure
+
+        class NotebookFigure(Figure):
+            def _repr_png_(self):
+                return figure_png(self)
+
+        _FIGURE_CLASS = NotebookFigure
+    kwargs.setdefault("layout", "constrained")
+    return _FIGURE_CLASS(figsize=figsize, **kwargs)
+
+
+# -------------------------------------------------------------------------------------------------
 # Target functions Gamma(phi)
 def schedule_curves(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos"):
     """Gamma and its integer count at every epoch 0..epochs.
@@ -57,15 +82,13 @@ def plot_schedules(
     epoch: int | None = None,
     figsize: tuple[float, float] = (6.4, 4.0),
 ):
-    """Gamma(phi) of each kind over the epochs, as a matplotlib Figure (not registered with pyplot).
+    """Gamma(phi) of each kind over the epochs, as a matplotlib Figure (see `new_figure`).
 
     integer: also draw the integer cuboid count per epoch (thin step line) that the abstraction loss uses.
     highlight: draw this kind bold and the others faded. epoch: mark this epoch with a vertical line.
     A kind can be a callable f(phi, kappa_max, kappa_min) (its label is the function's name).
     """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = new_figure(figsize)
     ax = fig.add_subplot()
     for kind in kinds:
         name = kind if isinstance(kind, str) else getattr(kind, "__name__", "custom")
@@ -287,13 +310,12 @@ class SliderPanel:
     def values(self) -> dict[str, Any]:
         return {name: c.value for name, c in self.controls.items()}
 
-    def set(self, **values) -> "SliderPanel":
+    def set(self, **values) -> None:
         """Set controls by name (each change redraws, as a slider move would)."""
         for name, v in values.items():
             if name not in self.controls:
                 raise KeyError(f"no control {name!r}; controls are {list(self.controls)}")
             self.controls[name].value = v
-        return self
 
     def _changed(self, change) -> None:
         self.redraw()
