@@ -101,13 +101,8 @@ def generated_part_boxes(category: str, index: int, num_points: int = 16384, see
     return pts, labels, list(sh.part_names), names, cub, sh.subtype
 
 
+
 def label_rank_index(cuboids: CuboidSet, names, part_names, per_label: int = 8) -> np.ndarray:
-    """A collection-consistent global index for part boxes: label * per_label + rank of the box among the
-    boxes of its label, ordered by centre x, then z (what a consistent abstraction would assign)."""
-    index = np.zeros(len(cuboids), dtype=np.int64)
-    for lbl, name in enumerate(part_names):
-        members = [m for m in range(len(cuboids)) if names[m] == name]
-        members.sort(key=lambda m: (round(cuboids.translation[m, 0], 3), round(cuboids.translation[m, 2], 3)))
-        for rank, m in enumerate(members):
-            index[m] = lbl * per_label + min(rank, per_label - 1)
-    return index
+    from fine2coarse.downstream.part_boxes import rank_index
+
+    return rank_index(cuboids, names, part_names, per_label)

@@ -26,7 +26,7 @@ def _two_subtypes(n_each=8, seed=0):
 def test_feature_layout_over_global_slots():
     q = np.array([[-0.5, 0.5, 0.5, 0.5], [1, 0, 0, 0]])
     cub = CuboidSet(q, [[1, 2, 3], [4, 5, 6]], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], [0.5, 1.0], [7, 2], source="a")
-    f = cl.shape_feature(cub, slots=np.array([2, 5, 7]), canonical=False).reshape(3, 10)
+    f = cl.shape_feature(cub, slots=np.array([2, 5, 7])).reshape(3, 10)
     assert np.allclose(f[0], [1, 0, 0, 0, 4, 5, 6, 0.4, 0.5, 0.6])  # slot 2
     assert np.allclose(f[1], 0)  # slot 5: no cuboid
     assert np.allclose(f[2], 0.5 * np.r_[[0.5, -0.5, -0.5, -0.5], [1, 2, 3], [0.1, 0.2, 0.3]])  # w >= 0, times gamma
@@ -121,4 +121,5 @@ def test_canonical_parameters_describe_the_same_cuboid():
     # A box turned by 90 degrees about y with x/z extents swapped is the same box: one feature.
     turned = CuboidSet([[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]], [[0, 0, 0]], [[0.3, 0.1, 0.2]], [1], [0])
     plain = CuboidSet([[1, 0, 0, 0]], [[0, 0, 0]], [[0.2, 0.1, 0.3]], [1], [0])
-    assert np.allclose(cl.shape_feature(turned, [0]), cl.shape_feature(plain, [0]))
+    assert np.allclose(cl.shape_feature(turned, [0], canonical=True), cl.shape_feature(plain, [0], canonical=True))
+    assert not np.allclose(cl.shape_feature(turned, [0]), cl.shape_feature(plain, [0]))

@@ -15,10 +15,14 @@ DECISIONS
   probability and every slot a single latent. A set with two cuboids of one index (a merged set whose
   indices repeat) is rejected with a clear error.
 - A cuboid's parameters are not unique: q and -q are the same rotation, and the 24 rotations of a box
-  onto itself permute its axes (and half sizes) without changing the cuboid. `canonical_parameters`
-  picks, per cuboid, the representation whose rotation is closest to the identity (largest trace) with
-  w >= 0, so that equal cuboids give equal vectors (references.md section 9 warns about exactly this).
-  `canonical=False` uses the parameters as predicted (only the w >= 0 sign is fixed).
+  onto itself permute its axes (and half sizes) without changing the cuboid (references.md section 9).
+  By default the feature uses the parameters as predicted, as the paper does, with only the sign fixed
+  (w >= 0): one latent tends to keep its own parameterisation across shapes. `canonical=True` rewrites
+  every cuboid in the form whose rotation is closest to the identity (`canonical_parameters`); measured on
+  the reference part boxes (24 shapes per category, k = 3 / 5, purity against sub-types) it helps chairs
+  (0.50 / 0.79 vs 0.42 / 0.58) and tables (0.67 / 0.75 vs 0.46 / 0.67) and hurts airplanes (0.58 / 0.75
+  vs 0.96 / 0.83), whose oriented boxes are already ordered by extent and whose swept wings sit near the
+  45-degree switch of that form.
 - The figure caption of the paper writes [r, t, s, gamma]; `append_existence=True` appends gamma_m to
   each slot for that reading. The default follows the text (no extra gamma).
 
@@ -86,7 +90,7 @@ def collection_slots(cuboid_sets: Sequence[CuboidSet]) -> np.ndarray:
 
 
 def shape_feature(
-    cuboids: CuboidSet, slots: np.ndarray, append_existence: bool = False, canonical: bool = True
+    cuboids: CuboidSet, slots: np.ndarray, append_existence: bool = False, canonical: bool = False
 ) -> np.ndarray:
     """f(shape) for one cuboid set: gamma_m [r_m, t_m, s_m] per slot. -> (10 G,) or (11 G,)."""
     name = cuboids.source or "shape"
@@ -122,7 +126,7 @@ def shape_feature(
 
 def shape_features(
     cuboid_sets: Sequence[CuboidSet], slots: np.ndarray | None = None, append_existence: bool = False,
-    canonical: bool = True,
+    canonical: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Features of a collection. -> (features (S, 10 G), slots (G,))."""
     slots = collection_slots(cuboid_sets) if slots is None else np.asarray(slots, dtype=np.int64)
@@ -193,7 +197,7 @@ def cluster_shapes(
     seed: int = 0,
     slots: np.ndarray | None = None,
     append_existence: bool = False,
-    canonical: bool = True,
+    canonical: bool = False,
 ) -> Clustering:
     """Features, k-means, and (where `subtypes` are known) purity, adjusted Rand index and NMI."""
     features, slots = shape_features(cuboid_sets, slots, append_existence, canonical)

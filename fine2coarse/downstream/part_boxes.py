@@ -7,6 +7,10 @@ bounding box (`geometry.oriented_bounding_box`). The downstream tasks on this se
 part-consistent abstraction would give, and tests use it as a known answer.
 
     >>> points, labels, pieces, cuboids = mesh_part_cuboids(vertices, faces, face_labels)   # doctest: +SKIP
+    >>> cuboids.index = rank_index(cuboids, piece_names, part_names)                         # doctest: +SKIP
+
+`rank_index` gives the boxes a collection-consistent global index, as a consistent abstraction would:
+label * 8 + the rank of the box among the boxes of its label (ordered by centre x, then z).
 """
 
 from __future__ import annotations
@@ -90,3 +94,23 @@ def mesh_part_cuboids(vertices, faces, face_labels, num_points: int = 8192, seed
     if normalize:
         cub.center, cub.scale = center, scale
     return np.asarray(points), face_labels[face_idx].astype(np.int64), pieces_f[face_idx], cub
+
+
+def rank_index(cuboids: CuboidSet, piece_names, part_names, per_label: int = 8) -> np.ndarray:
+    """A collection-consistent global index for part boxes: label * per_label + rank of the box among the
+    boxes of its label, ordered by centre x, then z (ranks beyond per_label - 1 share the last slot).
+
+    piece_names: the part name of every cuboid; part_names: the category's parts in label order."""
+    index = np.zeros(len(cuboids), dtype=np.int64)
+    for lbl, name in enumerate(part_names):
+        members = [m for m in range(len(cuboids)) if piece_names[m] == name]
+        members.sort(key=lambda m: (round(float(cuboids.translation[m, 0]), 3), round(float(cuboids.translation[m, 2]), 3)))
+        for rank, m in enumerate(members):
+            index[m] = lbl * per_label + min(rank, per_label - 1)
+    return index
+
+
+def piece_names(labels: np.ndarray, pieces: np.ndarray, cuboids: CuboidSet, part_names) -> list[str]:
+    """The part name of every cuboid made by `part_cuboids` (its index is the piece id)."""
+    labels, pieces = np.asarray(labels), np.asarray(pieces)
+    return [str(part_names[int(labels[pieces == p][0])]) for p in cuboids.index]

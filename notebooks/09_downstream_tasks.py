@@ -1,0 +1,254 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 09 · Downstream tasks: co-segmentation, clustering, retrieval and partial symmetry
+#
+# **What you will understand.** Why a cuboid abstraction whose global cuboid index is *consistent* across a
+# collection is useful beyond reconstruction: it transfers part labels from a few annotated shapes to new ones
+# (co-segmentation), it gives every shape a fixed-length vector to cluster and search a collection by structure,
+# and it cuts a shape into parts whose pairwise registration reveals partial symmetries (the four legs of a chair,
+# the two wings of a plane).
+#
+# **What it builds on.** 02 (cuboids, `points_inside`, `point_cuboid_distance`, oriented bounding boxes),
+# 03 (the procedural collections and their part labels and sub-types), 06 (a trained checkpoint), 07 (merging and
+# the ancestor bit masks), 08 (how we measure).
+#
+# **Paper.** Sections *Shape Co-Segmentation* (Table "co_seg": mAcc and mIoU), *Shape Clustering and Retrieval*
+# (the feature γ·[r, t, s], k-means with k = 5, Euclidean neighbours) and *Partial Symmetry Detection* (X_m, ICP,
+# Δ_ij < θ_sym, connected components).
+#
+# We first run every task on a **reference abstraction** that follows the parts exactly (one box per part piece,
+# built from the generators' labels, no network): it shows what each task gives when the abstraction is perfect.
+# Then we run them on the **network's** abstraction from the shipped checkpoints.
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"   # tests set F2C_FAST=1: smaller collections
+DATA = "../data_samples"                        # prepared datasets (fine2coarse prepare)
+CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+N_SHAPES = 9 if FAST else 24                    # procedural shapes per collection in the reference part
+POINTS = 16384                                  # surface points X_S per shape for symmetry detection
+
+# %%
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse.config import Config
+from fine2coarse.data.generators import generate_shape
+from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
+from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
+
+cfg = Config()
+print(f"θ_sym {cfg.symmetry_threshold_for('chair')} (tables {cfg.symmetry_threshold_for('table')}), "
+      f"read on bounding-box diagonal {cfg.symmetry_frame_scale}; ε_size {cfg.eps_size}")
+
+# %% [markdown]
+# ## The reference abstraction: one box per part piece
+#
+# The generators label every face with its part (chair: back, seat, leg, arm). A label can cover several pieces —
+# the four legs all say "leg" — so `part_boxes` splits each label into connected pieces and fits an oriented
+# bounding box to each. `rank_index` then numbers the boxes like a consistent network would: the same part in the
+# same place gets the same global index on every shape.
+
+# %%
+def reference(category, index, num_points=POINTS):
+    """Surface points, labels, part names, box names and the consistent box set of one procedural shape."""
+    sh = generate_shape(category, 0, index)
+    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index,
+                                                 source=f"{category}_{index}")
+    names = piece_names(labels, pieces, cub, sh.part_names)
+    cub.index = rank_index(cub, names, sh.part_names)
+    return dict(points=pts, labels=labels, part_names=list(sh.part_names), names=names, cuboids=cub,
+                subtype=sh.subtype)
+
+
+chair = reference("chair", 0)
+print(chair["subtype"], list(zip(chair["cuboids"].index.tolist(), chair["names"])))
+pictures.segmentation_view(chair["points"], chair["labels"], chair["part_names"], title="chair 0, labels").show()
+
+# %% [markdown]
+# ## Partial symmetry detection
+#
+# For every kept cuboid C_m take the surface points it encloses, X_m ⊆ X_S (cuboid enlarged by ε_size). Register
+# every pair X_i → X_j by ICP over **orthogonal** maps x ↦ A x + b, det A = ±1 (reflections allowed, so a left wing
+# can land on a right wing). Each ICP step solves the orthogonal Procrustes problem
+#
+# $$ H = \sum_p (x_p - \bar x)(y_p - \bar y)^\top = U S V^\top, \qquad A = V U^\top, \qquad b = \bar y - A \bar x $$
+#
+# without forcing det A = +1, and starts from the 8 axis reflections diag(±1, ±1, ±1), their quarter turns and the
+# maps of one cuboid's axes onto the other's. The pair is symmetric when the Chamfer distance after registration
+#
+# $$ \Delta_{ij} = \tfrac{1}{|X_i|}\sum_{x} \min_y \|x-y\|^2 + \tfrac{1}{|X_j|}\sum_{y} \min_x \|x-y\|^2 < \theta_{sym}, $$
+#
+# and the symmetry groups are the connected components of that graph. The paper does not say on which scale
+# θ_sym = 5e-4 is read; we read it on shapes of bounding-box diagonal 2 (see `symmetry.py` for the evidence).
+
+# %%
+res = symmetry.detect_symmetries(chair["points"], chair["cuboids"], cfg.symmetry_threshold_for("chair"),
+                                 cfg.eps_size, cfg.symmetry_frame_scale)
+print("groups:", [[chair["names"][m] for m in g] for g in res.groups])
+np.set_printoptions(precision=5, suppress=True, linewidth=140)
+print("Δ after ICP (diagonal-2 frame):\n", res.chamfer)
+pictures.symmetry_view(res).show()
+
+# %%
+plane = reference("airplane", 3)
+res_plane = symmetry.detect_symmetries(plane["points"], plane["cuboids"], cfg.symmetry_threshold_for("airplane"),
+                                       cfg.eps_size, cfg.symmetry_frame_scale)
+print(plane["subtype"], "groups:", [[plane["names"][m] for m in g] for g in res_plane.groups])
+w = [m for m, n in enumerate(plane["names"]) if n == "wing"]
+reg = res_plane.registrations[tuple(sorted(w))]
+print(f"wing -> wing: Δ = {reg.chamfer:.2e}, det A = {np.linalg.det(reg.A):+.0f} (a reflection: {reg.reflection})")
+pictures.symmetry_view(res_plane).show()
+
+# %% [markdown]
+# ## Co-segmentation by index voting
+#
+# Every labelled point of every *training* shape votes for the label of its nearest cuboid's key (the global index;
+# after merging, the ancestor code); each key takes the majority label; test points take the label of their
+# nearest cuboid. Per shape, IoU_l = |P_l ∩ G_l| / |P_l ∪ G_l| for every part l of the category (1 when a part is
+# in neither prediction nor ground truth: the PointNet convention), mIoU = the mean over parts, then over shapes.
+# A consistent abstraction scores high; the same boxes with their indices shuffled per shape do not.
+
+# %%
+def labelled(shapes, shuffle=None):
+    rng = np.random.default_rng(shuffle)
+    out = []
+    for s in shapes:
+        cub = s["cuboids"].subset(np.arange(len(s["cuboids"])))
+        if shuffle is not None:
+            cub.index = rng.permutation(cub.index)
+        cub.ancestors = [1 << int(i) for i in cub.index]
+        out.append(cosegmentation.LabelledShape(s["points"], s["labels"], s["part_names"], cub, cub.source))
+    return out
+
+
+chairs = [reference("chair", i, num_points=3000) for i in range(N_SHAPES)]
+n_train = int(0.8 * len(chairs))
+scores, mapping = cosegmentation.cosegment(labelled(chairs[:n_train]), labelled(chairs[n_train:]))
+shuffled, _ = cosegmentation.cosegment(labelled(chairs[:n_train], 1), labelled(chairs[n_train:], 2))
+print(f"consistent boxes: mAcc {scores['mAcc']:.3f}  mIoU {scores['mIoU']:.3f}")
+print(f"shuffled indices: mAcc {shuffled['mAcc']:.3f}  mIoU {shuffled['mIoU']:.3f}")
+print("index -> part:", mapping.to_dict())
+
+# %%
+test = labelled(chairs[n_train:])[0]
+pred = mapping.predict(test.points, test.cuboids)
+pictures.segmentation_view(test.points, pred, mapping.part_names, title="transferred labels").show()
+
+# %% [markdown]
+# ## Clustering and retrieval
+#
+# The feature of a shape is f = [γ_1 [r_1, t_1, s_1], …, γ_G [r_G, t_G, s_G]] over the G global cuboid slots (a
+# slot without a cuboid is zero), with the parameters as the abstraction gives them (only q ≡ −q is fixed by
+# w ≥ 0; exercise 3 looks at the 24 rotations that map a box onto itself). k-means groups the
+# vectors; retrieval ranks shapes by Euclidean distance. The generators know each shape's sub-type, so we can
+# measure *purity* (share of shapes in their cluster's majority sub-type), the adjusted Rand index and
+# precision@k.
+
+# %%
+planes = [reference("airplane", i, num_points=2000) for i in range(N_SHAPES)]
+sets = [p["cuboids"] for p in planes]
+subtypes = [p["subtype"] for p in planes]
+for k in (3, 5):
+    c = clustering.cluster_shapes(sets, k=k, subtypes=subtypes)
+    print(f"k={k}: purity {c.purity:.3f}  adjusted Rand {c.adjusted_rand:.3f}  NMI {c.nmi:.3f}")
+two = [i for i, t in enumerate(subtypes) if t in ("airliner", "fighter")]
+c2 = clustering.cluster_shapes([sets[i] for i in two], k=2, subtypes=[subtypes[i] for i in two])
+print(f"airliner vs fighter, k=2: purity {c2.purity:.3f}  adjusted Rand {c2.adjusted_rand:.3f}")
+r = retrieval.retrieve(sets, k=3, subtypes=subtypes)
+print(f"precision@3 {r.precision:.3f} (random ranking {r.chance:.3f})")
+
+# %%
+c = clustering.cluster_shapes(sets, k=3, subtypes=subtypes)
+pictures.cluster_grid(sets, c.clusters, per_cluster=3,
+                      titles=[f"cluster {j}: " + "/".join(sorted({subtypes[i] for i in m})) for j, m in
+                              enumerate(c.members())]).show()
+
+# %%
+pictures.retrieval_rows(sets, r.queries[:3], r.neighbours[:3], labels=subtypes).show()
+
+# %% [markdown]
+# ## The network's abstraction
+#
+# Now the same four tasks on what the trained network predicts for the bundled collections, exactly as the
+# command-line tools do it (`fine2coarse cosegment / cluster / retrieve / symmetry`). Co-segmentation uses the
+# merged abstraction and the ancestor codes; clustering and retrieval the unmerged prediction with its soft γ.
+
+# %%
+from fine2coarse.downstream.collection import predict_dataset
+
+
+def shipped(category):
+    ckpt, data = Path(CHECKPOINTS) / f"{category}.pt", Path(DATA) / category
+    return (ckpt, data) if ckpt.is_file() and (data / "manifest.csv").is_file() else None
+
+
+network = {}
+for category in ("chair", "airplane", "table"):
+    found = shipped(category)
+    if found is None:
+        print(f"{category}: no shipped checkpoint under {CHECKPOINTS} (make checkpoints) — skipped")
+        continue
+    ckpt, data = found
+    train_pred, mcfg, _ = predict_dataset(ckpt, data, split="train", progress=False)
+    test_pred, _, _ = predict_dataset(ckpt, data, split="test", progress=False)
+    as_labelled = lambda pred: [cosegmentation.LabelledShape(s.arrays["surface_points"], s.arrays["surface_labels"],
+                                                             s.arrays["part_names"], s.merged, s.source)
+                                for s in pred.shapes]
+    co, _ = cosegmentation.cosegment(as_labelled(train_pred), as_labelled(test_pred), key="ancestors")
+    every = train_pred.shapes + test_pred.shapes
+    k = min(5, len(every))
+    cl = clustering.cluster_shapes([s.unmerged for s in every], k=k, subtypes=[s.subtype for s in every])
+    rt = retrieval.retrieve([s.unmerged for s in every], k=3, subtypes=[s.subtype for s in every])
+    network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl)
+    print(f"{category:9s} mAcc {co['mAcc']:.3f} mIoU {co['mIoU']:.3f} | k={k} purity {cl.purity:.3f} "
+          f"ARI {cl.adjusted_rand:.3f} | precision@3 {rt.precision:.3f} (random {rt.chance:.3f})")
+
+# %%
+for category, net in network.items():
+    shape = net["test"].shapes[0]
+    res_net = symmetry.detect_symmetries(shape.arrays["surface_points"], shape.merged,
+                                         net["cfg"].symmetry_threshold_for(category), net["cfg"].eps_size,
+                                         net["cfg"].symmetry_frame_scale)
+    print(category, shape.source, f"{len(shape.merged)} cuboids, groups {res_net.groups}")
+    pictures.symmetry_view(res_net).show()
+    pictures.cluster_grid([s.merged for s in net["every"]], net["clusters"].clusters, per_cluster=2).show()
+
+# %% [markdown]
+# ## Summary
+#
+# - A consistent global cuboid index turns the abstraction into a shared coordinate system of parts: one vote per
+#   index transfers part labels (co-segmentation), and the per-slot parameters make a fixed-length vector for
+#   k-means and nearest-neighbour search.
+# - Partial symmetry needs no learning beyond the abstraction: the cuboids cut the surface into parts, ICP with
+#   reflections registers every pair, and θ_sym on the squared Chamfer distance decides — on a scale that must be
+#   stated (here: bounding-box diagonal 2) and with enough points that the sampling floor stays below θ_sym.
+# - Every number depends on how consistent the network's indices are; the reference boxes show the ceiling.
+#
+# ## Exercises
+#
+# 1. Read θ_sym on the unit-diagonal frame instead (`frame_scale=1`) for the chair above. Which parts become
+#    "symmetric" that are not, and why does the scale matter for an absolute threshold?
+# 2. Δ has a sampling floor: sample one leg's box twice with n points each and measure Δ for n = 128 … 4096.
+#    Compare with 2A / (πn) (A the box's area). How many points does a table top need for θ_sym = 1e-3?
+# 3. A box has 24 equivalent (rotation, half size) descriptions. Cluster the reference chairs and airplanes with
+#    `canonical=True` (each cuboid rewritten with the rotation closest to the identity). Which category gains,
+#    which loses, and why?
+#
+# Solutions: `notebooks/solutions/09_downstream_tasks_solutions.py`.

@@ -1,0 +1,98 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 09 · Downstream tasks: solutions
+#
+# Solutions to the exercises of `09_downstream_tasks`. Each cell runs on its own (it rebuilds what it needs).
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"
+
+# %%
+import numpy as np
+import torch
+
+from fine2coarse import geometry
+from fine2coarse.config import Config
+from fine2coarse.data.generators import generate_shape
+from fine2coarse.downstream import clustering, symmetry
+from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
+
+cfg = Config()
+
+
+def reference(category, index, num_points):
+    sh = generate_shape(category, 0, index)
+    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index)
+    names = piece_names(labels, pieces, cub, sh.part_names)
+    cub.index = rank_index(cub, names, sh.part_names)
+    return pts, names, cub, sh.subtype
+
+
+# %% [markdown]
+# ## 1. θ_sym on the unit-diagonal frame
+#
+# Δ scales with the square of the length unit: on unit diagonal every Δ is 4× smaller than on diagonal 2, so the
+# same absolute θ_sym lets parts through that differ by a few percent of the shape's size. On the chair, the seat
+# and a solid back (both slabs of similar size) become one "symmetric" group.
+
+# %%
+pts, names, cub, _ = reference("chair", 0, 8192 if FAST else 16384)
+for scale in (2.0, 1.0):
+    res = symmetry.detect_symmetries(pts, cub, cfg.symmetry_threshold_for("chair"), cfg.eps_size, frame_scale=scale)
+    print(f"frame_scale {scale}: {[[names[m] for m in g] for g in res.groups]}")
+
+# %% [markdown]
+# ## 2. The sampling floor of Δ
+#
+# For two independent uniform samplings of the same surface of area A with n points each, the squared distance of
+# a point to its nearest neighbour in the other sample is about exponential with mean A / (πn) (a planar Poisson
+# process), so Δ ≈ 2A / (πn) on the unit-diagonal frame (×4 on diagonal 2).
+
+# %%
+r = torch.tensor([[[1.0, 0, 0, 0]]], dtype=torch.float64)
+t = torch.zeros(1, 1, 3, dtype=torch.float64)
+s = torch.tensor([[[0.02, 0.15, 0.02]]], dtype=torch.float64)  # a chair leg on the unit-diagonal frame
+area = float(geometry.surface_area(s))
+g = torch.Generator().manual_seed(0)
+for n in (128, 512, 2048) if FAST else (128, 256, 512, 1024, 2048, 4096):
+    a = geometry.sample_surface(r, t, s, n, generator=g)[0, 0].numpy()
+    b = geometry.sample_surface(r, t, s, n, generator=g)[0, 0].numpy()
+    print(f"n={n:5d}: Δ = {symmetry.chamfer_squared(a, b):.2e}   2A/(πn) = {2 * area / (np.pi * n):.2e}")
+# On diagonal 2 the floor is 4 * 2A / (πn); below θ_sym = 1e-3 it needs n > 8A / (π θ_sym).
+top = 2 * (0.6 * 0.35)  # a table top of 0.6 x 0.35 on the unit-diagonal frame, both faces
+print(f"table top (A = {top:.2f}): n > {8 * top / (np.pi * 1e-3):.0f} points inside its cuboid")
+
+# %% [markdown]
+# ## 3. Canonical cuboid parameters
+#
+# The reference boxes are oriented bounding boxes in principal-axis frames, already ordered by extent (thinnest
+# axis first): a consistent description for most parts. Rewriting them with the rotation closest to the identity
+# makes chair and table parts (nearly axis-aligned) agree better across shapes, but a part turned by about 45°
+# (a swept wing) flips between two descriptions from shape to shape, and its quaternion entries, which are large
+# next to t and s, then dominate the Euclidean distance. Measured on 24 shapes per category (k = 3): chairs 0.42 ->
+# 0.50 purity, airplanes 0.96 -> 0.58 (the fast mode below uses 9 shapes, where the chairs do not change).
+
+# %%
+n = 9 if FAST else 24
+for category in ("chair", "airplane"):
+    shapes = [reference(category, i, 2000) for i in range(n)]
+    sets, subtypes = [p[2] for p in shapes], [p[3] for p in shapes]
+    for canonical in (False, True):
+        c = clustering.cluster_shapes(sets, k=3, subtypes=subtypes, canonical=canonical)
+        print(f"{category} canonical={canonical}: purity {c.purity:.3f}  adjusted Rand {c.adjusted_rand:.3f}")
