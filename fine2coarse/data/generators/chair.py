@@ -24,17 +24,28 @@ OV = 0.012  # overlap of attached parts (metres): the union rule of parts.py
 
 
 def generate(rng: np.random.Generator, subtype: str):
+    if subtype not in SUBTYPES:
+        raise ValueError(f"chair: unknown subtype {subtype!r}; expected one of {SUBTYPES}")
+    # DECISION: styles correlate with the sub-type as in real collections (office chairs on pedestals
+    # have high solid backs and often arms, sled chairs thin seats and low backs), so that sub-types
+    # are discoverable by clustering; every combination still occurs.
+    style = {
+        "four_legs": dict(t=(0.03, 0.07), bh=(0.30, 0.50), backs=(1, 1, 1), arms=0.3),
+        "pedestal": dict(t=(0.06, 0.10), bh=(0.45, 0.65), backs=(6, 2, 1), arms=0.6),
+        "sled": dict(t=(0.02, 0.04), bh=(0.28, 0.45), backs=(1, 2, 3), arms=0.2),
+    }[subtype]
     a = Assembly(PART_NAMES)
     w = rng.uniform(0.40, 0.60)  # seat width (x)
     d = rng.uniform(0.38, 0.55)  # seat depth (z)
-    t = rng.uniform(0.03, 0.08)  # seat thickness
+    t = rng.uniform(*style["t"])  # seat thickness
     h = rng.uniform(0.38, 0.50)  # height of the seat's underside
     a.add(SEAT, box((0, h + t / 2, 0), (w, t, d)))
     params = dict(seat_width=w, seat_depth=d, seat_height=h)
 
     # ---- back ------------------------------------------------------------------------------------
-    back_style = rng.choice(["solid", "framed", "slatted"])
-    bh = rng.uniform(0.30, 0.60)
+    p = np.asarray(style["backs"], float)
+    back_style = rng.choice(["solid", "framed", "slatted"], p=p / p.sum())
+    bh = rng.uniform(*style["bh"])
     bt = rng.uniform(0.025, 0.06)
     bw = w * rng.uniform(0.80, 0.97)
     tilt = np.radians(rng.uniform(0, 15))
@@ -98,7 +109,7 @@ def generate(rng: np.random.Generator, subtype: str):
         params.update(leg_splay=splay, round_legs=bool(round_legs))
     elif subtype == "pedestal":
         r = rng.uniform(0.025, 0.045)
-        n = int(rng.choice([4, 5]))
+        n = int(rng.choice([4, 5], p=[0.3, 0.7]))
         L = rng.uniform(0.24, 0.34)
         sw, sh = rng.uniform(0.035, 0.06), rng.uniform(0.03, 0.05)
         foot_h = rng.uniform(0.03, 0.06)
@@ -126,11 +137,9 @@ def generate(rng: np.random.Generator, subtype: str):
             a.add(LEG, capsule((x, r, run_b), (x, h + OV, zb), r))
             a.add(LEG, capsule((x, r * 0.85, run_f), (x, r * 0.85, run_b), r * 0.85))
         params.update(tube_radius=r)
-    else:
-        raise ValueError(f"chair: unknown subtype {subtype!r}; expected one of {SUBTYPES}")
 
     # ---- arms ------------------------------------------------------------------------------------
-    if rng.random() < 0.45:
+    if rng.random() < style["arms"]:
         ah = rng.uniform(0.16, 0.25)
         aw, ath = rng.uniform(0.035, 0.07), rng.uniform(0.025, 0.045)
         z0, z1 = -d / 2 + bt * 0.5, d / 2 - rng.uniform(0.0, 0.06)

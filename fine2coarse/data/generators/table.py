@@ -24,16 +24,26 @@ OV = 0.012
 
 
 def generate(rng: np.random.Generator, subtype: str):
+    if subtype not in SUBTYPES:
+        raise ValueError(f"table: unknown subtype {subtype!r}; expected one of {SUBTYPES}")
+    # DECISION: top shapes correlate with the sub-type as in real collections (pedestal tables are
+    # mostly small and round, trestle tables long), so that sub-types are discoverable by clustering.
+    round_p, width, depth = {
+        "four_legs": (0.2, (0.8, 1.4), (0.6, 0.9)),
+        "pedestal": (0.7, (0.6, 0.9), None),  # None: a square top
+        "trestle": (0.0, (1.4, 2.0), (0.7, 1.0)),
+    }[subtype]
     a = Assembly(PART_NAMES)
     h = rng.uniform(0.62, 0.78)  # height of the top's underside
     t = rng.uniform(0.025, 0.06)
-    round_top = rng.random() < (0.6 if subtype == "pedestal" else 0.3 if subtype == "four_legs" else 0.0)
+    round_top = rng.random() < round_p
     if round_top:
-        rad = rng.uniform(0.35, 0.6)
+        rad = rng.uniform(0.35, 0.55)
         a.add(TOP, cylinder((0, h, 0), (0, h + t, 0), rad, segments=32))
         half_x = half_z = rad / np.sqrt(2)  # leg positions inside the disc
     else:
-        W, D = rng.uniform(0.7, 1.8), rng.uniform(0.5, 1.0)
+        W = rng.uniform(*width)
+        D = W if depth is None else rng.uniform(*depth)
         a.add(TOP, box((0, h + t / 2, 0), (W, t, D)))
         half_x, half_z = W / 2, D / 2
     params = dict(height=h, round_top=bool(round_top))
@@ -94,7 +104,5 @@ def generate(rng: np.random.Generator, subtype: str):
                     p1 = (sx * xs, h * 0.55, 0.0)
                     a.add(SUPPORT, cylinder(p0, p1, pt * 0.3))
             params["braces"] = True
-    else:
-        raise ValueError(f"table: unknown subtype {subtype!r}; expected one of {SUBTYPES}")
     return a, params
 
