@@ -171,7 +171,7 @@ def sample_surface(
 
     Faces are chosen in proportion to their area by stratified inverse-CDF sampling: sample j takes
     u_j = (j + U[0, 1)) / J and the face whose area-CDF interval holds u_j, so each face gets its
-    area share of the J samples up to one sample. Within a face, the point is uniform. The point is
+    area share of the J samples to within two samples (one partial stratum at each end of its interval). Within a face, the point is uniform. The point is
     s * unit_point rotated and translated (reparameterised): gradients reach rotation, translation and
     half_size. The choice of face is piecewise constant in the sizes and carries no gradient.
     """
@@ -261,10 +261,12 @@ def oriented_bounding_box(points: Tensor, candidate_frames: Tensor | None = None
     """Oriented bounding box of point sets. points (B, P, 3) -> (rotation (B, 4), translation (B, 3), half_size (B, 3)).
 
     Method (DECISION): the smallest-volume box among candidate frames, the PCA frame of the points and
-    any `candidate_frames` (B, C, 3, 3) given. It is exact when the points come from one box or from
-    boxes that share a frame, and an upper bound of the minimal-volume box otherwise; tests compare it
-    with trimesh's `bounds.oriented_bounds` (minimal volume, from the convex hull). Vectorised, so it
-    scores every pair of a merge round at once.
+    any `candidate_frames` (B, C, 3, 3) given. It is exact when the box's frame is among the candidates
+    (as in `cuboids_bounding_box` for boxes that share a frame) or when the points are the corners of one
+    box with distinct extents; otherwise it is an upper bound of the minimal-volume box (PCA of sampled
+    points is noisy: a few percent larger for well-separated extents, much larger for near-cubes). Tests
+    compare it with trimesh's `bounds.oriented_bounds` (minimal volume, from the convex hull).
+    Vectorised, so it scores every pair of a merge round at once.
     """
     frames = _pca_frames(points)[:, None]  # (B, 1, 3, 3)
     if candidate_frames is not None:
