@@ -1,0 +1,242 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 08 · Evaluation: the paper's table, honest baselines, best and worst shapes
+#
+# **What you will understand.** Exactly how Chamfer distance (CD), IoU on a 128³ grid and Num are computed (and why
+# published CD numbers differ by factors of 2 or 10 between papers), how fine2coarse's abstraction compares with
+# the baselines a user would try first (one bounding box; k-means boxes at the same budget; the same network
+# trained without the fine-to-coarse schedule), and where the abstraction fails.
+#
+# **What it builds on.** 07 (merging: f2c is the merged abstraction Ĉ), 06 (a trained checkpoint), 03 (prepared
+# datasets with ground-truth occupancy).
+#
+# **Paper.** Section *Structured Shape Reconstruction* (Table "reconstruction": Num, CD, IoU per category) and the
+# merge ablation (Table "ablation_merge").
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few shapes only
+CATEGORY = "chair"                              # category of the checkpoint and the test shapes
+DATA = "../data_samples"                        # prepared dataset folder(s)
+CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+LIMIT = 4 if FAST else None                     # test shapes per category (None: all)
+WORK = "../outputs/08_evaluation"               # where a stand-in dataset and model go if there are none
+
+# %%
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pyvista as pv
+
+from fine2coarse import grid, viz
+from fine2coarse.baselines import kmeans_obb, single_box
+from fine2coarse.evaluate import check_against_kmeans, evaluate, find_checkpoints, format_table
+from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid_surfaces, sample_ground_truth,
+                                 shape_metrics)
+
+# %% [markdown]
+# ## The data and the checkpoints
+#
+# We look for a prepared test split of `CATEGORY` and its checkpoints (the fine-to-coarse one, and the
+# `schedule=constant` one for the fixed-count baseline). If the course's samples are not there, we make a small
+# stand-in: 40 procedural shapes (12 in the fast mode of the tests), prepared, and two networks trained for a few
+# minutes (seconds in the fast mode, which are not enough to learn anything). Run this notebook again after
+# `make checkpoints` for the real numbers.
+
+# %%
+from fine2coarse.cli import main as fine2coarse
+from fine2coarse.data.dataset import PreparedDataset
+
+
+def find_dataset(category):
+    for manifest in sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else []:
+        if PreparedDataset(manifest.parent).records(split="test", category=category):
+            return manifest.parent
+    return None
+
+
+def find_models(category):
+    found = find_checkpoints(CHECKPOINTS) if Path(CHECKPOINTS).is_dir() else []
+    f2c = [c["path"] for c in found if c["category"] == category and c["schedule"] != "constant"]
+    fixed = [c["path"] for c in found if c["category"] == category and c["schedule"] == "constant"]
+    return (f2c[0] if f2c else None), (fixed[0] if fixed else None)
+
+
+data, (ckpt, fixed_ckpt) = find_dataset(CATEGORY), find_models(CATEGORY)
+if data is None or ckpt is None:
+    work = Path(WORK)
+    print(f"no {CATEGORY} test data or checkpoint under {DATA}: making a stand-in in {work}")
+    fine2coarse(["generate", "--category", CATEGORY, "--count", "12" if FAST else "40", "--out", str(work / "meshes"),
+                 "--quiet"])
+    fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
+    data = work / "data"
+    for run, schedule in (("f2c", "half-cos"), ("fixed", "constant")):
+        if not (work / run / "checkpoint.pt").is_file():
+            fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / run), "--category",
+                         CATEGORY, "--no-progress", "--set", "epochs=" + ("15" if FAST else "150"),
+                         f"schedule={schedule}", "kappa_max=16"])
+    ckpt, fixed_ckpt = work / "f2c" / "checkpoint.pt", work / "fixed" / "checkpoint.pt"
+print("data:", data, "\ncheckpoint:", ckpt, "\nfixed-count checkpoint:", fixed_ckpt)
+
+# %% [markdown]
+# ## The three metrics, by hand
+#
+# **Chamfer distance.** 2048 points a on the ground-truth surface (drawn from the dataset's surface samples) and
+# 2048 points b on the kept cuboids' surfaces, spread over the cuboids in proportion to their areas. With
+# d(x, Y) = min_y ‖x − y‖, fine2coarse reports
+#
+# $$ CD = \tfrac12\Big(\tfrac{1}{|a|}\sum_a d(a, b) + \tfrac{1}{|b|}\sum_b d(b, a)\Big) $$
+#
+# on shapes of unit bounding-box diagonal: unsquared, the mean of both directions. Other papers square the
+# distances or add the directions instead of averaging. Same points, four numbers:
+
+# %%
+ds = PreparedDataset(data)
+records = ds.records(split="test", category=CATEGORY)
+shape = ds.load(records[0])
+box = single_box(shape)
+a = sample_ground_truth(shape["surface_points"], 2048, seed=0)
+b = sample_cuboid_surfaces(box, 2048, seed=0)
+for squared in (False, True):
+    for reduction in ("mean", "sum"):
+        cd = chamfer_distance(a, b, squared=squared, reduction=reduction)
+        print(f"squared={squared!s:5}  {reduction:4s}: {cd:.5f}")
+
+# %% [markdown]
+# The squared variant is about the square of the unsquared one (here roughly 10× smaller), the summed one twice
+# the mean. The paper's values (0.025 to 0.04) only make sense unsquared; see the docstring of
+# `fine2coarse.metrics` for the full argument.
+#
+# **IoU.** The 128³ cell centres of the normalisation cube [−0.5, 0.5]³ (`fine2coarse.grid`). Ground truth: the
+# dataset's `occupancy`, computed by `prepare` with a robust inside test. Prediction: the union of the cuboids.
+# A slice through the middle of the shape:
+
+# %%
+gt = grid.unpack(shape["occupancy"]).reshape(128, 128, 128)
+pred = grid_occupancy(box).reshape(128, 128, 128)
+k = int(np.argmax(gt.sum((0, 1))))  # the z-slice with the most occupied cells
+fig, ax = plt.subplots(1, 1, figsize=(4, 4))
+ax.imshow(gt[:, :, k].T.astype(int) + 2 * pred[:, :, k].T.astype(int), origin="lower", cmap="viridis")
+ax.set_title(f"slice z = {k}: shape only (1), box only (2), both (3)")
+print(f"IoU of the single box: {100 * (gt & pred).sum() / (gt | pred).sum():.1f}%;  Num = {len(box)}")
+
+# %% [markdown]
+# ## The table
+#
+# `fine2coarse.evaluate.evaluate` runs every method on every test shape with the same seeds (the command line
+# `fine2coarse evaluate --checkpoint CKPT --data DATASET --split test --out metrics.json --baselines` does the same).
+# f2c is merged at the category's θ_merge, f2c_unmerged is the network's raw output (γ > 0.5), kmeans_obb uses κ_min
+# clusters, fixed_count is the network trained with a constant Γ = κ_min.
+
+# %%
+table, rows = evaluate([ckpt], data, split="test", with_baselines=True,
+                       fixed_count=[fixed_ckpt] if fixed_ckpt else None, categories=[CATEGORY], limit=LIMIT,
+                       progress=False)
+print(format_table(table))
+print("\n".join(check_against_kmeans(table)))
+
+# %% [markdown]
+# The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
+# would point at a bug (in training, merging or the metrics), not at a number to report quietly.
+#
+# ## The methods side by side
+#
+# One test shape, each method's cuboids over the ground-truth points.
+
+# %%
+from fine2coarse.evaluate import Predictor, keep_at_least_one
+from fine2coarse.inference import fit_point_count
+from fine2coarse.merge import merge_cuboids
+from fine2coarse.metrics import shape_seed
+
+model = Predictor(ckpt)
+fixed_model = Predictor(fixed_ckpt) if fixed_ckpt else None
+theta = model.cfg.merge_threshold_for(CATEGORY)
+
+
+def methods_of(shape):
+    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
+    out = {"single_box": single_box(shape),
+           "kmeans_obb": kmeans_obb(shape, model.cfg.kappa_min_for(CATEGORY), seed=shape_seed(0, shape["source"]))}
+    if fixed_model is not None:
+        fs = keep_at_least_one(fixed_model.cuboid_sets([pts], [shape])[0])[0]
+        out["fixed_count"] = merge_cuboids(fs, theta, model.cfg.eps_size)
+    cs = keep_at_least_one(model.cuboid_sets([pts], [shape])[0])[0]
+    out["f2c_unmerged"] = cs.existing()
+    out["f2c"] = merge_cuboids(cs, theta, model.cfg.eps_size)
+    return out
+
+
+def side_by_side(shape, title=""):
+    sets = methods_of(shape)
+    pl = pv.Plotter(shape=(1, len(sets)), window_size=(260 * len(sets), 280), off_screen=True)
+    for k, (name, cs) in enumerate(sets.items()):
+        pl.subplot(0, k)
+        m = shape_metrics(cs, shape, seed=0)
+        viz.cuboid_plotter(cs, points=shape["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2,
+                           title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
+    pl.link_views()
+    if title:
+        pl.subplot(0, 0)
+        pl.add_text(title, position="lower_left", font_size=8)
+    return pl
+
+
+side_by_side(shape, shape["source"]).show()
+
+# %% [markdown]
+# ## Best and worst shapes
+#
+# The per-shape rows say where the abstraction works and where it does not. Sorted by the IoU of f2c:
+
+# %%
+scored = sorted(rows, key=lambda r: r["methods"]["f2c"]["iou"])
+for r in scored:
+    f, km = r["methods"]["f2c"], r["methods"]["kmeans_obb"]
+    print(f"{Path(r['source']).name:28s} f2c IoU {100 * f['iou']:5.1f}%  CD {f['cd']:.4f}  Num {f['num']}   "
+          f"kmeans IoU {100 * km['iou']:5.1f}%")
+by_source = {str(ds.load(rec)["source"]): rec for rec in records}
+worst, best = scored[0], scored[-1]
+
+# %%
+side_by_side(ds.load(by_source[best["source"]]), "best: " + Path(best["source"]).name).show()
+
+# %%
+side_by_side(ds.load(by_source[worst["source"]]), "worst: " + Path(worst["source"]).name).show()
+
+# %% [markdown]
+# ## Summary
+#
+# - CD: 2048 ↔ 2048 points, unsquared, mean of both directions, on shapes of unit diagonal; the squared and summed
+#   variants are one switch away (`squared=True`, `reduction="sum"`) for comparisons with other papers.
+# - IoU: the union of the cuboids against the prepared occupancy at the 128³ cell centres; Num: the kept cuboids.
+# - Every number is seeded per shape (`metrics.shape_seed`), so reruns and subsets give the same values, and
+#   `fine2coarse evaluate` resumes from its per-shape file.
+# - The baselines run through the same code: one box, k-means boxes at κ_min, and the fixed-count network.
+#
+# ## Exercises
+#
+# 1. Report the table's f2c CD in the squared-and-summed convention (Paschalidou et al.) for the same shapes.
+#    By which factor does it differ from fine2coarse's default?
+# 2. k-means clusters surface *and* volume points. Run kmeans_obb on surface points only for the worst shape; how do
+#    IoU and CD change, and why?
+# 3. How stable is the table? Evaluate with seeds 0, 1, 2 and report the spread of CD and IoU. How many test shapes
+#    would you need for a difference of 0.001 in CD to mean something?
+#
+# Solutions: `notebooks/solutions/08_evaluation_solutions.py`.

@@ -1,0 +1,132 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 08 · Evaluation: solutions
+#
+# Solutions to the exercises of `08_evaluation`. They need a prepared test split and a checkpoint: the course's
+# samples (`data_samples/`), or the stand-in that `08_evaluation` writes to `outputs/08_evaluation` when those are
+# missing (run it first).
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"
+CATEGORY = "chair"
+DATA = "../../data_samples"
+CHECKPOINTS = "../../data_samples/checkpoints"
+STAND_IN = "../../outputs/08_evaluation"
+LIMIT = 3 if FAST else 20
+
+# %%
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse.baselines import kmeans_obb
+from fine2coarse.data.dataset import PreparedDataset
+from fine2coarse.evaluate import Predictor, evaluate, find_checkpoints, keep_at_least_one
+from fine2coarse.inference import fit_point_count
+from fine2coarse.merge import merge_cuboids
+from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
+
+
+def locate():
+    for manifest in sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else []:
+        if PreparedDataset(manifest.parent).records(split="test", category=CATEGORY):
+            found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == CATEGORY
+                     and c["schedule"] != "constant"] if Path(CHECKPOINTS).is_dir() else []
+            if found:
+                return manifest.parent, found[0]["path"]
+    stand_in = Path(STAND_IN)
+    if (stand_in / "f2c" / "checkpoint.pt").is_file():
+        return stand_in / "data", stand_in / "f2c" / "checkpoint.pt"
+    return None, None
+
+
+data, ckpt = locate()
+if ckpt is None:
+    # nothing trained yet: make the smallest stand-in here (what 08_evaluation would do)
+    from fine2coarse.cli import main as fine2coarse
+
+    work = Path(STAND_IN)
+    fine2coarse(["generate", "--category", CATEGORY, "--count", "12", "--out", str(work / "meshes"), "--quiet"])
+    fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
+    fine2coarse(["train", "--config", "cpu", "--data", str(work / "data"), "--out", str(work / "f2c"), "--category",
+                 CATEGORY, "--no-progress", "--set", "epochs=15", "kappa_max=16"])
+    data, ckpt = work / "data", work / "f2c" / "checkpoint.pt"
+ds = PreparedDataset(data)
+records = ds.records(split="test", category=CATEGORY)[:LIMIT]
+model = Predictor(ckpt)
+theta = model.cfg.merge_threshold_for(CATEGORY)
+print("data", data, "checkpoint", ckpt, "shapes", len(records))
+
+
+def f2c_of(shape):
+    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
+    cs = keep_at_least_one(model.cuboid_sets([pts], [shape])[0])[0]
+    return merge_cuboids(cs, theta, model.cfg.eps_size)
+
+
+# %% [markdown]
+# ## 1. The squared-and-summed convention
+#
+# Same seeds, same points, only the reduction changes. The ratio is not a constant: squaring weighs large
+# distances more (E[d²] ≥ E[d]²), so the factor depends on the spread of the distances.
+
+# %%
+ratios = []
+for rec in records:
+    shape = ds.load(rec)
+    cs = f2c_of(shape)
+    s = shape_seed(0, shape["source"])
+    ours = cuboid_chamfer(cs, shape["surface_points"], seed=s)
+    theirs = cuboid_chamfer(cs, shape["surface_points"], seed=s, squared=True, reduction="sum")
+    ratios.append(ours / theirs)
+    print(f"{Path(shape['source']).name:24s} default {ours:.4f}   squared+summed {theirs:.5f}   ratio {ours / theirs:.1f}")
+print(f"mean ratio default / squared-summed: {np.mean(ratios):.1f}")
+
+# %% [markdown]
+# ## 2. k-means on surface points only
+#
+# Without volume points the clusters follow the surface: a cluster can span two opposite sides of a thin part and
+# its box then fills the gap, or wrap a patch of surface whose box is flat. We compare on the first shapes.
+
+# %%
+for rec in records[:3]:
+    shape = ds.load(rec)
+    k = model.cfg.kappa_min_for(CATEGORY)
+    both = kmeans_obb(shape, k, seed=0)
+    surface_only = kmeans_obb({k_: v for k_, v in shape.items() if k_ != "volume_points"}, k, seed=0)
+    m_both, m_surf = shape_metrics(both, shape, seed=0), shape_metrics(surface_only, shape, seed=0)
+    print(f"{Path(shape['source']).name:24s} surface+volume IoU {100 * m_both['iou']:5.1f}% CD {m_both['cd']:.4f}"
+          f" | surface only IoU {100 * m_surf['iou']:5.1f}% CD {m_surf['cd']:.4f}")
+
+# %% [markdown]
+# ## 3. Seed stability
+#
+# The seed changes the input subset of the network, the CD samples and the k-means start. The spread over seeds,
+# together with the spread over shapes (standard error = std / √n), tells how many shapes a CD difference needs.
+
+# %%
+seeds = (0, 1) if FAST else (0, 1, 2)
+tables = [evaluate([ckpt], data, split="test", with_baselines=False, categories=[CATEGORY], limit=LIMIT, seed=s,
+                   progress=False) for s in seeds]
+cds = [t[0][CATEGORY]["f2c"]["cd"] for t in tables]
+ious = [t[0][CATEGORY]["f2c"]["iou"] for t in tables]
+per_shape = [r["methods"]["f2c"]["cd"] for r in tables[0][1]]
+print(f"f2c CD over seeds {np.round(cds, 4)} (spread {np.ptp(cds):.4f}); IoU {np.round(ious, 3)}")
+sd = float(np.std(per_shape, ddof=1)) if len(per_shape) > 1 else float("nan")
+print(f"per-shape CD std {sd:.4f}: a difference of 0.001 is 2 standard errors with n ≈ {(2 * sd / 0.001) ** 2:.0f} shapes")
