@@ -76,6 +76,8 @@ def load_mesh(path: str | Path, labels: bool = True) -> RawShape:
         raise FileNotFoundError(f"{path}: no such mesh file")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ShapeError(f"{path}: unsupported mesh format {path.suffix!r}; expected one of {list(MESH_SUFFIXES)}")
+    if path.stat().st_size == 0:
+        raise ShapeError(f"{path}: empty (0 bytes)")
     V, F = _read_mesh_arrays(path)
     shape = RawShape(V, F, source=str(path))
     side = sidecar_path(path)
@@ -101,10 +103,12 @@ def _read_mesh_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
             return read_off(path)
         raise ShapeError(f"{path}: unreadable ({type(e).__name__}: {_first_line(e)})") from None
     if isinstance(loaded, trimesh.Scene):
+        if not loaded.geometry:
+            raise ShapeError(f"{path}: empty (no geometry could be read)")
         meshes = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)]
         if not meshes:
             kinds = sorted({type(g).__name__ for g in loaded.geometry.values()})
-            raise ShapeError(f"{path}: no faces (the file holds {kinds or 'nothing'})")
+            raise ShapeError(f"{path}: no faces (the file holds only {', '.join(kinds)})")
         V = np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((0, 3))
         offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
         F = np.concatenate([m.faces + o for m, o in zip(meshes, offsets)])
