@@ -1,0 +1,172 @@
+"""fine2coarse.viz: the helpers build the right objects, and the sliders really redraw."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from fine2coarse import geometry as G
+from fine2coarse import viz
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.schedules import count_at_epoch, target_count
+
+
+def _png_array(png: bytes) -> np.ndarray:
+    import imageio.v3 as iio
+
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    return np.asarray(iio.imread(io.BytesIO(png)))
+
+
+def _two_cuboids() -> CuboidSet:
+    q = G.normalize_quaternion(torch.tensor([[1.0, 0.2, 0.1, 0.0], [0.9, 0.0, 0.3, 0.2]], dtype=torch.float64)).numpy()
+    return CuboidSet(q, [[-0.2, 0, 0], [0.2, 0.05, 0]], [[0.15, 0.1, 0.05], [0.1, 0.2, 0.1]], [1, 0.9], [3, 40])
+
+
+# -------------------------------------------------------------------------------------------------
+def test_plot_schedules_draws_gamma_and_counts():
+    fig = viz.plot_schedules(128, 7, 100)
+    lines = {l.get_gid(): l for l in fig.axes[0].lines if l.get_gid()}
+    for kind in ("linear", "exp", "cosine", "half-cos"):
+        x, y = lines[f"gamma:{kind}"].get_data()
+        np.testing.assert_array_equal(x, np.arange(101))
+        np.testing.assert_allclose(y, target_count(np.arange(101) / 100, kind, 128, 7))
+        _, c = lines[f"count:{kind}"].get_data()
+        assert c[37] == count_at_epoch(37, 100, kind, 128, 7)
+    img = _png_array(viz.figure_png(fig))
+    assert img.shape[0] > 200 and img.std() > 10
+    # the figure displays itself in a notebook without pyplot
+    assert fig._repr_png_()[:4] == b"\x89PNG"
+
+
+def test_plot_schedules_kinds_and_callables():
+    def steps(phi, kappa_max, kappa_min):
+        return np.where(phi < 0.5, kappa_max, kappa_min)
+
+    fig = viz.plot_schedules(32, 4, 10, kinds=["half-cos", steps], integer=False, highlight="half-cos", epoch=5)
+    gids = sorted(l.get_gid() for l in fig.axes[0].lines if l.get_gid())
+    assert gids == ["gamma:half-cos", "gamma:steps"]
+    with pytest.raises(ValueError, match="kappa_min"):
+        viz.plot_schedules(4, 32, 10)
+
+
+def test_schedule_command_plot(tmp_path, capsys):
+    from fine2coarse.cli import main
+
+    out = tmp_path / "gamma.png"
+    assert main(["schedule", "--epochs", "50", "--plot", str(out)]) == 0
+    assert _png_array(out.read_bytes()).std() > 10
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_count_table_html_lists_counts():
+    html = viz.count_table_html(128, 7, 1000, "half-cos", rows=11)
+    assert html.count("<tr>") == 12
+    assert f"<b>{count_at_epoch(500, 1000, 'half-cos', 128, 7)}</b>" in html
+
+
+# -------------------------------------------------------------------------------------------------
+def test_schedule_explorer_redraws_on_every_control():
+    ex = viz.schedule_explorer(kappa_max=64, kappa_min=5, epochs=100)
+    labels = {c.description for c in ex.controls.values()}
+    assert {"κ_max", "κ_min", "kind", "epochs", "epoch"} <= labels
+    first = ex.pngs[0]
+    seen = {first}
+    for name, value in [("kappa_min", 12), ("kind", "linear"), ("epochs", 300), ("kappa_max", 100), ("epoch", 150)]:
+        n = ex.redraws
+        ex.set(**{name: value})
+        assert ex.redraws > n, name
+        assert ex.pngs[0] not in seen, f"the picture did not change with {name}"
+        seen.add(ex.pngs[0])
+    # the text shows the integer count at the marked epoch
+    html = ex.result[1]
+    assert f"<b>{count_at_epoch(150, 300, 'linear', 100, 12)}</b> cuboids" in html
+
+
+def test_schedule_explorer_keeps_kappa_min_below_kappa_max():
+    ex = viz.schedule_explorer(kappa_max=64, kappa_min=30, epochs=100)
+    ex.set(kappa_max=20)
+    assert ex.controls["kappa_min"].max == 20 and ex.controls["kappa_min"].value <= 20
+    assert ex.error is None
+    ex.set(epochs=10)
+    assert ex.controls["epoch"].max == 10
+
+
+def test_slider_panel_generic_and_errors():
+    calls = []
+
+    def render(a, b):
+        calls.append((a, b))
+        if a > 5:
+            raise ValueError("a too large")
+        fig = viz.new_figure((2, 2))
+        fig.add_subplot().plot([0, 1], [0, a * b])
+        return fig, f"<p>{a}·{b}</p>"
+
+    panel = viz.slider_panel(render, a=viz.int_slider("a", 0, 10, 1), b=viz.float_slider("b", 0, 1, 0.5))
+    assert calls == [(1, 0.5)] and len(panel.pngs) == 1
+    before = panel.pngs[0]
+    panel.set(a=3)
+    assert calls[-1] == (3, 0.5) and panel.pngs[0] != before
+    panel.set(a=7)  # a ValueError becomes a message, not a traceback
+    assert panel.error == "a too large" and panel.pngs == []
+    with pytest.raises(KeyError, match="controls are"):
+        panel.set(c=1)
+
+
+# -------------------------------------------------------------------------------------------------
+def test_cuboid_plotter_from_cuboid_set_and_tensors():
+    cs = _two_cuboids()
+    pl = viz.cuboid_plotter(cs, points=np.random.rand(50, 3) - 0.5, labels=True, off_screen=True)
+    meshes = [d for a in pl.renderer.actors.values() if (d := getattr(getattr(a, "mapper", None), "dataset", None)) is not None]
+    cub = next(m for m in meshes if "index" in m.cell_data)
+    assert cub.n_cells == 24
+    np.testing.assert_array_equal(np.unique(cub.cell_data["index"]), [3, 40])
+    np.testing.assert_array_equal(cub.cell_data["rgba"][0], G.index_colors(3))
+    assert any(m.n_points == 50 for m in meshes)
+    pl.close()
+    # the same from batched tensors (1, M, .) with an index
+    r, t, s = cs.tensors()
+    pl2 = viz.cuboid_plotter((r, t, s, torch.tensor([3, 40])), off_screen=True)
+    pl2.close()
+    with pytest.raises(ValueError, match="batch size 1"):
+        viz.cuboid_plotter((r.repeat(2, 1, 1), t.repeat(2, 1, 1), s.repeat(2, 1, 1)), off_screen=True)
+
+
+def test_plotter_png_renders_cuboids_in_their_index_colours(tmp_path):
+    cs = _two_cuboids()
+    pl = viz.cuboid_plotter(cs, window_size=(320, 240), off_screen=True, show_edges=False)
+    img = _png_array(viz.plotter_png(pl))
+    assert img.shape[:2] == (240, 320)
+    rgb = img[..., :3].reshape(-1, 3).astype(int)
+    background = np.median(rgb[:50], axis=0)
+    assert (np.abs(rgb - background).sum(1) > 30).mean() > 0.05  # something was drawn
+    # shaded faces keep the hue of the index colour: some pixels are close to each cuboid's colour direction
+    for i in cs.index:
+        c = G.index_colors(i)[:3].astype(float)
+        cos = rgb @ c / (np.linalg.norm(rgb, axis=1) * np.linalg.norm(c) + 1e-9)
+        assert (cos > 0.995).sum() > 50, i
+    path = viz.save_png(pl, tmp_path / "pics" / "cuboids.png")
+    assert _png_array(open(path, "rb").read()).shape == img.shape
+    pl.close()
+
+
+def test_slider_panel_with_a_plotter():
+    cs = _two_cuboids()
+
+    def render(scale):
+        moved = CuboidSet(cs.rotation, cs.translation, cs.half_size * scale, cs.existence, cs.index)
+        return viz.cuboid_plotter(moved, window_size=(200, 150), off_screen=True)
+
+    panel = viz.slider_panel(render, scale=viz.float_slider("scale", 0.5, 2.0, 1.0))
+    before = panel.pngs[0]
+    panel.set(scale=1.8)
+    assert panel.pngs[0] != before and _png_array(panel.pngs[0]).shape[:2] == (150, 200)
+
+
+def test_to_png_rejects_other_objects():
+    with pytest.raises(TypeError, match="Figure"):
+        viz.to_png(42)
