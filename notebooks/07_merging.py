@@ -90,7 +90,7 @@ pairs = {
     "touching": box_set([[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
     "overlapping": box_set([[-0.06, 0, 0], [0.06, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
     "apart": box_set([[-0.2, 0, 0], [0.2, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
-    "45° twist (a 'cylinder')": box_set([[0, 0, 0], [0, 0, 0]], [[0.07, 0.2, 0.07]] * 2, [about_y(0), about_y(45)]),
+    "45 deg twist (a 'cylinder')": box_set([[0, 0, 0], [0, 0, 0]], [[0.07, 0.2, 0.07]] * 2, [about_y(0), about_y(45)]),
 }
 for name, cs in pairs.items():
     print(f"{name:26s} V_ratio = {ratio_of(cs, 0.0):.3f}   with ε_size = 0.01: {ratio_of(cs, 0.01):.3f}")
@@ -105,11 +105,17 @@ for name, cs in pairs.items():
 # sits right at θ_merge = 1.0 (the paper's value for tables and humans) and small differences in size decide.
 
 # %%
+def y_up(pl):
+    """Look at the current subplot from the front-right-top with +y up (the data's up axis)."""
+    pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]
+    pl.reset_camera()
+
+
 pl = pv.Plotter(shape=(1, 4), window_size=(1200, 300), off_screen=pv.OFF_SCREEN)
 for k, (name, cs) in enumerate(pairs.items()):
     pl.subplot(0, k)
     viz.cuboid_plotter(cs, plotter=pl, opacity=0.6, title=f"{name}\nV_ratio {ratio_of(cs, 0.01):.2f}")
-pl.link_views()
+    y_up(pl)
 pl.show()
 
 # %% [markdown]
@@ -228,9 +234,11 @@ def merge_view(theta):
                        shape_trace.initial.existence, merged.index[groups])  # colour = the merged cuboid's index
     pl = pv.Plotter(shape=(1, 2), window_size=(900, 420), off_screen=True)
     pl.subplot(0, 0)
-    viz.cuboid_plotter(before, plotter=pl, title=f"predicted C: {len(before)} cuboids")
+    viz.cuboid_plotter(before, plotter=pl, title=f"predicted: {len(before)} cuboids")
+    y_up(pl)
     pl.subplot(0, 1)
-    viz.cuboid_plotter(merged, plotter=pl, title=f"merged Ĉ at θ_merge = {theta:.2f}")
+    viz.cuboid_plotter(merged, plotter=pl, title=f"merged at theta_merge = {theta:.2f}: {len(merged)} cuboids")
+    y_up(pl)
     pl.link_views()
     m = shape_metrics(merged, shape, seed=0)
     text = (f"<p>θ_merge = {theta:.2f}: <b>Num {m['num']}</b>, CD {m['cd']:.4f}, IoU {100 * m['iou']:.1f}%"

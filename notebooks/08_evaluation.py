@@ -191,6 +191,8 @@ def side_by_side(shape, title=""):
         m = shape_metrics(cs, shape, seed=0)
         viz.cuboid_plotter(cs, points=shape["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2,
                            title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
+        pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]  # +y up, the data's up axis
+        pl.reset_camera()
     pl.link_views()
     if title:
         pl.subplot(0, 0)
