@@ -38,7 +38,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"   # tests set F2C_FAST=1: smaller collections
-DATA = "../data_samples"                        # prepared datasets (fine2coarse prepare)
+DATA = "../data_samples/shapes"                 # a prepared dataset (fine2coarse prepare)
 CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
 N_SHAPES = 9 if FAST else 24                    # procedural shapes per collection in the reference part
 POINTS = 16384                                  # surface points X_S per shape for symmetry detection
@@ -77,7 +77,14 @@ def reference(category, index, num_points=POINTS):
                 subtype=sh.subtype)
 
 
-chair = reference("chair", 0)
+def first(category, want):
+    """The index of the first procedural shape whose generator parameters satisfy `want`."""
+    return next(i for i in range(60) if want(generate_shape(category, 0, i)))
+
+
+# A four-legged chair whose legs are separate pieces (no stretchers) and whose back is not a plain slab.
+chair = reference("chair", first("chair", lambda sh: sh.subtype == "four_legs" and not sh.params.get("stretchers")
+                                 and sh.params["back_style"] != "solid"))
 print(chair["subtype"], list(zip(chair["cuboids"].index.tolist(), chair["names"])))
 pictures.segmentation_view(chair["points"], chair["labels"], chair["part_names"], title="chair 0, labels").show()
 
@@ -97,6 +104,10 @@ pictures.segmentation_view(chair["points"], chair["labels"], chair["part_names"]
 #
 # and the symmetry groups are the connected components of that graph. The paper does not say on which scale
 # θ_sym = 5e-4 is read; we read it on shapes of bounding-box diagonal 2 (see `symmetry.py` for the evidence).
+#
+# Δ of *point samples* never reaches 0: two samplings of the same surface with ρ points per unit area are about
+# 2 / (πρ) apart. We estimate each part's own floor S_m from two random halves of X_m and test the excess
+# Δ*_ij = Δ_ij − (S_i + S_j)/4 < θ_sym, so θ_sym means the same for 4096 as for 65536 points.
 
 # %%
 res = symmetry.detect_symmetries(chair["points"], chair["cuboids"], cfg.symmetry_threshold_for("chair"),
@@ -104,10 +115,11 @@ res = symmetry.detect_symmetries(chair["points"], chair["cuboids"], cfg.symmetry
 print("groups:", [[chair["names"][m] for m in g] for g in res.groups])
 np.set_printoptions(precision=5, suppress=True, linewidth=140)
 print("Δ after ICP (diagonal-2 frame):\n", res.chamfer)
+print("Δ* = Δ minus the sampling floor:\n", res.excess)
 pictures.symmetry_view(res).show()
 
 # %%
-plane = reference("airplane", 3)
+plane = reference("airplane", first("airplane", lambda sh: sh.subtype == "airliner"))
 res_plane = symmetry.detect_symmetries(plane["points"], plane["cuboids"], cfg.symmetry_threshold_for("airplane"),
                                        cfg.eps_size, cfg.symmetry_frame_scale)
 print(plane["subtype"], "groups:", [[plane["names"][m] for m in g] for g in res_plane.groups])
@@ -195,8 +207,13 @@ from fine2coarse.downstream.collection import predict_dataset
 
 
 def shipped(category):
-    ckpt, data = Path(CHECKPOINTS) / f"{category}.pt", Path(DATA) / category
-    return (ckpt, data) if ckpt.is_file() and (data / "manifest.csv").is_file() else None
+    """(checkpoint, dataset) of a category's fine-to-coarse checkpoint, or None."""
+    from fine2coarse.evaluate import find_checkpoints
+
+    if not Path(CHECKPOINTS).is_dir() or not (Path(DATA) / "manifest.csv").is_file():
+        return None
+    found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == category and c["schedule"] != "constant"]
+    return (found[0]["path"], DATA) if found else None
 
 
 network = {}

@@ -141,9 +141,14 @@ SHIPPED = REPO / "data_samples" / "checkpoints"
 
 @pytest.mark.parametrize("category", ["chair", "airplane", "table"])
 def test_shipped_checkpoints(category, tmp_path):
-    ckpt, data = SHIPPED / f"{category}.pt", REPO / "data_samples" / category
-    if not ckpt.is_file() or not (data / "manifest.csv").is_file():
-        pytest.skip(f"no shipped checkpoint {ckpt.relative_to(REPO)} with dataset {data.relative_to(REPO)}")
+    from fine2coarse.evaluate import find_checkpoints
+
+    data = REPO / "data_samples" / "shapes"
+    found = [c["path"] for c in (find_checkpoints(SHIPPED) if SHIPPED.is_dir() else [])
+             if c["category"] == category and c["schedule"] != "constant"]
+    if not found or not (data / "manifest.csv").is_file():
+        pytest.skip(f"no shipped {category} checkpoint under data_samples/checkpoints with data_samples/shapes")
+    ckpt = found[0]
     out = tmp_path / "coseg.json"
     assert main(["cosegment", "--checkpoint", str(ckpt), "--data", str(data), "--out", str(out), "--no-progress"]) == 0
     _check_coseg(out, category)

@@ -68,7 +68,7 @@ def test_swept_wings_mirror_each_other():
 def test_threshold_decides():
     rng = np.random.default_rng(0)
     pts, _, cuboids = box_shape(four_legged_chair(rng), n=16384, seed=0)
-    strict = sym.detect_symmetries(pts, cuboids, theta_sym=1e-7, eps_size=0.01)
+    strict = sym.detect_symmetries(pts, cuboids, theta_sym=1e-7, eps_size=0.01, floor_correction=False)
     assert all(len(g) == 1 for g in strict.groups)  # sampling noise alone exceeds 1e-7
     loose = sym.detect_symmetries(pts, cuboids, theta_sym=1.0, eps_size=0.01)
     assert loose.groups == [list(range(6))]
@@ -116,18 +116,55 @@ def _groups_by_name(res, names):
     return sorted(sorted(names[m] for m in g) for g in res.groups)
 
 
+def _find(category, want, tries=40):
+    """The first procedural shape (by index) whose generator parameters satisfy `want`."""
+    from fine2coarse.data.generators import generate_shape
+
+    for i in range(tries):
+        sh = generate_shape(category, 0, i)
+        if want(sh):
+            return i
+    raise AssertionError(f"no {category} among the first {tries} satisfies the test's condition")
+
+
 def test_generated_chair_legs_form_one_group_and_the_seat_is_alone():
-    pts, _, _, names, cub, subtype = generated_part_boxes("chair", 0)
-    assert subtype == "four_legs" and names.count("leg") == 4 and names.count("arm") == 2
+    # Four separate legs (no stretchers joining them) and a back that is not a slab like the seat.
+    i = _find("chair", lambda sh: sh.subtype == "four_legs" and not sh.params.get("stretchers")
+              and sh.params["back_style"] != "solid")
+    pts, _, _, names, cub, subtype = generated_part_boxes("chair", i)
+    assert names.count("leg") == 4
     res = sym.detect_symmetries(pts, cub, theta_sym=5e-4, eps_size=0.01)
-    assert _groups_by_name(res, names) == [["arm", "arm"], ["back"], ["leg"] * 4, ["seat"]]
+    legs = sorted(m for m, n in enumerate(names) if n == "leg")
+    assert legs in res.groups
     seat = names.index("seat")
-    assert [seat] in res.groups and np.sort(res.chamfer[seat])[1] > 5e-4
+    assert [seat] in res.groups and np.sort(res.excess[seat])[1] > 5e-4
+    if names.count("arm") == 2:
+        assert sorted(m for m, n in enumerate(names) if n == "arm") in res.groups
+
+
+def test_floor_correction_finds_congruent_parts_in_sparse_samples():
+    """Two legs sampled sparsely: the raw Delta exceeds theta_sym because of the sampling alone; the excess
+    over the estimated floor does not, and a clearly different part stays far."""
+    rng = np.random.default_rng(0)
+    pts, _, cuboids = box_shape(four_legged_chair(rng), n=2048, seed=0)
+    raw = sym.detect_symmetries(pts, cuboids, 5e-4, 0.01, floor_correction=False)
+    corrected = sym.detect_symmetries(pts, cuboids, 5e-4, 0.01)
+    assert raw.chamfer[2, 3] > 5e-4 and corrected.excess[2, 3] < 5e-4
+    assert [2, 3, 4, 5] in corrected.groups and [0] in corrected.groups
+    assert (corrected.floors > 0).all() and (corrected.excess <= corrected.chamfer).all()
+
+
+def test_sampling_floor_matches_the_planar_poisson_value():
+    # A flat square of area A with n uniform points: S ~ 4 / (pi rho) = 4 A / (pi n).
+    rng = np.random.default_rng(0)
+    n = 4000
+    x = np.c_[rng.uniform(0, 1, (n, 2)), np.zeros(n)]
+    assert sym.sampling_floor(x, rng, splits=5) == pytest.approx(4 / (np.pi * n), rel=0.1)
 
 
 def test_generated_airliner_wings_mirror_each_other():
-    pts, _, _, names, cub, subtype = generated_part_boxes("airplane", 3)
-    assert subtype == "airliner"
+    i = _find("airplane", lambda sh: sh.subtype == "airliner")
+    pts, _, _, names, cub, subtype = generated_part_boxes("airplane", i)
     res = sym.detect_symmetries(pts, cub, theta_sym=5e-4, eps_size=0.01)
     wings = sorted(m for m, n in enumerate(names) if n == "wing")
     assert len(wings) == 2 and wings in [sorted(g) for g in res.groups]

@@ -26,9 +26,23 @@ engines, arms) 0.3e-4 .. 1.4e-4; distinct parts (seat vs. back, tail fin vs. eng
 diagonal 2 (4x these values), theta_sym = 5e-4 falls between the two; read on unit diagonal it would call
 a chair's seat and its back symmetric.
 
-Delta has a sampling floor: two independent uniform samplings of one part of area A with n points each
-are about 2 A / (pi n) apart (twice the mean squared nearest-neighbour distance of a planar Poisson sample).
-Dense X_S keeps the floor below theta_sym: `fine2coarse symmetry` samples 16384 points on a mesh.
+The sampling floor and its correction
+-------------------------------------
+Delta of point samples is biased upwards by the sampling itself: two independent uniform samplings of one
+surface with densities rho_i and rho_j points per unit area are Delta ~ 1 / (pi rho_i) + 1 / (pi rho_j)
+apart (the mean squared nearest-neighbour distance of a planar Poisson sample is 1 / (pi rho)). On the
+diagonal-2 frame with the 4096 points a prepared dataset stores, that floor (about 7e-4 between two chair
+legs) exceeds theta_sym, so congruent parts would never be found; with 65536 points it is 5e-5.
+DECISION: the symmetry test compares theta_sym with the excess over the floor,
+
+    Delta*_ij = Delta_ij - (S_i + S_j) / 4,     S_m = Delta(random half of X_m, the other half)
+
+since S_m ~ 4 / (pi rho_m) estimates each set's own floor (`sampling_floor`, mean of 3 random splits).
+Delta*_ij tends to Delta_ij as the sampling gets denser, so theta_sym keeps the meaning it has for a densely
+sampled shape whatever the number of points. Measured on the procedural chair with four separate legs
+(diagonal 2): leg-leg raw Delta 7-9e-4 / 1.7-2.6e-4 / 0.5e-4 at 4096 / 16384 / 65536 points, corrected
+0.6-2.4e-4 / 0.1-1.0e-4 / 0.1e-4; seat-back raw 1.4e-3 / 1.0e-3 / 0.9e-3, corrected 0.7e-3 / 0.8e-3 / 0.9e-3.
+`floor_correction=False` applies theta_sym to the raw Delta, as the paper's text reads.
 
 ICP with reflections
 --------------------
@@ -207,6 +221,18 @@ def default_inits(frame_i: np.ndarray | None = None, frame_j: np.ndarray | None 
     return np.array(mats)
 
 
+def sampling_floor(x: np.ndarray, rng: np.random.Generator, splits: int = 3) -> float:
+    """S = Delta between two random halves of x, averaged over `splits` random splits (~ 4 / (pi rho))."""
+    if len(x) < 4:
+        return 0.0
+    vals = []
+    for _ in range(splits):
+        perm = rng.permutation(len(x))
+        half = len(x) // 2
+        vals.append(chamfer_squared(x[perm[:half]], x[perm[half:]]))
+    return float(np.mean(vals))
+
+
 # -------------------------------------------------------------------------------------------------
 # Steps 3 and 4: the symmetry matrix and its connected components
 @dataclass
@@ -218,7 +244,8 @@ class SymmetryResult:
     few points to register; 0 on the diagonal; on the scale of `frame_scale`. symmetric (M, M) bool:
     M^sym. groups: the connected components of M^sym as lists of cuboid positions, every cuboid in exactly
     one group (a part symmetric to nothing is a group of one); largest first. theta_sym: the threshold
-    used. registrations[(i, j)]: the map of X_i onto X_j (in the cuboids' frame).
+    used. registrations[(i, j)]: the map of X_i onto X_j (in the cuboids' frame). excess (M, M): Delta*_ij,
+    the value compared with theta_sym (equal to `chamfer` without floor correction); floors (M,): S_m.
     """
 
     cuboids: CuboidSet
@@ -229,6 +256,8 @@ class SymmetryResult:
     theta_sym: float
     frame_scale: float = 2.0
     registrations: dict = field(default_factory=dict)
+    excess: np.ndarray | None = None  # Delta*_ij = Delta_ij minus the sampling floor (what theta_sym tests)
+    floors: np.ndarray | None = None  # S_m per part
 
     def group_of(self) -> np.ndarray:
         """(M,) the group number of each cuboid (position in `groups`)."""
@@ -240,8 +269,9 @@ class SymmetryResult:
     def to_dict(self) -> dict:
         """JSON: the cuboids as `abstract` writes them, plus `groups` (indices into `cuboids`), theta_sym
         and the symmetric pairs with their Delta."""
+        excess = self.chamfer if self.excess is None else self.excess
         pairs = [
-            [int(i), int(j), float(self.chamfer[i, j])]
+            [int(i), int(j), float(self.chamfer[i, j]), float(excess[i, j])]
             for i, j in zip(*np.nonzero(np.triu(self.symmetric, 1)))
         ]
         return {
@@ -249,7 +279,7 @@ class SymmetryResult:
             "groups": [[int(i) for i in g] for g in self.groups],
             "theta_sym": self.theta_sym,
             "chamfer": "squared, summed over both directions, on shapes of bounding-box diagonal "
-                       f"{self.frame_scale:g}",
+                       f"{self.frame_scale:g}; symmetric_pairs list [i, j, Delta, Delta minus sampling floor]",
             "symmetric_pairs": pairs,
         }
 
@@ -274,12 +304,14 @@ def detect_symmetries(
     min_points: int = 16,
     seed: int = 0,
     progress: bool = False,
+    floor_correction: bool = True,
 ) -> SymmetryResult:
     """Partial symmetry groups of one shape.
 
     points (N, 3): its surface points X_S, in the frame of the cuboids, normalised to unit bounding-box
     diagonal. Delta is measured after scaling both by `frame_scale` (the diagonal theta_sym is read on;
-    module docstring), so `chamfer` and theta_sym are on that scale. Pass dense X_S (module docstring).
+    module docstring), so `chamfer` and theta_sym are on that scale. With `floor_correction` (default),
+    theta_sym tests Delta minus the sampling floor (module docstring).
 
     DECISION: each X_m is subsampled to at most `max_points` (fixed seed) to bound the cost; ICP starts
     on at most 256 points and refines on all of them (`register`). A part with fewer than `min_points`
@@ -303,6 +335,7 @@ def detect_symmetries(
     chamfer = np.full((M, M), np.inf)
     np.fill_diagonal(chamfer, 0.0)
     registrations = {}
+    floors = np.array([sampling_floor(frame_scale * X, rng) if floor_correction else 0.0 for X in parts])
     pairs = [(i, j) for i in range(M) for j in range(i + 1, M) if min(len(parts[i]), len(parts[j])) >= min_points]
     iterator = pairs
     if progress:
@@ -310,12 +343,15 @@ def detect_symmetries(
 
         iterator = tqdm(pairs, desc=f"ICP {cuboids.source or 'shape'}", leave=False)
     for i, j in iterator:
+        floor_ij = (floors[i] + floors[j]) / 4
         reg = register(frame_scale * parts[i], frame_scale * parts[j], default_inits(frames[i], frames[j]),
-                       stop_below=theta_sym / 4)
+                       stop_below=theta_sym / 4 + floor_ij)
         chamfer[i, j] = chamfer[j, i] = reg.chamfer
         reg.b = reg.b / frame_scale  # the map in the cuboids' frame: x -> A x + b
         registrations[(i, j)] = reg
-    symmetric = chamfer < theta_sym
+    excess = chamfer - (floors[:, None] + floors[None, :]) / 4  # Delta*_ij
+    np.fill_diagonal(excess, 0.0)
+    symmetric = excess < theta_sym
     np.fill_diagonal(symmetric, False)
     return SymmetryResult(cuboids, parts, chamfer, symmetric, symmetry_groups(symmetric), float(theta_sym),
-                          float(frame_scale), registrations)
+                          float(frame_scale), registrations, excess, floors)
