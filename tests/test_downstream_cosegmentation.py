@@ -1,5 +1,7 @@
 """Co-segmentation: index voting, label transfer, mAcc/mIoU with the PointNet convention."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -137,3 +139,36 @@ def test_generated_chairs_with_part_boxes_cosegment_well_and_shuffled_do_not():
     assert scores["mIoU"] > 0.85 and scores["mAcc"] > 0.85
     shuffled, _ = cs.cosegment(_generated(range(0, 9), 1), _generated(range(9, 13), 2))
     assert shuffled["mIoU"] < scores["mIoU"] - 0.3
+
+
+def test_shapenet_part_style_pts_seg_labels(tmp_path):
+    """Labelled point clouds in the ShapeNet-Part layout (.pts + 1-based .seg, no part names) go through
+    `prepare` and co-segment by name ('part_1', ...) like the procedural labels."""
+    from fine2coarse.cli import main
+    from fine2coarse.data.dataset import PreparedDataset
+
+    rng = np.random.default_rng(3)
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    boxes = {}
+    for k in range(10):
+        pts, labels, cub = box_shape(four_legged_chair(rng, arms=k % 2 == 0), n=4096, seed=k)
+        np.savetxt(raw / f"chair_{k}.pts", pts, fmt="%.6f")
+        np.savetxt(raw / f"chair_{k}.seg", labels + 1, fmt="%d")
+        boxes[f"chair_{k}"] = cub
+    assert main(["prepare", str(raw), "--out", str(tmp_path / "data"), "--category", "chair", "--quiet"]) == 0
+    ds = PreparedDataset(tmp_path / "data")
+    split = {"train": [], "test": []}
+    for rec in ds.records():
+        a = ds.load(rec)
+        cub = boxes[Path(rec["file"]).stem]
+        # The cuboids of the raw shape, in the dataset's normalised frame: (original - center) / scale.
+        cub = CuboidSet(cub.rotation, (cub.translation - a["center"]) / a["scale"], cub.half_size / a["scale"],
+                        cub.existence, cub.index)
+        split[rec["split"]].append(cs.LabelledShape(a["surface_points"], a["surface_labels"], a["part_names"], cub,
+                                                    rec["source"]))
+    assert split["train"] and split["test"]
+    scores, mapping = cs.cosegment(split["train"], split["test"])
+    assert set(mapping.part_names) == {"part_1", "part_2", "part_3", "part_4"}
+    assert mapping.label_of_key[0] == mapping.part_names.index("part_2")  # the seat (label 1) is .seg label 2
+    assert scores["mIoU"] > 0.9
