@@ -264,3 +264,22 @@ def test_abstract_command_on_mesh_files_and_folders(trained, tmp_path):
     mtime = (out / "box.json").stat().st_mtime_ns
     assert main(["abstract", "--checkpoint", str(ckpt), str(meshes), "--out", str(out), "--no-progress"]) == 0
     assert (out / "box.json").stat().st_mtime_ns == mtime
+
+
+def test_cuboids_go_back_to_a_z_up_input_frame():
+    from fine2coarse.commands.abstract import in_input_frame
+    from fine2coarse.data.normalize import apply_normalization, invert_normalization, up_rotation
+    from fine2coarse.geometry import corners
+
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(3, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    center, scale, R = np.array([1.0, -2.0, 3.0]), 2.5, up_rotation("z")
+    cs = CuboidSet(q, rng.uniform(-0.3, 0.3, (3, 3)), rng.uniform(0.02, 0.1, (3, 3)), np.ones(3), np.arange(3),
+                   center=center, scale=scale)
+    back = in_input_frame(cs, R)
+    # the corners in the input frame are the normalised corners mapped back
+    c_norm = corners(*cs.tensors())[0].reshape(-1, 3).numpy()
+    c_back = corners(*back.tensors())[0].reshape(-1, 3).numpy()
+    np.testing.assert_allclose(c_back, invert_normalization(c_norm, center, scale, R), atol=1e-12)
+    np.testing.assert_allclose(apply_normalization(c_back, center, scale, R), c_norm, atol=1e-12)

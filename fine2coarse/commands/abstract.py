@@ -6,8 +6,9 @@
 INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
 manifest.csv). Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the
 normalised frame of the input, normalised = (original - center) / scale, with that center and scale
-under "normalization"; `--frame original` writes them in the input's own frame instead (and an identity
-"normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index. Shapes whose
+under "normalization" (and "up_rotation" R_up for a dataset prepared with another up axis:
+normalised = R_up (original - center) / scale); `--frame original` writes them in the input's own frame
+instead (and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index. Shapes whose
 JSON exists are skipped (resume) unless --overwrite; a shape that cannot be read is skipped with a reason.
 """
 
@@ -75,6 +76,7 @@ def _prepared(ds, rec) -> dict:
     return {
         "surface_points": d["surface_points"], "center": d["center"], "scale": float(d["scale"]),
         "source": str(d.get("source", rec.get("source", rec["file"]))), "category": str(d.get("category", "")),
+        "up_rotation": d.get("up_rotation"),
     }
 
 
@@ -107,11 +109,36 @@ def _atomic_bytes(path: Path, data) -> None:
     tmp.replace(path)
 
 
-def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: str, extra: dict) -> list[Path]:
+def in_input_frame(cuboids, up_rotation=None):
+    """The cuboids in the input's own frame. Datasets prepared with another up axis store
+    normalised = R_up (original - center) / scale; then original = R_up^T normalised * scale + center,
+    and each cuboid's axes turn by R_up^T as well."""
+    import numpy as np
+    import torch
+
+    from fine2coarse.cuboids import CuboidSet
+    from fine2coarse.geometry import matrix_to_quaternion, quaternion_to_matrix
+
+    if up_rotation is None or np.allclose(up_rotation, np.eye(3)):
+        return cuboids.in_original_frame()
+    Rt = np.asarray(up_rotation, dtype=np.float64).T
+    axes = quaternion_to_matrix(torch.as_tensor(cuboids.rotation)).numpy()  # (M, 3, 3)
+    rot = matrix_to_quaternion(torch.as_tensor(Rt[None] @ axes)).numpy()
+    return CuboidSet(rot, cuboids.translation @ Rt.T * cuboids.scale + cuboids.center, cuboids.half_size * cuboids.scale,
+                     cuboids.existence.copy(), cuboids.index.copy(), list(cuboids.ancestors), cuboids.source,
+                     np.zeros(3), 1.0)
+
+
+def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: str, extra: dict,
+                      up_rotation=None) -> list[Path]:
     """Write OUT/name.json (+ meshes). cuboids: a CuboidSet in the normalised frame. -> written paths."""
+    import numpy as np
+
     written = []
-    cs = cuboids.in_original_frame() if frame == "original" else cuboids
+    cs = in_input_frame(cuboids, up_rotation) if frame == "original" else cuboids
     info = {"frame": frame, **extra}
+    if up_rotation is not None and not np.allclose(up_rotation, np.eye(3)):
+        info["up_rotation"] = np.asarray(up_rotation).tolist()  # normalised = R_up (original - center) / scale
     if frame == "original":
         info["input_normalization"] = {"center": cuboids.center.tolist(), "scale": cuboids.scale}
     for fmt in formats:
@@ -157,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
             merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
             extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint)}
-            write_abstraction(merged, out, name, formats, args.frame, extra)
+            write_abstraction(merged, out, name, formats, args.frame, extra, shape.get("up_rotation"))
             done += 1
         except (ValueError, OSError, KeyError) as e:
             print(f"abstract: skipped {name}: {e}")
