@@ -6,6 +6,7 @@
     symmetry        partial symmetry groups by ICP with reflections ("Partial Symmetry Detection")
     pictures        cluster grid, query rows, symmetry and segmentation views (PyVista, imported lazily)
     collection      predictions for a prepared dataset, shared by the command-line tools
+    part_boxes      a reference abstraction from annotated parts: one oriented box per part piece
 
 Each task works on `CuboidSet`s from any source: the network (`fine2coarse.inference`), JSON files written
 by `fine2coarse abstract`, or cuboids built by hand.

@@ -7,7 +7,7 @@ The paper's protocol, step by step:
 2. Register every pair X_i, X_j with the iterative closest point algorithm (Besl & McKay), reflections
    allowed: x -> A x + b with A orthogonal, det(A) = +1 or -1 (`register`).
 3. Mark the pair symmetric, M^sym_ij = 1, when the Chamfer distance after registration is below theta_sym:
-   Delta_ij < theta_sym.
+   Delta_ij < theta_sym (here, by default, its excess over the sampling floor: Delta*_ij < theta_sym, below).
 4. Symmetry groups = the connected components of the graph M^sym (`detect_symmetries`).
 
 The distance and its scale (what theta_sym refers to)
