@@ -54,9 +54,9 @@ from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid
 # ## The data and the checkpoints
 #
 # We look for a prepared test split of `CATEGORY` and its checkpoints (the fine-to-coarse one, and the
-# `schedule=constant` one for the fixed-count baseline). If the course's samples are not there, we make a small
-# stand-in: 40 procedural shapes (12 in the fast mode of the tests), prepared, and two networks trained for a few
-# minutes (seconds in the fast mode, which are not enough to learn anything). Run this notebook again after
+# `schedule=constant` one for the fixed-count baseline). If the course's samples are not there, we make stand-ins:
+# 40 procedural shapes (12 in the fast mode of the tests), prepared, and two networks trained for a few minutes
+# (seconds in the fast mode, which are not enough to learn anything). Run this notebook again after
 # `make checkpoints` for the real numbers.
 
 # %%
@@ -79,13 +79,15 @@ def find_models(category):
 
 
 data, (ckpt, fixed_ckpt) = find_dataset(CATEGORY), find_models(CATEGORY)
-if data is None or ckpt is None:
-    work = Path(WORK)
-    print(f"no {CATEGORY} test data or checkpoint under {DATA}: making a stand-in in {work}")
+work = Path(WORK)
+if data is None:
+    print(f"no prepared {CATEGORY} test split under {DATA}: making a stand-in dataset in {work}")
     fine2coarse(["generate", "--category", CATEGORY, "--count", "12" if FAST else "40", "--out", str(work / "meshes"),
                  "--quiet"])
     fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
     data = work / "data"
+if ckpt is None:
+    print(f"no trained {CATEGORY} checkpoint under {CHECKPOINTS}: training stand-ins in {work}")
     for run, schedule in (("f2c", "half-cos"), ("fixed", "constant")):
         if not (work / run / "checkpoint.pt").is_file():
             fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / run), "--category",

@@ -44,29 +44,28 @@ from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
 
 
 def locate():
-    for manifest in sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else []:
-        if PreparedDataset(manifest.parent).records(split="test", category=CATEGORY):
-            found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == CATEGORY
-                     and c["schedule"] != "constant"] if Path(CHECKPOINTS).is_dir() else []
-            if found:
-                return manifest.parent, found[0]["path"]
-    stand_in = Path(STAND_IN)
-    if (stand_in / "f2c" / "checkpoint.pt").is_file():
-        return stand_in / "data", stand_in / "f2c" / "checkpoint.pt"
-    return None, None
-
-
-data, ckpt = locate()
-if ckpt is None:
-    # nothing trained yet: make the smallest stand-in here (what 08_evaluation would do)
+    """(dataset folder, checkpoint): the course's samples, else the stand-ins of 08_evaluation (made here if needed)."""
     from fine2coarse.cli import main as fine2coarse
 
     work = Path(STAND_IN)
-    fine2coarse(["generate", "--category", CATEGORY, "--count", "12", "--out", str(work / "meshes"), "--quiet"])
-    fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
-    fine2coarse(["train", "--config", "cpu", "--data", str(work / "data"), "--out", str(work / "f2c"), "--category",
-                 CATEGORY, "--no-progress", "--set", "epochs=15", "kappa_max=16"])
-    data, ckpt = work / "data", work / "f2c" / "checkpoint.pt"
+    data = next((m.parent for m in (sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else [])
+                 if PreparedDataset(m.parent).records(split="test", category=CATEGORY)), None)
+    found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == CATEGORY
+             and c["schedule"] != "constant"] if Path(CHECKPOINTS).is_dir() else []
+    if data is None:
+        data = work / "data"
+        if not (data / "manifest.csv").is_file():
+            fine2coarse(["generate", "--category", CATEGORY, "--count", "12", "--out", str(work / "meshes"), "--quiet"])
+            fine2coarse(["prepare", str(work / "meshes"), "--out", str(data), "--quiet"])
+    if found:
+        return data, found[0]["path"]
+    if not (work / "f2c" / "checkpoint.pt").is_file():
+        fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / "f2c"), "--category",
+                     CATEGORY, "--no-progress", "--set", "epochs=15", "kappa_max=16"])
+    return data, work / "f2c" / "checkpoint.pt"
+
+
+data, ckpt = locate()
 ds = PreparedDataset(data)
 records = ds.records(split="test", category=CATEGORY)[:LIMIT]
 model = Predictor(ckpt)
