@@ -230,7 +230,11 @@ def cuboid_plotter(
         plotter = pv.Plotter(window_size=list(window_size), off_screen=pv.OFF_SCREEN if off_screen is None else off_screen)
     if len(r):
         mesh = to_pyvista(r, t, s, idx)
-        plotter.add_mesh(mesh, scalars="rgba", rgb=True, opacity=opacity, show_edges=show_edges, edge_color="#333333")
+        plotter.add_mesh(mesh, scalars="rgba", rgb=True, opacity=opacity)
+        if show_edges:  # the 12 box edges of each cuboid (not the triangle diagonals)
+            edges = mesh.extract_feature_edges(feature_angle=30, boundary_edges=False, non_manifold_edges=False,
+                                               manifold_edges=False)
+            plotter.add_mesh(edges, color="#333333", line_width=1.5)
         if labels:
             plotter.add_point_labels(t, [str(i) for i in idx], font_size=12, shape_opacity=0.4, always_visible=True)
     if points is not None:
