@@ -278,6 +278,12 @@ def _parse_value(key: str, raw: str, current: Any) -> Any:
 # minutes; `smoke` runs in seconds for tests.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
+    # cpu: one category of data_samples/ (32 training shapes) in minutes on 2 cores. Besides the smaller network:
+    #   lambda_abs 0.3: with the paper's 1e-3 the reconstruction terms, which reward gamma -> 0 (the mass of
+    #     "no cuboid exists" costs nothing in Eq. 3), win over L_abs in a run of a few hundred steps and the
+    #     count does not follow Gamma(phi); measured on data_samples chairs.
+    #   x_to_p_distance analytic: exact and ~10x cheaper than the min over samples on CPU (benchmarks/bench_train.py).
+    #   batch_size 8: more optimisation steps per epoch for the same cost per epoch.
     "cpu": dict(
         num_points=1024,
         num_volume_points=1024,
@@ -289,8 +295,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         decoder_layers=2,
         kappa_max=32,
         primitive_samples=1024,
-        epochs=200,
-        batch_size=16,
+        x_to_p_distance="analytic",
+        lambda_abs=0.3,
+        epochs=150,
+        batch_size=8,
         warmup_epochs=5,
     ),
     "smoke": dict(

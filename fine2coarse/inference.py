@@ -133,3 +133,53 @@ def predict_cuboid_sets(
                 )
             )
     return out
+
+
+# DECISION: a cuboid counts as degenerate when its smallest half-size is at most twice the head's floor
+# (cfg.min_half_size): it collapsed onto the floor instead of fitting a part.
+DEGENERATE_FACTOR = 2.0
+
+
+@torch.no_grad()
+def summarize_abstraction(model: Fine2CoarseNet, surface_points, surface_labels=None, threshold: float = 0.5) -> dict:
+    """How a trained network abstracts a set of shapes (the evidence that training ended where the paper ends).
+
+    surface_points (B, N, 3); surface_labels (B, N) part ids (-1 unknown), optional. Every point goes to its
+    nearest existing cuboid (gamma > threshold; distance to the cuboid's surface). Returns
+      mean_cuboids, counts (B,): cuboids with gamma > threshold per shape
+      min_half_size: the smallest half-size of an existing cuboid; degenerate: how many have a half-size at most
+                     DEGENERATE_FACTOR * cfg.min_half_size
+      with labels: purity (share of points whose cuboid's majority part, over all shapes, is their part) and
+                   parts: {global index: points per part id} of the cuboids that received points.
+    """
+    from fine2coarse.geometry import point_cuboid_distance
+
+    pred = predict(model, surface_points)
+    pts = torch.as_tensor(surface_points, dtype=torch.float32, device=pred["existence"].device)
+    exist = pred["existence"] > threshold  # (B, M)
+    counts = exist.sum(1)
+    hs = pred["half_size"][exist]
+    floor = DEGENERATE_FACTOR * model.cfg.min_half_size
+    out = {
+        "mean_cuboids": float(counts.float().mean()),
+        "counts": counts.tolist(),
+        "min_half_size": float(hs.min()) if hs.numel() else float("nan"),
+        "degenerate": int((hs.min(-1).values <= floor).sum()) if hs.numel() else 0,
+        "degenerate_half_size": floor,
+    }
+    if surface_labels is None or not bool(exist.any()):
+        return out
+    labels = torch.as_tensor(surface_labels, device=pts.device).long()
+    d = point_cuboid_distance(pts, pred["rotation"], pred["translation"], pred["half_size"])  # (B, N, M)
+    d = d.masked_fill(~exist[:, None, :], float("inf"))
+    nearest = d.argmin(-1)  # (B, N)
+    known = labels >= 0
+    L = int(labels.max()) + 1 if bool(known.any()) else 1
+    M = exist.shape[1]
+    table = torch.zeros(M, L, dtype=torch.long, device=pts.device)
+    table.index_put_((nearest[known], labels[known]), torch.ones_like(labels[known]), accumulate=True)
+    total = int(table.sum())
+    out["purity"] = float(table.max(1).values.sum()) / total if total else float("nan")
+    index = pred["index"].tolist()
+    out["parts"] = {int(index[m]): table[m].tolist() for m in range(M) if int(table[m].sum()) > 0}
+    return out
