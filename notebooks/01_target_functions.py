@@ -125,8 +125,9 @@ explorer.set(kind="half-cos", kappa_min=k_min)
 # %% [markdown]
 # ## Your own target function
 #
-# `kind` can also be any function `f(phi, kappa_max, kappa_min)`: everywhere fine2coarse takes a kind (training
-# included) it takes such a callable. Here is a *step* schedule that halves the budget four times.
+# `kind` can also be any function `f(phi, kappa_max, kappa_min)`: `target_count`, `count_at_epoch` and the plots
+# take such a callable. (Training reads the kind from its configuration, `Config.schedule`, which names one of
+# the built-in kinds.) Here is a *step* schedule that halves the budget four times.
 
 # %%
 def halving(phi, kappa_max, kappa_min):
