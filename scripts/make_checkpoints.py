@@ -1,0 +1,111 @@
+"""Train the shipped CPU checkpoints: data_samples/checkpoints/<category>.pt and <category>_fixed_count.pt.
+
+    python scripts/make_checkpoints.py [--data data_samples/shapes] [--out data_samples/checkpoints]
+                                       [--categories chair table airplane human] [--set key=value ...] [--force]
+
+For every category: the `cpu` preset (fine to coarse, Gamma(phi) from kappa_max to kappa_min) and the
+`fixed_count` baseline (the same config with schedule=constant: Gamma = kappa_min from epoch 0), on the
+same data for the same epochs. Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume
+when interrupted. Each shipped file holds the model (with its pruning mask), config, epoch and meta only
+(no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json records for each
+checkpoint the training time and the abstraction of the test split (fine2coarse.inference.summarize_abstraction:
+mean number of cuboids with gamma > 0.5, degenerate cuboids, part purity).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import torch  # noqa: E402
+
+from fine2coarse.config import CATEGORIES, preset  # noqa: E402
+from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
+from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
+from fine2coarse.train import train  # noqa: E402
+
+VARIANTS = {"": [], "_fixed_count": ["schedule=constant"]}
+
+
+def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
+    model, cfg, meta = load_model(checkpoint)
+    ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
+                      seed=cfg.seed, category=category)
+    items = [ds[i] for i in range(len(ds))]
+    xs = torch.stack([it["surface_points"] for it in items])
+    labels = torch.stack([it["surface_labels"] for it in items])
+    s = summarize_abstraction(model, xs, labels)
+    s["kappa_min"] = cfg.kappa_min_for(category)
+    s["test_shapes"] = len(items)
+    return s
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", default=str(ROOT / "data_samples" / "shapes"))
+    p.add_argument("--out", default=str(ROOT / "data_samples" / "checkpoints"))
+    p.add_argument("--runs", default=str(ROOT / "outputs" / "checkpoint_runs"), help="training run folders")
+    p.add_argument("--categories", nargs="*", default=list(CATEGORIES))
+    p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
+                   help="'' (fine to coarse) and/or '_fixed_count'")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="overrides of the cpu preset")
+    p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
+    args = p.parse_args(argv)
+    data, out, runs = Path(args.data), Path(args.out), Path(args.runs)
+    out.mkdir(parents=True, exist_ok=True)
+    summary_path = out / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    for category in args.categories:
+        for suffix in args.variants:
+            name = f"{category}{suffix}"
+            cfg = preset("cpu").override(args.set + VARIANTS[suffix])
+            target = out / f"{name}.pt"
+            if target.is_file() and not args.force:
+                done = read_checkpoint(target)
+                if done["config"] == cfg.to_dict() and done.get("epoch") == cfg.epochs:
+                    print(f"{name}: up to date ({target})")
+                    continue
+            run = runs / name
+            resume = (run / "checkpoint.pt").is_file() and not args.force
+            if args.force and run.exists():
+                shutil.rmtree(run)
+            print(f"{name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
+            t0 = time.perf_counter()
+            try:
+                train(cfg, run, data=data, category=category, resume=resume)
+            except ValueError as e:
+                if "differs" not in str(e):
+                    raise
+                shutil.rmtree(run)
+                train(cfg, run, data=data, category=category)
+            seconds = time.perf_counter() - t0
+            ckpt = read_checkpoint(run / "checkpoint.pt")
+            small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
+            tmp = target.with_name(target.name + f".tmp{os.getpid()}")
+            torch.save(small, tmp)
+            os.replace(tmp, target)
+            shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
+            s = test_summary(target, data, category)
+            s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
+                     file_mb=round(target.stat().st_size / 2**20, 2),
+                     log_train_seconds=round(sum(json.loads(x)["seconds"] for x in (run / "log.jsonl").read_text().splitlines()), 1))
+            summary[name] = s
+            tmp = summary_path.with_name("summary.json.tmp")
+            tmp.write_text(json.dumps(summary, indent=1) + "\n")
+            os.replace(tmp, summary_path)
+            print(f"{name}: {s['mean_cuboids']:.2f} cuboids on the test split (kappa_min {s['kappa_min']}), "
+                  f"{s['degenerate']} degenerate, purity {s.get('purity', float('nan')):.2f}, {seconds:.0f} s, "
+                  f"{s['file_mb']} MB -> {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
