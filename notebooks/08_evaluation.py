@@ -195,7 +195,6 @@ def side_by_side(shape, title=""):
                            title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
         pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]  # +y up, the data's up axis
         pl.reset_camera()
-    pl.link_views()
     if title:
         pl.subplot(0, 0)
         pl.add_text(title, position="lower_left", font_size=8)
