@@ -283,7 +283,8 @@ class SliderPanel:
     """Controls + one output area that shows ``render(**values)`` again after every change.
 
     controls: name -> ipywidgets control; `render` gets each control's value as the keyword `name`.
-    render returns what to show: a matplotlib Figure or a pyvista.Plotter (shown as a PNG image),
+    render returns what to show: a matplotlib Figure or a pyvista.Plotter (shown as a PNG image; a
+    plotter is closed after its snapshot, so render builds a new one each time),
     a str (HTML), any other displayable object, or a tuple/list of those. The last result's images
     are kept in `.pngs` (PNG bytes, one per figure/plotter) so tests and scripts can compare them.
 
