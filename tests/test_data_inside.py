@@ -1,0 +1,144 @@
+"""The winding-number inside test and the 128^3 occupancy, on meshes with holes, against analytic and
+float64 brute-force references."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from fine2coarse import grid
+from fine2coarse.data.generators import generate_shape
+from fine2coarse.data.inside import inside, occupancy_grid, winding_number
+from fine2coarse.data.normalize import normalize_vertices
+
+CAP = 0.6  # the sphere is cut at z = CAP: a hole of half-angle arccos(CAP)
+
+
+def brute_force_winding(V, F, Q):
+    """sum_f Omega_f(q) / 4 pi with van Oosterom & Strackee's solid angle, float64, one query at a time."""
+    out = []
+    for q in np.asarray(Q, np.float64):
+        a, b, c = V[F[:, 0]] - q, V[F[:, 1]] - q, V[F[:, 2]] - q
+        la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+        num = np.einsum("ij,ij->i", a, np.cross(b, c))
+        den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la \
+            + np.einsum("ij,ij->i", c, a) * lb
+        out.append(2 * np.arctan2(num, den).sum() / (4 * np.pi))
+    return np.array(out)
+
+
+def open_sphere_mesh(cap: float = CAP, n_lat: int = 40, n_lon: int = 80):
+    """A unit latitude-longitude sphere without the cap z > cap: its hole is the planar circle
+    z = cap (boundary vertices exactly on it), outward-oriented faces."""
+    theta = np.linspace(np.arccos(cap), np.pi, n_lat + 1)[:-1]  # polar angles of the rings
+    phi = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    V = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1).reshape(-1, 3)
+    V = np.vstack([V, [0, 0, -1.0]])  # the south pole
+    F = []
+    for i in range(n_lat - 1):
+        for j in range(n_lon):
+            a, b = i * n_lon + j, i * n_lon + (j + 1) % n_lon
+            c, d = a + n_lon, b + n_lon
+            F += [[a, c, b], [b, c, d]]
+    last, pole = (n_lat - 1) * n_lon, len(V) - 1
+    F += [[last + j, pole, last + (j + 1) % n_lon] for j in range(n_lon)]
+    F = np.array(F, dtype=np.int64)
+    m = trimesh.Trimesh(V, F, process=False)
+    # outward: the closed-up mesh (with the hole filled by a fan) has positive volume
+    if m.volume < 0:
+        F = F[:, ::-1]
+    return V, F
+
+
+@pytest.fixture(scope="module")
+def open_sphere():
+    return open_sphere_mesh()
+
+
+def test_winding_number_analytic_on_axis(open_sphere):
+    """On the axis, w = 1 - Omega_disc / 4 pi with the missing disc of radius a at height CAP:
+    Omega_disc = 2 pi (1 - d / sqrt(d^2 + a^2)), d = CAP - z (the open surface has the disc's boundary)."""
+    V, F = open_sphere
+    z = np.array([-0.8, -0.5, 0.0, 0.3, 0.5])
+    Q = np.stack([np.zeros_like(z), np.zeros_like(z), z], 1)
+    a = np.sqrt(1 - CAP**2)
+    d = CAP - z
+    expected = 1 - (1 - d / np.sqrt(d**2 + a**2)) / 2
+    w = winding_number(V, F, Q)
+    np.testing.assert_allclose(w, expected, atol=0.01)  # the polygonal sphere and hole vs the true circle
+    np.testing.assert_allclose(w[2], (1 + CAP) / 2, atol=0.01)  # the centre
+
+
+def test_fast_winding_number_matches_float64_brute_force(open_sphere):
+    V, F = open_sphere
+    rng = np.random.default_rng(1)
+    Q = rng.uniform(-1.5, 1.5, (200, 3))
+    # the Barnes-Hut far field is an approximation: a few 1e-3, far below the margin to the 1/2 threshold
+    np.testing.assert_allclose(winding_number(V, F, Q), brute_force_winding(V, F, Q), atol=5e-3)
+
+
+def test_inside_open_sphere_versus_ball(open_sphere):
+    V, F = open_sphere
+    rng = np.random.default_rng(2)
+    Q = rng.uniform(-1.2, 1.2, (20000, 3))
+    r = np.linalg.norm(Q, axis=1)
+    got = inside(V, F, Q)
+    # the winding number closes the hole with the w = 1/2 "film" across it, here the disc z = CAP:
+    # inside the ball below the disc is inside, the cap region above it is not
+    below = (r < 0.9) & (Q[:, 2] < CAP - 0.1)
+    cap = (r < 0.9) & (Q[:, 2] > CAP + 0.1)
+    far = r > 1.1
+    assert below.sum() > 1000 and cap.sum() > 30
+    assert got[below].all()
+    assert not got[cap].any()
+    assert not got[far].any()
+    # flipped orientation everywhere: the same answer (|w| > 1/2)
+    np.testing.assert_array_equal(inside(V, F[:, ::-1], Q), got)
+
+
+def test_occupancy_grid_of_open_sphere_versus_analytic_ball(open_sphere):
+    V, F = open_sphere
+    Vn = V * 0.45  # inside the grid's cube
+    occ = occupancy_grid(Vn, F)
+    assert occ.shape == (grid.RESOLUTION**3,) and occ.dtype == bool
+    X = grid.grid_points(dtype=np.float64) / 0.45
+    r = np.linalg.norm(X, axis=1)
+    ball = (r < 1) & (X[:, 2] < CAP)  # the ball below the disc that closes the hole
+    cell = 1.0 / grid.RESOLUTION / 0.45
+    wrong = occ != ball
+    # every disagreement lies within two cells of the sphere or of the disc
+    near = (np.abs(r - 1) < 2 * cell * np.sqrt(3)) | (np.abs(X[:, 2] - CAP) < 2 * cell)
+    assert near[wrong].all()
+    assert wrong.sum() < 0.01 * ball.sum()
+
+
+def test_blockwise_occupancy_equals_exact(open_sphere):
+    """The block shortcut gives exactly the cell-by-cell answer on closed meshes (at 64^3 to keep the
+    test fast; the code path is the same at 128^3)."""
+    for cat, i in [("chair", 1), ("airplane", 0), ("human", 4), ("table", 2)]:
+        s = generate_shape(cat, 0, i)
+        V = normalize_vertices(s.vertices)[0]
+        fast = occupancy_grid(V, s.faces, resolution=64)
+        assert fast.sum() > 100
+        np.testing.assert_array_equal(fast, occupancy_grid(V, s.faces, resolution=64, exact=True))
+    V, F = open_sphere
+    fast, exact = occupancy_grid(V * 0.45, F, resolution=64), occupancy_grid(V * 0.45, F, resolution=64, exact=True)
+    assert (fast != exact).sum() <= 0.001 * exact.sum()
+
+
+def test_occupancy_volume_matches_mesh_volume():
+    s = generate_shape("table", 0, 1)
+    V = normalize_vertices(s.vertices)[0]
+    occ = occupancy_grid(V, s.faces)
+    vol = trimesh.Trimesh(V, s.faces).volume
+    assert abs(occ.sum() / grid.RESOLUTION**3 - vol) < 0.05 * vol
+
+
+def test_inside_degenerate_inputs():
+    Q = np.zeros((4, 3))
+    assert not inside(np.zeros((0, 3)), np.zeros((0, 3), np.int64), Q).any()
+    box = trimesh.creation.box((1, 1, 1))
+    far = np.array([[5.0, 0, 0], [0, -5.0, 0]])
+    assert not inside(box.vertices, box.faces, far).any()
+    assert inside(box.vertices, box.faces, np.zeros((1, 3))).all()
+    assert winding_number(box.vertices, box.faces, np.zeros((0, 3))).shape == (0,)
