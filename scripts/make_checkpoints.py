@@ -9,7 +9,8 @@ same data for the same epochs. Runs live in RUNS/<name>/ (default outputs/checkp
 when interrupted. Each shipped file holds the model (with its pruning mask), config, epoch and meta only
 (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json records for each
 checkpoint the training time and the abstraction of the test split (fine2coarse.inference.summarize_abstraction:
-mean number of cuboids with gamma > 0.5, degenerate cuboids, part purity).
+mean number of cuboids with gamma > 0.5, degenerate cuboids, part purity). <name>.snapshots.json holds the
+cuboids of the first test shape at a few epochs of the run (from fine to coarse), for the course notebooks.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import torch  # noqa: E402
 
 from fine2coarse.config import CATEGORIES, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
-from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
+from fine2coarse.inference import load_model, predict_cuboid_sets, read_checkpoint, summarize_abstraction  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
 VARIANTS = {"": [], "_fixed_count": ["schedule=constant"]}
@@ -46,6 +47,33 @@ def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
     s["kappa_min"] = cfg.kappa_min_for(category)
     s["test_shapes"] = len(items)
     return s
+
+
+SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (evenly spread, the last included)
+
+
+class Snapshots:
+    """on_epoch_end callback: the first test shape's cuboids (all active latents) at a few epochs."""
+
+    def __init__(self, path: Path, data: Path, category: str, cfg):
+        self.path, self.epochs = path, {round(i * (cfg.epochs - 1) / (SNAPSHOTS - 1)) for i in range(SNAPSHOTS)}
+        ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
+                          seed=cfg.seed, category=category)
+        self.points = ds[0]["surface_points"].numpy()
+        self.source = ds.records[0]["source"]
+        self.items = json.loads(path.read_text())["snapshots"] if path.is_file() else []
+
+    def __call__(self, epoch, model, record) -> None:
+        if epoch not in self.epochs:
+            return
+        was = model.training
+        cs = predict_cuboid_sets(model, [self.points], sources=[self.source])[0]
+        model.train(was)
+        self.items = [s for s in self.items if s["epoch"] != epoch]
+        self.items.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(json.dumps({"source": self.source, "snapshots": sorted(self.items, key=lambda s: s["epoch"])}))
+        os.replace(tmp, self.path)
 
 
 def main(argv=None) -> int:
@@ -79,13 +107,17 @@ def main(argv=None) -> int:
                 shutil.rmtree(run)
             print(f"{name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
             t0 = time.perf_counter()
+            run.mkdir(parents=True, exist_ok=True)
+            snaps = Snapshots(run / "snapshots.json", data, category, cfg)
             try:
-                train(cfg, run, data=data, category=category, resume=resume)
+                train(cfg, run, data=data, category=category, resume=resume, on_epoch_end=snaps)
             except ValueError as e:
                 if "differs" not in str(e):
                     raise
                 shutil.rmtree(run)
-                train(cfg, run, data=data, category=category)
+                run.mkdir(parents=True)
+                snaps = Snapshots(run / "snapshots.json", data, category, cfg)
+                train(cfg, run, data=data, category=category, on_epoch_end=snaps)
             seconds = time.perf_counter() - t0
             ckpt = read_checkpoint(run / "checkpoint.pt")
             small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
@@ -93,6 +125,7 @@ def main(argv=None) -> int:
             torch.save(small, tmp)
             os.replace(tmp, target)
             shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
+            shutil.copyfile(run / "snapshots.json", out / f"{name}.snapshots.json")
             s = test_summary(target, data, category)
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
                      file_mb=round(target.stat().st_size / 2**20, 2),
