@@ -29,8 +29,13 @@ test: env  ## build the environment and run the whole test suite
 test-fast: env  ## the suite without notebooks, browser and slow workflows
 	$(BIN)/python -m pytest -m "not slow and not browser"
 
-demo: env  ## build the environment and run the main job on the bundled samples (TRAIN=1 retrains)
-	$(BIN)/fine2coarse demo --out outputs $(if $(TRAIN),--train,)
+demo: env  ## build the environment and run the main job on the bundled samples (TRAIN=1 retrains first)
+ifdef TRAIN
+	$(BIN)/python scripts/make_checkpoints.py --out outputs/checkpoints
+	$(BIN)/fine2coarse demo --out outputs --data data_samples/shapes --checkpoints outputs/checkpoints
+else
+	$(BIN)/fine2coarse demo --out outputs
+endif
 
 lab: env  ## open the course in JupyterLab
 	$(BIN)/jupyter lab notebooks/

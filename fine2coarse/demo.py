@@ -1,0 +1,223 @@
+"""The demo (`make demo`, `fine2coarse demo`): the main job on the bundled samples, reported in outputs/.
+
+For every category with a checkpoint it
+  1. abstracts the test shapes (predict, merge at the category's theta_merge) into OUT/abstractions/<category>/
+     (JSON + OBJ, as `fine2coarse abstract` writes them);
+  2. evaluates them against the baselines (`fine2coarse evaluate --baselines`: single_box, kmeans_obb,
+     fixed_count) with the merge sweep, into OUT/metrics.json and OUT/table.txt;
+  3. draws input shapes beside their cuboid abstractions (OUT/pictures/<category>.png);
+  4. animates a training run from fine to coarse (OUT/training.gif) from the snapshots recorded while the
+     checkpoint was trained (`<category>.snapshots.npz` beside it);
+and writes OUT/report.md, which shows all of it. Finished steps are kept: a second run redoes nothing that
+is already written (delete OUT or pass --force to redo).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fine2coarse.config import CATEGORIES
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def default_samples() -> Path:
+    """data_samples/ of the source tree (or of the working directory)."""
+    for base in (ROOT, Path.cwd()):
+        if (base / "data_samples" / "shapes" / "manifest.csv").is_file():
+            return base / "data_samples"
+    raise FileNotFoundError(
+        "data_samples/shapes/manifest.csv not found beside the package or in the working directory; "
+        "pass --data and --checkpoints"
+    )
+
+
+def _log(msg: str) -> None:
+    print(f"demo: {msg}", flush=True)
+
+
+# -------------------------------------------------------------------------------------------------
+def shape_mesh(record: dict, arrays: dict):
+    """The input mesh of a bundled procedural shape in the normalised frame, regenerated from its seed and
+    index (the bundle stores points only), or None when the record is not a procedural shape."""
+    try:
+        from fine2coarse.data.generators import generate_shape
+
+        seed, index = int(record["seed"]), int(record["index"])
+        shape = generate_shape(record["category"], seed, index)
+    except (KeyError, ValueError, TypeError):
+        return None
+    from fine2coarse.data.normalize import apply_normalization
+
+    R = arrays.get("up_rotation")
+    verts = apply_normalization(np.asarray(shape.vertices), arrays["center"], float(arrays["scale"]), R)
+    # Sanity check: the regenerated mesh must cover the stored surface points.
+    pts = arrays["surface_points"]
+    if np.abs(verts.min(0) - pts.min(0)).max() > 0.02 or np.abs(verts.max(0) - pts.max(0)).max() > 0.02:
+        return None
+    return verts, np.asarray(shape.faces), np.asarray(shape.face_labels)
+
+
+def side_by_side_png(items: list[tuple[str, dict, object, object]], path: Path, tile=(300, 300)) -> Path:
+    """One row per shape: the input (mesh coloured by part, else its points) and its cuboids.
+
+    items: (title, arrays, mesh or None, CuboidSet)."""
+    import pyvista as pv
+
+    from fine2coarse.viz import cuboid_plotter
+
+    rows = len(items)
+    pl = pv.Plotter(shape=(2, rows), off_screen=True, window_size=[tile[0] * rows, tile[1] * 2], border=False)
+    camera = [(1.1, 0.8, 1.5), (0, 0, 0), (0, 1, 0)]
+    for c, (title, arrays, mesh, cuboids) in enumerate(items):
+        pl.subplot(0, c)
+        if mesh is not None:
+            v, f, lab = mesh
+            poly = pv.PolyData(v.astype(np.float64), np.hstack([np.full((len(f), 1), 3), f]).ravel())
+            poly.cell_data["part"] = lab
+            pl.add_mesh(poly, scalars="part", cmap="tab10", clim=[0, 9], show_scalar_bar=False)
+        else:
+            cloud = pv.PolyData(arrays["surface_points"].astype(np.float64))
+            cloud.point_data["part"] = arrays["surface_labels"]
+            pl.add_mesh(cloud, scalars="part", cmap="tab10", clim=[0, 9], show_scalar_bar=False, point_size=3)
+        pl.add_text(title, font_size=8)
+        pl.camera_position = camera
+        pl.subplot(1, c)
+        cuboid_plotter(cuboids, plotter=pl, title=f"{len(cuboids)} cuboids")
+        pl.camera_position = camera
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pl.screenshot(str(path))
+    pl.close()
+    return path
+
+
+# -------------------------------------------------------------------------------------------------
+def run_demo(
+    out: str | Path = "outputs",
+    data: str | Path | None = None,
+    checkpoints: str | Path | None = None,
+    categories: list[str] | None = None,
+    pictures: int = 4,
+    limit: int | None = None,
+    force: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Run the demo; returns {"table": ..., "report": path, "seconds": ...}. See the module docstring."""
+    from fine2coarse.cli import main as cli
+    from fine2coarse.cuboids import CuboidSet
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    samples = None if (data and checkpoints) else default_samples()
+    data = Path(data) if data else samples / "shapes"
+    checkpoints = Path(checkpoints) if checkpoints else samples / "checkpoints"
+    if not (data / "manifest.csv").is_file():
+        raise FileNotFoundError(f"{data}: not a prepared dataset (no manifest.csv)")
+    if not checkpoints.is_dir():
+        raise FileNotFoundError(f"{checkpoints}: no checkpoint folder")
+    ds = PreparedDataset(data)
+    cats = [c for c in (categories or CATEGORIES) if (checkpoints / f"{c}.pt").is_file() and ds.records("test", c)]
+    if not cats:
+        raise FileNotFoundError(f"{checkpoints}: no <category>.pt checkpoint for a category with test shapes in {data}")
+    _log(f"categories {cats}; data {data}; checkpoints {checkpoints}; writing {out}/")
+
+    # 1. abstractions of the test shapes
+    for cat in cats:
+        args = ["abstract", str(data), "--checkpoint", str(checkpoints / f"{cat}.pt"), "--out",
+                str(out / "abstractions" / cat), "--split", "test", "--category", cat, "--format", "json,obj"]
+        if force:
+            args.append("--overwrite")
+        if not progress:
+            args.append("--no-progress")
+        if cli(args) != 0:
+            raise RuntimeError(f"demo: abstract failed for {cat}")
+
+    # 2. the paper's table with baselines and the merge sweep
+    metrics = out / "metrics.json"
+    if force or not metrics.is_file():
+        _log("evaluating against the baselines (single_box, kmeans_obb, fixed_count) with the merge sweep")
+        fixed = [checkpoints / f"{c}_fixed_count.pt" for c in cats if (checkpoints / f"{c}_fixed_count.pt").is_file()]
+        table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
+                            fixed_count=fixed, categories=cats, limit=limit, rows_path=out / "metrics_rows.jsonl",
+                            progress=progress)
+        write_json(table, metrics)
+    table = json.loads(metrics.read_text())
+    text = format_table(table)
+    verdicts = check_against_kmeans(table)
+    (out / "table.txt").write_text(text + "\n\n" + "\n".join(verdicts) + "\n")
+    print(text)
+    print("\n".join(verdicts))
+
+    # 3. pictures: input beside abstraction
+    pics = {}
+    for cat in cats:
+        path = out / "pictures" / f"{cat}.png"
+        pics[cat] = path
+        if path.is_file() and not force:
+            continue
+        items = []
+        for rec in ds.records("test", cat)[:pictures]:
+            name = str(Path(rec["file"]).with_suffix(""))
+            arrays = ds.load(rec)
+            cs = CuboidSet.load_json(out / "abstractions" / cat / f"{name}.json")
+            items.append((f"{Path(name).name} ({rec.get('subtype', '')})", arrays, shape_mesh(rec, arrays), cs))
+        side_by_side_png(items, path)
+        _log(f"wrote {path}")
+
+    # 4. the training animation
+    gif = None
+    for cat in cats:
+        snap_path = checkpoints / f"{cat}.snapshots.npz"
+        if snap_path.is_file():
+            gif = out / "training.gif"
+            if force or not gif.is_file():
+                from fine2coarse.snapshots import load_snapshots, render_gif
+
+                render_gif(load_snapshots(snap_path), gif)
+                _log(f"wrote {gif} from {snap_path}")
+            gif_cat = cat
+            break
+
+    # 5. the report
+    report = out / "report.md"
+    lines = [
+        "# fine2coarse demo report",
+        "",
+        f"Bundled collections `{data}`, checkpoints `{checkpoints}`; test split of each category.",
+        "Command: `make demo` (= `fine2coarse demo --out outputs`).",
+        "",
+        "## Structured shape reconstruction (the paper's table)",
+        "",
+        "Num = mean number of cuboids, CD = Chamfer distance (unsquared, mean of both directions, shapes of unit",
+        "bounding-box diagonal), IoU on the 128³ grid. `f2c` is merged at the category's θ_merge, `f2c_unmerged`",
+        "keeps every cuboid with γ > 0.5; `fixed_count` is the same network trained with Γ = κ_min from epoch 0.",
+        "",
+        "```",
+        text,
+        "```",
+        "",
+        *[f"- {v}" for v in verdicts],
+        "",
+        "## Shapes and their abstractions",
+        "",
+        "Top: the input shape coloured by part; bottom: its cuboids, coloured by global cuboid index (the same",
+        "index has the same colour in every shape).",
+        "",
+    ]
+    for cat, path in pics.items():
+        lines += [f"### {cat}", "", f"![{cat}]({path.relative_to(out).as_posix()})", ""]
+    if gif is not None:
+        lines += ["## A training run from fine to coarse", "",
+                  f"The {gif_cat} checkpoint's training run: the cuboids of one test shape every few epochs.", "",
+                  f"![training]({gif.relative_to(out).as_posix()})", ""]
+    seconds = time.perf_counter() - t0
+    lines += [f"Written in {seconds:.0f} s."]
+    report.write_text("\n".join(lines) + "\n")
+    _log(f"wrote {report} ({seconds:.0f} s)")
+    return {"table": table, "report": report, "seconds": seconds}
