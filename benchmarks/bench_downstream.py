@@ -12,8 +12,6 @@ from __future__ import annotations
 import statistics
 import time
 
-import numpy as np
-
 
 def _median_seconds(fn, repeats: int) -> float:
     times = []

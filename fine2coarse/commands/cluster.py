@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     sizes = [len(m) for m in res.members()]
     print(f"cluster: {len(sets)} shapes into k={args.k} clusters of sizes {sizes}")
     if res.purity is not None:
-        print(f"    purity {res.purity:.3f}  adjusted Rand {res.adjusted_rand:.3f}  NMI {res.nmi:.3f} (against sub-types)")
+        print(f"    purity {res.purity:.3f}  adjusted Rand {res.adjusted_rand:.3f}  NMI {res.nmi:.3f} "
+              "(against sub-types)")
     if args.picture:
         from fine2coarse.downstream.pictures import cluster_grid
 

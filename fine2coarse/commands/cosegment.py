@@ -22,7 +22,8 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--checkpoint", required=True, nargs="+", metavar="CKPT", help="trained checkpoint(s), one per category")
+    p.add_argument("--checkpoint", required=True, nargs="+", metavar="CKPT",
+                   help="trained checkpoint(s), one per category")
     p.add_argument("--data", required=True, metavar="DATASET", help="a prepared dataset with part labels")
     p.add_argument("--out", required=True, metavar="JSON", help="where to write the scores")
     p.add_argument("--key", choices=("ancestors", "index"),
@@ -46,7 +47,8 @@ def labelled_shapes(predictions) -> tuple[list, list]:
             skipped.append({"source": sh.source, "reason": "no surface_labels / part_names stored"})
             continue
         try:
-            shapes.append(LabelledShape(a["surface_points"], a["surface_labels"], a["part_names"], sh.merged, sh.source))
+            shapes.append(LabelledShape(a["surface_points"], a["surface_labels"], a["part_names"], sh.merged,
+                                        sh.source))
         except ValueError as e:
             skipped.append({"source": sh.source, "reason": str(e)})
     return shapes, skipped
@@ -79,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         test, skipped_test = labelled_shapes(test_pred)
         scores, _ = cosegment(train, test, key=key)
         scores["skipped"] = train_pred.skipped + test_pred.skipped + skipped_train + skipped_test + scores["skipped"]
-        scores["merge_threshold"] = cfg.merge_threshold_for(category) if args.merge_threshold is None else args.merge_threshold
+        scores["merge_threshold"] = (cfg.merge_threshold_for(category) if args.merge_threshold is None
+                                     else args.merge_threshold)
         scores["checkpoint"] = str(ckpt)
         scores["empty_predictions"] = train_pred.empty + test_pred.empty
         results[category] = scores

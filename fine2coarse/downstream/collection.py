@@ -104,7 +104,8 @@ def predict_dataset(
                 out.skipped.append({"source": rec.get("source", rec["file"]), "reason": str(e)})
         if batch:
             pts = [
-                fit_point_count(a["surface_points"], cfg.num_points, shape_seed(seed, str(a.get("source", r["source"]))))
+                fit_point_count(a["surface_points"], cfg.num_points,
+                                shape_seed(seed, str(a.get("source", r["source"]))))
                 for r, a in batch
             ]
             sets = predict_cuboid_sets(

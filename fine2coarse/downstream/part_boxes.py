@@ -104,7 +104,8 @@ def rank_index(cuboids: CuboidSet, piece_names, part_names, per_label: int = 8) 
     index = np.zeros(len(cuboids), dtype=np.int64)
     for lbl, name in enumerate(part_names):
         members = [m for m in range(len(cuboids)) if piece_names[m] == name]
-        members.sort(key=lambda m: (round(float(cuboids.translation[m, 0]), 3), round(float(cuboids.translation[m, 2]), 3)))
+        t = cuboids.translation
+        members.sort(key=lambda m: (round(float(t[m, 0]), 3), round(float(t[m, 2]), 3)))
         for rank, m in enumerate(members):
             index[m] = lbl * per_label + min(rank, per_label - 1)
     return index
