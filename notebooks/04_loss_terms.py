@@ -1,0 +1,271 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 04 · The loss terms: how a set of cuboids is scored against a shape
+#
+# **What you will understand.** The two directions of the Chamfer-style reconstruction loss, P→X (Eq. 1: every
+# cuboid sample should lie near the shape) and X→P (Eq. 3: every shape point should lie near the closest *existing*
+# cuboid), how the existence probabilities γ enter both, why fine2coarse scores the **volume** as well as the surface,
+# and the abstraction loss L_abs that asks for Γ(φ) cuboids.
+#
+# **What it builds on.** 01 (Γ(φ)), 02 (cuboids, `sample_surface`, `sample_volume`, `point_cuboid_distance`) and
+# 03 (the prepared shape collections in `data_samples/`).
+#
+# **Paper.** Section *Cuboid Shape Abstraction → Loss Formulation*: Eqs. 1–4 (after Paschalidou et al.), L_surf,
+# L_vol, L_rec, L_abs and the final loss; the ablation "surface only" in *Ablation Study and Analysis*.
+#
+# Everything here calls `fine2coarse.losses`; the notebook only chooses inputs and draws them.
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer optimisation steps below
+DATA = "../data_samples/shapes"                  # the bundled prepared shapes
+CATEGORY = "chair"
+STEPS = 60 if FAST else 600                      # gradient steps of the surface-only experiment
+
+# %%
+import numpy as np
+import torch
+
+from fine2coarse import geometry, losses, viz
+from fine2coarse.config import preset
+
+torch.manual_seed(0)
+cfg = preset("paper")  # alpha, beta, lambda_vol, lambda_surf as in the paper
+
+# %% [markdown]
+# ## A shape: X_S and X_V
+#
+# A prepared shape carries surface points X_S (with part labels) and volume points X_V, uniform inside the shape.
+# If the bundled samples are missing we fall back on a box-and-legs "table" built from cuboids (so the notebook still
+# runs).
+
+# %%
+from pathlib import Path
+
+if (Path(DATA) / "manifest.csv").is_file():
+    from fine2coarse.data.dataset import ShapeDataset
+
+    ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
+    item = ds[0]
+    XS, XV = item["surface_points"][None].double(), item["volume_points"][None].double()
+    print(f"{ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.shape)}")
+else:
+    q = torch.tensor([[1.0, 0, 0, 0]], dtype=torch.float64).expand(5, 4)[None]
+    t = torch.tensor([[[0, 0.15, 0], [-0.25, -0.05, -0.15], [0.25, -0.05, -0.15], [-0.25, -0.05, 0.15], [0.25, -0.05, 0.15]]],
+                     dtype=torch.float64)
+    s = torch.tensor([[[0.3, 0.03, 0.2]] + [[0.025, 0.18, 0.025]] * 4], dtype=torch.float64)
+    XS = geometry.sample_surface(q, t, s, 410).reshape(1, -1, 3)
+    XV = geometry.sample_volume(q, t, s, 410).reshape(1, -1, 3)
+    print("no bundled samples: a cuboid table instead")
+
+# %% [markdown]
+# ## One cuboid, every term
+#
+# `losses.reconstruction_term("surf" | "vol", r, t, s, γ, X, J, α, β)` samples J points on (or in) every cuboid and
+# returns P→X (Eq. 1), X→P (Eq. 3, here with the exact point–cuboid distance of Eq. 4's limit) and
+# α·P→X + β·X→P. Let us score one cuboid: the bounding box of the shape.
+
+# %%
+def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic"):
+    t = torch.as_tensor(t, dtype=torch.float64).reshape(1, -1, 3)
+    s = torch.as_tensor(s, dtype=torch.float64).reshape(1, -1, 3)
+    M = s.shape[1]
+    q = torch.tensor([1.0, 0, 0, 0], dtype=torch.float64).expand(1, M, 4) if q is None else q
+    gamma = torch.ones(1, M, dtype=torch.float64) if gamma is None else gamma
+    gens = [torch.Generator().manual_seed(0)]
+    surf = losses.reconstruction_term("surf", q, t, s, gamma, XS, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
+    vol = losses.reconstruction_term("vol", q, t, s, gamma, XV, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
+    return {"L_surf": surf["total"].item(), "surf P→X": surf["p_to_x"].item(), "surf X→P": surf["x_to_p"].item(),
+            "L_vol": vol["total"].item(), "vol P→X": vol["p_to_x"].item(), "vol X→P": vol["x_to_p"].item()}
+
+
+lo, hi = XS[0].min(0).values, XS[0].max(0).values
+bbox_t, bbox_s = (lo + hi) / 2, (hi - lo) / 2
+for k, v in terms(bbox_t, bbox_s).items():
+    print(f"{k:9s} {v:.4f}")
+
+# %% [markdown]
+# The bounding box covers every point, so **vol X→P is 0** (every x ∈ X_V is inside the solid cuboid), but much of
+# its volume is empty, so **vol P→X is large**. Its surface is far from most of the chair's surface: both surface
+# terms are large.
+#
+# ## Move and resize the cuboid
+#
+# Use the sliders to move (t) and resize (half-size s) one cuboid. The picture shows the cuboid with X_S; the table
+# shows all six numbers. Try to make the cuboid fit the seat only, then the back, then the whole chair: watch how
+# P→X (samples must lie near the shape) and X→P (the shape must lie near the cuboid) pull in opposite directions.
+
+# %%
+def render(tx, ty, tz, sx, sy, sz):
+    t, s = [tx, ty, tz], [sx, sy, sz]
+    plotter = viz.cuboid_plotter(([1.0, 0, 0, 0], t, s), points=XS[0].numpy(), opacity=0.5, window_size=(480, 360))
+    rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in terms(t, s, J=256).items())
+    return plotter, f"<table>{rows}</table>"
+
+
+sliders = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
+sliders.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
+panel = viz.slider_panel(render, sliders, title="one cuboid against the shape")
+panel
+
+# %% [markdown]
+# A slider move is a change of the control's value, so code can do the same (the tests check that the picture and the
+# numbers change):
+
+# %%
+before = panel.pngs[0]
+panel.set(sy=0.05)
+assert panel.pngs[0] != before
+panel.set(sy=float(bbox_s[1]))
+
+# %% [markdown]
+# ## Eq. 3 by hand: sort, then an exclusive cumulative product
+#
+# For one point x with distances Δ to M cuboids, sort them ascending; the k-th closest cuboid is the closest
+# *existing* one with probability γ_(k)·Π_{j<k}(1 − γ_(j)). Eq. 3 is the expected distance under that probability.
+# Note that "no cuboid exists", with probability Π(1 − γ), costs nothing: the reconstruction loss alone would
+# happily switch every cuboid off. The abstraction loss (below) prevents that.
+
+# %%
+dist = torch.tensor([[[0.30, 0.10, 0.20]]], dtype=torch.float64)  # one point, three cuboids
+gamma = torch.tensor([[0.9, 0.5, 0.8]], dtype=torch.float64)
+# sorted: cuboid 1 (0.10, γ 0.5), cuboid 2 (0.20, γ 0.8), cuboid 0 (0.30, γ 0.9)
+by_hand = 0.10 * 0.5 + 0.20 * 0.8 * (1 - 0.5) + 0.30 * 0.9 * (1 - 0.5) * (1 - 0.8)
+print(losses.points_to_primitives(dist, gamma).item(), by_hand)
+assert np.isclose(losses.points_to_primitives(dist, gamma).item(), by_hand)
+
+# %% [markdown]
+# ## Sampled versus analytic X→P
+#
+# The paper's Δ_i^m (Eq. 4) is the distance from x_i to the *nearest of cuboid m's J samples*. fine2coarse can use
+# the exact distance to the cuboid instead (`x_to_p_distance="analytic"`); the sampled one is never smaller and
+# approaches it as J grows.
+
+# %%
+for J in (16, 64, 256, 1024):
+    sampled = terms(bbox_t, bbox_s * 0.5, J=J, x_to_p="sampled")
+    print(f"J = {J:5d}   surf X→P sampled {sampled['surf X→P']:.4f}")
+print(f"analytic     surf X→P          {terms(bbox_t, bbox_s * 0.5)['surf X→P']:.4f}")
+
+# %% [markdown]
+# ## Why the volume matters: thin cuboids
+#
+# The paper's ablation trains with L_surf only and gets thin, plate-like cuboids. A quick way to see why: compare a
+# solid box with six thin plates on its faces. The surface terms cannot tell them apart; the volume terms can.
+
+# %%
+box_t, box_s = torch.zeros(1, 3, dtype=torch.float64), torch.full((1, 3), 0.15, dtype=torch.float64)
+q1 = torch.tensor([[[1.0, 0, 0, 0]]], dtype=torch.float64)
+XS_box = geometry.sample_surface(q1, box_t[None], box_s[None], 2048, generator=torch.Generator().manual_seed(1))[0]
+XV_box = geometry.sample_volume(q1, box_t[None], box_s[None], 2048, generator=torch.Generator().manual_seed(2))[0]
+plates_t, plates_s = [], []
+for axis in range(3):
+    for side in (-1, 1):
+        t_, s_ = [0.0] * 3, [0.15] * 3
+        t_[axis], s_[axis] = side * 0.15, 0.005
+        plates_t.append(t_), plates_s.append(s_)
+
+
+def box_terms(t, s):
+    t = torch.tensor(t, dtype=torch.float64).reshape(1, -1, 3)
+    s = torch.tensor(s, dtype=torch.float64).reshape(1, -1, 3)
+    M = s.shape[1]
+    q, g = q1.expand(1, M, 4), torch.ones(1, M, dtype=torch.float64)
+    gens = [torch.Generator().manual_seed(3)]
+    surf = losses.reconstruction_term("surf", q, t, s, g, XS_box, 1200 // M, cfg.alpha, cfg.beta, "analytic", generators=gens)
+    vol = losses.reconstruction_term("vol", q, t, s, g, XV_box, 1200 // M, cfg.alpha, cfg.beta, "analytic", generators=gens)
+    return surf["total"].item(), vol["total"].item()
+
+
+print("solid box:       L_surf %.4f   L_vol %.4f" % box_terms([[0, 0, 0]], [[0.15] * 3]))
+print("six thin plates: L_surf %.4f   L_vol %.4f" % box_terms(plates_t, plates_s))
+
+# %% [markdown]
+# L_surf of the plates is worse only by about their thickness (their samples sit 0.005 off the shape's surface);
+# L_vol is several times worse, because the inside of the box is far from every plate.
+
+# %% [markdown]
+# Now let gradient descent decide. We fit 6 free cuboids (their t, s and a fixed identity rotation) to the solid box,
+# once with L_surf only and once with L_surf + λ_vol·L_vol, and measure how thin the result is: the ratio of the
+# smallest to the largest half-size of each cuboid (1 for a cube, near 0 for a plate). Nothing in L_surf stops a
+# cuboid from flattening onto a face; L_vol does. Watch the *thinnest* cuboid of each fit: with the full number of
+# steps (FAST = False) the surface-only fit tends to contain plates, the fit with L_vol does not. With few steps
+# (FAST) both are still close to their cube-like start.
+
+# %%
+def fit(use_volume: bool, steps: int = STEPS, M: int = 6, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    t = ((torch.rand(1, M, 3, generator=g, dtype=torch.float64) - 0.5) * 0.2).requires_grad_()
+    raw = torch.full((1, M, 3), -1.5, dtype=torch.float64).requires_grad_()  # s = 0.005 + 0.5 sigmoid(raw)
+    opt = torch.optim.Adam([t, raw], lr=0.01)
+    q, gam = q1.expand(1, M, 4), torch.ones(1, M, dtype=torch.float64)
+    for i in range(steps):
+        s = 0.005 + 0.5 * torch.sigmoid(raw)
+        gens = [torch.Generator().manual_seed(1000 + i)]
+        loss = losses.reconstruction_term("surf", q, t, s, gam, XS_box, 200, cfg.alpha, cfg.beta, "analytic", generators=gens)["total"]
+        if use_volume:
+            loss = loss + cfg.lambda_vol * losses.reconstruction_term(
+                "vol", q, t, s, gam, XV_box, 200, cfg.alpha, cfg.beta, "analytic", generators=gens)["total"]
+        opt.zero_grad()
+        loss.sum().backward()
+        opt.step()
+    s = (0.005 + 0.5 * torch.sigmoid(raw)).detach()
+    return t.detach(), s
+
+
+results = {}
+for name, use_volume in (("L_surf only", False), ("L_surf + λ_vol L_vol", True)):
+    t, s = fit(use_volume)
+    ratio = (s.min(-1).values / s.max(-1).values)[0]
+    results[name] = (t, s)
+    print(f"{name:22s} thinness per cuboid: {np.round(ratio.numpy(), 2)}  thinnest {ratio.min():.2f}  mean {ratio.mean():.2f}")
+
+# %%
+for name, (t, s) in results.items():
+    viz.cuboid_plotter((q1.expand(1, 6, 4), t, s), points=XS_box.numpy(), point_size=2, opacity=0.8,
+                       window_size=(400, 320), title=name).show()
+
+# %% [markdown]
+# ## The abstraction loss
+#
+# L_abs is a binary cross-entropy on the existence logits with target 1 for the Γ(φ) cuboids of largest γ
+# (ties go to the lower latent index) and 0 for the rest; it is summed over cuboids and averaged over the batch.
+
+# %%
+logits = torch.tensor([[2.0, -1.0, 0.5, 0.5, -3.0]])
+print("targets for count 3:", losses.abstraction_targets(logits, 3).tolist())
+print("L_abs:", losses.abstraction_loss(logits, 3).item())
+
+# %% [markdown]
+# ## Summary
+#
+# - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol; fine2coarse
+#   normalises S_m to sum to 1 per shape) and by γ_m: cuboids that stick out of the shape are penalised.
+# - X→P (Eq. 3) sorts each point's cuboid distances and weights the k-th by γ_(k)·Π_{j<k}(1 − γ_(j)): the expected
+#   distance to the closest existing cuboid; "no cuboid" costs nothing, so L_abs must keep Γ(φ) of them alive.
+# - The surface terms cannot tell a solid from a hollow of plates; the volume terms can, which is why the paper adds L_vol.
+#
+# ## Exercises
+#
+# 1. Set α = β = 1 and repeat the slider experiment: which direction dominates when the cuboid grows beyond the shape?
+# 2. For the bounding-box cuboid, compute vol P→X with `primitive_size_weight="raw"` (S_m = the volume itself, see
+#    `losses.size_weights`) and explain the difference.
+# 3. With two cuboids and γ = (1, 0) the second should not matter in Eq. 3. Check it numerically, then set γ = (0, 0)
+#    and explain why the loss is 0.
+#
+# Solutions: `notebooks/solutions/04_loss_terms_solutions.py`.
