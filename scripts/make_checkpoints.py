@@ -7,7 +7,8 @@ For every category: the `cpu` preset (fine to coarse, Gamma(phi) from kappa_max 
 `fixed_count` baseline (the same config with schedule=constant: Gamma = kappa_min from epoch 0), on the
 same data for the same epochs. Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume
 when interrupted. Each shipped file holds the model (with its pruning mask), config, epoch and meta only
-(no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json records for each
+(no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
+<name>.summary.json files) records for each
 checkpoint the training time and the abstraction of the test split (fine2coarse.inference.summarize_abstraction:
 mean number of cuboids with gamma > 0.5, degenerate cuboids, part purity). <name>.snapshots.json holds the
 cuboids of the first test shape at a few epochs of the run (from fine to coarse), for the course notebooks.
@@ -90,7 +91,6 @@ def main(argv=None) -> int:
     data, out, runs = Path(args.data), Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
     summary_path = out / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
     for category in args.categories:
         for suffix in args.variants:
             name = f"{category}{suffix}"
@@ -130,8 +130,10 @@ def main(argv=None) -> int:
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
                      file_mb=round(target.stat().st_size / 2**20, 2),
                      log_train_seconds=round(sum(json.loads(x)["seconds"] for x in (run / "log.jsonl").read_text().splitlines()), 1))
-            summary[name] = s
-            tmp = summary_path.with_name("summary.json.tmp")
+            # One file per checkpoint, merged into summary.json (several copies of this script may run at once).
+            (out / f"{name}.summary.json").write_text(json.dumps(s, indent=1) + "\n")
+            summary = {f.name[: -len(".summary.json")]: json.loads(f.read_text()) for f in sorted(out.glob("*.summary.json"))}
+            tmp = summary_path.with_name(f"summary.json.tmp{os.getpid()}")
             tmp.write_text(json.dumps(summary, indent=1) + "\n")
             os.replace(tmp, summary_path)
             print(f"{name}: {s['mean_cuboids']:.2f} cuboids on the test split (kappa_min {s['kappa_min']}), "
