@@ -229,7 +229,7 @@ for category in ("chair", "airplane", "table"):
                                                              s.arrays["part_names"], s.merged, s.source)
                                 for s in pred.shapes]
     co, _ = cosegmentation.cosegment(as_labelled(train_pred), as_labelled(test_pred), key="ancestors")
-    every = train_pred.shapes + test_pred.shapes
+    every = predict_dataset(ckpt, data, progress=False)[0].shapes  # all shapes, in manifest order (as the CLI)
     k = min(5, len(every))
     cl = clustering.cluster_shapes([s.unmerged for s in every], k=k, subtypes=[s.subtype for s in every])
     rt = retrieval.retrieve([s.unmerged for s in every], k=3, subtypes=[s.subtype for s in every])
