@@ -1,0 +1,243 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 06 · Training on a CPU: from many cuboids to few
+#
+# **What you will understand.** What one training run of fine2coarse does epoch by epoch: the loss terms fall, the
+# target function Γ(φ) lowers the number of cuboids the abstraction loss asks for, latents that no shape uses any more
+# are pruned, and at the end a handful of cuboids remain that follow the parts of the shapes, with the same latent
+# (the same colour) for the same part across the collection.
+#
+# **What it builds on.** 01 (Γ(φ)), 03 (the prepared collections), 04 (the loss terms) and 05 (the network).
+#
+# **Paper.** *Loss Formulation* (L = λ_vol L_vol + λ_surf L_surf + λ_abs L_abs, the pruning of latents with γ < 0.01
+# at the end of every epoch) and *Hyper-Parameters* (AdamW, cosine annealing with warm-up, half-cos Γ from κ_max to
+# κ_min, κ_min = 10 for chairs).
+#
+# The `cpu` preset is a smaller network and shorter run than the paper's (see the table below) so that one category
+# of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
+# training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`); set `TRAIN = True` to train
+# it live here instead.
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a live run (if any) is tiny
+TRAIN = False                                   # True: train the cpu preset live (minutes) instead of loading
+CATEGORY = "chair"                              # chair, table, airplane or human
+DATA = "../data_samples/shapes"                 # the bundled prepared shapes
+CHECKPOINTS = "../data_samples/checkpoints"     # the shipped checkpoints, logs and snapshots
+RUN = "../outputs/notebook_06_run"              # where a live run writes config.yaml, log.jsonl, checkpoint.pt
+
+# %%
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from fine2coarse import viz
+from fine2coarse.config import Config, preset
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
+from fine2coarse.inference import load_model, predict_cuboid_sets, summarize_abstraction
+from fine2coarse.train import read_log, train
+
+torch.manual_seed(0)
+
+# %% [markdown]
+# ## The cpu preset next to the paper's
+#
+# Everything that differs from the paper. The loss is the paper's; what changes is the size of the network and of the
+# point sets, the number of latents κ_max, the run length, and two choices explained in `config.py`: a stronger
+# abstraction weight λ_abs (a run of a few hundred steps needs it for the count to follow Γ) and the exact X→P distance.
+
+# %%
+paper, cpu = preset("paper").to_dict(), preset("cpu").to_dict()
+rows = "".join(f"<tr><td>{k}</td><td>{paper[k]}</td><td>{cpu[k]}</td></tr>" for k in paper if paper[k] != cpu[k])
+from IPython.display import HTML, display  # noqa: E402
+
+display(HTML(f"<table><tr><th>key</th><th>paper</th><th>cpu</th></tr>{rows}</table>"))
+
+# %% [markdown]
+# ## Train live, or load the shipped run
+#
+# A live run calls `fine2coarse.train.train` (the same function as `fine2coarse train`), with a callback that keeps
+# the cuboids of one test shape at a few epochs: the snapshots from fine to coarse. In FAST mode (the tests) a live
+# run is tiny and only shows the machinery.
+
+# %%
+ckpt_path = Path(CHECKPOINTS) / f"{CATEGORY}.pt"
+live = TRAIN or not ckpt_path.is_file()
+test_set = ShapeDataset(DATA, split="test", num_points=preset("cpu").num_points, num_volume_points=16, train=False,
+                        category=CATEGORY)
+snap_points = test_set[0]["surface_points"].numpy()
+
+if live:
+    cfg = preset("cpu")
+    if FAST:
+        cfg = cfg.override(["epochs=4", "num_points=256", "num_volume_points=256", "num_centres=16",
+                            "num_neighbours=8", "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
+        test_set = ShapeDataset(DATA, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
+                                category=CATEGORY)
+        snap_points = test_set[0]["surface_points"].numpy()
+    snap_epochs = set(np.linspace(0, cfg.epochs - 1, 6).round().astype(int).tolist())
+    snapshots = []
+
+    def keep_snapshot(epoch, model, record):
+        if epoch in snap_epochs:
+            cs = predict_cuboid_sets(model, [snap_points])[0]
+            model.train()
+            snapshots.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
+
+    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=keep_snapshot)
+    log = read_log(RUN)
+    model, cfg, meta = load_model(Path(RUN) / "checkpoint.pt")
+else:
+    log = [json.loads(line) for line in (Path(CHECKPOINTS) / f"{CATEGORY}.log.jsonl").read_text().splitlines()]
+    snapshots = json.loads((Path(CHECKPOINTS) / f"{CATEGORY}.snapshots.json").read_text())["snapshots"]
+    model, cfg, meta = load_model(ckpt_path)
+print(f"{'trained live' if live else 'loaded'}: {meta['epoch']} epochs on {meta['category']}, "
+      f"{int(model.active.sum())} of {cfg.kappa_max} latents active, "
+      f"{sum(r['seconds'] for r in log):.0f} s of training")
+
+# %% [markdown]
+# ## The loss terms
+#
+# One line of `RUN/log.jsonl` per epoch holds the mean of every loss term over the epoch's batches. L_abs jumps up
+# whenever Γ asks for one cuboid fewer (a cuboid that was a target 1 becomes a target 0), then falls again.
+
+# %%
+epochs = [r["epoch"] for r in log]
+fig = viz.new_figure((9, 3.5))
+ax1, ax2 = fig.subplots(1, 2)
+for key in ("loss", "L_surf", "L_vol", "L_abs"):
+    ax1.plot(epochs, [r[key] for r in log], label=key)
+ax1.set_yscale("log")
+ax1.set_xlabel("epoch")
+ax1.legend()
+ax1.set_title("loss terms (epoch means)")
+for key in ("surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p"):
+    ax2.plot(epochs, [r[key] for r in log], label=key)
+ax2.set_yscale("log")
+ax2.set_xlabel("epoch")
+ax2.legend()
+ax2.set_title("both directions of L_surf and L_vol")
+fig
+
+# %% [markdown]
+# ## The cuboid count against Γ(φ)
+#
+# Three curves: the integer Γ(φ) the abstraction loss asks for, the mean number of cuboids with γ > 0.5 on the training
+# shapes, and the number of active latents (those not pruned yet). The mean count follows Γ closely; pruning trails
+# behind, because a latent is only pruned when its γ is below 0.01 on *every* training shape of the epoch.
+
+# %%
+fig = viz.new_figure((6.4, 3.6))
+ax = fig.subplots()
+ax.plot(epochs, [r["target_count"] for r in log], drawstyle="steps-post", label="Γ(φ) (integer)")
+ax.plot(epochs, [r["mean_cuboids"] for r in log], label="mean cuboids with γ > 0.5")
+ax.plot(epochs, [r["active_latents"] for r in log], label="active latents")
+ax.set_xlabel("epoch")
+ax.set_ylabel("cuboids")
+ax.legend()
+fig
+
+# %% [markdown]
+# ## From fine to coarse
+#
+# The same test shape at a few epochs of the run, all cuboids with γ > 0.5, coloured by their global latent index.
+# Early on many small cuboids reconstruct the shape; at the end a few remain, each covering a part.
+
+# %%
+for snap in snapshots:
+    cs = CuboidSet.from_dict(snap).existing()
+    viz.cuboid_plotter(cs, points=snap_points, point_size=2, opacity=0.9, window_size=(360, 300),
+                       title=f"epoch {snap['epoch']}: Γ = {snap['target_count']}, {len(cs)} cuboids").show()
+
+# %% [markdown]
+# ## Where the run ends: the test split
+#
+# The paper ends with about κ_min cuboids per shape, none of them degenerate, each following a part. We check all
+# three on the **test** shapes (never seen in training): `summarize_abstraction` counts the cuboids with γ > 0.5,
+# flags a cuboid as degenerate when a half-size collapsed onto the head's floor, and gives every surface point to
+# its nearest existing cuboid to see which ground-truth parts each global latent covers.
+
+# %%
+items = [test_set[i] for i in range(len(test_set))]
+xs = torch.stack([it["surface_points"] for it in items])
+labels = torch.stack([it["surface_labels"] for it in items])
+summary = summarize_abstraction(model, xs, labels)
+kappa_min = cfg.kappa_min_for(CATEGORY)
+print(f"{len(items)} test shapes: {summary['mean_cuboids']:.2f} cuboids with γ > 0.5 on average "
+      f"(κ_min = {kappa_min}), per shape {summary['counts']}")
+print(f"smallest half-size {summary['min_half_size']:.3f}; degenerate cuboids: {summary['degenerate']}")
+print(f"part purity (points whose cuboid's majority part is their own part): {summary['purity']:.2f}")
+part_names = PreparedDataset(DATA).load(test_set.records[0])["part_names"]
+rows = ""
+for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])):
+    total = sum(counts)
+    main = int(np.argmax(counts))
+    share = ", ".join(f"{part_names[i]} {c / total:.0%}" for i, c in enumerate(counts) if c)
+    rows += f"<tr><td>{index}</td><td>{total}</td><td><b>{part_names[main]}</b></td><td>{share}</td></tr>"
+display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
+
+# %% [markdown]
+# Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
+
+# %%
+sets = predict_cuboid_sets(model, [it["surface_points"].numpy() for it in items[:4]])
+for i, cs in enumerate(sets):
+    viz.cuboid_plotter(cs.existing(), points=items[i]["surface_points"].numpy(), point_size=2, window_size=(320, 280),
+                       title=test_set.records[i]["source"]).show()
+
+# %% [markdown]
+# ## The fixed-count baseline
+#
+# The paper's point is that starting fine and ending coarse beats training with κ_min cuboids from the start. The same
+# preset with `schedule=constant` (Γ = κ_min from epoch 0) is shipped beside the fine-to-coarse checkpoint as
+# `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares both on Chamfer distance and IoU.
+
+# %%
+fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"
+if fixed_path.is_file() and not FAST:
+    fixed_model, fixed_cfg, _ = load_model(fixed_path)
+    fixed = summarize_abstraction(fixed_model, xs, labels)
+    print(f"fixed count:    {fixed['mean_cuboids']:.2f} cuboids, {fixed['degenerate']} degenerate, purity {fixed['purity']:.2f}")
+    print(f"fine to coarse: {summary['mean_cuboids']:.2f} cuboids, {summary['degenerate']} degenerate, purity {summary['purity']:.2f}")
+else:
+    print(f"{fixed_path}: not used here (FAST mode or not shipped; `python scripts/make_checkpoints.py` makes it)")
+
+# %% [markdown]
+# ## Summary
+#
+# - One epoch: Γ(φ) gives the count for L_abs, AdamW steps with a warm-up + cosine learning rate, then latents with
+#   γ < 0.01 on every training shape are pruned (never below κ_min); `RUN/log.jsonl` and an atomic `checkpoint.pt`
+#   are written, and `--resume` continues bit for bit.
+# - The count with γ > 0.5 follows Γ(φ); the shapes end near κ_min cuboids, and each global latent tends to cover the
+#   same part in every shape.
+# - The cpu preset is the paper's method at a small scale; `preset("paper")` is the paper's configuration for a GPU.
+#
+# ## Exercises
+#
+# 1. Train live with `schedule=constant` (the fixed-count baseline) for the same epochs and compare the part table
+#    with the fine-to-coarse one.
+# 2. Stop a live run after a few epochs (`stop_after=3`) and continue it with `resume=True`. Check that the weights
+#    equal those of an uninterrupted run.
+# 3. Lower λ_abs to the paper's 1e-3 in the cpu preset (`cfg.override(["lambda_abs=0.001"])`) and train: does the
+#    count still follow Γ(φ) in this short run? Why (think of what Eq. 3 does when all γ fall)?
+#
+# Solutions: `notebooks/solutions/06_cpu_training_solutions.py`.
