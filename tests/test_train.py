@@ -124,3 +124,43 @@ def test_ddp_two_cpu_processes_agree_with_one_process(tmp_path):
         assert ra["loss"] == pytest.approx(rb["loss"], rel=1e-4)
         assert ra["mean_cuboids"] == rb["mean_cuboids"]
     json.dumps(lb)  # the log is plain JSON
+
+
+DATA = HERE.parent / "data_samples" / "shapes"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (DATA / "manifest.csv").is_file(), reason="needs the bundled data_samples/shapes")
+def test_train_command_on_the_bundled_samples(tmp_path, capsys):
+    from fine2coarse.cli import main
+
+    rc = main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category", "table",
+               "--set", "epochs=2", "--device", "cpu", "--no-progress"])
+    assert rc == 0
+    assert "trained 2 epochs" in capsys.readouterr().out
+    log = read_log(tmp_path / "run")
+    assert len(log) == 2 and (tmp_path / "run" / "config.yaml").is_file()
+    _, _, meta = load_model(tmp_path / "run" / "checkpoint.pt")
+    assert meta["category"] == "table" and meta["num_train_shapes"] == 32
+    # a resumed finished run does nothing more; a bad data folder is a clean error
+    assert main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category",
+                 "table", "--set", "epochs=2", "--resume", "--no-progress"]) == 0
+    assert len(read_log(tmp_path / "run")) == 2
+    assert main(["train", "--config", "smoke", "--data", str(tmp_path / "nowhere"), "--out", str(tmp_path / "r2")]) == 2
+    assert "manifest.csv" in capsys.readouterr().err
+
+
+def test_paper_preset_one_training_step_on_cpu():
+    """The paper's configuration unchanged (but a batch of 2) runs a full step on the CPU."""
+    from fine2coarse.losses import total_loss
+    from fine2coarse.model import build_model
+
+    cfg = preset("paper")
+    model = build_model(cfg).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr)
+    x = torch.rand(2, cfg.num_points, 3) - 0.5
+    terms = total_loss(model(x), x, x, cfg, count=cfg.kappa_max)
+    opt.zero_grad()
+    terms["loss"].backward()
+    opt.step()
+    assert torch.isfinite(terms["loss"]) and model.latents.grad.abs().sum() > 0
