@@ -1,0 +1,590 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 05 · The architecture: what each block sees
+#
+# **What you will understand.** How the network turns a point cloud X_S into cuboids, block by block, on a real
+# shape: the N furthest-point-sampled centres, the K-nearest-neighbour patches around them, the local tokens f_l of
+# the patch PointNet, the global tokens f_g of the first ViT, the learnable cuboid latents l_c that join them in the
+# second ViT, the attention from cuboid tokens to shape tokens, and the shared heads that read r, t, s and γ off
+# the cuboid features f_c. You will count the tokens and parameters of every block, switch the architecture to the
+# paper's two ablations, and see how pruning drops cuboid tokens.
+#
+# **What it builds on.** 02 (a cuboid is p = [r, t, s, γ]), 03 (prepared datasets and `ShapeDataset`), 04 (the loss
+# terms that train this network; here we only run it forward).
+#
+# **Paper.** Section *Cuboid Shape Abstraction → Architecture Design* (Fig. "Architecture overview"; *Local shape
+# features*: FPS to N = 128 centres, K = 32 neighbours, f_l ∈ ℝ^{N×128}; *Global shape features* f_g;
+# *Abstract cuboid features*: [f_g, l_c] through a second ViT, l_c ∈ ℝ^{M×128}; *Predicted cuboid primitives*),
+# the pruning of latents at the end of *Abstraction loss*, *Hyper-Parameters* (two ViTs of 6 layers, width 128) and
+# the architecture ablation of *Ablation Study and Analysis* ([l_c, f_l] in one ViT; no l_c at all).
+#
+#     X_S (B, P, 3) ──FPS + KNN + PointNet──▶ f_l (B, N, D) ──ViT 1──▶ f_g (B, N, D)
+#     [f_g, l_c] (B, N + M, D) ──ViT 2──▶ keep the last M tokens ──▶ f_c (B, M, D) ──heads──▶ r, t, s, γ
+#
+# Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
+# H attention heads, T tokens in a ViT.
+
+# %% tags=["parameters"]
+import os
+
+FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes and repetitions
+CATEGORY = "chair"                              # which category's checkpoint and test shapes to use
+DATA = "../data_samples/shapes"                 # a prepared dataset folder (fine2coarse prepare)
+CHECKPOINTS = "../data_samples/checkpoints"     # shipped checkpoints <category>.pt (make checkpoints)
+SHAPE = 0                                       # which test shape to look at
+PRUNE_SHAPES = 4 if FAST else 8                 # test shapes whose γ decide the pruning demonstration
+REPEATS = 3 if FAST else 20                     # forward passes timed before and after pruning
+
+# %%
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+import torch
+import torch.nn.functional as F
+
+from fine2coarse import viz
+from fine2coarse.config import preset
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.dataset import ShapeDataset
+from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
+from fine2coarse.geometry import point_cuboid_distance
+from fine2coarse.inference import load_model
+from fine2coarse.model import build_model, count_parameters
+from fine2coarse.train import prune_decision
+
+torch.set_grad_enabled(False)  # this notebook only runs the network forward
+_ = torch.manual_seed(0)
+
+# %% [markdown]
+# ## The network and the shape
+#
+# We load the shipped checkpoint of the category if it is there (`make checkpoints` writes it). Without it we build
+# an **untrained** network with the `cpu` preset: every token count, tensor shape and parameter count below is then
+# exactly that of the trained network, but the features, the attention and the cuboids come from random weights.
+
+# %%
+ckpt_path = Path(CHECKPOINTS) / f"{CATEGORY}.pt"
+if ckpt_path.is_file():
+    model, cfg, meta = load_model(ckpt_path)
+    TRAINED = True
+    print(f"trained checkpoint {ckpt_path}: {meta['epoch']} epochs on {meta.get('num_train_shapes', '?')} shapes")
+else:
+    cfg = preset("cpu")
+    torch.manual_seed(cfg.seed)
+    model = build_model(cfg).eval()
+    TRAINED = False
+    print(f"NOTE: no checkpoint {ckpt_path}. This is an UNTRAINED network (cpu preset, random weights): the shapes "
+          "and counts are real, the attention patterns and cuboids are not those of a trained model.")
+print(f"architecture {cfg.architecture}: N = {cfg.num_centres} centres, K = {cfg.num_neighbours} neighbours, "
+      f"D = {cfg.width}, ViT layers {cfg.encoder_layers} + {cfg.decoder_layers}, {cfg.heads} heads, "
+      f"κ_max = {cfg.kappa_max} latents")
+
+ds = ShapeDataset(DATA, split="test", category=CATEGORY, num_points=cfg.num_points, num_volume_points=16,
+                  train=False, seed=cfg.seed)
+item, record = ds[SHAPE], ds.records[SHAPE]
+X = item["surface_points"][None]  # (B=1, P, 3): X_S, the only input of the network
+labels = item["surface_labels"].numpy()
+part_names = record["part_names"].split("|")
+print(f"shape {record['source']} ({record['subtype']}): X_S {tuple(X.shape)}, parts {part_names}")
+
+# %%
+def y_up(pl):
+    """Look at the current subplot from the front-right-top with +y up (the data's up axis)."""
+    pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]
+    pl.reset_camera()
+
+
+def add_points(pl, xyz, color=None, scalars=None, rgb=False, size=5.0, cmap=None, clim=None, name="value"):
+    """Points as spheres: one colour, or coloured by `scalars` (N,) through `cmap`, or RGB (N, 3) uint8."""
+    cloud = pv.PolyData(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
+    kw = dict(point_size=size, render_points_as_spheres=True, show_scalar_bar=False)
+    if scalars is None:
+        pl.add_mesh(cloud, color=color or "black", **kw)
+    else:
+        cloud.point_data[name] = np.asarray(scalars)
+        pl.add_mesh(cloud, scalars=name, rgb=rgb, cmap=cmap, clim=clim, **kw)
+
+
+pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
+add_points(pl, X[0], scalars=labels, cmap="tab10", clim=[0, 9], name="part")
+pl.add_text(f"X_S: {X.shape[1]} surface points, coloured by part\n"
+            + ", ".join(f"{n} {c}" for n, c in zip(part_names, ("blue", "orange", "green", "red"))), font_size=10)
+y_up(pl)
+pl.show()
+
+# %% [markdown]
+# ## 1. Furthest point sampling: N centres
+#
+# `furthest_point_sampling(points, N)` starts at one point and adds, N − 1 times, the point furthest from all
+# centres chosen so far. In training the first point is random (a different set of centres every epoch, a kind of
+# augmentation); in evaluation it is the point furthest from the centroid, so a shape always gets the same centres.
+# The *covering radius* (the largest distance from any input point to its nearest centre) falls quickly: FPS spreads
+# the centres evenly over the surface, much more evenly than a random subset of the same size.
+
+# %%
+N, K = cfg.num_centres, cfg.num_neighbours
+idx = furthest_point_sampling(X, N)  # (1, N) indices into X_S
+centres = gather_points(X, idx)      # (1, N, 3)
+first = ((X[0] - X[0].mean(0)) ** 2).sum(-1).argmax()
+assert idx[0, 0] == first, "evaluation mode starts at the point furthest from the centroid"
+
+
+def covering_radius(chosen):
+    """max over points of the distance to the nearest of the first n chosen centres, for n = 1..len(chosen)."""
+    d = torch.cdist(X[0], X[0, chosen])             # (P, n)
+    return d.cummin(dim=1).values.max(dim=0).values  # (n,)
+
+
+rng = np.random.default_rng(0)
+r_fps = covering_radius(idx[0])
+r_rand = np.mean([covering_radius(torch.as_tensor(rng.permutation(X.shape[1])[:N])).numpy() for _ in range(5)], 0)
+fig = viz.new_figure(figsize=(6.0, 3.2))
+ax = fig.add_subplot()
+ax.plot(np.arange(1, N + 1), r_fps.numpy(), label="furthest point sampling")
+ax.plot(np.arange(1, N + 1), r_rand, label="random subset (mean of 5)")
+ax.set_xlabel("number of centres n")
+ax.set_ylabel("covering radius")
+ax.set_yscale("log")
+ax.set_title("how far is the worst-covered point from its nearest centre?")
+ax.legend()
+ax.grid(alpha=0.3)
+fig
+
+# %%
+pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
+pl.subplot(0, 0)
+add_points(pl, X[0], color="lightgray", size=3)
+add_points(pl, centres[0, :8], color="red", size=12)
+pl.add_point_labels(centres[0, :8].numpy().astype(float), [str(i) for i in range(8)], font_size=12,
+                    shape_opacity=0.4, always_visible=True)
+pl.add_text("the first 8 centres, in FPS order", font_size=10)
+y_up(pl)
+pl.subplot(0, 1)
+add_points(pl, X[0], color="lightgray", size=3)
+add_points(pl, centres[0], color="red", size=9)
+pl.add_text(f"all N = {N} centres", font_size=10)
+y_up(pl)
+pl.link_views()
+pl.show()
+
+# %% [markdown]
+# ## 2. K-nearest-neighbour patches
+#
+# Each centre takes its K nearest input points (itself included) as a *patch*. The PointNet never sees absolute
+# positions inside a patch: it sees the offsets x − c from the patch's centre c, so a patch looks the same wherever
+# it lies on the shape (where it lies is added back later by the centre embedding). Patches overlap, and some points
+# belong to no patch at all: with N·K = 4096 slots for 2048 points (the paper's numbers) most points are covered,
+# with the `cpu` preset's N·K fewer are.
+
+# %%
+nbr = k_nearest_neighbours(centres, X, K)                  # (1, N, K) indices into X_S
+offsets = gather_points(X, nbr) - centres[:, :, None, :]   # (1, N, K, 3): what the PointNet sees
+assert torch.equal(nbr[0, :, 0], idx[0]), "the nearest neighbour of a centre is the centre itself"
+membership = torch.zeros(X.shape[1], dtype=torch.long).index_add_(0, nbr[0].reshape(-1), torch.ones(N * K, dtype=torch.long))
+radius = offsets[0].norm(dim=-1).max(dim=-1).values         # (N,) patch radius
+print(f"{N} patches × K = {K} points = {N * K} slots for {X.shape[1]} points")
+print(f"points in no patch: {int((membership == 0).sum())} ({100 * float((membership == 0).double().mean()):.1f} %),"
+      f" in 2 or more: {int((membership >= 2).sum())}; patch radius {float(radius.min()):.3f} .. {float(radius.max()):.3f}"
+      f" (median {float(radius.median()):.3f}; the shape's diagonal is 1)")
+
+# %%
+# Colour each point by the patch of its nearest centre among the patches that contain it; grey: in no patch.
+d = torch.cdist(X[0], centres[0])                                    # (P, N)
+inside = torch.zeros(X.shape[1], N, dtype=torch.bool)
+inside[nbr[0].reshape(-1), torch.arange(N).repeat_interleave(K)] = True
+owner = d.masked_fill(~inside, float("inf")).argmin(-1)
+palette = np.random.default_rng(1).uniform(0.15, 0.95, (N, 3))
+colours = np.where((membership > 0).numpy()[:, None], palette[owner.numpy()], 0.85)
+
+pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
+add_points(pl, X[0], scalars=(colours * 255).astype(np.uint8), rgb=True, size=6, name="patch")
+add_points(pl, centres[0], color="black", size=4)
+pl.add_text(f"{N} patches of K = {K} (grey: in no patch)", font_size=10)
+y_up(pl)
+pl.show()
+
+# %%
+fig = viz.new_figure(figsize=(9.0, 2.6))
+axes = fig.subplots(1, 4, sharex=True, sharey=True)
+for ax, n in zip(axes, [0, 1, N // 2, N - 1]):
+    o = offsets[0, n].numpy()
+    ax.scatter(o[:, 0], o[:, 1], c=o[:, 2], s=12, cmap="viridis")
+    ax.scatter([0], [0], marker="+", color="red", s=80)
+    ax.set_title(f"patch {n}: offsets x − c", fontsize=9)
+    ax.set_aspect("equal")
+axes[0].set_ylabel("y (colour: z)")
+fig
+
+# %% [markdown]
+# ## 3. Local tokens f_l: the patch PointNet
+#
+# Every offset gets a Fourier embedding [x, sin(2^k πx), cos(2^k πx)] (k < 8: 3 + 6·8 = 51 numbers), a shared MLP,
+# and a **max over the K neighbours**, so the token does not depend on the order of the points in a patch. A second
+# MLP maps it to width D, and an embedding of the centre's own position is added: the token knows *what* the patch
+# looks like and *where* it is. The encoder does all of this in `model.encoder(X)`; we redo it from its pieces to
+# see that nothing else happens.
+
+# %%
+enc = model.encoder
+f_l, enc_centres = enc(X)  # (1, N, D), (1, N, 3)
+assert torch.equal(enc_centres, centres), "the encoder chose the same centres"
+embedded = enc.embed(offsets)                          # (1, N, K, 51)
+h = enc.local_mlp(embedded).max(dim=2).values          # (1, N, hidden): max over the K neighbours
+by_hand = enc.global_mlp(h) + enc.centre_embedding(enc.embed(centres))
+print(f"offsets {tuple(offsets.shape)} → embedding {tuple(embedded.shape)} → max over K {tuple(h.shape)}"
+      f" → f_l {tuple(f_l.shape)}; by hand = encoder: {torch.allclose(by_hand, f_l, atol=1e-6)}")
+
+# %% [markdown]
+# ## 4. Global tokens f_g: ViT 1
+#
+# ViT 1 lets the N shape tokens attend to each other, so each token gathers context from the whole shape. It has no
+# positional encoding of its own (the tokens carry their centre embedding) and no class token: N tokens in, N out.
+#
+# To see *what* changed we colour each centre by the first three principal components of its token (a token's
+# colour says nothing absolute; similar colours mean similar tokens), and compare the token similarities grouped
+# by the part each centre lies on.
+
+# %%
+f_g = model.vit1(f_l)  # (1, N, D)
+print(f"ViT 1: {tuple(f_l.shape)} → f_g {tuple(f_g.shape)}")
+
+
+def pca_rgb(tokens):
+    """(T, D) tokens -> (T, 3) colours in [0, 1]: the first three principal components, each scaled to [0, 1]."""
+    z = tokens - tokens.mean(0)
+    u, s, v = torch.linalg.svd(z.double(), full_matrices=False)
+    p = (z.double() @ v[:3].T).numpy()
+    return (p - p.min(0)) / np.maximum(p.max(0) - p.min(0), 1e-12)
+
+
+centre_part = labels[idx[0].numpy()]
+pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
+for k, (name, tokens) in enumerate((("f_l (local)", f_l), ("f_g (after ViT 1)", f_g))):
+    pl.subplot(0, k)
+    add_points(pl, X[0], color="lightgray", size=2)
+    add_points(pl, centres[0], scalars=(pca_rgb(tokens[0]) * 255).astype(np.uint8), rgb=True, size=13, name="pca")
+    pl.add_text(f"{name}: PCA colours", font_size=10)
+    y_up(pl)
+pl.link_views()
+pl.show()
+
+# %%
+order = np.argsort(centre_part, kind="stable")
+fig = viz.new_figure(figsize=(9.0, 3.8))
+axes = fig.subplots(1, 2)
+for ax, (name, tokens) in zip(axes, (("f_l", f_l), ("f_g", f_g))):
+    t = F.normalize(tokens[0], dim=-1)[order]
+    im = ax.imshow((t @ t.T).numpy(), cmap="RdBu_r", vmin=-1, vmax=1)
+    edges = np.flatnonzero(np.diff(centre_part[order])) + 0.5
+    for e in edges:
+        ax.axhline(e, color="k", lw=0.6)
+        ax.axvline(e, color="k", lw=0.6)
+    ax.set_title(f"cosine similarity of {name} tokens\n(sorted by part: {', '.join(part_names)})", fontsize=9)
+fig.colorbar(im, ax=axes, shrink=0.8)
+fig
+
+# %% [markdown]
+# ## 5. Cuboid latents l_c and ViT 2
+#
+# The model holds κ_max learnable vectors l_c (one per possible cuboid, random at the start of training and learnt
+# with the weights) and a boolean mask `active`. The M active latents are appended to the N global tokens:
+# ViT 2 runs on N + M tokens, and only the last M outputs are kept as the cuboid features f_c. The latent index m
+# of a cuboid is fixed: the same latent predicts "its" cuboid on every shape, which is what makes abstractions of
+# a collection consistent (and what gives cuboids their colour in every picture).
+#
+# **Attention from cuboid tokens to shape tokens.** The attention module computes its weights inside
+# `scaled_dot_product_attention` and does not return them. We record them with a forward hook on every layer's
+# attention module: the hook gets the layer's (normalised) input, recomputes softmax(q·kᵀ/√d) from the module's own
+# weights, and checks that these weights reproduce the module's output.
+
+# %%
+def attention_maps(vit, tokens):
+    """Run `vit` on tokens (B, T, D) -> (output (B, T, D), [attention weights (B, H, T, T) of every layer])."""
+    maps = []
+
+    def record(attn, inputs, output):
+        (x,) = inputs
+        B, T, _ = x.shape
+        bias = torch.cat([attn.q_bias, torch.zeros_like(attn.q_bias), attn.v_bias])  # no key bias
+        q, k, v = F.linear(x, attn.qkv.weight, bias).view(B, T, 3, attn.heads, attn.head_dim).permute(2, 0, 3, 1, 4)
+        w = torch.softmax(q @ k.transpose(-1, -2) / attn.head_dim ** 0.5, dim=-1)  # (B, H, T, T), rows sum to 1
+        again = attn.proj((w @ v).transpose(1, 2).reshape(B, T, -1))
+        assert torch.allclose(again, output, atol=1e-5), "recomputed attention differs from the module's"
+        maps.append(w)
+
+    hooks = [blk.attn.register_forward_hook(record) for blk in vit.blocks]
+    try:
+        out = vit(tokens)
+    finally:
+        for hk in hooks:
+            hk.remove()
+    return out, maps
+
+
+active = model.active_index()                      # (M,) global latent indices
+l_c = model.latents[active][None]                  # (1, M, D)
+M = l_c.shape[1]
+tokens2 = torch.cat([f_g, l_c], 1)                 # (1, N + M, D)
+out2, maps = attention_maps(model.vit2, tokens2)
+f_c = out2[:, N:]                                  # (1, M, D): discard the tokens at the positions of f_g
+pred = model.heads(f_c)
+full = model(X)
+assert torch.allclose(pred["translation"], full["translation"], atol=1e-5), "by hand = model(X)"
+gamma = pred["existence"][0]
+print(f"{M} of {model.num_latents} latents active; ViT 2 on {tuple(tokens2.shape)} tokens → f_c {tuple(f_c.shape)};"
+      f" {len(maps)} layers of attention {tuple(maps[0].shape)}")
+print(f"cuboids with γ > 0.5 on this shape: {int((gamma > 0.5).sum())}")
+
+# %% [markdown]
+# Each cuboid token spreads one unit of attention (per head and layer) over the N shape tokens and the M cuboid
+# tokens. How much goes to the shape, layer by layer? (With uniform attention it would be N / (N + M).)
+
+# %%
+to_shape = torch.stack([w[0, :, N:, :N].sum(-1).mean() for w in maps])  # mean over heads and cuboid tokens
+print("attention of cuboid tokens on shape tokens, per layer:", to_shape.numpy().round(3),
+      f" (uniform: {N / (N + M):.3f})")
+
+# %% [markdown]
+# Now the attention of a few cuboid tokens (those with the largest γ) over the shape tokens, in the last layer of
+# ViT 2, averaged over heads: each centre is coloured by the share of the token's shape attention it gets, relative
+# to a uniform share 1/N (black 0, red 1 = uniform, yellow 2 or more), and the cuboid of that token is drawn.
+
+# %%
+cuboids = CuboidSet(*(pred[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
+                    active.numpy())
+shown = torch.argsort(gamma, descending=True)[:4].tolist()
+last = maps[-1][0].mean(0)  # (T, T) averaged over heads
+pl = pv.Plotter(shape=(1, len(shown)), window_size=(1200, 320), off_screen=pv.OFF_SCREEN)
+for k, m in enumerate(shown):
+    pl.subplot(0, k)
+    w = last[N + m, :N].numpy()
+    add_points(pl, centres[0], scalars=N * w / w.sum(), cmap="inferno", clim=[0, 2], size=11, name=f"attention {m}")
+    viz.cuboid_plotter(cuboids.subset([m]), plotter=pl, opacity=0.35,
+                       title=f"latent {int(active[m])}: gamma {float(gamma[m]):.2f}")
+    y_up(pl)
+pl.link_views()
+pl.show()
+
+# %% [markdown]
+# Does a cuboid token look at the part of the shape its cuboid covers? For every cuboid with γ > 0.5 we compare the
+# attention-weighted mean distance of the centres to its cuboid with the plain mean distance (ratio < 1: its
+# attention prefers centres near its own cuboid).
+
+# %%
+exists = torch.nonzero(gamma > 0.5).squeeze(-1)
+if len(exists) == 0:
+    exists = torch.argsort(gamma, descending=True)[:1]
+dist = point_cuboid_distance(centres, pred["rotation"], pred["translation"], pred["half_size"], solid=True)[0]  # (N, M)
+for layer, w in enumerate(maps):
+    a = w[0].mean(0)[N + exists, :N]                       # (E, N) attention of existing cuboids on shape tokens
+    a = a / a.sum(-1, keepdim=True)                        # as a distribution over the N shape tokens
+    weighted = (a * dist[:, exists].T).sum(-1)             # (E,)
+    plain = dist[:, exists].mean(0)
+    ratio = (weighted / plain.clamp_min(1e-9)).numpy()
+    print(f"ViT 2 layer {layer}: weighted / plain distance, median over {len(exists)} cuboids = {np.median(ratio):.2f}")
+if not TRAINED:
+    print("(untrained weights: expect ratios near 1)")
+
+# %% [markdown]
+# ## 6. The heads: f_c → r, t, s, γ
+#
+# Four small fully connected heads are shared by all cuboids: a unit quaternion r (normalised), a translation
+# t = 0.5·tanh(·) inside the unit cube, half sizes s = s_min + 0.5·sigmoid(·) (never below the floor
+# `cfg.min_half_size`), and the existence probability γ = sigmoid(·).
+
+# %%
+viz.cuboid_plotter(cuboids.existing(), points=X[0], point_size=2, opacity=0.6,
+                   title=f"{len(cuboids.existing())} cuboids with gamma > 0.5 (unmerged)").show()
+
+# %%
+fig = viz.new_figure(figsize=(7.0, 2.6))
+ax = fig.add_subplot()
+ax.bar(np.arange(M), gamma.numpy(), color=np.where(gamma.numpy() > 0.5, "tab:blue", "lightgray"))
+ax.axhline(0.5, color="k", lw=0.6, ls="--")
+ax.set_xticks(np.arange(M)[:: max(1, M // 16)], active.numpy()[:: max(1, M // 16)])
+ax.set_xlabel("global latent index m")
+ax.set_ylabel("γ_m")
+ax.set_title("existence probability of every active latent on this shape")
+fig
+
+# %% [markdown]
+# ## 7. Tokens and parameters per block
+#
+# The loaded network beside the paper's (preset `paper`: N = 128, K = 32, D = 128, 2 × 6 layers, κ_max = 128).
+
+# %%
+def block_table(cfg, model):
+    N, D, M = cfg.num_centres, cfg.width, int(model.active.sum())
+    P = cfg.num_points
+    rows = [
+        ("input X_S", "", f"(B, {P}, 3)", 0),
+        ("encoder: FPS + KNN + PointNet", f"{N} patches × {cfg.num_neighbours}", f"f_l (B, {N}, {D})",
+         count_parameters(model.encoder)),
+        (f"ViT 1 ({cfg.encoder_layers} layers)", f"{N}", f"f_g (B, {N}, {D})", count_parameters(model.vit1)),
+        ("cuboid latents l_c", f"{M} active of {model.num_latents}", f"(B, {M}, {D})", model.latents.numel()),
+        (f"ViT 2 ({cfg.decoder_layers} layers)", f"{N} + {M} = {N + M}", f"f_c (B, {M}, {D})",
+         count_parameters(model.vit2)),
+        ("heads r, t, s, γ", f"{M}", f"(B, {M}, 4 + 3 + 3 + 1)", count_parameters(model.heads)),
+    ]
+    total = count_parameters(model)
+    cells = "".join(f"<tr><td>{a}</td><td>{b}</td><td>{c}</td><td style='text-align:right'>{p:,}</td></tr>"
+                    for a, b, c, p in rows)
+    return (f"<table><tr><th>block</th><th>tokens in</th><th>output</th><th>parameters</th></tr>{cells}"
+            f"<tr><td><b>total</b></td><td></td><td></td><td style='text-align:right'><b>{total:,}</b></td></tr>"
+            "</table>"), total
+
+
+from IPython.display import HTML, display
+
+paper_cfg = preset("paper")
+paper_model = build_model(paper_cfg)
+for name, (c, m) in {"loaded": (cfg, model), "paper": (paper_cfg, paper_model)}.items():
+    html, total = block_table(c, m)
+    display(HTML(f"<p><b>{name}</b> ({'trained' if name == 'loaded' and TRAINED else 'untrained' if name == 'loaded' else 'preset'}):"
+                 f" {total:,} parameters</p>" + html))
+
+# %% [markdown]
+# Most parameters sit in the two ViTs; the latents are a small table (κ_max × D). Attention costs grow with the
+# square of the token count T, so ViT 2's N + M tokens (256 at the start of a paper run) shrink as latents are pruned.
+#
+# ## 8. The ablation switches: `cfg.architecture`
+#
+# * `two_vits` — the paper's model above.
+# * `single_vit` — the ablation "[l_c, f_l]": one ViT with twice the layers on the latents and the *local* tokens
+#   directly; the first M outputs are the cuboid features.
+# * `no_latents` — no l_c at all: one large ViT on f_l, and *every* output token is a cuboid (so κ_max must equal N,
+#   and cuboid m belongs to the m-th FPS centre; there is no fixed latent per cuboid across shapes).
+#
+# The paper found (planes) that `no_latents` diverges and that 80 % of `single_vit` runs did not converge (the others
+# were similar to `two_vits`). Here we only build each variant on the loaded configuration and run it once.
+
+# %%
+for arch in ("two_vits", "single_vit", "no_latents"):
+    changes = {"architecture": arch}
+    if arch == "no_latents":
+        changes["kappa_max"] = cfg.num_centres
+    c = cfg.replace(**changes)
+    torch.manual_seed(0)
+    m = build_model(c).eval()
+    out = m(X)
+    vits = [v for v in (m.vit1, m.vit2) if v is not None]
+    tokens = {"two_vits": f"ViT 1: {c.num_centres}, ViT 2: {c.num_centres} + {c.kappa_max}",
+              "single_vit": f"{c.kappa_max} + {c.num_centres}", "no_latents": f"{c.num_centres}"}[arch]
+    print(f"{arch:10s} ViTs: {len(vits)} with {[len(v.blocks) for v in vits]} layers; tokens {tokens:26s}"
+          f" cuboids M = {out['existence'].shape[1]:3d}; parameters {count_parameters(m):,}")
+
+# %%
+try:  # no_latents with kappa_max != N is refused with a clear message
+    build_model(cfg.replace(architecture="no_latents"))
+except ValueError as e:
+    print("ValueError:", e)
+
+# %% [markdown]
+# ## 9. Pruning drops cuboid tokens
+#
+# After every training epoch, a latent whose γ stayed below `cfg.prune_threshold` (0.01) on *every* training shape is
+# switched off in `model.active` (never fewer than κ_min stay). A pruned latent is not even read: its token is left
+# out of ViT 2, so it costs nothing and gets no gradient, and the global indices of the others do not change.
+#
+# A trained checkpoint has already been pruned by its training. Here we prune a copy further, the way training would
+# with a stricter threshold: we keep the latents whose largest γ over a few test shapes exceeds 0.5 (at least κ_min).
+
+# %%
+kappa_min = cfg.kappa_min_for(CATEGORY)
+batch = torch.stack([ds[i]["surface_points"] for i in range(min(PRUNE_SHAPES, len(ds)))])
+max_gamma = model(batch)["existence"].max(0).values           # (M,)
+print(f"with the training rule (γ < {cfg.prune_threshold} on every shape) "
+      f"{int((~prune_decision(max_gamma, cfg.prune_threshold, kappa_min)).sum())} of {M} latents would go")
+keep = prune_decision(max_gamma, 0.5, kappa_min)
+pruned = copy.deepcopy(model)
+pruned.prune(keep)
+after = pruned(X)
+print(f"pruned with threshold 0.5: {M} → {int(pruned.active.sum())} active latents; ViT 2 tokens {N + M} → "
+      f"{N + int(pruned.active.sum())}")
+print("indices kept are a subset, unchanged:", set(after["index"].tolist()) <= set(active.tolist()))
+
+# %% [markdown]
+# The cuboids that stay are *almost* the same: through self-attention each cuboid token also read the tokens that
+# are now gone. The change is small where the dropped tokens got little attention.
+
+# %%
+kept_pos = torch.nonzero(keep).squeeze(-1)
+dropped_share = torch.stack([w[0, :, N + kept_pos][..., N + torch.nonzero(~keep).squeeze(-1)].sum(-1).mean()
+                             for w in maps]) if bool((~keep).any()) else torch.zeros(len(maps))
+shift = (after["translation"][0] - full["translation"][0, kept_pos]).norm(dim=-1)
+print("attention of kept cuboid tokens on the dropped ones, per layer:", dropped_share.numpy().round(3))
+print(f"change of the kept cuboids' centres: median {float(shift.median()):.4f}, max {float(shift.max()):.4f}"
+      " (unit-diagonal shapes)")
+
+
+def forward_ms(net, repeats=REPEATS):
+    """The fastest of `repeats` forward passes on X, in ms (the minimum is the least disturbed by other work)."""
+    net(X)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        net(X)
+        times.append(time.perf_counter() - t0)
+    return 1000 * min(times)
+
+
+print(f"one forward pass on 1 shape: {forward_ms(model):.1f} ms with {M} latents, "
+      f"{forward_ms(pruned):.1f} ms with {int(pruned.active.sum())} (fastest of {REPEATS} on this machine;"
+      " the encoder and ViT 1 do not change, only ViT 2 and the heads get cheaper)")
+
+# %%
+before = CuboidSet(*(full[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
+                   active.numpy())
+kept = CuboidSet(*(after[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
+                 after["index"].numpy())
+pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
+pl.subplot(0, 0)
+viz.cuboid_plotter(before.existing(), plotter=pl, opacity=0.7, title=f"before: {M} latents, gamma > 0.5 shown")
+y_up(pl)
+pl.subplot(0, 1)
+viz.cuboid_plotter(kept.existing(), plotter=pl, opacity=0.7, title=f"after pruning: {len(kept)} latents, gamma > 0.5 shown")
+y_up(pl)
+pl.link_views()
+pl.show()
+
+# %% [markdown]
+# ## Summary
+#
+# - The encoder picks N centres by furthest point sampling (deterministic in evaluation), takes the K nearest
+#   neighbours of each as a patch, and a PointNet (Fourier embedding, shared MLP, max over K) plus a centre
+#   embedding turns each patch into a local token: f_l (B, N, D).
+# - ViT 1 mixes the N shape tokens into global tokens f_g; ViT 2 runs on [f_g, l_c] (N + M tokens) and keeps the
+#   last M outputs as f_c. The learnt latents l_c give every cuboid a fixed identity m across shapes.
+# - The attention of a cuboid token on the shape tokens can be read with forward hooks; ViT blocks have no
+#   positional encoding, so the order of tokens does not matter.
+# - Pruning switches latents off in `model.active`: their tokens leave ViT 2, the other indices stay.
+# - `cfg.architecture` selects the paper's model or its two ablations (`single_vit`, `no_latents`).
+#
+# ## Exercises
+#
+# 1. **Patch coverage.** For the paper's N = 128, K = 32 on 2048 points and the `cpu` preset's N = 64, K = 16 on
+#    1024 points, what fraction of the input points lies in no patch? Which K would the `cpu` preset need to cover
+#    99 % of the points?
+# 2. **Order does not matter.** Shuffle the order of the input points: are the cuboids the same? Now permute the
+#    cuboid latents (the rows of `model.latents`): how do the outputs change? Explain both with what you saw above.
+# 3. **Parameters by hand.** Write the parameter count of one ViT block as a formula in D, the head count H (head
+#    width D // H) and the MLP ratio, and check it against `count_parameters` for the `cpu` and `paper` presets.
+#
+# Solutions: `notebooks/solutions/05_architecture_solutions.py`.
