@@ -7,7 +7,7 @@ For every category with a checkpoint it
      fixed_count) with the merge sweep, into OUT/metrics.json and OUT/table.txt;
   3. draws input shapes beside their cuboid abstractions (OUT/pictures/<category>.png);
   4. animates a training run from fine to coarse (OUT/training.gif) from the snapshots recorded while the
-     checkpoint was trained (`<category>.snapshots.npz` beside it);
+     checkpoint was trained (`<category>.snapshots.json` beside it);
 and writes OUT/report.md, which shows all of it. Finished steps are kept: a second run redoes nothing that
 is already written (delete OUT or pass --force to redo).
 """
@@ -170,19 +170,22 @@ def run_demo(
         side_by_side_png(items, path)
         _log(f"wrote {path}")
 
-    # 4. the training animation
-    gif = None
+    # 4. the training animation, from the snapshots recorded while the checkpoint was trained
+    gif = gif_cat = None
     for cat in cats:
-        snap_path = checkpoints / f"{cat}.snapshots.npz"
-        if snap_path.is_file():
-            gif = out / "training.gif"
-            if force or not gif.is_file():
-                from fine2coarse.snapshots import load_snapshots, render_gif
+        snap_path = checkpoints / f"{cat}.snapshots.json"
+        if not snap_path.is_file():
+            continue
+        gif, gif_cat = out / "training.gif", cat
+        if force or not gif.is_file():
+            from fine2coarse.snapshots import load_snapshots, render_gif
 
-                render_gif(load_snapshots(snap_path), gif)
-                _log(f"wrote {gif} from {snap_path}")
-            gif_cat = cat
-            break
+            source, _ = load_snapshots(snap_path)
+            rec = next((r for r in ds.records(category=cat) if r["source"] == source), None)
+            points = ds.load(rec)["surface_points"][:2048] if rec else None
+            render_gif(snap_path, gif, points)
+            _log(f"wrote {gif} from {snap_path}")
+        break
 
     # 5. the report
     report = out / "report.md"
