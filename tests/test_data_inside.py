@@ -112,18 +112,20 @@ def test_occupancy_grid_of_open_sphere_versus_analytic_ball(open_sphere):
     assert wrong.sum() < 0.01 * ball.sum()
 
 
-def test_blockwise_occupancy_equals_exact(open_sphere):
-    """The block shortcut gives exactly the cell-by-cell answer on closed meshes (at 64^3 to keep the
-    test fast; the code path is the same at 128^3)."""
-    for cat, i in [("chair", 1), ("airplane", 0), ("human", 4), ("table", 2)]:
+def test_occupancy_grid_is_inside_at_the_cell_centres(open_sphere):
+    """The grid (bounding-box culled, 'ij' order) equals the inside test at grid.grid_points, and the
+    split triangles of the fast path give the winding number of the unsplit mesh."""
+    for cat, i in [("chair", 1), ("airplane", 0), ("human", 4)]:
         s = generate_shape(cat, 0, i)
         V = normalize_vertices(s.vertices)[0]
-        fast = occupancy_grid(V, s.faces, resolution=64)
-        assert fast.sum() > 100
-        np.testing.assert_array_equal(fast, occupancy_grid(V, s.faces, resolution=64, exact=True))
-    V, F = open_sphere
-    fast, exact = occupancy_grid(V * 0.45, F, resolution=64), occupancy_grid(V * 0.45, F, resolution=64, exact=True)
-    assert (fast != exact).sum() <= 0.001 * exact.sum()
+        occ = occupancy_grid(V, s.faces, resolution=32)
+        assert occ.sum() > 10
+        Q = grid.grid_points(32, dtype=np.float64)
+        np.testing.assert_array_equal(occ, inside(V, s.faces, Q))
+        w_split = winding_number(V, s.faces, Q[::97])
+        w_plain = winding_number(V, s.faces, Q[::97], max_edge=None)
+        np.testing.assert_allclose(w_split, w_plain, atol=2e-2)
+        np.testing.assert_allclose(w_split, brute_force_winding(V, s.faces, Q[::97]), atol=1e-2)
 
 
 def test_occupancy_volume_matches_mesh_volume():

@@ -270,3 +270,64 @@ def test_command_line_generate_and_prepare(tmp_path, capsys):
     assert "missing: no such file or folder" in capsys.readouterr().err
     assert main(["generate", "--category", "chair", "--count", "0", "--out", str(tmp_path / "z")]) == 2
     assert "--count 0: expected at least 1" in capsys.readouterr().err
+
+
+def test_messy_mesh_against_analytic_occupancy(tmp_path):
+    """Two interpenetrating boxes (not united), a hole, duplicated, flipped and degenerate faces, far from the
+    origin at a large scale: prepared, and its occupancy is the union of the boxes."""
+    a = trimesh.creation.box((2.0, 1.0, 1.0))
+    b = trimesh.creation.box((1.0, 1.0, 2.0))
+    b.apply_translation((0.5, 0.2, 0.4))
+    Fa = a.faces.copy()
+    Fa[[0, 5]] = Fa[[0, 5], ::-1]  # two flipped faces
+    Fb = b.faces[1:] + len(a.vertices)  # a hole: one triangle of b is missing
+    V = np.vstack([a.vertices, b.vertices, [[9.0, 9.0, 9.0]]])  # plus an unused far vertex
+    F = np.vstack([Fa, Fa[:3], Fb, [[0, 0, 1]]])  # duplicated faces and a degenerate one
+    V = V * 1000.0 + [5000.0, -300.0, 70.0]
+    V[-1] = V[:-1].mean(0)  # keep the unused vertex inside the bounding box
+    src = tmp_path / "in"
+    src.mkdir()
+    trimesh.Trimesh(V, F, process=False).export(src / "messy.obj")
+    s = prepare(src, tmp_path / "ds", PrepareSettings(points=2048, volume_points=2048), progress=False)
+    assert s.ok == 1, s.lines()
+    z = np.load(tmp_path / "ds/messy.npz")
+    occ = grid.unpack(z["occupancy"])
+    X = grid.grid_points(dtype=np.float64) * z["scale"] + z["center"]  # cell centres, original frame
+    X = (X - [5000.0, -300.0, 70.0]) / 1000.0
+    in_a = np.all(np.abs(X) < [1.0, 0.5, 0.5], axis=1)
+    in_b = np.all(np.abs(X - [0.5, 0.2, 0.4]) < [0.5, 0.5, 1.0], axis=1)
+    truth = in_a | in_b
+    wrong = occ != truth
+    assert wrong.sum() < 0.005 * truth.sum(), (wrong.sum(), truth.sum())
+    # volume points lie in the union (up to the stored rounding)
+    Xv = z["volume_points"].astype(np.float64) * z["scale"] + z["center"]
+    Xv = (Xv - [5000.0, -300.0, 70.0]) / 1000.0
+    inside_union = np.all(np.abs(Xv) < [1.001, 0.501, 0.501], 1) | np.all(np.abs(Xv - [0.5, 0.2, 0.4]) < [0.501, 0.501, 1.001], 1)
+    assert inside_union.mean() > 0.995
+    # surface points lie on the boxes' surfaces: on a face plane of a or b
+    P = (z["surface_points"].astype(np.float64) * z["scale"] + z["center"] - [5000.0, -300.0, 70.0]) / 1000.0
+    on_a = np.isclose(np.abs(P), [1.0, 0.5, 0.5], atol=1e-3).any(1)
+    on_b = np.isclose(np.abs(P - [0.5, 0.2, 0.4]), [0.5, 0.5, 1.0], atol=1e-3).any(1)
+    assert (on_a | on_b).all()
+
+
+def test_real_mesh_open_pieces_z_up(tmp_path):
+    """PyVista's bundled airplane: 8 pieces, not watertight, z up."""
+    examples = pytest.importorskip("pyvista.examples")
+    path = tmp_path / "airplane.ply"
+    examples.load_airplane().save(path)
+    s = prepare(path, tmp_path / "ds", PrepareSettings(points=1024, volume_points=512, up="z"), progress=False)
+    assert s.ok == 1, s.lines()
+    z = np.load(tmp_path / "ds/airplane.npz")
+    ext = np.ptp(z["surface_points"], 0)
+    assert ext.argmin() == 1  # flat along the new up axis y
+    assert (z["surface_labels"] == -1).all() and len(z["part_names"]) == 0
+    occ = grid.unpack(z["occupancy"])
+    assert 0.0005 < occ.mean() < 0.05
+    # the volume points are inside: in occupied cells or cells next to them
+    cells = np.clip(((z["volume_points"] + 0.5) * grid.RESOLUTION).astype(int), 0, grid.RESOLUTION - 1)
+    o = occ.reshape((grid.RESOLUTION,) * 3)
+    from scipy.ndimage import binary_dilation
+
+    near = binary_dilation(o, iterations=1)
+    assert near[cells[:, 0], cells[:, 1], cells[:, 2]].mean() > 0.99

@@ -11,7 +11,7 @@ flipped parts (a point is inside where the surface "mostly" wraps around it). A 
 filled (ray parity and trimesh's `contains` need watertight input; the winding number does not).
 
 libigl's `fast_winding_number` (Barnes-Hut tree) evaluates the 128^3 = 2.1M grid centres in about
-a second or two; points outside the mesh's bounding box are outside and are not evaluated.
+a second; points outside the mesh's bounding box are outside and are not evaluated.
 """
 
 from __future__ import annotations
@@ -21,8 +21,16 @@ import numpy as np
 from fine2coarse import grid
 
 
-def winding_number(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray) -> np.ndarray:
-    """Generalised winding number w of queries (Q, 3) w.r.t. the triangles (F, 3). -> (Q,) float64."""
+def winding_number(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray,
+                   max_edge: float | None = 0.05) -> np.ndarray:
+    """Generalised winding number w of queries (Q, 3) w.r.t. the triangles (F, 3). -> (Q,) float64.
+
+    DECISION: triangles longer than `max_edge` times the bounding-box diagonal are first split at
+    edge midpoints. w is a sum over triangles, so splitting leaves it unchanged, but the Barnes-Hut
+    tree of the fast winding number can only approximate far-away clusters of *small* triangles:
+    the big flat faces of procedural shapes made it evaluate most triangles exactly. Splitting makes
+    the 128^3 grid 2-9x faster (measured on the procedural shapes). None keeps the triangles.
+    """
     import igl
 
     V = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -30,6 +38,12 @@ def winding_number(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray)
     Q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
     if len(Q) == 0 or len(F) == 0:
         return np.zeros(len(Q))
+    if max_edge:
+        import trimesh
+
+        diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+        V, F = trimesh.remesh.subdivide_to_size(V, F, max_edge=max_edge * diag, max_iter=16)
+        V, F = np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64)
     return np.asarray(igl.fast_winding_number(V, F, Q))
 
 
@@ -48,31 +62,37 @@ def inside(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray, margin:
 
 
 def surface_cells(vertices: np.ndarray, faces: np.ndarray, resolution: int = grid.RESOLUTION) -> np.ndarray:
-    """Bool (res, res, res): cells whose box meets the bounding box of some triangle (a superset of the
-    cells the surface passes through). Cells outside this set hold no surface."""
+    """Bool (res, res, res): cells that may hold surface (a superset of the cells the triangles meet).
+
+    A cell is marked when it meets a triangle's bounding box and, for triangles larger than a few
+    cells, also the triangle's plane: a box of half-size h at c meets the plane n.x = n.a iff
+    |n.(c - a)| <= h (|n_x| + |n_y| + |n_z|). So a large slanted face marks a thin layer of cells.
+    """
     V = np.asarray(vertices, dtype=np.float64)
     T = V[np.asarray(faces, dtype=np.int64)]  # (F, 3, 3)
     step = 2 * grid.EXTENT / resolution
     lo = np.clip(np.floor((T.min(1) + grid.EXTENT) / step - 1e-6).astype(np.int64), 0, resolution - 1)
     hi = np.clip(np.floor((T.max(1) + grid.EXTENT) / step + 1e-6).astype(np.int64), 0, resolution - 1)
     mark = np.zeros((resolution,) * 3, dtype=bool)
-    for (a, b, c), (d, e, f) in zip(lo, hi):
-        mark[a : d + 1, b : e + 1, c : f + 1] = True
+    small = (hi - lo).max(1) <= 2  # at most 3 cells per axis: mark the whole bounding box
+    offs = np.array([[i, j, k] for i in range(3) for j in range(3) for k in range(3)])
+    cells = lo[small][:, None, :] + offs[None]  # (K, 27, 3)
+    cells = cells[np.all(cells <= hi[small][:, None, :], axis=2)]
+    mark[cells[:, 0], cells[:, 1], cells[:, 2]] = True
+    c = grid.cell_centres(resolution)
+    for tri, l, h in zip(T[~small], lo[~small], hi[~small]):
+        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        X, Y, Z = np.meshgrid(c[l[0] : h[0] + 1], c[l[1] : h[1] + 1], c[l[2] : h[2] + 1], indexing="ij")
+        dist = np.abs(n[0] * (X - tri[0, 0]) + n[1] * (Y - tri[0, 1]) + n[2] * (Z - tri[0, 2]))
+        mark[l[0] : h[0] + 1, l[1] : h[1] + 1, l[2] : h[2] + 1] |= dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9)
     return mark
 
 
-def occupancy_grid(vertices: np.ndarray, faces: np.ndarray, resolution: int = grid.RESOLUTION,
-                   block: int = 8, exact: bool = False) -> np.ndarray:
+def occupancy_grid(vertices: np.ndarray, faces: np.ndarray, resolution: int = grid.RESOLUTION) -> np.ndarray:
     """Occupancy of the evaluation grid's cell centres (grid.grid_points, 'ij' order). -> bool (res^3,).
 
-    The mesh must be in the normalised frame (inside [-0.5, 0.5]^3).
-
-    The winding number is evaluated at every cell centre of the blocks (block^3 cells) that the surface
-    may pass through (`surface_cells`). Away from the surface w is smooth, and for a closed surface
-    constant: a block without surface takes its value from its 8 corner cells and its centre when
-    they agree (else all its cells are evaluated). This is exact for closed meshes and, on open
-    meshes, only differs where the w = 1/2 "soap film" across a hole cuts a block without touching
-    any of those 9 points. `exact=True` evaluates every cell centre in the bounding box instead.
+    The mesh must be in the normalised frame (inside [-0.5, 0.5]^3). Only the cell centres inside the
+    mesh's bounding box are evaluated (the others are outside).
     """
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
@@ -80,36 +100,13 @@ def occupancy_grid(vertices: np.ndarray, faces: np.ndarray, resolution: int = gr
     occ = np.zeros((resolution,) * 3, dtype=bool)
     if len(F) == 0:
         return occ.ravel()
-    if exact or resolution % block:
-        lo, hi = V.min(0), V.max(0)
-        idx = [np.nonzero((c >= lo[a]) & (c <= hi[a]))[0] for a in range(3)]
-        if any(len(i) == 0 for i in idx):
-            return occ.ravel()
-        sub = np.stack(np.meshgrid(c[idx[0]], c[idx[1]], c[idx[2]], indexing="ij"), -1).reshape(-1, 3)
-        w = winding_number(V, F, sub)
-        occ[np.ix_(idx[0], idx[1], idx[2])] = (np.abs(w) > 0.5).reshape(len(idx[0]), len(idx[1]), len(idx[2]))
+    lo, hi = V.min(0), V.max(0)
+    idx = [np.nonzero((c >= lo[a]) & (c <= hi[a]))[0] for a in range(3)]
+    if any(len(i) == 0 for i in idx):
         return occ.ravel()
-    nb = resolution // block
-    surf = surface_cells(V, F, resolution)
-    has_surface = surf.reshape(nb, block, nb, block, nb, block).any(axis=(1, 3, 5))  # (nb, nb, nb)
-    # probes of the surface-free blocks: 8 corner cells and the centre cell
-    free = np.argwhere(~has_surface)  # (K, 3) block indices
-    offs = np.array([[(k >> i) & 1 for i in range(3)] for k in range(8)]) * (block - 1)
-    offs = np.concatenate([offs, np.full((1, 3), block // 2)])  # (9, 3)
-    probe_cells = free[:, None, :] * block + offs[None]  # (K, 9, 3)
-    w = winding_number(V, F, c[probe_cells].reshape(-1, 3)).reshape(len(free), 9)
-    inside_probe = np.abs(w) > 0.5
-    agree = inside_probe.all(1) | (~inside_probe).all(1)
-    for (i, j, k), val in zip(free[agree], inside_probe[agree, 0]):
-        if val:
-            occ[i * block : (i + 1) * block, j * block : (j + 1) * block, k * block : (k + 1) * block] = True
-    # full evaluation of the blocks with surface and of the free blocks whose probes disagree
-    full = np.concatenate([np.argwhere(has_surface), free[~agree]])
-    if len(full):
-        local = np.stack(np.meshgrid(*(np.arange(block),) * 3, indexing="ij"), -1).reshape(-1, 3)
-        cells = (full[:, None, :] * block + local[None]).reshape(-1, 3)  # (K * block^3, 3)
-        w = winding_number(V, F, c[cells])
-        occ[cells[:, 0], cells[:, 1], cells[:, 2]] = np.abs(w) > 0.5
+    sub = np.stack(np.meshgrid(c[idx[0]], c[idx[1]], c[idx[2]], indexing="ij"), -1).reshape(-1, 3)
+    w = winding_number(V, F, sub)
+    occ[np.ix_(idx[0], idx[1], idx[2])] = (np.abs(w) > 0.5).reshape(len(idx[0]), len(idx[1]), len(idx[2]))
     return occ.ravel()
 
 

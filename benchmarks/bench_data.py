@@ -1,0 +1,81 @@
+"""Shape collections: shapes per second for `generate` (per category: build + union, and writing the
+PLY + label sidecar) and for `prepare` with and without the 128³ occupancy, one process.
+
+Also reports the parts of one shape's preparation (occupancy grid, X_V sampling) and the winding-number
+speed-up from splitting large triangles (`inside.winding_number(max_edge=...)`), and the size of one
+prepared npz. Timings are wall-clock on this machine, single process, median of `repeats` where
+repeated; they depend on what else the machine runs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _median(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def run(quick: bool = False) -> dict:
+    from fine2coarse import grid
+    from fine2coarse.data.export import write_shape
+    from fine2coarse.data.generators import CATEGORIES, generate_shape
+    from fine2coarse.data.inside import occupancy_grid, winding_number
+    from fine2coarse.data.normalize import normalize_vertices
+    from fine2coarse.data.prepare import PrepareSettings, prepare
+
+    n = 8 if quick else 40
+    out: dict = {"shapes_per_category": n}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for cat in CATEGORIES:
+            t0 = time.perf_counter()
+            shapes = [generate_shape(cat, 0, i) for i in range(n)]
+            t1 = time.perf_counter()
+            for s in shapes:
+                write_shape(s, tmp / "in" / cat / f"{cat}_{s.index:04d}.ply")
+            t2 = time.perf_counter()
+            out[f"generate_{cat}_shapes_per_s"] = round(n / (t1 - t0), 1)
+            out[f"generate_and_write_{cat}_shapes_per_s"] = round(n / (t2 - t0), 1)
+            out[f"{cat}_mean_faces"] = int(np.mean([len(s.faces) for s in shapes]))
+        m = max(2, n // 4)  # shapes per category for prepare
+        subset = tmp / "subset"
+        for cat in CATEGORIES:
+            for i in range(m):
+                for suffix in (".ply", ".parts.json"):
+                    src = tmp / "in" / cat / f"{cat}_{i:04d}{suffix}"
+                    dst = subset / cat / src.name
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    dst.write_bytes(src.read_bytes())
+        for occ in (True, False):
+            t0 = time.perf_counter()
+            s = prepare(subset, tmp / f"ds_{occ}", PrepareSettings(occupancy=occ), progress=False)
+            dt = time.perf_counter() - t0
+            key = "with" if occ else "without"
+            out[f"prepare_{key}_occupancy_shapes_per_s"] = round(s.ok / dt, 2)
+            sizes = [f.stat().st_size for f in (tmp / f"ds_{occ}").rglob("*.npz")]
+            out[f"npz_kib_{key}_occupancy_mean"] = round(float(np.mean(sizes)) / 1024, 1)
+        out["prepare_shapes"] = 4 * m
+
+        # the parts of one shape
+        s = generate_shape("chair", 0, 0)
+        V = normalize_vertices(s.vertices)[0]
+        reps = 1 if quick else 3
+        out["occupancy_128_chair_s"] = round(_median(lambda: occupancy_grid(V, s.faces), reps), 3)
+        Q = grid.grid_points(64, dtype=np.float64)
+        t_split = _median(lambda: winding_number(V, s.faces, Q), reps)
+        t_plain = _median(lambda: winding_number(V, s.faces, Q, max_edge=None), reps)
+        out["winding_64cubed_chair_split_s"] = round(t_split, 3)
+        out["winding_64cubed_chair_unsplit_s"] = round(t_plain, 3)
+        out["winding_split_speedup"] = round(t_plain / t_split, 2)
+    return out
