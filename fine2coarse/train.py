@@ -18,6 +18,11 @@ Reproducibility: every random draw of an epoch comes from generators seeded by (
 the shuffle, the FPS start of each shape, the cuboid samples of each shape. So `resume` continues with
 the same weights as an uninterrupted run, and several processes (DistributedDataParallel through
 `torchrun`) compute the same update as one process with the whole batch.
+
+Several GPUs or nodes: `torchrun --nproc_per_node=G -m fine2coarse train ...`. Each process takes its share
+of every batch (batch_size is the global batch), gradients are averaged by DDP (nccl on CUDA, gloo on CPU or
+when F2C_DIST_BACKEND=gloo), the pruning decision uses the maximum gamma over all processes, and rank 0
+writes the files.
 """
 
 from __future__ import annotations
