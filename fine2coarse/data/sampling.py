@@ -54,7 +54,7 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
     kept, so the points are uniform over the inside either way.
 
     Raises ValueError when the surface encloses no volume that the winding number can find (an open
-    sheet, for instance) within max_candidates samples.
+    sheet, for instance): none of the first 200k candidates, or fewer than `count` of max_candidates.
     """
     from fine2coarse import grid
 
@@ -75,6 +75,8 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
         got.append(keep)
         n += len(keep)
         tried += batch
+        if n == 0 and tried >= 200_000:
+            break  # nothing inside after 200k tries: give up early
         if n < count:  # grow the batch to what the measured acceptance needs
             rate = max(n / tried, 1.0 / max_candidates)
             batch = max(1, int(min(max_candidates - tried, max(batch, 1.2 * (count - n) / rate))))
