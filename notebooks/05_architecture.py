@@ -46,7 +46,7 @@ CATEGORY = "chair"                              # which category's checkpoint an
 DATA = "../data_samples/shapes"                 # a prepared dataset folder (fine2coarse prepare)
 CHECKPOINTS = "../data_samples/checkpoints"     # shipped checkpoints <category>.pt (make checkpoints)
 SHAPE = 0                                       # which test shape to look at
-PRUNE_SHAPES = 4 if FAST else 8                 # test shapes whose γ decide the pruning demonstration
+PRUNE_SHAPES = 4 if FAST else 8                 # test shapes whose largest γ decide which latents are pruned
 REPEATS = 3 if FAST else 20                     # forward passes timed before and after pruning
 
 # %%
@@ -383,9 +383,11 @@ pl.link_views()
 pl.show()
 
 # %% [markdown]
-# Does a cuboid token look at the part of the shape its cuboid covers? For every cuboid with γ > 0.5 we compare the
-# attention-weighted mean distance of the centres to its cuboid with the plain mean distance (ratio < 1: its
-# attention prefers centres near its own cuboid).
+# Attention need not be local: after ViT 1 every shape token carries context from the whole shape, so a cuboid
+# token can learn where its cuboid goes from tokens anywhere on the shape (and several cuboid tokens may read the
+# same few tokens). Does a cuboid token look at the part its cuboid covers? For every cuboid with γ > 0.5 we compare
+# the attention-weighted mean distance of the centres to its cuboid with the plain mean distance (ratio < 1: its
+# attention prefers centres near its own cuboid; about 1: it does not).
 
 # %%
 exists = torch.nonzero(gamma > 0.5).squeeze(-1)
@@ -503,20 +505,23 @@ except ValueError as e:
 # switched off in `model.active` (never fewer than κ_min stay). A pruned latent is not even read: its token is left
 # out of ViT 2, so it costs nothing and gets no gradient, and the global indices of the others do not change.
 #
-# A trained checkpoint has already been pruned by its training. Here we prune a copy further, the way training would
-# with a stricter threshold: we keep the latents whose largest γ over a few test shapes exceeds 0.5 (at least κ_min).
+# A trained checkpoint has already been pruned by its training. Here we prune a copy by hand, harder than training
+# ever would (training never goes below κ_min): we keep the half of the latents with the largest γ over a few test
+# shapes, and look at what changes.
 
 # %%
 kappa_min = cfg.kappa_min_for(CATEGORY)
 batch = torch.stack([ds[i]["surface_points"] for i in range(min(PRUNE_SHAPES, len(ds)))])
-max_gamma = model(batch)["existence"].max(0).values           # (M,)
-print(f"with the training rule (γ < {cfg.prune_threshold} on every shape) "
-      f"{int((~prune_decision(max_gamma, cfg.prune_threshold, kappa_min)).sum())} of {M} latents would go")
-keep = prune_decision(max_gamma, 0.5, kappa_min)
+max_gamma = model(batch)["existence"].max(0).values           # (M,) largest γ of each latent over the shapes
+print(f"{M} of {model.num_latents} latents are active" + (" (pruned in training)" if M < model.num_latents else "")
+      + f"; the training rule (γ < {cfg.prune_threshold} on every shape, at least κ_min = {kappa_min} stay) would drop"
+      f" {int((~prune_decision(max_gamma, cfg.prune_threshold, kappa_min)).sum())} more on these {len(batch)} shapes")
+keep = torch.zeros(M, dtype=torch.bool)
+keep[torch.argsort(max_gamma, descending=True)[: (M + 1) // 2]] = True  # by hand: the better half stays
 pruned = copy.deepcopy(model)
 pruned.prune(keep)
 after = pruned(X)
-print(f"pruned with threshold 0.5: {M} → {int(pruned.active.sum())} active latents; ViT 2 tokens {N + M} → "
+print(f"pruned by hand: {M} → {int(pruned.active.sum())} active latents; ViT 2 tokens {N + M} → "
       f"{N + int(pruned.active.sum())}")
 print("indices kept are a subset, unchanged:", set(after["index"].tolist()) <= set(active.tolist()))
 
@@ -534,20 +539,27 @@ print(f"change of the kept cuboids' centres: median {float(shift.median()):.4f},
       " (unit-diagonal shapes)")
 
 
-def forward_ms(net, repeats=REPEATS):
-    """The fastest of `repeats` forward passes on X, in ms (the minimum is the least disturbed by other work)."""
-    net(X)
+def fastest_ms(fn, repeats=REPEATS):
+    """The fastest of `repeats` calls of fn(), in ms (the minimum is the least disturbed by other work)."""
+    fn()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        net(X)
+        fn()
         times.append(time.perf_counter() - t0)
     return 1000 * min(times)
 
 
-print(f"one forward pass on 1 shape: {forward_ms(model):.1f} ms with {M} latents, "
-      f"{forward_ms(pruned):.1f} ms with {int(pruned.active.sum())} (fastest of {REPEATS} on this machine;"
-      " the encoder and ViT 1 do not change, only ViT 2 and the heads get cheaper)")
+M2 = int(pruned.active.sum())
+print(f"fastest of {REPEATS} on this machine, a batch of {len(batch)} shapes:")
+print(f"  whole network: {fastest_ms(lambda: model(batch)):.1f} ms with {M} latents, "
+      f"{fastest_ms(lambda: pruned(batch)):.1f} ms with {M2} (the encoder's FPS and ViT 1 do not change)")
+print(f"  ViT 2 alone:   {fastest_ms(lambda: model.vit2(torch.randn(len(batch), N + M, cfg.width))):.2f} ms on {N + M}"
+      f" tokens, {fastest_ms(lambda: model.vit2(torch.randn(len(batch), N + M2, cfg.width))):.2f} ms on {N + M2}")
+pv2, pn = paper_model.vit2, paper_cfg.num_centres
+print(f"  paper sizes, ViT 2: {fastest_ms(lambda: pv2(torch.randn(len(batch), pn + 128, 128))):.1f} ms on "
+      f"{pn} + 128 tokens (the start), {fastest_ms(lambda: pv2(torch.randn(len(batch), pn + 7, 128))):.1f} ms on "
+      f"{pn} + 7 (the end of a run)")
 
 # %%
 before = CuboidSet(*(full[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
