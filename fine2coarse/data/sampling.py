@@ -79,7 +79,7 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
             break  # nothing inside after 200k tries: give up early
         if n < count:  # grow the batch to what the measured acceptance needs
             rate = max(n / tried, 1.0 / max_candidates)
-            batch = max(1, int(min(max_candidates - tried, max(batch, 1.2 * (count - n) / rate))))
+            batch = max(1, int(min(max_candidates - tried, 8 * batch, max(batch, 1.2 * (count - n) / rate))))
     if n < count:
         frac = n / max(tried, 1)
         raise ValueError(
