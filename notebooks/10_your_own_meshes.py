@@ -198,7 +198,9 @@ if train_now:
     ax2.plot(epochs, [r["active_latents"] for r in log], "--", label="active latents")
     ax2.set_xlabel("epoch")
     ax2.legend(fontsize=8)
-    fig.suptitle(f"training on {src.name}: {len(log)} epochs, {sum(r['seconds'] for r in log):.0f} s")
+    for ax in (ax1, ax2):
+        ax.xaxis.get_major_locator().set_params(integer=True)
+    fig.suptitle(f"training on {src.name}: {len(log)} epochs, {sum(r['seconds'] for r in log):.1f} s")
     display(fig)
 
 # %% [markdown]
@@ -252,7 +254,8 @@ for name in names:
     cs = CuboidSet.load_json(cuboids_dir / f"{name}.json")
     predicted = sum(bin(a).count("1") for a in cs.ancestors)  # the cuboids with γ > 0.5 before merging
     shown_index = str(cs.index.tolist()) if len(cs) <= 12 else str(cs.index[:10].tolist())[:-1] + ", ...]"
-    print(f"{name:14s} {len(cs):2d} cuboids from {predicted:2d} predicted ({predicted - len(cs)} merges); "
+    merges = predicted - len(cs)
+    print(f"{name:14s} {len(cs):2d} cuboids from {predicted:2d} predicted ({merges} merge{'' if merges == 1 else 's'}); "
           f"indices m {shown_index}")
 
 # %% [markdown]

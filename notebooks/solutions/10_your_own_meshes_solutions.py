@@ -162,6 +162,8 @@ for p in sorted(src.glob("*.ply")):
           f" their 95 % distance {np.quantile(solid, 0.95) / diag:.3f} (fractions of the diagonal)")
 
 # %% [markdown]
-# With a network trained for only a few epochs (the fast mode of the tests) the cuboids are a blob of κ_max boxes
-# that has not learnt the shape yet, and the numbers say so. Run this notebook with the shipped checkpoint, or with
-# `FAST = False` (150 epochs), and compare: a trained abstraction follows the parts with a few cuboids.
+# Read these numbers together with the number of cuboids. A network trained for only a few epochs (the fast mode
+# without a shipped checkpoint) keeps all κ_max = 32 boxes: that many boxes near the surface can score small
+# distances without being an abstraction at all. A trained network uses about κ_min cuboids that follow the parts,
+# and its distances say how much detail that coarse abstraction gives up. Fit and compactness are the two sides the
+# paper reports too (CD or IoU, and Num).
