@@ -81,13 +81,11 @@ views.collection_plotter(shapes, columns=PER_CATEGORY).show()
 # %%
 import trimesh
 
-rows = []
-for s in shapes[:: max(1, PER_CATEGORY // 2)]:
+for s in shapes:
     m = trimesh.Trimesh(s.vertices, s.faces)
     parts = Counter(s.part_names[k] for k in s.face_labels)
-    rows.append(f"{s.category:9s} {s.subtype:10s} faces {len(s.faces):5d}  watertight {m.is_watertight}  "
-                f"pieces {len(m.split(only_watertight=False))}  faces per part {dict(parts)}")
-print("\n".join(rows))
+    print(f"{s.category:9s} {s.subtype:10s} {len(s.faces):5d} faces, watertight {m.is_watertight}, "
+          f"{len(m.split(only_watertight=False))} piece, faces per part {dict(parts)}")
 
 # %% [markdown]
 # To browse a collection interactively, pick a category and an index (the picture is rendered off screen, so this

@@ -17,7 +17,7 @@ Every problem raises `ShapeError` (a ValueError) whose message names the file an
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +65,6 @@ class Item:
     kind: str = "mesh"
     seg: Path | None = None
     category: str = ""  # a hint from the layout (ShapeNet synset); '' when unknown
-    extra: dict = field(default_factory=dict)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -109,7 +108,7 @@ def _read_mesh_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
         if not meshes:
             kinds = sorted({type(g).__name__ for g in loaded.geometry.values()})
             raise ShapeError(f"{path}: no faces (the file holds only {', '.join(kinds)})")
-        V = np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((0, 3))
+        V = np.concatenate([m.vertices for m in meshes])
         offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
         F = np.concatenate([m.faces + o for m, o in zip(meshes, offsets)])
     elif isinstance(loaded, trimesh.Trimesh):
