@@ -38,6 +38,7 @@ def run(quick: bool = False) -> dict:
     out: dict = {"shapes_per_category": n}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        write_shape(generate_shape("table", 0, 0), tmp / "warmup" / "t.ply")  # imports of the writers, untimed
         for cat in CATEGORIES:
             t0 = time.perf_counter()
             shapes = [generate_shape(cat, 0, i) for i in range(n)]

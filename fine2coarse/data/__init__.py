@@ -1,7 +1,14 @@
 """fine2coarse.data
 ----------------
-Shape collections: procedural part-labelled generators (`generators`), reading real meshes and
-labelled point clouds (`io`), cleaning and normalisation (`normalize`), the winding-number inside test
-(`inside`), the paper's surface and volume samples (`sampling`), preprocessing into a dataset folder
-(`prepare`) and the torch datasets that read it (`dataset`).
+Shape collections, one concept per module:
+
+- `generators` procedural part-labelled chairs, tables, airplanes and humans (built from `parts`)
+- `labels`     the per-face part-label sidecar ``NAME.parts.json``; `export` writes meshes with it
+- `io`         reading meshes of any format, folders, ShapeNet trees and ``.pts`` + ``.seg`` point clouds
+- `normalize`  cleaning messy meshes; centred bounding box, unit diagonal, y up
+- `inside`     the generalised winding number inside test and the 128^3 occupancy
+- `sampling`   the paper's surface samples X_S and volume samples X_V
+- `prepare`    shapes -> a dataset folder (npz per shape + manifest.csv), resumable, in parallel
+- `dataset`    PreparedDataset, the torch ShapeDataset and its DataLoader helper
+- `views`      PyVista pictures coloured by part
 """
