@@ -412,7 +412,7 @@ def check_against_kmeans(table: dict) -> list[str]:
         ok = a["iou"] > b["iou"] and a["cd"] < b["cd"] and a["num"] <= b["num"] + 1e-9
         out.append(
             f"{cat}: f2c {'beats' if ok else 'does NOT beat'} kmeans_obb "
-            f"(Num {a['num']:.2f} vs {b['num']:.2f}, CD {a['cd']:.4f} vs {b['cd']:.4f}, "
-            f"IoU {a['iou'] * 100:.1f}% vs {b['iou'] * 100:.1f}%)"
+            f"(Num {a['num']:.2f} vs {b['num']:.2f}, CD {a['cd']:.5f} vs {b['cd']:.5f}, "
+            f"IoU {a['iou'] * 100:.2f}% vs {b['iou'] * 100:.2f}%)"
         )
     return out
