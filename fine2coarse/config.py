@@ -84,9 +84,11 @@ class Config:
         default=4096, metadata=_range(6, None, "total samples over active cuboids: J = ceil(total / active)")
     )
     min_samples_per_cuboid: int = field(default=6, metadata=_range(1, None, "lower bound on J"))
-    # DECISION: the paper leaves open whether S_m is normalised; see losses.size_weights.
+    # DECISION: the paper weights by "its size S_m" (area or volume) without a normalisation; we take it
+    # literally ("raw"). "normalized" (S_m / sum S_m, as superquadric_parsing) left thin plate-like cuboids in
+    # cpu-preset chairs; raw did not (data_samples, 150 epochs). See losses.size_weights.
     primitive_size_weight: str = field(
-        default="normalized",
+        default="raw",
         metadata=_choices(("normalized", "raw"), "S_m in Eq. 1: area/volume divided by its sum over the shape, or raw"),
     )
     x_to_p_distance: str = field(

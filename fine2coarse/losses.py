@@ -136,19 +136,21 @@ def samples_per_cuboid(total: int, active: int, minimum: int = 1) -> int:
     return max(minimum, math.ceil(total / max(1, active)))
 
 
-def size_weights(size: Tensor, mode: str = "normalized") -> Tensor:
+def size_weights(size: Tensor, mode: str = "raw") -> Tensor:
     """S_m for Eq. 1 from the raw area or volume (B, M).
 
-    DECISION: "normalized" (the default) divides by sum_m S_m over the shape's active cuboids, as
-    superquadric_parsing normalises its area weights: L_{P->X} is then the (gamma-weighted) mean distance
-    of a sample of the union, on the same scale as L_{X->P} whatever the cuboid count, so alpha and beta
-    keep their meaning through pruning. "raw" uses the area/volume itself (an integral over the cuboids).
+    DECISION: "raw" (the default, the paper's wording) uses the area/volume itself: L_{P->X} is then an
+    integral of the distance over the cuboids' surfaces (L_surf) or volumes (L_vol), so a cuboid pays for
+    every part of it that lies away from the shape, in proportion to its size. "normalized" divides by
+    sum_m S_m over the shape's active cuboids (as superquadric_parsing normalises its area weights): a
+    gamma-weighted mean distance on the scale of L_{X->P}. With "normalized" a thin cuboid has a tiny volume
+    share and its volume samples cost almost nothing; cpu-preset chairs kept a thin plate under the seat.
     """
     if mode == "raw":
         return size
     if mode == "normalized":
         return size / size.sum(-1, keepdim=True).clamp_min(1e-12)
-    raise ValueError(f"size weight mode {mode!r}: expected 'normalized' or 'raw'")
+    raise ValueError(f"size weight mode {mode!r}: expected 'raw' or 'normalized'")
 
 
 def _sample_per_shape(fn, r, t, s, J, generators):
@@ -160,7 +162,7 @@ def _sample_per_shape(fn, r, t, s, J, generators):
 
 def reconstruction_term(kind: str, rotation: Tensor, translation: Tensor, half_size: Tensor, gamma: Tensor,
                         target: Tensor, J: int, alpha: float, beta: float, x_to_p: str = "sampled",
-                        size_mode: str = "normalized", generators=None) -> dict[str, Tensor]:
+                        size_mode: str = "raw", generators=None) -> dict[str, Tensor]:
     """L_surf (kind="surf": surface samples, S_m = area) or L_vol (kind="vol": volume samples, S_m = volume).
 
     rotation (B, M, 4), translation (B, M, 3), half_size (B, M, 3), gamma (B, M), target X (B, N, 3).

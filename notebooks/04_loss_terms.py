@@ -32,10 +32,9 @@
 # %% tags=["parameters"]
 import os
 
-FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer optimisation steps below
+FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1 (nothing here is heavy)
 DATA = "../data_samples/shapes"                  # the bundled prepared shapes
 CATEGORY = "chair"
-STEPS = 60 if FAST else 600                      # gradient steps of the surface-only experiment
 
 # %%
 import numpy as np
@@ -165,8 +164,8 @@ print(f"analytic     surf X→P          {terms(bbox_t, bbox_s * 0.5)['surf X→
 # %% [markdown]
 # ## Why the volume matters: thin cuboids
 #
-# The paper's ablation trains with L_surf only and gets thin, plate-like cuboids. A quick way to see why: compare a
-# solid box with six thin plates on its faces. The surface terms cannot tell them apart; the volume terms can.
+# The paper's ablation trains with L_surf only and gets thin, plate-like cuboids. To see why, compare a solid box
+# (one cuboid) with six thin plates on its faces, both scored against the box's X_S and X_V.
 
 # %%
 box_t, box_s = torch.zeros(1, 3, dtype=torch.float64), torch.full((1, 3), 0.15, dtype=torch.float64)
@@ -189,56 +188,22 @@ def box_terms(t, s):
     gens = [torch.Generator().manual_seed(3)]
     surf = losses.reconstruction_term("surf", q, t, s, g, XS_box, 1200 // M, cfg.alpha, cfg.beta, "analytic", generators=gens)
     vol = losses.reconstruction_term("vol", q, t, s, g, XV_box, 1200 // M, cfg.alpha, cfg.beta, "analytic", generators=gens)
-    return surf["total"].item(), vol["total"].item()
+    return {"surf P→X": surf["p_to_x"].item(), "surf X→P": surf["x_to_p"].item(),
+            "vol P→X": vol["p_to_x"].item(), "vol X→P": vol["x_to_p"].item()}
 
 
-print("solid box:       L_surf %.4f   L_vol %.4f" % box_terms([[0, 0, 0]], [[0.15] * 3]))
-print("six thin plates: L_surf %.4f   L_vol %.4f" % box_terms(plates_t, plates_s))
-
-# %% [markdown]
-# L_surf of the plates is worse only by about their thickness (their samples sit 0.005 off the shape's surface);
-# L_vol is several times worse, because the inside of the box is far from every plate.
+solid, hollow = box_terms([[0, 0, 0]], [[0.15] * 3]), box_terms(plates_t, plates_s)
+for k in solid:
+    print(f"{k:9s} solid box {solid[k]:.4f}   six thin plates {hollow[k]:.4f}")
 
 # %% [markdown]
-# Now let gradient descent decide. We fit 6 free cuboids (their t, s and a fixed identity rotation) to the solid box,
-# once with L_surf only and once with L_surf + λ_vol·L_vol, and measure how thin the result is: the ratio of the
-# smallest to the largest half-size of each cuboid (1 for a cube, near 0 for a plate). Nothing in L_surf stops a
-# cuboid from flattening onto a face; L_vol does. Watch the *thinnest* cuboid of each fit: with the full number of
-# steps (FAST = False) the surface-only fit tends to contain plates, the fit with L_vol does not. With few steps
-# (FAST) both are still close to their cube-like start.
-
-# %%
-def fit(use_volume: bool, steps: int = STEPS, M: int = 6, seed: int = 0):
-    g = torch.Generator().manual_seed(seed)
-    t = ((torch.rand(1, M, 3, generator=g, dtype=torch.float64) - 0.5) * 0.2).requires_grad_()
-    raw = torch.full((1, M, 3), -1.5, dtype=torch.float64).requires_grad_()  # s = 0.005 + 0.5 sigmoid(raw)
-    opt = torch.optim.Adam([t, raw], lr=0.01)
-    q, gam = q1.expand(1, M, 4), torch.ones(1, M, dtype=torch.float64)
-    for i in range(steps):
-        s = 0.005 + 0.5 * torch.sigmoid(raw)
-        gens = [torch.Generator().manual_seed(1000 + i)]
-        loss = losses.reconstruction_term("surf", q, t, s, gam, XS_box, 200, cfg.alpha, cfg.beta, "analytic", generators=gens)["total"]
-        if use_volume:
-            loss = loss + cfg.lambda_vol * losses.reconstruction_term(
-                "vol", q, t, s, gam, XV_box, 200, cfg.alpha, cfg.beta, "analytic", generators=gens)["total"]
-        opt.zero_grad()
-        loss.sum().backward()
-        opt.step()
-    s = (0.005 + 0.5 * torch.sigmoid(raw)).detach()
-    return t.detach(), s
-
-
-results = {}
-for name, use_volume in (("L_surf only", False), ("L_surf + λ_vol L_vol", True)):
-    t, s = fit(use_volume)
-    ratio = (s.min(-1).values / s.max(-1).values)[0]
-    results[name] = (t, s)
-    print(f"{name:22s} thinness per cuboid: {np.round(ratio.numpy(), 2)}  thinnest {ratio.min():.2f}  mean {ratio.mean():.2f}")
-
-# %%
-for name, (t, s) in results.items():
-    viz.cuboid_plotter((q1.expand(1, 6, 4), t, s), points=XS_box.numpy(), point_size=2, opacity=0.8,
-                       window_size=(400, 320), title=name).show()
+# Read the table term by term. **surf X→P** is tiny for both: every surface point of the box lies within a plate's
+# thickness of a plate, so the term that pulls cuboids onto the shape's surface barely tells a hollow of plates from
+# the solid. **surf P→X** is larger for the plates only because they have twice the area (both sides of every plate
+# lie on the shape's surface, within their thickness). **vol X→P** is where they differ completely: the inside of the
+# box is far from every plate. Without L_vol nothing asks a cuboid to fill the inside of a part, so thin cuboids that
+# only trace the surface cost about as much as solid ones: the degeneration of the paper's surface-only ablation.
+# L_vol (weighted λ_vol = 10 in the paper) makes the plates expensive.
 
 # %% [markdown]
 # ## The abstraction loss
@@ -254,17 +219,17 @@ print("L_abs:", losses.abstraction_loss(logits, 3).item())
 # %% [markdown]
 # ## Summary
 #
-# - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol; fine2coarse
-#   normalises S_m to sum to 1 per shape) and by γ_m: cuboids that stick out of the shape are penalised.
+# - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol) and by
+#   γ_m: an integral of the distance over the cuboids, so cuboids that stick out of the shape pay for it.
 # - X→P (Eq. 3) sorts each point's cuboid distances and weights the k-th by γ_(k)·Π_{j<k}(1 − γ_(j)): the expected
 #   distance to the closest existing cuboid; "no cuboid" costs nothing, so L_abs must keep Γ(φ) of them alive.
-# - The surface terms cannot tell a solid from a hollow of plates; the volume terms can, which is why the paper adds L_vol.
+# - The surface terms barely tell a solid from a hollow of plates; the volume terms can, which is why the paper adds L_vol.
 #
 # ## Exercises
 #
 # 1. Set α = β = 1 and repeat the slider experiment: which direction dominates when the cuboid grows beyond the shape?
-# 2. For the bounding-box cuboid, compute vol P→X with `primitive_size_weight="raw"` (S_m = the volume itself, see
-#    `losses.size_weights`) and explain the difference.
+# 2. For the bounding-box cuboid, compute vol P→X with `size_mode="normalized"` (S_m divided by its sum over the
+#    cuboids, see `losses.size_weights`) and explain the difference to the default (S_m = the volume itself).
 # 3. With two cuboids and γ = (1, 0) the second should not matter in Eq. 3. Check it numerically, then set γ = (0, 0)
 #    and explain why the loss is 0.
 #

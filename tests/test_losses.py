@@ -235,8 +235,9 @@ def test_surface_only_loss_prefers_thin_cuboids():
         M = s.shape[1]
         gam = torch.ones(1, M, dtype=D)
         gens = [torch.Generator().manual_seed(16)]
-        surf = losses.reconstruction_term("surf", r, t, s, gam, XS, 1200 // M, 1.2, 0.8, "analytic", generators=gens)
-        vol = losses.reconstruction_term("vol", r, t, s, gam, XV, 1200 // M, 1.2, 0.8, "analytic", generators=gens)
+        # normalised S_m: the mean distance per sample, whatever the total area of the plates
+        surf = losses.reconstruction_term("surf", r, t, s, gam, XS, 1200 // M, 1.2, 0.8, "analytic", "normalized", gens)
+        vol = losses.reconstruction_term("vol", r, t, s, gam, XV, 1200 // M, 1.2, 0.8, "analytic", "normalized", gens)
         return surf["total"].item(), vol["total"].item()
 
     surf_box, vol_box = terms(q, box_t, box_s)
