@@ -213,13 +213,13 @@ for i, cs in enumerate(sets):
 
 # %%
 fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"
-if fixed_path.is_file() and not FAST:
+if fixed_path.is_file():
     fixed_model, fixed_cfg, _ = load_model(fixed_path)
     fixed = summarize_abstraction(fixed_model, xs, labels)
     print(f"fixed count:    {fixed['mean_cuboids']:.2f} cuboids, {fixed['degenerate']} degenerate, purity {fixed['purity']:.2f}")
     print(f"fine to coarse: {summary['mean_cuboids']:.2f} cuboids, {summary['degenerate']} degenerate, purity {summary['purity']:.2f}")
 else:
-    print(f"{fixed_path}: not used here (FAST mode or not shipped; `python scripts/make_checkpoints.py` makes it)")
+    print(f"{fixed_path}: not shipped (`python scripts/make_checkpoints.py` makes it)")
 
 # %% [markdown]
 # ## Summary
