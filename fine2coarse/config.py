@@ -285,7 +285,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     "no cuboid exists" costs nothing in Eq. 3), win over L_abs in a run of a few hundred steps and the
     #     count does not follow Gamma(phi); measured on data_samples chairs.
     #   x_to_p_distance analytic: exact and ~10x cheaper than the min over samples on CPU (benchmarks/bench_train.py).
-    #   batch_size 8: more optimisation steps per epoch for the same cost per epoch.
+    #   batch_size 4: more optimisation steps (8 per epoch, 1200 in all) for about the same cost per epoch; with
+    #     batch 8 the cuboids of airplanes never reached the wings (data_samples, 150 epochs).
     "cpu": dict(
         num_points=1024,
         num_volume_points=1024,
@@ -300,7 +301,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         x_to_p_distance="analytic",
         lambda_abs=0.3,
         epochs=150,
-        batch_size=8,
+        batch_size=4,
         warmup_epochs=5,
     ),
     "smoke": dict(
