@@ -109,9 +109,12 @@ def test_ddp_two_cpu_processes_agree_with_one_process(tmp_path):
     cfg = preset("smoke").replace(epochs=2, device="cpu")
     train(cfg, tmp_path / "one", dataset=tables(cfg), progress=False)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "F2C_DIST_BACKEND": "gloo"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", f"--master_port={_free_port()}",
-           str(HERE / "ddp_worker.py"), str(tmp_path / "two"), "2"]
-    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    for attempt in range(2):  # the free port can be taken by another process before torchrun binds it
+        cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", f"--master_port={_free_port()}",
+               str(HERE / "ddp_worker.py"), str(tmp_path / "two"), "2"]
+        res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        if res.returncode == 0 or "address already in use" not in res.stderr.lower():
+            break
     assert res.returncode == 0, res.stderr[-3000:]
     a = torch.load(tmp_path / "one" / "checkpoint.pt", weights_only=False)
     b = torch.load(tmp_path / "two" / "checkpoint.pt", weights_only=False)
