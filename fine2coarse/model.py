@@ -91,7 +91,7 @@ class Fine2CoarseNet(nn.Module):
             self.vit2 = None
         if cfg.architecture != "no_latents":
             # l_c: learnable cuboid latents, random vectors at the start (paper, "Abstract cuboid features").
-            self.latents = nn.Parameter(torch.randn(cfg.kappa_max, D) * 0.02)
+            self.latents = nn.Parameter(torch.randn(cfg.kappa_max, D) * cfg.latent_init_std)
         else:
             self.latents = None
         self.heads = CuboidHeads(D, cfg.min_half_size)

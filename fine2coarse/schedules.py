@@ -91,3 +91,14 @@ def count_at_epoch(epoch: int, epochs: int, kind: Kind, kappa_max: int, kappa_mi
         raise ValueError(f"epoch must lie in [0, epochs={epochs}], got {epoch}")
     phi = epoch / epochs
     return integer_count(target_count(phi, kind, kappa_max, kappa_min), kappa_min, kappa_max)
+
+
+def schedule_progress(phi: float, span: float = 1.0) -> float:
+    """The phi at which Gamma is read when it falls over the first `span` of training: min(phi / span, 1).
+
+    span = 1 is the paper (phi = epoch / epochs). With span < 1, Gamma reaches kappa_min at phi = span and
+    stays there.
+    """
+    if not 0.0 < span <= 1.0:
+        raise ValueError(f"schedule span must lie in (0, 1], got {span}")
+    return min(float(phi) / span, 1.0)

@@ -43,7 +43,7 @@ from fine2coarse.config import Config
 from fine2coarse.inference import read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
-from fine2coarse.schedules import count_at_epoch, target_count
+from fine2coarse.schedules import integer_count, schedule_progress, target_count
 
 LOSS_TERMS = ("loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p")
 
@@ -208,7 +208,8 @@ def train(
         for epoch in range(start_epoch, last):
             t0 = time.perf_counter()
             phi = epoch / cfg.epochs
-            count = count_at_epoch(epoch, cfg.epochs, cfg.schedule, cfg.kappa_max, kappa_min)
+            phi_gamma = schedule_progress(phi, cfg.schedule_span)
+            count = integer_count(target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min), kappa_min, cfg.kappa_max)
             if hasattr(dataset, "set_epoch"):
                 dataset.set_epoch(epoch)
             model.train()
@@ -260,7 +261,7 @@ def train(
                 "epoch": epoch,
                 "phi": phi,
                 "target_count": count,
-                "target_gamma": target_count(phi, cfg.schedule, cfg.kappa_max, kappa_min),
+                "target_gamma": target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min),
                 "active_latents": M,
                 "active_after_pruning": active_after,
                 "mean_cuboids": float(sums[-2] / sums[-1]),
