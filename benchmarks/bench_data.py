@@ -9,21 +9,15 @@ repeated; they depend on what else the machine runs.
 
 from __future__ import annotations
 
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from timing import median_seconds
 
-def _median(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+
 
 
 def run(quick: bool = False) -> dict:
@@ -72,10 +66,10 @@ def run(quick: bool = False) -> dict:
         s = generate_shape("chair", 0, 0)
         V = normalize_vertices(s.vertices)[0]
         reps = 1 if quick else 3
-        out["occupancy_128_chair_s"] = round(_median(lambda: occupancy_grid(V, s.faces), reps), 3)
+        out["occupancy_128_chair_s"] = round(median_seconds(lambda: occupancy_grid(V, s.faces), reps), 3)
         Q = grid.grid_points(64, dtype=np.float64)
-        t_split = _median(lambda: winding_number(V, s.faces, Q), reps)
-        t_plain = _median(lambda: winding_number(V, s.faces, Q, max_edge=None), reps)
+        t_split = median_seconds(lambda: winding_number(V, s.faces, Q), reps)
+        t_plain = median_seconds(lambda: winding_number(V, s.faces, Q, max_edge=None), reps)
         out["winding_64cubed_chair_split_s"] = round(t_split, 3)
         out["winding_64cubed_chair_unsplit_s"] = round(t_plain, 3)
         out["winding_split_speedup"] = round(t_plain / t_split, 2)

@@ -9,17 +9,11 @@ fine2coarse.downstream.part_boxes), so the cost reflects real part sizes. Timing
 
 from __future__ import annotations
 
-import statistics
 import time
 
+from timing import median_seconds
 
-def _median_seconds(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+
 
 
 def _reference(category, index, points):
@@ -44,7 +38,7 @@ def run(quick: bool = False) -> dict:
         for points in ((4096,) if quick else (4096, 16384)):
             pts, _, _, cub, _ = _reference(category, index, points)
             M = len(cub)
-            sec = _median_seconds(lambda: symmetry.detect_symmetries(
+            sec = median_seconds(lambda: symmetry.detect_symmetries(
                 pts, cub, cfg.symmetry_threshold_for(category), cfg.eps_size, cfg.symmetry_frame_scale), repeats)
             out["symmetry"].append({"category": category, "points": points, "cuboids": M, "pairs": M * (M - 1) // 2,
                                     "seconds_per_shape": round(sec, 3),
@@ -64,8 +58,8 @@ def run(quick: bool = False) -> dict:
     out["cosegmentation"] = {"points_per_shape": 4096, "vote_seconds_per_shape": round(vote / len(train), 4),
                              "transfer_and_score_seconds_per_shape": round(transfer / len(test), 4)}
     sets = [s.cuboids for s in shapes]
-    out["clustering"] = {"shapes": n, "kmeans_k5_seconds": round(_median_seconds(
+    out["clustering"] = {"shapes": n, "kmeans_k5_seconds": round(median_seconds(
         lambda: clustering.cluster_shapes(sets, k=min(5, n)), repeats), 3)}
-    out["retrieval"] = {"shapes": n, "top5_all_queries_seconds": round(_median_seconds(
+    out["retrieval"] = {"shapes": n, "top5_all_queries_seconds": round(median_seconds(
         lambda: retrieval.retrieve(sets, k=5), repeats), 4)}
     return out

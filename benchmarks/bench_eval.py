@@ -8,11 +8,11 @@ threads (torch.get_num_threads()).
 
 from __future__ import annotations
 
-import statistics
-import time
 
 import numpy as np
 import torch
+
+from timing import median_seconds
 
 
 def _random_set(M: int, seed: int, size=(0.02, 0.12)):
@@ -24,13 +24,6 @@ def _random_set(M: int, seed: int, size=(0.02, 0.12)):
     return CuboidSet(q, rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(*size, (M, 3)), np.ones(M), np.arange(M))
 
 
-def _median_seconds(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def run(quick: bool = False) -> dict:
@@ -50,15 +43,15 @@ def run(quick: bool = False) -> dict:
     gt_bool = grid.unpack(shape["occupancy"])
     for M in (7, 10, 32) if quick else (7, 10, 32, 128):
         pred = _random_set(M, 2)
-        out[f"iou_s_per_shape_M{M}"] = round(_median_seconds(lambda: cuboid_iou(pred, gt_bool), repeats), 4)
+        out[f"iou_s_per_shape_M{M}"] = round(median_seconds(lambda: cuboid_iou(pred, gt_bool), repeats), 4)
         out[f"cd_s_per_shape_M{M}"] = round(
-            _median_seconds(lambda: cuboid_chamfer(pred, shape["surface_points"], seed=0), repeats), 4
+            median_seconds(lambda: cuboid_chamfer(pred, shape["surface_points"], seed=0), repeats), 4
         )
-    out["kmeans_obb_s_per_shape_k7"] = round(_median_seconds(lambda: kmeans_obb(shape, 7, seed=0), repeats), 4)
+    out["kmeans_obb_s_per_shape_k7"] = round(median_seconds(lambda: kmeans_obb(shape, 7, seed=0), repeats), 4)
     for M in (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128):
         cs = _random_set(M, 3, size=(0.05, 0.15))
         # θ = 0.5 merges far down, so the loop runs many rounds as well as the first all-pairs scoring
-        out[f"merge_s_M{M}"] = round(_median_seconds(lambda: merge_cuboids(cs, 0.5, 0.01), repeats), 4)
+        out[f"merge_s_M{M}"] = round(median_seconds(lambda: merge_cuboids(cs, 0.5, 0.01), repeats), 4)
         out[f"merge_rounds_M{M}"] = M - len(merge_cuboids(cs, 0.5, 0.01))
     return out
 

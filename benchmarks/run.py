@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE))  # the benchmarks share benchmarks/timing.py
 
 
 def main() -> int:

@@ -1,7 +1,7 @@
 """Training the fine-to-coarse network (paper, "Hyper-Parameters", "Abstraction loss").
 
     for epoch e = 0 .. epochs-1:
-        phi = e / epochs;  count = integer Gamma(phi)            (schedules.count_at_epoch)
+        phi = e / epochs;  count = integer Gamma(min(phi / schedule_span, 1))   (schedules; span 1 = the paper)
         every batch: L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs(count)   (losses.total_loss)
                      AdamW step, learning rate: linear warm-up, then cosine annealing (per step)
         end of epoch: prune the active latents whose gamma < prune_threshold on every training shape
