@@ -15,6 +15,7 @@ is already written (delete OUT or pass --force to redo).
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -112,6 +113,9 @@ def run_demo(
     from fine2coarse.data.dataset import PreparedDataset
     from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
 
+    # Off-screen pictures without an X server (Mesa's EGL), unless the caller chose otherwise.
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
     t0 = time.perf_counter()
     out = Path(out)
     samples = None if (data and checkpoints) else default_samples()

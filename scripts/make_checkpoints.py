@@ -53,6 +53,12 @@ def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
 SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (evenly spread, the last included)
 
 
+def half_precision(state: dict) -> dict:
+    """The model's floating-point tensors in float16: the shipped files stay small (data_samples/ holds eight).
+    load_model copies them back into the float32 network."""
+    return {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
+
+
 class Snapshots:
     """on_epoch_end callback: the first test shape's cuboids (all active latents) at a few epochs."""
 
@@ -121,6 +127,7 @@ def main(argv=None) -> int:
             seconds = time.perf_counter() - t0
             ckpt = read_checkpoint(run / "checkpoint.pt")
             small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
+            small["model"] = half_precision(small["model"])
             tmp = target.with_name(target.name + f".tmp{os.getpid()}")
             torch.save(small, tmp)
             os.replace(tmp, target)
