@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from test_notebooks import kernel_env  # the same kernel environment as the headless notebook runs
+
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,21 +43,6 @@ KERNEL_IDLE_S = 120
 RUN_ALL_S = 420
 REDRAW_S = 90
 SHOTS = ROOT / "outputs" / "browser"
-
-
-def _kernel_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop("MPLBACKEND", None)  # the kernel's inline backend
-    env.update(
-        F2C_FAST="1",
-        PYVISTA_OFF_SCREEN="true",
-        PYVISTA_JUPYTER_BACKEND="static",
-        VTK_DEFAULT_OPENGL_WINDOW="vtkEGLRenderWindow",
-        OMP_NUM_THREADS=env.get("OMP_NUM_THREADS", "1"),
-        MKL_NUM_THREADS=env.get("MKL_NUM_THREADS", "1"),
-        PYDEVD_DISABLE_FILE_VALIDATION="1",
-    )
-    return env
 
 
 def _free_port() -> int:
@@ -94,7 +81,7 @@ class Lab:
         self.token = os.urandom(12).hex()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log_path = work / "jupyterlab.log"
-        env = _kernel_env()
+        env = kernel_env()
         env["JUPYTER_RUNTIME_DIR"] = str(work / "runtime")
         cmd = [
             str(Path(sys.executable).with_name("jupyter")), "lab", "--no-browser",
