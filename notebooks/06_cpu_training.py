@@ -62,8 +62,11 @@ torch.manual_seed(0)
 # ## The cpu preset next to the paper's
 #
 # Everything that differs from the paper. The loss is the paper's; what changes is the size of the network and of the
-# point sets, the number of latents κ_max, the run length, and two choices explained in `config.py`: a stronger
-# abstraction weight λ_abs (a run of a few hundred steps needs it for the count to follow Γ) and the exact X→P distance.
+# point sets, the number of latents κ_max, the run length, and choices explained beside the preset in `config.py`: a
+# stronger abstraction weight λ_abs (a run of a few thousand steps needs it for the count to follow Γ), Γ falling over
+# the first half of training (`schedule_span`) so the final cuboids have epochs to settle, larger random latents
+# (`latent_init_std`), and the exact X→P distance. With the paper's tiny latents, a long descent and λ_abs = 0.3 the
+# network learned one input-independent template; the comment in `config.py` lists the measurements.
 
 # %%
 paper, cpu = preset("paper").to_dict(), preset("cpu").to_dict()

@@ -156,8 +156,8 @@ print(f"{len(manifest) - len(skipped)} shapes ok "
 #
 # The course ships one checkpoint per category, trained on the bundled procedural collection with the `cpu` preset.
 # It knows chairs like the bundled chairs; your chairs may differ, and then a network trained on *your* folder does
-# better. `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 150 epochs, a few minutes on
-# a couple of dozen shapes). In the fast mode of the tests it runs 3 epochs, which only shows the mechanics: such a
+# better. `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 500 epochs, about five minutes
+# on a couple of dozen shapes). In the fast mode of the tests it runs 3 epochs, which only shows the mechanics: such a
 # network has learnt nothing yet.
 
 # %%
