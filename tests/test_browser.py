@@ -178,6 +178,7 @@ _NOTEBOOK_STATE = """() => {
     }
   }
   return {
+    path: w.context ? w.context.path : null,
     kernel: kernel ? kernel.status : null,
     status: w.sessionContext.kernelDisplayStatus,
     cells: cells.length,
@@ -206,11 +207,21 @@ def _state(page):
 def _open_and_run(page, lab: Lab, relpath: str) -> dict:
     page.goto(f"{lab.url}/lab/tree/{relpath}?token={lab.token}", wait_until="domcontentloaded", timeout=120_000)
     page.wait_for_function("() => window.jupyterapp && window.jupyterapp.shell.currentWidget", timeout=120_000)
-    _wait(page, lambda: (s := _state(page)) and s["kernel"] == "idle" and s["cells"] > 0 and s, KERNEL_IDLE_S,
-          f"the kernel of {relpath} to start")
-    page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
-    # Wait for every code cell to have run and the kernel to be idle again (twice in a row: no cell left queued).
+    # The notebook must be the current widget (a tab opened earlier may still be current for a moment).
+    name = Path(relpath).name
+    _wait(page, lambda: (s := _state(page)) and (s["path"] or "").endswith(name) and s["kernel"] == "idle"
+          and s["cells"] > 0 and s, KERNEL_IDLE_S, f"the kernel of {relpath} to start")
     done = lambda: (s := _state(page)) and s["kernel"] == "idle" and not s["running"] and s["executed"] == s["cells"] and s  # noqa: E731
+    started = lambda: (s := _state(page)) and (s["running"] or s["executed"] > 0 or s["kernel"] == "busy") and s  # noqa: E731
+    for attempt in range(3):  # run-all can be lost while the notebook panel is still settling: ask again
+        page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
+        try:
+            _wait(page, started, 30, f"the cells of {relpath} to start running")
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
+    # Wait for every code cell to have run and the kernel to be idle again (twice in a row: no cell left queued).
     _wait(page, done, RUN_ALL_S, f"all cells of {relpath} to run")
     page.wait_for_timeout(1500)
     state = _wait(page, done, RUN_ALL_S, f"all cells of {relpath} to run")
