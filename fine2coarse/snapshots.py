@@ -1,11 +1,13 @@
 """Snapshots of a training run: one shape's cuboids at a few epochs, as training goes from fine to coarse.
 
-`scripts/make_checkpoints.py` records them beside each shipped checkpoint as `<name>.snapshots.json`:
+`SnapshotRecorder` records them during training (the `on_epoch_end` callback of `fine2coarse.train.train`;
+`fine2coarse train --snapshots K`); `scripts/make_checkpoints.py` ships them beside each checkpoint as
+`<name>.snapshots.json`:
 
     {"source": "...", "snapshots": [{"epoch": e, "target_count": k, "cuboids": [...], ...}, ...]}
 
 where each snapshot is a `CuboidSet` JSON (all active latents, unmerged, with their gamma) plus the epoch
-and the integer Gamma(phi) of that epoch. This module reads them and renders them as an animation.
+and the integer Gamma(phi) of that epoch. This module records, reads and animates them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,67 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse.cuboids import CuboidSet
+
+
+def snapshot_epochs(epochs: int, count: int) -> set[int]:
+    """`count` epochs spread evenly over 0 .. epochs-1, the first and the last included."""
+    if count < 1:
+        raise ValueError(f"snapshots: count must be >= 1, got {count}")
+    if count == 1:
+        return {epochs - 1}
+    return {round(i * (epochs - 1) / (count - 1)) for i in range(count)}
+
+
+class SnapshotRecorder:
+    """on_epoch_end callback of `train`: the cuboids of one shape at a few epochs, written to `path`.
+
+    points (N, 3): the shape's surface points (the network's input); source: its name in the file.
+    epochs: the epochs to record. The file is rewritten atomically after every snapshot. resume=True (for a
+    resumed run) extends an existing file, so the snapshots already taken are kept; resume=False starts empty.
+    """
+
+    def __init__(self, path: str | Path, points, source: str, epochs: set[int], resume: bool = False):
+        self.path, self.epochs, self.source = Path(path), set(epochs), source
+        self.points = np.asarray(points, dtype=np.float32)
+        if self.points.ndim != 2 or self.points.shape[1] != 3:
+            raise ValueError(f"snapshots: points must be (N, 3), got {self.points.shape}")
+        self.items = load_snapshot_items(self.path) if resume and self.path.is_file() else []
+
+    @classmethod
+    def first_test_shape(cls, path: str | Path, data: str | Path, cfg, category: str | None = None,
+                         count: int = 7, resume: bool = False) -> "SnapshotRecorder":
+        """A recorder of the first shape of the test split of the prepared dataset `data`, at `count` epochs."""
+        from fine2coarse.data.dataset import ShapeDataset
+
+        ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
+                          seed=cfg.seed, category=category)
+        if len(ds) == 0:
+            raise ValueError(f"{data}: no test shape{f' of category {category}' if category else ''} to take snapshots of")
+        return cls(path, ds[0]["surface_points"].numpy(), ds.records[0]["source"], snapshot_epochs(cfg.epochs, count),
+                   resume=resume)
+
+    def __call__(self, epoch: int, model, record: dict) -> None:
+        if epoch not in self.epochs:
+            return
+        from fine2coarse.inference import predict_cuboid_sets
+
+        was = model.training
+        cs = predict_cuboid_sets(model, [self.points], sources=[self.source])[0]
+        model.train(was)
+        self.items = [s for s in self.items if s["epoch"] != epoch]
+        self.items.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps({"source": self.source, "snapshots": sorted(self.items, key=lambda s: s["epoch"])}))
+        os.replace(tmp, self.path)
+
+
+def load_snapshot_items(path: Path) -> list[dict]:
+    """The raw snapshot dicts of a snapshots file (for extending it)."""
+    try:
+        return list(json.loads(path.read_text())["snapshots"])
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ValueError(f"{path}: not a snapshots file ({type(e).__name__}: {e})") from None
 
 
 def load_snapshots(path: str | Path) -> tuple[str, list[tuple[int, int, CuboidSet]]]:

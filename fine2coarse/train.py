@@ -32,6 +32,7 @@ import math
 import os
 import random
 import time
+import weakref
 from pathlib import Path
 from typing import Callable
 
@@ -122,15 +123,45 @@ def open_dataset(cfg: Config, data: str | Path, category: str | None, split: str
                         train=train, seed=cfg.seed, category=category)
 
 
-def _distributed() -> tuple[int, int]:
-    """(rank, world size); initialises the process group when torchrun started several processes."""
+def _distributed() -> tuple[int, int, bool]:
+    """(rank, world size, created); initialises the process group when torchrun started several processes.
+
+    created: True when this call made the process group (train then also tears it down).
+    """
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
-        return 0, 1
-    if not dist.is_initialized():
+        return 0, 1, False
+    created = not dist.is_initialized()
+    if created:
         backend = "nccl" if torch.cuda.is_available() and os.environ.get("F2C_DIST_BACKEND") != "gloo" else "gloo"
         dist.init_process_group(backend=backend)
-    return dist.get_rank(), dist.get_world_size()
+    return dist.get_rank(), dist.get_world_size(), created
+
+
+def _all_reduce(t: torch.Tensor, sent: list, op=dist.ReduceOp.SUM) -> None:
+    """dist.all_reduce(t) in place; remembers a weak reference to t in `sent` (see _end_distributed)."""
+    dist.all_reduce(t, op=op)
+    sent.append(weakref.ref(t))
+
+
+def _end_distributed(created: bool, sent: list, timeout: float = 10.0) -> None:
+    """Leave the process group cleanly at the end of training.
+
+    1. Barrier: every process waits until all are done (rank 0 writes the last checkpoint).
+    2. Wait until the collectives' tensors are gone. A gloo worker thread drops its reference to a
+       collective's tensors a moment after the collective completes, and freeing a tensor that has a Python
+       object takes the GIL. When that moment comes after the interpreter began to shut down, the thread
+       cannot take the GIL and the process aborts ("terminate called without an active exception",
+       measured with torch 2.13, about 1 run in 40 on a busy 2-core machine). The caller has dropped its own
+       references, so each weak reference in `sent` dies exactly when gloo lets go of the tensor.
+    3. Destroy the process group if train made it.
+    """
+    dist.barrier()
+    deadline = time.monotonic() + timeout
+    while any(ref() is not None for ref in sent) and time.monotonic() < deadline:
+        time.sleep(0.001)  # releases the GIL for the worker threads
+    if created:
+        dist.destroy_process_group()
 
 
 def train(
@@ -152,7 +183,7 @@ def train(
     rank 0 after each epoch (for live plots). stop_after: stop after this many epochs of this call (to test
     resuming). Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
-    rank, world = _distributed()
+    rank, world, created_group = _distributed()
     out = Path(out)
     dev = resolve_device(device or cfg.device)
     if dev.type == "cuda" and world > 1:
@@ -203,10 +234,12 @@ def train(
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world}
     bar = _progress(cfg.epochs * steps_per_epoch, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
     record: dict = {}
+    sent: list = []
     try:
         last = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
         for epoch in range(start_epoch, last):
             t0 = time.perf_counter()
+            sent[:] = [ref for ref in sent if ref() is not None]  # tensors of collectives (weak references)
             phi = epoch / cfg.epochs
             phi_gamma = schedule_progress(phi, cfg.schedule_span)
             count = integer_count(target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min), kappa_min, cfg.kappa_max)
@@ -230,7 +263,7 @@ def train(
                 scaled = loss * (len(mine) * world / len(idx))
                 bad = torch.tensor([0.0 if torch.isfinite(loss) else 1.0], device=dev)
                 if world > 1:
-                    dist.all_reduce(bad)
+                    _all_reduce(bad, sent)
                 if bad.item() > 0:
                     good = (f"the last good checkpoint {ckpt_path} ({epoch} epochs completed)" if ckpt_path.is_file()
                             else "no checkpoint (none was written yet)")
@@ -251,8 +284,8 @@ def train(
                                 L_vol=f"{terms['L_vol'].item():.4f}", L_abs=f"{terms['L_abs'].item():.3f}",
                                 active=M, target=count)
             if world > 1:
-                dist.all_reduce(max_gamma, op=dist.ReduceOp.MAX)
-                dist.all_reduce(sums)
+                _all_reduce(max_gamma, sent, op=dist.ReduceOp.MAX)
+                _all_reduce(sums, sent)
             # Pruning (paper, end of "Abstraction loss"): mask l_c^m with gamma < threshold on every shape.
             keep = prune_decision(max_gamma, cfg.prune_threshold, kappa_min)
             active_after = model.prune(keep)
@@ -281,6 +314,9 @@ def train(
                     on_epoch_end(epoch, model, record)
     finally:
         bar.close()
+    if world > 1:
+        net = bad = max_gamma = sums = None  # drop our references: the DDP wrapper, the reduced tensors
+        _end_distributed(created_group, sent)
     return record
 
 

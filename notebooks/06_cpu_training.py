@@ -50,10 +50,10 @@ import numpy as np
 import torch
 
 from fine2coarse import viz
-from fine2coarse.config import Config, preset
-from fine2coarse.cuboids import CuboidSet
+from fine2coarse.config import preset
 from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
 from fine2coarse.inference import load_model, predict_cuboid_sets, summarize_abstraction
+from fine2coarse.snapshots import SnapshotRecorder, load_snapshots
 from fine2coarse.train import read_log, train
 
 torch.manual_seed(0)
@@ -78,9 +78,10 @@ display(HTML(f"<table><tr><th>key</th><th>paper</th><th>cpu</th></tr>{rows}</tab
 # %% [markdown]
 # ## Train live, or load the shipped run
 #
-# A live run calls `fine2coarse.train.train` (the same function as `fine2coarse train`), with a callback that keeps
-# the cuboids of one test shape at a few epochs: the snapshots from fine to coarse. In FAST mode (the tests) a live
-# run is tiny and only shows the machinery.
+# A live run calls `fine2coarse.train.train` (the same function as `fine2coarse train`), with a callback called after
+# every epoch. `SnapshotRecorder` is such a callback: at a few epochs it predicts the cuboids of the first test shape and
+# writes them to `RUN/snapshots.json` (`fine2coarse train --snapshots 6` does the same): the snapshots from fine to
+# coarse. In FAST mode (the tests) a live run is tiny and only shows the machinery.
 
 # %%
 ckpt_path = Path(CHECKPOINTS) / f"{CATEGORY}.pt"
@@ -97,22 +98,16 @@ if live:
         test_set = ShapeDataset(DATA, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
                                 category=CATEGORY)
         snap_points = test_set[0]["surface_points"].numpy()
-    snap_epochs = set(np.linspace(0, cfg.epochs - 1, 6).round().astype(int).tolist())
-    snapshots = []
-
-    def keep_snapshot(epoch, model, record):
-        if epoch in snap_epochs:
-            cs = predict_cuboid_sets(model, [snap_points])[0]
-            model.train()
-            snapshots.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
-
-    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=keep_snapshot)
+    snap_path = Path(RUN) / "snapshots.json"
+    recorder = SnapshotRecorder.first_test_shape(snap_path, DATA, cfg, CATEGORY, count=6)
+    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=recorder)
     log = read_log(RUN)
     model, cfg, meta = load_model(Path(RUN) / "checkpoint.pt")
 else:
     log = [json.loads(line) for line in (Path(CHECKPOINTS) / f"{CATEGORY}.log.jsonl").read_text().splitlines()]
-    snapshots = json.loads((Path(CHECKPOINTS) / f"{CATEGORY}.snapshots.json").read_text())["snapshots"]
+    snap_path = Path(CHECKPOINTS) / f"{CATEGORY}.snapshots.json"
     model, cfg, meta = load_model(ckpt_path)
+_, snapshots = load_snapshots(snap_path)  # [(epoch, integer Γ of that epoch, CuboidSet of all active latents)]
 print(f"{'trained live' if live else 'loaded'}: {meta['epoch']} epochs on {meta['category']}, "
       f"{int(model.active.sum())} of {cfg.kappa_max} latents active, "
       f"{sum(r['seconds'] for r in log):.0f} s of training")
@@ -166,10 +161,10 @@ fig
 # Early on many small cuboids reconstruct the shape; at the end a few remain, each covering a part.
 
 # %%
-for snap in snapshots:
-    cs = CuboidSet.from_dict(snap).existing()
-    viz.cuboid_plotter(cs, points=snap_points, point_size=2, opacity=0.9, window_size=(360, 300),
-                       title=f"epoch {snap['epoch']}: Γ = {snap['target_count']}, {len(cs)} cuboids").show()
+for epoch, count, cs in snapshots:
+    kept = cs.existing()
+    viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(360, 300),
+                       title=f"epoch {epoch}: Γ = {count}, {len(kept)} cuboids").show()
 
 # %% [markdown]
 # ## Where the run ends: the test split

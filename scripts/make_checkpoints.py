@@ -31,7 +31,8 @@ import torch  # noqa: E402
 
 from fine2coarse.config import CATEGORIES, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
-from fine2coarse.inference import load_model, predict_cuboid_sets, read_checkpoint, summarize_abstraction  # noqa: E402
+from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
+from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
 VARIANTS = {"": [], "_fixed_count": ["schedule=constant"]}
@@ -57,30 +58,6 @@ def half_precision(state: dict) -> dict:
     """The model's floating-point tensors in float16: the shipped files stay small (data_samples/ holds eight).
     load_model copies them back into the float32 network."""
     return {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
-
-
-class Snapshots:
-    """on_epoch_end callback: the first test shape's cuboids (all active latents) at a few epochs."""
-
-    def __init__(self, path: Path, data: Path, category: str, cfg):
-        self.path, self.epochs = path, {round(i * (cfg.epochs - 1) / (SNAPSHOTS - 1)) for i in range(SNAPSHOTS)}
-        ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
-                          seed=cfg.seed, category=category)
-        self.points = ds[0]["surface_points"].numpy()
-        self.source = ds.records[0]["source"]
-        self.items = json.loads(path.read_text())["snapshots"] if path.is_file() else []
-
-    def __call__(self, epoch, model, record) -> None:
-        if epoch not in self.epochs:
-            return
-        was = model.training
-        cs = predict_cuboid_sets(model, [self.points], sources=[self.source])[0]
-        model.train(was)
-        self.items = [s for s in self.items if s["epoch"] != epoch]
-        self.items.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps({"source": self.source, "snapshots": sorted(self.items, key=lambda s: s["epoch"])}))
-        os.replace(tmp, self.path)
 
 
 def main(argv=None) -> int:
@@ -114,7 +91,7 @@ def main(argv=None) -> int:
             print(f"{name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
             t0 = time.perf_counter()
             run.mkdir(parents=True, exist_ok=True)
-            snaps = Snapshots(run / "snapshots.json", data, category, cfg)
+            snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume)
             try:
                 train(cfg, run, data=data, category=category, resume=resume, on_epoch_end=snaps)
             except ValueError as e:
@@ -122,7 +99,7 @@ def main(argv=None) -> int:
                     raise
                 shutil.rmtree(run)
                 run.mkdir(parents=True)
-                snaps = Snapshots(run / "snapshots.json", data, category, cfg)
+                snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS)
                 train(cfg, run, data=data, category=category, on_epoch_end=snaps)
             seconds = time.perf_counter() - t0
             ckpt = read_checkpoint(run / "checkpoint.pt")

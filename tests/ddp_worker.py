@@ -16,4 +16,4 @@ if __name__ == "__main__":
     out, epochs = sys.argv[1], int(sys.argv[2])
     cfg = preset("smoke").replace(epochs=epochs, device="cpu")
     train(cfg, out, dataset=SyntheticTables(8, cfg.num_points, cfg.num_volume_points), progress=False)
-    dist.destroy_process_group()
+    assert not dist.is_initialized(), "train() tears down the process group it made"

@@ -137,18 +137,26 @@ DATA = HERE.parent / "data_samples" / "shapes"
 def test_train_command_on_the_bundled_samples(tmp_path, capsys):
     from fine2coarse.cli import main
 
+    from fine2coarse.snapshots import load_snapshots
+
     rc = main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category", "table",
-               "--set", "epochs=2", "--device", "cpu", "--no-progress"])
+               "--set", "epochs=2", "--device", "cpu", "--no-progress", "--snapshots", "2"])
     assert rc == 0
     assert "trained 2 epochs" in capsys.readouterr().out
     log = read_log(tmp_path / "run")
     assert len(log) == 2 and (tmp_path / "run" / "config.yaml").is_file()
-    _, _, meta = load_model(tmp_path / "run" / "checkpoint.pt")
+    model, cfg, meta = load_model(tmp_path / "run" / "checkpoint.pt")
     assert meta["category"] == "table" and meta["num_train_shapes"] == 32
+    # --snapshots 2: the first test table's cuboids (all latents active in that epoch) at epochs 0 and 1
+    source, frames = load_snapshots(tmp_path / "run" / "snapshots.json")
+    assert source.startswith("table") and [f[0] for f in frames] == [0, 1]
+    assert [f[1] for f in frames] == [r["target_count"] for r in log]
+    assert [len(f[2]) for f in frames] == [r["active_latents"] for r in log]
     # a resumed finished run does nothing more; a bad data folder is a clean error
     assert main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category",
                  "table", "--set", "epochs=2", "--resume", "--no-progress"]) == 0
     assert len(read_log(tmp_path / "run")) == 2
+    assert len(load_snapshots(tmp_path / "run" / "snapshots.json")[1]) == 2
     assert main(["train", "--config", "smoke", "--data", str(tmp_path / "nowhere"), "--out", str(tmp_path / "r2")]) == 2
     assert "manifest.csv" in capsys.readouterr().err
 
@@ -167,3 +175,28 @@ def test_paper_preset_one_training_step_on_cpu():
     terms["loss"].backward()
     opt.step()
     assert torch.isfinite(terms["loss"]) and model.latents.grad.abs().sum() > 0
+
+
+def test_snapshot_recorder_keeps_earlier_snapshots_when_resumed(tmp_path):
+    from fine2coarse.snapshots import SnapshotRecorder, load_snapshots, snapshot_epochs
+
+    assert snapshot_epochs(500, 7) == {0, 83, 166, 250, 333, 416, 499}
+    assert snapshot_epochs(10, 1) == {9} and snapshot_epochs(3, 5) == {0, 1, 2}
+    with pytest.raises(ValueError, match="count"):
+        snapshot_epochs(10, 0)
+    cfg = preset("smoke").replace(epochs=4, device="cpu")
+    ds = tables(cfg)
+    points = ds[0]["surface_points"].numpy()
+    path = tmp_path / "run" / "snapshots.json"
+    rec = SnapshotRecorder(path, points, "table_x", snapshot_epochs(cfg.epochs, 3))  # epochs 0, 2, 3
+    train(cfg, tmp_path / "run", dataset=ds, progress=False, stop_after=3, on_epoch_end=rec)
+    assert [f[0] for f in load_snapshots(path)[1]] == [0, 2]
+    rec = SnapshotRecorder(path, points, "table_x", snapshot_epochs(cfg.epochs, 3), resume=True)  # a new process
+    train(cfg, tmp_path / "run", dataset=ds, progress=False, resume=True, on_epoch_end=rec)
+    source, frames = load_snapshots(path)
+    assert source == "table_x" and [f[0] for f in frames] == [0, 2, 3]
+    log = read_log(tmp_path / "run")
+    assert [f[1] for f in frames] == [log[e]["target_count"] for e in (0, 2, 3)]
+    assert SnapshotRecorder(path, points, "table_x", {0}).items == []  # a fresh run starts empty
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        SnapshotRecorder(path, points[:, :2], "x", {0})

@@ -1,7 +1,10 @@
 """`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
 
     fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
-                      [--resume] [--device cpu|cuda|auto]
+                      [--resume] [--device cpu|cuda|auto] [--snapshots K]
+
+--snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
+(fine2coarse.snapshots; the course animates them from fine to coarse).
 
 Several GPUs or nodes: `torchrun --nproc_per_node=G -m fine2coarse train ...` (DistributedDataParallel).
 """
@@ -22,6 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--snapshots", type=int, default=0, metavar="K",
+                   help="record the first test shape's cuboids at K epochs into RUN/snapshots.json (default: none)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,9 +36,20 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.train import TrainingDiverged, train
 
     cfg = resolve(args.config).override(args.set)
+    snaps = None
+    if args.snapshots < 0:
+        print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
+        return 2
+    if args.snapshots > 0:
+        from pathlib import Path
+
+        from fine2coarse.snapshots import SnapshotRecorder
+
+        snaps = SnapshotRecorder.first_test_shape(Path(args.out) / "snapshots.json", args.data, cfg,
+                                                  args.category, args.snapshots, resume=args.resume)
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
-                    device=args.device, progress=not args.no_progress)
+                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
