@@ -170,9 +170,15 @@ for epoch, count, cs in snapshots:
 # ## Where the run ends: the test split
 #
 # The paper ends with about κ_min cuboids per shape, none of them degenerate, each following a part. We check all
-# three on the **test** shapes (never seen in training): `summarize_abstraction` counts the cuboids with γ > 0.5,
-# flags a cuboid as degenerate when a half-size collapsed onto the head's floor, and gives every surface point to
-# its nearest existing cuboid to see which ground-truth parts each global latent covers.
+# three on the **test** shapes (never seen in training). `summarize_abstraction` gives every surface point to its
+# nearest existing cuboid (γ > 0.5) and counts
+# - the cuboids with γ > 0.5, and those of them that **cover** points; an **empty** one is the nearest cuboid of
+#   fewer than 1 % of the shape's points: it abstracts nothing;
+# - **thin** cuboids (smallest half-size at most twice the head's floor): real for thin parts such as a sled's tubes;
+# - **degenerate** cuboids: thin ones that are less than half as thick as the points they cover, a flat plate standing
+#   in for a thicker part (what the paper's surface-only ablation produces);
+#
+# and which ground-truth parts each global latent covers.
 
 # %%
 items = [test_set[i] for i in range(len(test_set))]
@@ -182,7 +188,8 @@ summary = summarize_abstraction(model, xs, labels)
 kappa_min = cfg.kappa_min_for(CATEGORY)
 print(f"{len(items)} test shapes: {summary['mean_cuboids']:.2f} cuboids with γ > 0.5 on average "
       f"(κ_min = {kappa_min}), per shape {summary['counts']}")
-print(f"smallest half-size {summary['min_half_size']:.3f}; degenerate cuboids: {summary['degenerate']}")
+print(f"{summary['mean_covering']:.2f} of them cover points; of all {sum(summary['counts'])} cuboids {summary['empty']} are "
+      f"empty, {summary['thin']} thin, {summary['degenerate']} degenerate; smallest half-size {summary['min_half_size']:.3f}")
 print(f"part purity (points whose cuboid's majority part is their own part): {summary['purity']:.2f}")
 part_names = PreparedDataset(DATA).load(test_set.records[0])["part_names"]
 rows = ""
@@ -194,6 +201,13 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
+# What the shipped chair run shows: every test chair keeps exactly κ_min = 10 cuboids, but only about 6 of them cover
+# points; the others are empty. L_abs keeps κ_min cuboids alive (10 is the paper's value for ShapeNet chairs, which
+# have more parts than these procedural ones), and Eq. 1 weights a cuboid by its area, so a surplus cuboid that has
+# shrunk costs almost nothing. About one cuboid in seven is degenerate: a sheet spanning a pair of legs or a sled's
+# side frame. Tables end the same way (7 cuboids, about 4 covering); planes and humans keep 6.5 of 7 covering and none
+# degenerate. A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
+#
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
 
 # %%
@@ -214,8 +228,9 @@ fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"
 if fixed_path.is_file():
     fixed_model, fixed_cfg, _ = load_model(fixed_path)
     fixed = summarize_abstraction(fixed_model, xs, labels)
-    print(f"fixed count:    {fixed['mean_cuboids']:.2f} cuboids, {fixed['degenerate']} degenerate, purity {fixed['purity']:.2f}")
-    print(f"fine to coarse: {summary['mean_cuboids']:.2f} cuboids, {summary['degenerate']} degenerate, purity {summary['purity']:.2f}")
+    for name, s in (("fixed count", fixed), ("fine to coarse", summary)):
+        print(f"{name:15s} {s['mean_cuboids']:.2f} cuboids, {s['mean_covering']:.2f} covering, {s['empty']} empty, "
+              f"{s['degenerate']} degenerate, purity {s['purity']:.2f}")
 else:
     print(f"{fixed_path}: not shipped (`python scripts/make_checkpoints.py` makes it)")
 

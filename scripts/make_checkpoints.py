@@ -10,7 +10,8 @@ when interrupted. Each shipped file holds the model (with its pruning mask), con
 (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
 <name>.summary.json files) records for each
 checkpoint the training time and the abstraction of the test split (fine2coarse.inference.summarize_abstraction:
-mean number of cuboids with gamma > 0.5, degenerate cuboids, part purity). <name>.snapshots.json holds the
+mean number of cuboids with gamma > 0.5, of those covering points, empty / thin / degenerate cuboids, part
+purity); `--summaries` recomputes them for the shipped checkpoints without training. <name>.snapshots.json holds the
 cuboids of the first test shape at a few epochs of the run (from fine to coarse), for the course notebooks.
 """
 
@@ -70,15 +71,26 @@ def main(argv=None) -> int:
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="overrides of the cpu preset")
     p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
+    p.add_argument("--summaries", action="store_true",
+                   help="only recompute the test-split summaries of the shipped checkpoints (no training)")
     args = p.parse_args(argv)
     data, out, runs = Path(args.data), Path(args.out), Path(args.runs)
     out.mkdir(parents=True, exist_ok=True)
-    summary_path = out / "summary.json"
     for category in args.categories:
         for suffix in args.variants:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
             target = out / f"{name}.pt"
+            if args.summaries:
+                if not target.is_file():
+                    print(f"{name}: no checkpoint {target}; skipped")
+                    continue
+                old = out / f"{name}.summary.json"
+                kept = {k: v for k, v in json.loads(old.read_text()).items() if k in TRAINING_KEYS} if old.is_file() else {}
+                s = {**test_summary(target, data, category), **kept}
+                write_summary(out, name, s)
+                report(name, s, target)
+                continue
             if target.is_file() and not args.force:
                 done = read_checkpoint(target)
                 if done["config"] == cfg.to_dict() and done.get("epoch") == cfg.epochs:
@@ -114,16 +126,28 @@ def main(argv=None) -> int:
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
                      file_mb=round(target.stat().st_size / 2**20, 2),
                      log_train_seconds=round(sum(json.loads(x)["seconds"] for x in (run / "log.jsonl").read_text().splitlines()), 1))
-            # One file per checkpoint, merged into summary.json (several copies of this script may run at once).
-            (out / f"{name}.summary.json").write_text(json.dumps(s, indent=1) + "\n")
-            summary = {f.name[: -len(".summary.json")]: json.loads(f.read_text()) for f in sorted(out.glob("*.summary.json"))}
-            tmp = summary_path.with_name(f"summary.json.tmp{os.getpid()}")
-            tmp.write_text(json.dumps(summary, indent=1) + "\n")
-            os.replace(tmp, summary_path)
-            print(f"{name}: {s['mean_cuboids']:.2f} cuboids on the test split (kappa_min {s['kappa_min']}), "
-                  f"{s['degenerate']} degenerate, purity {s.get('purity', float('nan')):.2f}, {seconds:.0f} s, "
-                  f"{s['file_mb']} MB -> {target}")
+            write_summary(out, name, s)
+            report(name, s, target)
     return 0
+
+
+TRAINING_KEYS = ("train_seconds_this_call", "threads", "file_mb", "log_train_seconds")
+
+
+def write_summary(out: Path, name: str, s: dict) -> None:
+    """One file per checkpoint, merged into summary.json (several copies of this script may run at once)."""
+    (out / f"{name}.summary.json").write_text(json.dumps(s, indent=1) + "\n")
+    summary = {f.name[: -len(".summary.json")]: json.loads(f.read_text()) for f in sorted(out.glob("*.summary.json"))}
+    tmp = out / f"summary.json.tmp{os.getpid()}"
+    tmp.write_text(json.dumps(summary, indent=1) + "\n")
+    os.replace(tmp, out / "summary.json")
+
+
+def report(name: str, s: dict, target: Path) -> None:
+    print(f"{name}: {s['mean_cuboids']:.2f} cuboids on the test split (kappa_min {s['kappa_min']}), "
+          f"{s['mean_covering']:.2f} covering points, {s['empty']} empty, {s['thin']} thin, {s['degenerate']} degenerate, "
+          f"purity {s.get('purity', float('nan')):.2f}, {s.get('log_train_seconds', float('nan')):.0f} s of training "
+          f"-> {target}")
 
 
 if __name__ == "__main__":

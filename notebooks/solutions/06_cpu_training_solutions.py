@@ -62,7 +62,8 @@ f2c, _ = run("f2c", base)
 fixed, _ = run("fixed", base.override(["schedule=constant"]))
 for name, model in (("fine to coarse", f2c), ("fixed count", fixed)):
     s = summarize_abstraction(model, xs, labels)
-    print(f"{name:15s} {s['mean_cuboids']:.2f} cuboids, {s['degenerate']} degenerate, purity {s['purity']:.2f}")
+    print(f"{name:15s} {s['mean_cuboids']:.2f} cuboids, {s['mean_covering']:.2f} covering, {s['empty']} empty, "
+          f"{s['degenerate']} degenerate, purity {s['purity']:.2f}")
 
 # %% [markdown]
 # ## 2. Stop and resume
