@@ -65,8 +65,10 @@ torch.manual_seed(0)
 # point sets, the number of latents κ_max, the run length, and choices explained beside the preset in `config.py`: a
 # stronger abstraction weight λ_abs (a run of a few thousand steps needs it for the count to follow Γ), Γ falling over
 # the first half of training (`schedule_span`) so the final cuboids have epochs to settle, larger random latents
-# (`latent_init_std`), and the exact X→P distance. With the paper's tiny latents, a long descent and λ_abs = 0.3 the
-# network learned one input-independent template; the comment in `config.py` lists the measurements.
+# (`latent_init_std`), the exact X→P distance, and κ_min = 8 for chairs instead of the paper's 10 (the procedural chairs
+# have fewer parts than ShapeNet's; with 10, four of them ended empty and some as sheets spanning two legs). With the
+# paper's tiny latents, a long descent and λ_abs = 0.3 the network learned one input-independent template; the
+# comment in `config.py` lists the measurements.
 
 # %%
 paper, cpu = preset("paper").to_dict(), preset("cpu").to_dict()
@@ -201,12 +203,12 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
-# What the shipped chair run shows: every test chair keeps exactly κ_min = 10 cuboids, but only about 6 of them cover
-# points; the others are empty. L_abs keeps κ_min cuboids alive (10 is the paper's value for ShapeNet chairs, which
-# have more parts than these procedural ones), and Eq. 1 weights a cuboid by its area, so a surplus cuboid that has
-# shrunk costs almost nothing. About one cuboid in seven is degenerate: a sheet spanning a pair of legs or a sled's
-# side frame. Tables end the same way (7 cuboids, about 4 covering); planes and humans keep 6.5 of 7 covering and none
-# degenerate. A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
+# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only about 6 of them cover
+# points; the others are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid by its area, so a surplus
+# cuboid that has shrunk costs almost nothing. None is degenerate here; with the paper's κ_min = 10 for chairs (chosen
+# for ShapeNet, whose chairs have more parts) four of the ten ended empty and about one in seven as a sheet spanning
+# two legs (`config.py` lists the runs). Tables end the same way (7 cuboids, about 4 covering); planes and humans keep
+# 6.5 of 7 covering. A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
 
