@@ -152,7 +152,7 @@ def _end_distributed(created: bool, sent: list, timeout: float = 10.0) -> None:
        collective's tensors a moment after the collective completes, and freeing a tensor that has a Python
        object takes the GIL. When that moment comes after the interpreter began to shut down, the thread
        cannot take the GIL and the process aborts ("terminate called without an active exception",
-       measured with torch 2.13, about 1 run in 40 on a busy 2-core machine). The caller has dropped its own
+       measured with torch 2.13 and gloo: 1 run in 20 to 40 on a busy 2-core machine). The caller has dropped its own
        references, so each weak reference in `sent` dies exactly when gloo lets go of the tensor.
     3. Destroy the process group if train made it.
     """
