@@ -43,7 +43,7 @@ class SnapshotRecorder:
         self.points = np.asarray(points, dtype=np.float32)
         if self.points.ndim != 2 or self.points.shape[1] != 3:
             raise ValueError(f"snapshots: points must be (N, 3), got {self.points.shape}")
-        self.items = load_snapshot_items(self.path) if resume and self.path.is_file() else []
+        self.items = list(_read(self.path)["snapshots"]) if resume and self.path.is_file() else []
 
     @classmethod
     def first_test_shape(cls, path: str | Path, data: str | Path, cfg, category: str | None = None,
@@ -74,11 +74,14 @@ class SnapshotRecorder:
         os.replace(tmp, self.path)
 
 
-def load_snapshot_items(path: Path) -> list[dict]:
-    """The raw snapshot dicts of a snapshots file (for extending it)."""
+def _read(path: Path) -> dict:
+    """The JSON of a snapshots file, with a clear error when it is not one."""
     try:
-        return list(json.loads(path.read_text())["snapshots"])
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        d = json.loads(path.read_text())
+        if not isinstance(d.get("snapshots"), list):
+            raise KeyError("snapshots")
+        return d
+    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
         raise ValueError(f"{path}: not a snapshots file ({type(e).__name__}: {e})") from None
 
 
@@ -87,11 +90,11 @@ def load_snapshots(path: str | Path) -> tuple[str, list[tuple[int, int, CuboidSe
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such snapshots file")
+    d = _read(path)
     try:
-        d = json.loads(path.read_text())
         frames = [(int(s["epoch"]), int(s["target_count"]), CuboidSet.from_dict(s, source=f"{path} epoch {s['epoch']}"))
                   for s in d["snapshots"]]
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
+    except (KeyError, TypeError) as e:
         raise ValueError(f"{path}: not a snapshots file ({type(e).__name__}: {e})") from None
     if not frames:
         raise ValueError(f"{path}: holds no snapshot")
