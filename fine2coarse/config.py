@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,12 +162,23 @@ class Config:
                     raise ValueError(f"config key '{f.name}': expected a number, got {value!r}")
                 if expected is int and not isinstance(value, int):
                     raise ValueError(f"config key '{f.name}': expected an integer, got {value!r}")
+                if not math.isfinite(value):
+                    raise ValueError(f"config key '{f.name}' = {value!r}: expected a finite number in "
+                                     f"{_fmt_range(lo, hi)}")
                 if (lo is not None and value < lo) or (hi is not None and value > hi):
                     raise ValueError(f"config key '{f.name}' = {value!r} is out of range {_fmt_range(lo, hi)}")
             if "choices" in meta and value not in meta["choices"]:
                 raise ValueError(f"config key '{f.name}' = {value!r}: allowed values are {list(meta['choices'])}")
         if self.kappa_min > self.kappa_max:
             raise ValueError(f"config: kappa_min ({self.kappa_min}) must not exceed kappa_max ({self.kappa_max})")
+        for key in ("kappa_min_by_category", "merge_threshold", "symmetry_threshold"):
+            if not isinstance(getattr(self, key), dict):
+                raise ValueError(f"config key '{key}': expected a mapping of category -> value, got "
+                                 f"{getattr(self, key)!r}")
+        for key in ("merge_threshold", "symmetry_threshold"):
+            for cat, v in getattr(self, key).items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                    raise ValueError(f"config key '{key}': {cat!r} -> {v!r}, expected a finite number >= 0")
         for cat, k in self.kappa_min_by_category.items():
             if not isinstance(k, int) or not 1 <= k <= self.kappa_max:
                 raise ValueError(
@@ -245,9 +257,19 @@ class Config:
         if path.suffix in (".yaml", ".yml"):
             import yaml
 
-            values = yaml.safe_load(path.read_text())
+            try:
+                values = yaml.safe_load(path.read_text())
+            except yaml.YAMLError as e:
+                mark = getattr(e, "problem_mark", None)
+                where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+                why = getattr(e, "problem", None) or str(e).splitlines()[0]
+                raise ValueError(f"{path}: not valid YAML{where} ({why}); expected a mapping of config keys") from None
         elif path.suffix == ".json":
-            values = json.loads(path.read_text())
+            try:
+                values = json.loads(path.read_text())
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}: not valid JSON at line {e.lineno}, column {e.colno} ({e.msg}); "
+                                 "expected an object of config keys") from None
         else:
             raise ValueError(f"{path}: expected a .yaml, .yml or .json file")
         if not isinstance(values, dict):

@@ -12,15 +12,16 @@ metrics.shape_metrics and average per category:
     merge_sweep    f2c merged at θ_merge = 1.0, 1.1, ..., 1.5
 
 The result is `{category: {method: {"num", "cd", "iou"}, "merge_sweep": {"1.0": {...}, ...}}}` with IoU
-a fraction in [0, 1]. Per-shape rows go to a JSON-lines file beside the table; a run with the same
-settings picks up the shapes already done there (resume).
+a fraction in [0, 1]. Per-shape rows go to a JSON-lines file beside the table. Its first line records
+the settings that determine every row (`row_settings`: the checkpoints' content hashes, the fixed-count
+checkpoints', the dataset's path and manifest hash, split, seed, θ_merge, baselines, device); a rerun
+with the same settings picks up the shapes already done there (resume), any difference starts the
+file again. A file at that path that is not such a per-shape file is never overwritten.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -64,9 +65,11 @@ class Predictor:
             scales=[float(s.get("scale", 1.0)) for s in shapes],
         )
 
-    def signature(self) -> str:
-        st = self.path.stat()
-        return f"{self.path.resolve()}:{st.st_size}:{int(st.st_mtime)}"
+    def signature(self) -> dict:
+        """What identifies the checkpoint's results: its content (sha256), not its name or time."""
+        from fine2coarse.files import file_hash
+
+        return {"path": str(self.path.resolve()), "sha256": file_hash(self.path)}
 
 
 def find_checkpoints(folder: str | Path) -> list[dict]:
@@ -78,7 +81,8 @@ def find_checkpoints(folder: str | Path) -> list[dict]:
     for path in sorted(Path(folder).rglob("*.pt")):
         try:
             ckpt = read_checkpoint(path)
-        except (ValueError, FileNotFoundError):
+        except (ValueError, FileNotFoundError) as e:
+            print(f"evaluate: skipped {e}")
             continue
         out.append({"path": path, "category": (ckpt.get("meta") or {}).get("category") or None,
                     "schedule": ckpt["config"].get("schedule")})
@@ -209,34 +213,49 @@ def aggregate(rows: list[dict]) -> dict:
     return table
 
 
-def _signature(predictors, fixed, args: dict) -> str:
-    text = json.dumps(
-        {"f2c": [p.signature() for p in predictors], "fixed": [p.signature() for p in fixed], **args}, sort_keys=True
-    )
-    return hashlib.sha1(text.encode()).hexdigest()
+ROWS_FORMAT = 2  # the per-shape file's layout; a change of the metrics' definitions bumps it
 
 
-def read_rows(path: str | Path) -> tuple[str | None, list[dict]]:
-    """(signature, per-shape rows) of a per-shape JSON-lines file written by `evaluate`."""
+def row_settings(predictors, fixed, data, options: dict) -> dict:
+    """Everything that determines a per-shape row, as a dict written on the first line of the per-shape file.
+
+    A new option that changes results (e.g. a number of refinement steps) adds an entry to `options`.
+    """
+    from fine2coarse.files import file_hash
+
+    data = Path(data)
+    return {
+        "format": ROWS_FORMAT,
+        "checkpoints": [p.signature() for p in predictors],
+        "fixed_count": [p.signature() for p in fixed],
+        "data": {"path": str(data.resolve()), "manifest_sha256": file_hash(data / "manifest.csv")},
+        **options,
+    }
+
+
+class ForeignFile(ValueError):
+    """A file at the per-shape path that `evaluate` did not write."""
+
+
+def read_rows(path: str | Path) -> tuple[dict | None, list[dict]]:
+    """(settings, per-shape rows) of a per-shape JSON-lines file written by `evaluate`; (None, []) when there
+    is none. A torn last line (a killed run) is skipped. Raises ForeignFile for a file that is not ours."""
+    from fine2coarse.files import read_jsonl
+
     path = Path(path)
-    if not path.is_file():
+    if not path.is_file() or path.stat().st_size == 0:
         return None, []
-    lines = path.read_text().splitlines()
-    if not lines:
-        return None, []
+    with open(path, "rb") as f:
+        first = f.readline()
     try:
-        head = json.loads(lines[0])
-        rows = [json.loads(line) for line in lines[1:] if line.strip()]
-    except json.JSONDecodeError:
-        # DECISION: a run killed mid-line leaves a partial last line; keep the complete ones.
-        rows = []
-        head = json.loads(lines[0])
-        for line in lines[1:]:
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return head.get("signature"), rows
+        head = json.loads(first)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        head = None
+    if not isinstance(head, dict) or not ("fine2coarse_per_shape" in head or "signature" in head):
+        raise ForeignFile(f"{path}: exists and is not a per-shape file of `fine2coarse evaluate`; "
+                          "expected a new path for --per-shape (or remove that file)")
+    rows = [r for r in read_jsonl(path)[1:] if isinstance(r, dict) and {"category", "source", "methods"} <= set(r)]
+    return head.get("fine2coarse_per_shape"), rows
 
 
 def evaluate(
@@ -257,7 +276,7 @@ def evaluate(
 
     checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them; fixed_count: checkpoints
     trained with schedule=constant (matched by category; None: look beside each checkpoint when
-    with_baselines). rows_path: the per-shape JSON-lines file (resumed when its signature matches).
+    with_baselines). rows_path: the per-shape JSON-lines file (resumed when its `row_settings` match).
     """
     from tqdm.auto import tqdm
 
@@ -284,19 +303,25 @@ def evaluate(
         if missing:
             raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
         cats = [c for c in cats if c in categories]
-    sig = _signature(predictors, fixed, dict(split=split, b=with_baselines, limit=limit, seed=seed, theta=merge_threshold))
+    from fine2coarse.inference import resolve_device
+
+    settings = row_settings(predictors, fixed, data, dict(
+        split=split, baselines=with_baselines, seed=seed, merge_threshold=merge_threshold,
+        device=resolve_device(device).type))
     done: dict = {}
     if rows_path is not None:
-        old_sig, old_rows = read_rows(rows_path)
-        if old_sig == sig:
+        from fine2coarse.files import write_jsonl
+
+        old_settings, old_rows = read_rows(rows_path)
+        if old_settings == settings:
             done = {(r["category"], r["source"]): r for r in old_rows}
+        elif old_settings is not None and old_rows:
+            changed = sorted(k for k in set(settings) | set(old_settings) if settings.get(k) != old_settings.get(k))
+            print(f"evaluate: {rows_path} was made with other settings ({', '.join(changed)}); scoring again")
         rows_path = Path(rows_path)
-        rows_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(rows_path, "w") as f:
-            f.write(json.dumps({"signature": sig}) + "\n")
-            for r in done.values():
-                f.write(json.dumps(r) + "\n")
-    rows: list[dict] = list(done.values())
+        # rewritten atomically: drops a torn last line and the rows of other settings
+        write_jsonl(rows_path, [{"fine2coarse_per_shape": settings}, *done.values()])
+    rows: list[dict] = []
     for cat in cats:
         f2c = [p for p in predictors if p.covers(cat)]
         if not f2c:
@@ -312,6 +337,8 @@ def evaluate(
             for rec in todo[start : start + 16]:
                 try:
                     shape = ds.load(rec)
+                    if "surface_points" not in shape:
+                        raise ValueError(f"{ds.path(rec)}: no surface_points stored")
                 except (ValueError, OSError, KeyError) as e:
                     _skip(rec, e)
                     bar.update(1)
@@ -335,13 +362,14 @@ def evaluate(
                     bar.update(1)
                     continue
                 row = {"category": cat, "source": _source(rec), "methods": methods}
-                rows.append(row)
+                done[(cat, row["source"])] = row
                 if rows_path is not None:
                     with open(rows_path, "a") as f:
                         f.write(json.dumps(row) + "\n")
                 bar.update(1)
         bar.close()
-    rows = [r for r in rows if r["category"] in cats]
+        # the rows of exactly the shapes asked for, in manifest order (never rows of other shapes)
+        rows += [done[(cat, _source(r))] for r in recs if (cat, _source(r)) in done]
     return aggregate(rows), rows
 
 
@@ -356,11 +384,9 @@ def _source(rec: dict) -> str:
 
 def write_json(table: dict, path: str | Path) -> None:
     """Atomically write the table as JSON."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(table, indent=1))
-    tmp.replace(path)
+    from fine2coarse.files import atomic_write_json
+
+    atomic_write_json(path, table, indent=1)
 
 
 # -------------------------------------------------------------------------------------------------

@@ -34,18 +34,76 @@ def resolve_device(device: str | torch.device = "auto") -> torch.device:
 
 
 def read_checkpoint(path: str | Path, device="cpu") -> dict:
-    """The checkpoint dictionary, with a clear error for a missing or foreign file."""
+    """The checkpoint dictionary, with a clear error for a missing or foreign file.
+
+    Loaded with ``torch.load(weights_only=True)``: tensors, numbers, strings, lists and dicts only, so
+    a crafted file cannot run code. Anything else (a pickle of other objects, a truncated or random
+    file, a dictionary without `model` and `config`) raises ValueError
+    "PATH: not a fine2coarse checkpoint (why)".
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such checkpoint")
     try:
-        ckpt = torch.load(path, map_location=resolve_device(device), weights_only=False)
-    except Exception as e:  # a truncated or non-torch file
-        raise ValueError(f"{path}: not a readable fine2coarse checkpoint ({type(e).__name__}: {e})") from None
-    for key in ("model", "config"):
-        if not isinstance(ckpt, dict) or key not in ckpt:
+        ckpt = torch.load(path, map_location=resolve_device(device), weights_only=True)
+    except Exception as e:  # noqa: BLE001 - a truncated, random or foreign file: every failure is the same answer
+        raise ValueError(f"{path}: not a fine2coarse checkpoint ({_load_failure(e)})") from None
+    if not isinstance(ckpt, dict):
+        raise ValueError(f"{path}: not a fine2coarse checkpoint (it holds a {type(ckpt).__name__}, not a dictionary)")
+    for key, kind in (("model", dict), ("config", dict)):
+        if key not in ckpt:
             raise ValueError(f"{path}: not a fine2coarse checkpoint (no '{key}' entry)")
+        if not isinstance(ckpt[key], kind):
+            raise ValueError(f"{path}: not a fine2coarse checkpoint ('{key}' is a {type(ckpt[key]).__name__})")
     return ckpt
+
+
+def _load_failure(e: Exception) -> str:
+    """One line on why torch.load refused a file."""
+    text = str(e)
+    if "Weights only load failed" in text:
+        why = next((ln.strip() for ln in text.splitlines() if "Unsupported" in ln or "unsupported" in ln), "")
+        why = why.split(". ")[0] if why else "it holds Python objects other than tensors"
+        return f"refused to unpickle: {why[:200]}"
+    first = text.strip().splitlines()[0] if text.strip() else ""
+    return f"{type(e).__name__}: {first[:200]}" if first else type(e).__name__
+
+
+# The config fields named in a shape-mismatch message, in order of preference.
+_SHAPE_FIELDS = ("width", "kappa_max", "patch_hidden", "num_centres", "num_neighbours", "heads", "encoder_layers",
+                 "decoder_layers")
+
+
+def load_weights(model: Fine2CoarseNet, state: dict, path: str | Path = "checkpoint") -> None:
+    """model.load_state_dict(state), or ValueError naming how the file's weights differ from the model its
+    config builds ("built for width 64, file has width 128")."""
+    own = model.state_dict()
+    missing = sorted(set(own) - set(state))
+    extra = sorted(set(state) - set(own))
+    if missing or extra:
+        raise ValueError(
+            f"{path}: its weights do not match its config (the network built from the config "
+            + (f"needs {missing[:3]}{' ...' if len(missing) > 3 else ''}, absent from the file" if missing else "")
+            + ("; " if missing and extra else "")
+            + (f"has no {extra[:3]}{' ...' if len(extra) > 3 else ''}, present in the file" if extra else "") + ")"
+        )
+    cfg = model.cfg.to_dict()
+    for key, t in own.items():
+        v = state[key]
+        if not isinstance(v, torch.Tensor):
+            raise ValueError(f"{path}: weight '{key}' is a {type(v).__name__}, expected a tensor")
+        if tuple(v.shape) != tuple(t.shape):
+            for a, b in zip(tuple(t.shape) + (None,) * 4, tuple(v.shape) + (None,) * 4):
+                if a != b:
+                    names = [f for f in _SHAPE_FIELDS if cfg.get(f) == a]
+                    if names and b is not None:
+                        raise ValueError(f"{path}: its weights do not match its config: built for {names[0]} {a}, "
+                                         f"file has {names[0]} {b} (weight '{key}' {tuple(v.shape)}, expected "
+                                         f"{tuple(t.shape)})")
+                    break
+            raise ValueError(f"{path}: its weights do not match its config: weight '{key}' has shape "
+                             f"{tuple(v.shape)}, the config builds {tuple(t.shape)}")
+    model.load_state_dict(state)
 
 
 def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[Fine2CoarseNet, Config, dict]:
@@ -57,9 +115,9 @@ def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[Fi
     ckpt = read_checkpoint(path, dev)
     cfg = Config.from_dict(ckpt["config"], source=f"{path} (config)")
     model = Fine2CoarseNet(cfg)
-    model.load_state_dict(ckpt["model"])
+    load_weights(model, ckpt["model"], path)
     model.to(dev).eval()
-    meta = dict(ckpt.get("meta", {}))
+    meta = dict(ckpt.get("meta") or {})
     meta.setdefault("category", None)
     meta["epoch"] = int(ckpt.get("epoch", meta.get("epoch", 0)))
     return model, cfg, meta

@@ -41,6 +41,7 @@ import torch
 import torch.distributed as dist
 
 from fine2coarse.config import Config
+from fine2coarse.files import FolderLock, atomic_torch_save, read_jsonl, write_jsonl
 from fine2coarse.inference import read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
@@ -87,14 +88,16 @@ def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) ->
     return keep
 
 
-def _atomic_save(obj, path: Path) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
 def _rng_state() -> dict:
-    state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    """The global RNG states as tensors, lists and numbers, so the checkpoint loads with weights_only=True."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, words, python_gauss = random.getstate()
+    state = {
+        "torch": torch.get_rng_state(),
+        "numpy": {"kind": str(kind), "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)), "pos": int(pos),
+                  "has_gauss": int(has_gauss), "cached_gaussian": float(gauss)},
+        "python": {"version": int(version), "state": [int(w) for w in words], "gauss": python_gauss},
+    }
     if torch.cuda.is_available():
         state["cuda"] = torch.cuda.get_rng_state_all()
     return state
@@ -102,8 +105,10 @@ def _rng_state() -> dict:
 
 def _set_rng_state(state: dict) -> None:
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
-    random.setstate(state["python"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached_gaussian"]))
+    p = state["python"]
+    random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
 
@@ -164,6 +169,21 @@ def _end_distributed(created: bool, sent: list, timeout: float = 10.0) -> None:
         dist.destroy_process_group()
 
 
+def _locked(fn):
+    """Run `fn(cfg, out, ...)` holding the lock of the run folder `out` (rank 0 only; see files.FolderLock)."""
+    import functools
+
+    @functools.wraps(fn)
+    def run(cfg, out, *args, **kwargs):
+        if int(os.environ.get("RANK", "0")) != 0:
+            return fn(cfg, out, *args, **kwargs)
+        with FolderLock(out, "train"):
+            return fn(cfg, out, *args, **kwargs)
+
+    return run
+
+
+@_locked
 def train(
     cfg: Config,
     out: str | Path,
@@ -197,6 +217,9 @@ def train(
         if not ckpt_path.is_file():
             raise FileNotFoundError(f"{ckpt_path}: nothing to resume (train without --resume first)")
         ckpt = read_checkpoint(ckpt_path, "cpu")
+        if not all(k in ckpt for k in ("optimizer", "scheduler", "rng", "epoch")):
+            raise ValueError(f"{ckpt_path}: holds no optimiser state: it was exported for inference; train a new "
+                             f"run or resume RUN/checkpoint.pt")
         saved = Config.from_dict(ckpt["config"], source=str(ckpt_path))
         diff = sorted(k for k, v in cfg.to_dict().items() if saved.to_dict()[k] != v and k not in ("device", "threads", "num_workers"))
         if diff:
@@ -304,7 +327,7 @@ def train(
             }
             if rank == 0:
                 meta_now = {**meta, "epoch": epoch + 1}
-                _atomic_save({
+                atomic_torch_save({
                     "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
                     "config": cfg.to_dict(), "rng": _rng_state(), "epoch": epoch + 1, "meta": meta_now,
                 }, ckpt_path)
@@ -331,24 +354,51 @@ def _epoch_batches(n: int, batch_size: int, world: int, seed: int, epoch: int) -
 
 
 def _truncate_log(path: Path, start_epoch: int) -> None:
-    """Drop log lines of epochs >= start_epoch (a run that stopped after logging but before its checkpoint)."""
+    """Drop log lines of epochs >= start_epoch (a run that stopped after logging but before its checkpoint)
+    and a torn last line (a run killed while writing it)."""
     if not path.is_file():
         return
-    keep = []
-    for line in path.read_text().splitlines():
-        try:
-            if json.loads(line)["epoch"] < start_epoch:
-                keep.append(line)
-        except (json.JSONDecodeError, KeyError, TypeError):
-            continue
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(x + "\n" for x in keep))
-    tmp.replace(path)
+    keep = [r for r in read_jsonl(path) if isinstance(r, dict) and isinstance(r.get("epoch"), int)
+            and r["epoch"] < start_epoch]
+    write_jsonl(path, keep)
 
 
 def read_log(run: str | Path) -> list[dict]:
-    """The records of RUN/log.jsonl."""
+    """The records of RUN/log.jsonl (a torn last line of a killed run is skipped)."""
     path = Path(run) / "log.jsonl"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no training log")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return read_jsonl(path)
+
+
+def existing_run(out: str | Path) -> str | None:
+    """What a run folder already holds ("checkpoint.pt after 30 epochs", "log.jsonl"), None when it holds no run."""
+    out = Path(out)
+    ckpt, log = out / "checkpoint.pt", out / "log.jsonl"
+    if ckpt.is_file():
+        epochs = len(read_jsonl(log)) if log.is_file() else None
+        return "checkpoint.pt" + (f" after {epochs} epochs" if epochs else "")
+    if log.is_file() and log.stat().st_size > 0:
+        return "log.jsonl"
+    return None
+
+
+def check_run_folder(out: str | Path, resume: bool, overwrite: bool) -> None:
+    """Refuse to train into a folder that holds a run unless resuming it or replacing it was asked for.
+
+    With overwrite, the old run's checkpoint, log and snapshots are removed first, so a new run that stops
+    early never leaves the old checkpoint beside the new log.
+    """
+    out = Path(out)
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite: give one (continue the run, or replace it)")
+    if resume:
+        return
+    held = existing_run(out)
+    if held is None:
+        return
+    if not overwrite:
+        raise ValueError(f"{out} already holds a run ({held}); pass --resume to continue it or --overwrite to "
+                         "replace it, or choose another --out")
+    for name in ("checkpoint.pt", "log.jsonl", "snapshots.json"):
+        (out / name).unlink(missing_ok=True)

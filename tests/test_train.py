@@ -63,10 +63,10 @@ def test_resume_gives_the_same_weights_as_an_uninterrupted_run(tmp_path):
     cfg = preset("smoke").replace(epochs=4, device="cpu")
     train(cfg, tmp_path / "full", dataset=tables(cfg), progress=False)
     train(cfg, tmp_path / "part", dataset=tables(cfg), progress=False, stop_after=2)
-    assert torch.load(tmp_path / "part" / "checkpoint.pt", weights_only=False)["epoch"] == 2
+    assert torch.load(tmp_path / "part" / "checkpoint.pt", weights_only=True)["epoch"] == 2
     train(cfg, tmp_path / "part", dataset=tables(cfg), progress=False, resume=True)
-    a = torch.load(tmp_path / "full" / "checkpoint.pt", weights_only=False)
-    b = torch.load(tmp_path / "part" / "checkpoint.pt", weights_only=False)
+    a = torch.load(tmp_path / "full" / "checkpoint.pt", weights_only=True)
+    b = torch.load(tmp_path / "part" / "checkpoint.pt", weights_only=True)
     assert a["epoch"] == b["epoch"] == 4
     for k, v in a["model"].items():
         assert torch.equal(v, b["model"][k]), k
@@ -116,8 +116,8 @@ def test_ddp_two_cpu_processes_agree_with_one_process(tmp_path):
         if res.returncode == 0 or "address already in use" not in res.stderr.lower():
             break
     assert res.returncode == 0, res.stderr[-3000:]
-    a = torch.load(tmp_path / "one" / "checkpoint.pt", weights_only=False)
-    b = torch.load(tmp_path / "two" / "checkpoint.pt", weights_only=False)
+    a = torch.load(tmp_path / "one" / "checkpoint.pt", weights_only=True)
+    b = torch.load(tmp_path / "two" / "checkpoint.pt", weights_only=True)
     assert b["meta"]["world_size"] == 2
     assert torch.equal(a["model"]["active"], b["model"]["active"])
     for k, v in a["model"].items():

@@ -8,15 +8,22 @@ manifest.csv). Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSO
 normalised frame of the input, normalised = (original - center) / scale, with that center and scale
 under "normalization" (and "up_rotation" R_up for a dataset prepared with another up axis:
 normalised = R_up (original - center) / scale); `--frame original` writes them in the input's own frame
-instead (and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index. Shapes whose
-JSON exists are skipped (resume) unless --overwrite; a shape that cannot be read is skipped with a reason.
+instead (and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index.
+
+Reruns: each JSON records under "settings" what made it (the checkpoint's content hash, --frame,
+--merge-threshold, --category, --seed and the input file's size and time). A rerun into the same OUT
+skips a shape only when its JSON has the same settings and every asked-for format exists (asking for
+`--format json,glb` after `json` writes the glb); otherwise, or with --overwrite, the shape is redone (and
+its meshes of formats not asked for this time are removed: they would show the old cuboids).
+A shape that cannot be read is skipped with a reason. OUT is locked while abstract runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
+
+from fine2coarse.commands import finite_float
 
 FORMATS = ("json", "obj", "ply", "glb")
 MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf")
@@ -27,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="INPUT", help="a mesh file, a folder of meshes or a prepared dataset")
     p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained checkpoint")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--merge-threshold", type=float, metavar="T",
+    p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's, see --category; 0 or less: no merging)")
     p.add_argument("--category", help="pick this category's theta_merge (default: the checkpoint's category)")
     p.add_argument("--format", default="json,obj", help="comma-separated subset of json,obj,ply,glb (default: json,obj)")
@@ -60,15 +67,31 @@ def list_inputs(path: Path, split: str | None = None, category: str | None = Non
         recs = ds.records(split=split, category=category)
         if not recs:
             raise ValueError(f"{path}: prepared dataset has no usable shapes (split={split}, category={category})")
-        return [(str(Path(r["file"]).with_suffix("")), (lambda r=r: _prepared(ds, r))) for r in recs]
+        return [(str(Path(r["file"]).with_suffix("")), ShapeInput(ds.path(r), lambda r=r: _prepared(ds, r)))
+                for r in recs]
     if path.is_dir():
         files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
         if not files:
             raise ValueError(f"{path}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
-        return [(str(f.relative_to(path).with_suffix("")), (lambda f=f: _mesh(f))) for f in files]
+        return [(str(f.relative_to(path).with_suffix("")), ShapeInput(f, lambda f=f: _mesh(f))) for f in files]
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{path}: expected a mesh file ({', '.join(MESH_SUFFIXES)}), a folder or a prepared dataset")
-    return [(path.stem, lambda: _mesh(path))]
+    return [(path.stem, ShapeInput(path, lambda: _mesh(path)))]
+
+
+class ShapeInput:
+    """One input of list_inputs: calling it loads the shape; `path` is the file it reads."""
+
+    def __init__(self, path: Path, load):
+        self.path, self._load = Path(path), load
+
+    def __call__(self) -> dict:
+        return self._load()
+
+    def identity(self) -> dict:
+        """The input file as a rerun compares it: path, size and modification time."""
+        st = self.path.stat()
+        return {"path": str(self.path.resolve()), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
 
 
 def _prepared(ds, rec) -> dict:
@@ -100,13 +123,9 @@ def _mesh(path: Path) -> dict:
 
 # -------------------------------------------------------------------------------------------------
 def _atomic_bytes(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    if isinstance(data, str):
-        tmp.write_text(data)
-    else:
-        tmp.write_bytes(data)
-    tmp.replace(path)
+    from fine2coarse.files import atomic_write_bytes, atomic_write_text
+
+    (atomic_write_text if isinstance(data, str) else atomic_write_bytes)(path, data)
 
 
 def in_input_frame(cuboids, up_rotation=None):
@@ -154,23 +173,43 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm.auto import tqdm
-
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
+    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.inference import load_model
 
     formats = parse_formats(args.format)
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
     theta = cfg.merge_threshold_for(category) if args.merge_threshold is None else float(args.merge_threshold)
     items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None)
-    out = Path(args.out)
-    done = skipped = 0
+    out = ensure_output_dir(args.out)
+    with FolderLock(out, "abstract"):
+        return _abstract(args, items, out, model, cfg, formats, category, theta)
+
+
+def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> int:
+    from tqdm.auto import tqdm
+
+    from fine2coarse.evaluate import keep_at_least_one
+    from fine2coarse.files import file_hash
+    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
+    # everything that decides a shape's output besides the input file (a new option that changes results adds
+    # an entry); the checkpoint by content, not by name
+    settings = {"checkpoint_sha256": file_hash(args.checkpoint), "frame": args.frame,
+                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed}
+    done = skipped = reused = 0
     for name, load in tqdm(items, desc="abstract", disable=args.no_progress):
-        if (out / f"{name}.json").is_file() and not args.overwrite:
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            print(f"abstract: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not args.overwrite and _up_to_date(out, name, formats, wanted):
             done += 1
+            reused += 1
             continue
         try:
             shape = load()
@@ -183,11 +222,27 @@ def run(args: argparse.Namespace) -> int:
             if empty:
                 print(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
             merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
-            extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint)}
+            extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint),
+                     "settings": wanted}
+            for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
+                if fmt not in formats:
+                    (out / f"{name}.{fmt}").unlink(missing_ok=True)
             write_abstraction(merged, out, name, formats, args.frame, extra, shape.get("up_rotation"))
             done += 1
         except (ValueError, OSError, KeyError) as e:
             print(f"abstract: skipped {name}: {e}")
             skipped += 1
-    print(f"abstract: {done} shapes in {out}" + (f", {skipped} skipped" if skipped else ""))
+    print(f"abstract: {done} shapes in {out}" + (f" ({reused} up to date from an earlier run)" if reused else "")
+          + (f", {skipped} skipped" if skipped else ""))
     return 0 if done else 2
+
+
+def _up_to_date(out: Path, name: str, formats: list[str], wanted: dict) -> bool:
+    """Whether OUT/name.json was written with the settings `wanted` and every format in `formats` exists."""
+    import json
+
+    try:
+        have = json.loads((out / f"{name}.json").read_text()).get("settings")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return have == wanted and all((out / f"{name}.{fmt}").is_file() for fmt in formats if fmt != "json")

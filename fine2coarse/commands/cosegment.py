@@ -20,6 +20,8 @@ import json
 import os
 from pathlib import Path
 
+from fine2coarse.commands import finite_float
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", required=True, nargs="+", metavar="CKPT",
@@ -28,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="JSON", help="where to write the scores")
     p.add_argument("--key", choices=("ancestors", "index"),
                    help="cuboid key that votes: ancestor code (default with merging) or global index (default without)")
-    p.add_argument("--merge-threshold", type=float, metavar="T",
+    p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--category", help="the category of the checkpoint's shapes (default: the checkpoint's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets the network sees (default: 0)")

@@ -1,12 +1,18 @@
 """`fine2coarse evaluate`: the paper's reconstruction table (Num, CD, IoU) with baselines and the merge sweep.
 
     fine2coarse evaluate --checkpoint CKPT --data DATASET --split test --out metrics.json [--baselines]
+
+A rerun with the same checkpoints (by content), dataset (path and manifest), split, seed, theta_merge and
+baselines resumes from the per-shape file; any other settings score every shape again. The folders of
+--out and --per-shape are locked while it runs (another process writing there stops at once).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from fine2coarse.commands import finite_float
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -22,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="fixed_count checkpoint(s) (default with --baselines: one trained with schedule=constant "
                         "beside each --checkpoint, if there is one)")
     p.add_argument("--category", nargs="+", help="only these categories")
-    p.add_argument("--merge-threshold", type=float, help="theta_merge for f2c (default: the category's)")
+    p.add_argument("--merge-threshold", type=finite_float, help="theta_merge for f2c (default: the category's)")
     p.add_argument("--limit", type=int, help="at most this many shapes per category")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampling step (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
@@ -32,12 +38,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+    from fine2coarse.files import FolderLock, ensure_output_dir
 
     out = Path(args.out)
     if args.limit is not None and args.limit < 1:
         raise ValueError(f"--limit {args.limit}: expected a positive number of shapes")
     rows_path = Path(args.per_shape) if args.per_shape else out.with_suffix(".per_shape.jsonl")
+    for option, path in (("--out", out), ("--per-shape", rows_path)):
+        if path.is_dir():
+            raise ValueError(f"{option} {path}: is a folder, expected the path of a file to write")
+        ensure_output_dir(path.parent, option)
+    with FolderLock(out.parent, "evaluate"), FolderLock(rows_path.parent, "evaluate"):
+        return _run(args, out, rows_path)
+
+
+def _run(args: argparse.Namespace, out: Path, rows_path: Path) -> int:
+    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+
     table, rows = evaluate(
         args.checkpoint, args.data, split=args.split, with_baselines=args.baselines,
         fixed_count=args.fixed_count, categories=args.category, limit=args.limit, seed=args.seed,

@@ -15,17 +15,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fine2coarse.commands import positive_int
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained checkpoint")
     p.add_argument("--data", required=True, metavar="DATASET", help="a prepared dataset (the collection searched)")
     p.add_argument("--out", required=True, metavar="JSON", help="where to write the neighbours")
-    p.add_argument("--top-k", type=int, default=5, help="neighbours per query (default: 5)")
+    p.add_argument("--top-k", type=positive_int, default=5, help="neighbours per query (default: 5)")
     p.add_argument("--query", nargs="*", default=[], metavar="SOURCE", help="query shapes (default: all)")
     p.add_argument("--split", choices=("train", "test"), help="only this split (default: all shapes)")
     p.add_argument("--category", help="the category (default: the checkpoint's)")
     p.add_argument("--picture", metavar="PNG", help="also render query rows with their neighbours")
-    p.add_argument("--picture-queries", type=int, default=4, help="query rows in the picture (default: 4)")
+    p.add_argument("--picture-queries", type=positive_int, default=4, help="query rows in the picture (default: 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

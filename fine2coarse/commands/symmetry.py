@@ -20,6 +20,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fine2coarse.commands import finite_float
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", nargs="?", metavar="MESH_OR_FOLDER", help="a mesh file or a folder of meshes")
@@ -28,8 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="OUT", help="output folder, one JSON per shape")
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
     p.add_argument("--category", help="category for theta_sym and theta_merge (default: the checkpoint's)")
-    p.add_argument("--threshold", type=float, metavar="T", help="theta_sym (default: the category's, config)")
-    p.add_argument("--merge-threshold", type=float, metavar="T",
+    p.add_argument("--threshold", type=finite_float, metavar="T", help="theta_sym (default: the category's, config)")
+    p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")

@@ -1,7 +1,10 @@
 """`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
 
     fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
-                      [--resume] [--device cpu|cuda|auto] [--snapshots K]
+                      [--resume | --overwrite] [--device cpu|cuda|auto] [--snapshots K]
+
+A RUN that already holds a run (checkpoint.pt or log.jsonl) is refused unless --resume (continue it from
+RUN/checkpoint.pt) or --overwrite (remove its checkpoint, log and snapshots and start again) is given.
 
 --snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
 (fine2coarse.snapshots; the course animates them from fine to coarse).
@@ -23,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", default=None, help=f"train on one category (e.g. {', '.join(CATEGORIES)}); default all")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. epochs=50")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
+    p.add_argument("--overwrite", action="store_true", help="replace the run RUN already holds (default: refuse)")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--snapshots", type=int, default=0, metavar="K",
@@ -32,14 +36,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
+    import os
+
     from fine2coarse.config import resolve
-    from fine2coarse.train import TrainingDiverged, train
+    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.train import check_run_folder
 
     cfg = resolve(args.config).override(args.set)
-    snaps = None
     if args.snapshots < 0:
         print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
         return 2
+    if int(os.environ.get("RANK", "0")) != 0:  # torchrun: rank 0 checks, locks and writes RUN
+        return _train(args, cfg)
+    ensure_output_dir(args.out)
+    with FolderLock(args.out, "train"):
+        check_run_folder(args.out, args.resume, args.overwrite)
+        return _train(args, cfg)
+
+
+def _train(args, cfg) -> int:
+    import sys
+
+    from fine2coarse.train import TrainingDiverged, train
+
+    snaps = None
     if args.snapshots > 0:
         from pathlib import Path
 

@@ -48,6 +48,15 @@ class PreparedDataset:
         missing = {"source", "status", "reason", "category", "split", "file"} - set(self.rows[0] if self.rows else {})
         if self.rows and missing:
             raise ValueError(f"{manifest}: missing column(s) {sorted(missing)}")
+        inside = self.root.resolve()
+        for line, r in enumerate(self.rows, start=2):
+            file = r.get("file") or ""
+            if r.get("status") == "ok" and not file:
+                raise ValueError(f"{manifest}: row {line} ({r.get('source')!r}) has status ok but no file")
+            # A manifest names shape files inside its own folder; `source` is only a name and is never opened.
+            if file and (Path(file).is_absolute() or not (inside / file).resolve().is_relative_to(inside)):
+                raise ValueError(f"{manifest}: row {line} ({r.get('source')!r}): file {file!r} points outside the "
+                                 f"dataset folder; expected a path relative to {self.root}")
 
     def records(self, split: str | None = None, category: str | None = None) -> list[dict]:
         """The ok rows, optionally of one split ('train' | 'test') and one category, in manifest order."""
@@ -70,8 +79,13 @@ class PreparedDataset:
         path = self.path(record)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: listed in {self.root / 'manifest.csv'} but missing")
-        with np.load(path, allow_pickle=False) as z:
-            out = {k: z[k] for k in z.files}
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                out = {k: z[k] for k in z.files}
+        except Exception as e:  # noqa: BLE001 - truncated or corrupt: zipfile, zlib, numpy and OS errors alike
+            why = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise ValueError(f"{path}: not a readable shape file ({type(e).__name__}: {why}); "
+                             "prepare the dataset again to redo it") from None
         for k in ("category", "source", "subtype"):
             if k in out:
                 out[k] = str(out[k])

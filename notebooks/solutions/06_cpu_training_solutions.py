@@ -74,8 +74,8 @@ for name, model in (("fine to coarse", f2c), ("fixed count", fixed)):
 # %%
 train(base, Path(OUT) / "part", data=DATA, category=CATEGORY, progress=False, stop_after=2)
 train(base, Path(OUT) / "part", data=DATA, category=CATEGORY, progress=False, resume=True)
-a = torch.load(Path(OUT) / "f2c" / "checkpoint.pt", weights_only=False)["model"]
-b = torch.load(Path(OUT) / "part" / "checkpoint.pt", weights_only=False)["model"]
+a = torch.load(Path(OUT) / "f2c" / "checkpoint.pt", weights_only=True)["model"]
+b = torch.load(Path(OUT) / "part" / "checkpoint.pt", weights_only=True)["model"]
 same = all(torch.equal(a[k], b[k]) for k in a)
 print("resumed run equals the uninterrupted one:", same)
 assert same

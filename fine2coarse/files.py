@@ -1,0 +1,228 @@
+"""Writing output files safely: atomic writes, append-only JSON lines, and a lock per output folder.
+
+    >>> atomic_write_json(out / "metrics.json", table)          # doctest: +SKIP
+    >>> with FolderLock(out, "train"):                           # doctest: +SKIP
+    ...     ...                                                  # a second process stops at once
+
+Atomic writes go to a temporary name beside the target that is unique per process and call
+(``NAME.<pid>-<random>.tmp``) and are renamed over the target (``os.replace``), so a reader sees the old
+file or the new one, never half of one, and two processes never write the same temporary file.
+
+`FolderLock` puts ``FOLDER/.fine2coarse.lock`` holding the owner's PID, host and command. A second
+process that wants the folder stops with "FOLDER is in use by process PID (command)". A lock whose
+process is gone (same host, the PID no longer runs) is stale and is taken over. The lock is re-entrant
+within a process (the demo runs `evaluate` inside its own lock) and released on exit.
+
+`read_jsonl` reads an append-only JSON-lines file (log.jsonl, per-shape rows, the prepare journal): a
+line that does not parse (the torn last line of a killed run) is skipped; the writers rewrite such a
+file atomically before they append to it again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import secrets
+import socket
+from pathlib import Path
+
+LOCK_NAME = ".fine2coarse.lock"
+
+
+# -------------------------------------------------------------------------------------------------
+# Atomic writes
+def temporary_path(path: str | Path, suffix: str = "") -> Path:
+    """A temporary name beside `path`, unique per process and call; `suffix` keeps an extension
+    (``.gif``) for writers that pick the format from the name."""
+    path = Path(path)
+    return path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp{suffix}")
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str = ""):
+    """Yield a temporary path to write; on success it replaces `path`, on failure it is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_path(path, suffix)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def atomic_write_json(path: str | Path, obj, **dump_kwargs) -> None:
+    atomic_write_text(path, json.dumps(obj, **dump_kwargs))
+
+
+def atomic_torch_save(obj, path: str | Path) -> None:
+    import torch
+
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
+
+
+def file_hash(path: str | Path) -> str:
+    """sha256 of a file's bytes (what keys a rerun to a checkpoint's content, not its name or time)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# -------------------------------------------------------------------------------------------------
+# JSON lines
+def read_jsonl(path: str | Path) -> list:
+    """The parsed lines of a JSON-lines file ([] when it does not exist); lines that do not parse
+    (a torn last line) are skipped, blank lines too."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text(errors="replace").splitlines():
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def write_jsonl(path: str | Path, records) -> None:
+    """Rewrite a JSON-lines file atomically (one object per line)."""
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in records))
+
+
+# -------------------------------------------------------------------------------------------------
+# Checking an output folder
+def ensure_output_dir(path: str | Path, option: str = "--out") -> Path:
+    """Make the output folder `path` (and its parents) or raise ValueError saying why it cannot be one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path}: is a file, expected a folder (or a path where one can be made)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = temporary_path(path / ".write-test")
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"{option} {path}: cannot write there ({e.strerror or e}); expected a writable folder") from None
+    return path
+
+
+# -------------------------------------------------------------------------------------------------
+# Locks
+class FolderInUse(RuntimeError):
+    """Another live process holds the lock of an output folder."""
+
+
+_held: dict[Path, int] = {}  # lock files this process holds -> nesting depth
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
+
+
+def _read_owner(lock: Path) -> dict | None:
+    try:
+        owner = json.loads(lock.read_text())
+        return owner if isinstance(owner, dict) and isinstance(owner.get("pid"), int) else None
+    except (OSError, ValueError):
+        return None
+
+
+class FolderLock:
+    """``with FolderLock(folder, "train"):`` holds FOLDER/.fine2coarse.lock (see the module docstring).
+
+    Raises FolderInUse when a live process holds it. The folder is created if needed.
+    """
+
+    def __init__(self, folder: str | Path, command: str = ""):
+        self.folder = Path(folder)
+        self.lock = self.folder / LOCK_NAME
+        self.command = command
+
+    def _mine(self) -> dict:
+        return {"pid": os.getpid(), "host": socket.gethostname(), "command": self.command}
+
+    def acquire(self) -> "FolderLock":
+        self.folder.mkdir(parents=True, exist_ok=True)
+        key = self.lock.resolve()
+        if key in _held:
+            _held[key] += 1
+            return self
+        mine = self._mine()
+        for _ in range(3):
+            tmp = temporary_path(self.lock)
+            tmp.write_text(json.dumps(mine))
+            try:
+                os.link(tmp, self.lock)  # atomic: fails when the lock exists, never leaves it half-written
+                tmp.unlink()
+                _held[key] = 1
+                return self
+            except FileExistsError:
+                tmp.unlink()
+            except OSError:  # a file system without hard links
+                tmp.unlink()
+                try:
+                    fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                except FileExistsError:
+                    pass
+                else:
+                    with os.fdopen(fd, "w") as f:
+                        f.write(json.dumps(mine))
+                    _held[key] = 1
+                    return self
+            owner = _read_owner(self.lock)
+            if owner is not None and owner["pid"] != os.getpid() and (
+                    owner.get("host") != mine["host"] or _alive(owner["pid"])):
+                what = f" ({owner['command']})" if owner.get("command") else ""
+                where = "" if owner.get("host") == mine["host"] else f" on {owner.get('host')}"
+                raise FolderInUse(
+                    f"{self.folder} is in use by process {owner['pid']}{where}{what}; wait for it to finish, "
+                    f"or remove {self.lock} if that process is gone"
+                )
+            # stale (a dead process, or unreadable): take it over, then check that we won
+            with contextlib.suppress(FileNotFoundError):
+                self.lock.unlink()
+        raise FolderInUse(f"{self.folder}: could not take its lock {self.lock}; another process keeps taking it")
+
+    def release(self) -> None:
+        key = self.lock.resolve()
+        depth = _held.get(key, 0)
+        if depth > 1:
+            _held[key] = depth - 1
+            return
+        _held.pop(key, None)
+        owner = _read_owner(self.lock)
+        if owner is not None and owner["pid"] == os.getpid():
+            with contextlib.suppress(FileNotFoundError):
+                self.lock.unlink()
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
