@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import secrets
 import socket
 from pathlib import Path
@@ -51,6 +52,21 @@ def atomic_path(path: str | Path, suffix: str = ""):
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+_TEMPORARY = re.compile(r"(\.\d+-[0-9a-f]{8}\.tmp(\.\w+)?|\.tmp\d*)$")
+
+
+def remove_stray_temporaries(folder: str | Path) -> int:
+    """Remove the temporary files that killed writers left under `folder` (names as `temporary_path` makes
+    them, and the older NAME.tmp / NAME.tmpPID). Call it holding the folder's lock. -> how many."""
+    n = 0
+    for p in Path(folder).rglob("*"):
+        if p.is_file() and _TEMPORARY.search(p.name) and p.name != LOCK_NAME:
+            with contextlib.suppress(OSError):
+                p.unlink()
+                n += 1
+    return n
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:

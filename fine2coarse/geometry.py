@@ -24,6 +24,12 @@ Corners and faces, in the local frame (corner k has bit i of k set where its axi
 
 Distances are exact and unsquared. Everything here is differentiable with respect to rotation,
 translation and half_size.
+
+Checked entries: `point_cuboid_distance`, `sample_surface` and `sample_volume` check their arguments
+(tensors or numpy arrays of floats, the shapes above with one B and one M, finite values, half sizes > 0,
+non-zero quaternions) and raise ValueError naming the argument, its shape and the expected one. The
+training loop calls `_point_cuboid_distance`, `_sample_surface` and `_sample_volume`, the same code without
+the checks (a check reads the values back from the device once per call).
 """
 
 from __future__ import annotations
@@ -62,6 +68,60 @@ def _face_tables() -> tuple[np.ndarray, np.ndarray]:
 
 
 FACE_QUADS, FACE_TRIANGLES = _face_tables()  # (6, 4) corner indices; (12, 3), triangles 2f and 2f+1 on face f
+
+
+# -------------------------------------------------------------------------------------------------
+# Argument checks of the public entries
+def _tensor(x, name: str, fn: str) -> Tensor:
+    if isinstance(x, np.ndarray):
+        x = torch.from_numpy(x)
+    if not isinstance(x, Tensor):
+        raise ValueError(f"{fn}: {name} is a {type(x).__name__}, expected a torch tensor or a numpy array")
+    if not x.is_floating_point():
+        raise ValueError(f"{fn}: {name} has dtype {x.dtype}, expected floating point")
+    return x
+
+
+def _check_shape(x: Tensor, name: str, fn: str, expected: tuple, dims: dict) -> None:
+    """x.shape against `expected` (ints or letters); letters bind in `dims` (one B, one M, ...)."""
+    want = "(" + ", ".join(str(e) for e in expected) + ")"
+    ok = x.ndim == len(expected)
+    if ok:
+        for e, n in zip(expected, x.shape):
+            if isinstance(e, int):
+                ok = ok and n == e
+            elif dims.setdefault(e, n) != n:
+                ok = False
+    if not ok:
+        bound = ", ".join(f"{k}={v}" for k, v in dims.items() if k in expected)
+        raise ValueError(f"{fn}: {name} has shape {tuple(x.shape)}, expected {want}" + (f" with {bound}" if bound else ""))
+
+
+def _check_finite(x: Tensor, name: str, fn: str) -> None:
+    if not bool(torch.isfinite(x).all()):
+        raise ValueError(f"{fn}: {name} holds NaN or infinite values")
+
+
+def check_cuboids(rotation, translation, half_size, fn: str, dims: dict | None = None):
+    """The cuboid arguments as tensors, checked: rotation (B, M, 4) non-zero, translation (B, M, 3),
+    half_size (B, M, 3) > 0, all finite. -> (rotation, translation, half_size)."""
+    dims = {} if dims is None else dims
+    r, t, s = (_tensor(v, n, fn) for v, n in ((rotation, "rotation"), (translation, "translation"), (half_size, "half_size")))
+    _check_shape(r, "rotation", fn, ("B", "M", 4), dims)
+    _check_shape(t, "translation", fn, ("B", "M", 3), dims)
+    _check_shape(s, "half_size", fn, ("B", "M", 3), dims)
+    for v, n in ((r, "rotation"), (t, "translation"), (s, "half_size")):
+        _check_finite(v, n, fn)
+    if bool((s <= 0).any()):
+        raise ValueError(f"{fn}: half_size has values <= 0 (smallest {float(s.min()):.3g}); expected half extents > 0")
+    if bool((r.norm(dim=-1) <= EPS).any()):
+        raise ValueError(f"{fn}: rotation holds a zero quaternion; expected non-zero (w, x, y, z)")
+    return r, t, s
+
+
+def _check_count(J, fn: str) -> None:
+    if isinstance(J, bool) or not isinstance(J, (int, np.integer)) or J < 1:
+        raise ValueError(f"{fn}: J = {J!r}, expected a whole number of samples per cuboid >= 1")
 
 
 # -------------------------------------------------------------------------------------------------
@@ -169,6 +229,23 @@ def sample_surface(
 ):
     """J points per cuboid, uniform over its surface. -> (B, M, J, 3) (and face ids (B, M, J)).
 
+    Checks its arguments (see the module docstring); `_sample_surface` is the same without checks.
+    """
+    _check_count(J, "sample_surface")
+    r, t, s = check_cuboids(rotation, translation, half_size, "sample_surface")
+    return _sample_surface(r, t, s, int(J), generator, return_faces)
+
+
+def _sample_surface(
+    rotation: Tensor,
+    translation: Tensor,
+    half_size: Tensor,
+    J: int,
+    generator: torch.Generator | None = None,
+    return_faces: bool = False,
+):
+    """sample_surface without argument checks (the training loop).
+
     Faces are chosen in proportion to their area by stratified inverse-CDF sampling: sample j takes
     u_j = (j + U[0, 1)) / J and the face whose area-CDF interval holds u_j, so each face gets its
     area share of the J samples to within two samples (one partial stratum at each end of its interval). Within a face, the point is uniform. The point is
@@ -191,7 +268,19 @@ def sample_surface(
 def sample_volume(
     rotation: Tensor, translation: Tensor, half_size: Tensor, J: int, generator: torch.Generator | None = None
 ) -> Tensor:
-    """J points per cuboid, uniform inside: s * U[-1, 1]^3 in the local frame. -> (B, M, J, 3)."""
+    """J points per cuboid, uniform inside: s * U[-1, 1]^3 in the local frame. -> (B, M, J, 3).
+
+    Checks its arguments (see the module docstring); `_sample_volume` is the same without checks.
+    """
+    _check_count(J, "sample_volume")
+    r, t, s = check_cuboids(rotation, translation, half_size, "sample_volume")
+    return _sample_volume(r, t, s, int(J), generator)
+
+
+def _sample_volume(
+    rotation: Tensor, translation: Tensor, half_size: Tensor, J: int, generator: torch.Generator | None = None
+) -> Tensor:
+    """sample_volume without argument checks (the training loop)."""
     B, M, _ = half_size.shape
     u = torch.rand(B, M, J, 3, device=half_size.device, dtype=half_size.dtype, generator=generator) * 2 - 1
     return to_world(u * half_size[:, :, None, :], rotation, translation)
@@ -209,6 +298,21 @@ def point_cuboid_distance(
     points: Tensor, rotation: Tensor, translation: Tensor, half_size: Tensor, solid: bool = False
 ) -> Tensor:
     """Exact Euclidean distance of every point to every cuboid. points (B, N, 3) -> (B, N, M).
+
+    Checks its arguments (see the module docstring); `_point_cuboid_distance` is the same without checks.
+    """
+    fn, dims = "point_cuboid_distance", {}
+    p = _tensor(points, "points", fn)
+    _check_shape(p, "points", fn, ("B", "N", 3), dims)
+    _check_finite(p, "points", fn)
+    r, t, s = check_cuboids(rotation, translation, half_size, fn, dims)
+    return _point_cuboid_distance(p, r.to(p.dtype), t.to(p.dtype), s.to(p.dtype), solid)
+
+
+def _point_cuboid_distance(
+    points: Tensor, rotation: Tensor, translation: Tensor, half_size: Tensor, solid: bool = False
+) -> Tensor:
+    """point_cuboid_distance without argument checks (the training loop).
 
     With q = |local| - s (per axis):
       solid=True:  || max(q, 0) ||                      (0 inside the solid cuboid)

@@ -169,10 +169,10 @@ def reconstruction_term(kind: str, rotation: Tensor, translation: Tensor, half_s
     Returns {'p_to_x': (B,), 'x_to_p': (B,), 'total': (B,)} with total = alpha p_to_x + beta x_to_p.
     """
     if kind == "surf":
-        prim = _sample_per_shape(geometry.sample_surface, rotation, translation, half_size, J, generators)
+        prim = _sample_per_shape(geometry._sample_surface, rotation, translation, half_size, J, generators)
         size = geometry.surface_area(half_size)
     elif kind == "vol":
-        prim = _sample_per_shape(geometry.sample_volume, rotation, translation, half_size, J, generators)
+        prim = _sample_per_shape(geometry._sample_volume, rotation, translation, half_size, J, generators)
         size = geometry.volume(half_size)
     else:
         raise ValueError(f"reconstruction term {kind!r}: expected 'surf' or 'vol'")
@@ -181,7 +181,7 @@ def reconstruction_term(kind: str, rotation: Tensor, translation: Tensor, half_s
     delta_p, delta_x = sample_distances(prim, target, x_to_p=(x_to_p == "sampled"))
     if x_to_p == "analytic":
         # The exact distance to the cuboid's surface (L_surf) or to the solid cuboid (L_vol: P_V fills it).
-        delta_x = geometry.point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
+        delta_x = geometry._point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
     p_to_x = primitives_to_points(prim, target, gamma, size_weights(size, size_mode), delta_p=delta_p)
     x_to_pp = points_to_primitives(delta_x, gamma)
     return {"p_to_x": p_to_x, "x_to_p": x_to_pp, "total": alpha * p_to_x + beta * x_to_pp}

@@ -125,8 +125,15 @@ def pair_ratios(
 
 def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, existence_threshold: float = 0.5) -> MergeTrace:
     """Run the greedy merge on the cuboids with γ > existence_threshold until the best ratio is <= stop_below."""
+    if not isinstance(cuboid_set, CuboidSet):
+        raise ValueError(f"merge: cuboid_set is a {type(cuboid_set).__name__}, expected a CuboidSet")
+    for name, v in (("eps_size", eps_size), ("threshold", stop_below), ("existence_threshold", existence_threshold)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+            raise ValueError(f"merge: {name} = {v!r}, expected a finite number")
     if eps_size < 0:
         raise ValueError(f"eps_size = {eps_size}: expected a non-negative enlargement of the half sizes")
+    if not np.isfinite(cuboid_set.existence).all():
+        raise ValueError(f"{cuboid_set.source or 'cuboid set'}: existence holds NaN or infinite values, cannot merge")
     initial = cuboid_set.existing(existence_threshold)
     trace = MergeTrace(initial=initial, stop_below=float(stop_below))
     K = len(initial)
@@ -137,6 +144,11 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
     s = torch.as_tensor(initial.half_size, dtype=torch.float64).clone()
     if not (torch.isfinite(r).all() and torch.isfinite(t).all() and torch.isfinite(s).all()):
         raise ValueError(f"{initial.source or 'cuboid set'}: non-finite cuboid parameters, cannot merge")
+    # DECISION: a half size of 0 is merged (MIN_HALF_SIZE above), a negative one or a zero quaternion is refused.
+    if bool((s < 0).any()):
+        raise ValueError(f"{initial.source or 'cuboid set'}: negative half_size, cannot merge; expected half extents >= 0")
+    if bool((r.norm(dim=-1) <= 1e-12).any()):
+        raise ValueError(f"{initial.source or 'cuboid set'}: a zero quaternion, cannot merge; expected non-zero (w, x, y, z)")
     # Tie-break between equal ratios: the lower (i, j) pair in row-major order wins (argmax takes the first).
     iu = torch.triu_indices(K, K, offset=1).T  # (P, 2), i < j
     ratio = torch.full((K, K), -torch.inf, dtype=torch.float64)

@@ -40,9 +40,41 @@ from scipy.spatial import cKDTree
 
 from fine2coarse import grid
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.geometry import corners, points_inside, sample_surface, surface_area
+from fine2coarse.geometry import _sample_surface, corners, points_inside, surface_area
 
 NUM_CD_POINTS = 2048  # the paper: 2048 points on each side
+
+
+# -------------------------------------------------------------------------------------------------
+# Argument checks: every public function here checks its inputs and raises ValueError naming the argument.
+def _points(x, name: str, fn: str) -> np.ndarray:
+    """A finite (N, 3) float64 array, or ValueError naming `name`, its shape and the expected one."""
+    try:
+        a = np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: {name} is not an array of numbers") from None
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{fn}: {name} has shape {a.shape}, expected (N, 3)")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{fn}: {name} holds NaN or infinite values")
+    return a
+
+
+def check_cuboid_set(cuboids, fn: str) -> None:
+    """A CuboidSet with finite parameters, half sizes >= 0 and non-zero quaternions.
+
+    DECISION: a half size of exactly 0 is allowed here: the k-means baseline's box of a cluster of one or
+    of collinear points is flat, and it is scored like any other abstraction (geometry's entries refuse it).
+    """
+    if not isinstance(cuboids, CuboidSet):
+        raise ValueError(f"{fn}: cuboids is a {type(cuboids).__name__}, expected a CuboidSet")
+    for name in ("rotation", "translation", "half_size"):
+        if not np.isfinite(getattr(cuboids, name)).all():
+            raise ValueError(f"{fn}: {cuboids.source or 'cuboid set'}: {name} holds NaN or infinite values")
+    if (cuboids.half_size < 0).any():
+        raise ValueError(f"{fn}: {cuboids.source or 'cuboid set'}: negative half_size; expected half extents >= 0")
+    if len(cuboids) and (np.linalg.norm(cuboids.rotation, axis=1) <= 1e-12).any():
+        raise ValueError(f"{fn}: {cuboids.source or 'cuboid set'}: a zero quaternion; expected non-zero (w, x, y, z)")
 
 
 # -------------------------------------------------------------------------------------------------
@@ -51,8 +83,8 @@ def chamfer_distance(a: np.ndarray, b: np.ndarray, squared: bool = False, reduct
     """Symmetric Chamfer distance between point sets a (N, 3) and b (N', 3), in float64 (see the module docstring)."""
     if reduction not in ("mean", "sum"):
         raise ValueError(f"chamfer_distance: reduction={reduction!r}, expected 'mean' or 'sum'")
-    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
-    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+    a = _points(a, "a", "chamfer_distance")
+    b = _points(b, "b", "chamfer_distance")
     if len(a) == 0 or len(b) == 0:
         raise ValueError(f"chamfer_distance: empty point set ({len(a)} and {len(b)} points)")
     d_ab = cKDTree(b).query(a, k=1)[0]  # (N,)
@@ -71,6 +103,7 @@ def sample_cuboid_surfaces(cuboids: CuboidSet, n: int = NUM_CD_POINTS, seed: int
     `geometry.sample_surface` spreads them over its faces by area. Overlaps are not removed: like the
     surface the network is trained on, this is the surface of every kept cuboid.
     """
+    check_cuboid_set(cuboids, "sample_cuboid_surfaces")
     M = len(cuboids)
     if M == 0:
         raise ValueError(f"{cuboids.source or 'cuboid set'}: no cuboids to sample")
@@ -85,13 +118,14 @@ def sample_cuboid_surfaces(cuboids: CuboidSet, n: int = NUM_CD_POINTS, seed: int
     counts = torch.bincount(owner, minlength=M)
     out = []
     for m in torch.nonzero(counts).flatten().tolist():
-        pts = sample_surface(r[:, m : m + 1], t[:, m : m + 1], s[:, m : m + 1], int(counts[m]), generator=gen)
+        pts = _sample_surface(r[:, m : m + 1], t[:, m : m + 1], s[:, m : m + 1], int(counts[m]), generator=gen)
         out.append(pts.reshape(-1, 3))
     return torch.cat(out).numpy()
 
 
 def sample_ground_truth(surface_points: np.ndarray, n: int = NUM_CD_POINTS, seed: int = 0) -> np.ndarray:
     """n of the dataset's surface points (uniform on the mesh), drawn without replacement. -> (n, 3)."""
+    surface_points = _points(surface_points, "surface_points", "sample_ground_truth")
     P = len(surface_points)
     if P < n:
         raise ValueError(f"surface_points: {P} points, but the Chamfer distance needs at least {n}")
@@ -121,7 +155,8 @@ def cuboid_occupancy(cuboids: CuboidSet, points: np.ndarray | None = None, chunk
     Chunked so that at most `chunk` point-cuboid pairs are tested at once (memory O(chunk)).
     For the evaluation grid use `grid_occupancy`, which tests only the cells near each cuboid.
     """
-    points = np.asarray(points)
+    check_cuboid_set(cuboids, "cuboid_occupancy")
+    points = _points(points, "points", "cuboid_occupancy")
     N, M = len(points), len(cuboids)
     occ = np.zeros(N, dtype=bool)
     if M == 0:
@@ -142,6 +177,9 @@ def grid_occupancy(cuboids: CuboidSet, resolution: int = grid.RESOLUTION) -> np.
     inside test of geometry.points_inside on that block), so the cost is the cuboids' box volume,
     not res³ × M.
     """
+    check_cuboid_set(cuboids, "grid_occupancy")
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1:
+        raise ValueError(f"grid_occupancy: resolution = {resolution!r}, expected a whole number >= 1")
     occ = np.zeros((resolution,) * 3, dtype=bool)
     if len(cuboids) == 0:
         return occ.ravel()
@@ -178,6 +216,8 @@ def cuboid_iou(cuboids: CuboidSet, occupancy: np.ndarray, resolution: int = grid
     """IoU of the union of the cuboids with the ground-truth occupancy on the res³ grid: the dataset's
     packed bits (uint8, grid.pack) or an unpacked bool array (res³,)."""
     occupancy = np.asarray(occupancy)
+    if occupancy.dtype != bool and occupancy.dtype != np.uint8:
+        raise ValueError(f"cuboid_iou: occupancy has dtype {occupancy.dtype}, expected bool (res³,) or packed uint8")
     gt = occupancy.ravel() if occupancy.dtype == bool else grid.unpack(occupancy, resolution)
     pred = grid_occupancy(cuboids, resolution)
     return iou(pred, gt)
@@ -207,6 +247,7 @@ def shape_metrics(
     """{"num", "cd", "iou"} of kept cuboids against one prepared shape (a dict with `surface_points`, `occupancy`)."""
     if "surface_points" not in shape:
         raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key 'surface_points'")
+    check_cuboid_set(cuboids, "shape_metrics")
     key = f"_gt_occupancy_{resolution}"
     if key not in shape:  # unpacked once per shape, reused by every method
         shape[key] = ground_truth_occupancy(shape, resolution)

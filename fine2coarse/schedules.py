@@ -35,7 +35,15 @@ TargetFunction = Callable[[np.ndarray, float, float], np.ndarray]
 Kind = Union[str, TargetFunction]
 
 
+def _finite_number(x, name: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or not np.isfinite(x):
+        raise ValueError(f"{name} must be a finite number, got {x!r}")
+    return float(x)
+
+
 def _check(phi: np.ndarray, kappa_max: float, kappa_min: float) -> None:
+    _finite_number(kappa_max, "kappa_max")
+    _finite_number(kappa_min, "kappa_min")
     if kappa_min > kappa_max:
         raise ValueError(f"kappa_min ({kappa_min}) must not exceed kappa_max ({kappa_max})")
     if kappa_min < 0:
@@ -77,7 +85,13 @@ def integer_count(gamma, kappa_min: int, kappa_max: int | None = None):
     Rule: round to the nearest integer (halves round up: floor(Gamma + 0.5)), never below kappa_min
     and, when given, never above kappa_max.
     """
-    g = np.floor(np.asarray(gamma, dtype=np.float64) + 0.5)
+    g = np.asarray(gamma, dtype=np.float64)
+    if not np.isfinite(g).all():
+        raise ValueError(f"integer_count: Gamma must be finite, got {gamma!r}")
+    _finite_number(kappa_min, "kappa_min")
+    if kappa_max is not None:
+        _finite_number(kappa_max, "kappa_max")
+    g = np.floor(g + 0.5)
     g = np.maximum(g, kappa_min)
     if kappa_max is not None:
         g = np.minimum(g, kappa_max)
@@ -101,4 +115,6 @@ def schedule_progress(phi: float, span: float = 1.0) -> float:
     """
     if not 0.0 < span <= 1.0:
         raise ValueError(f"schedule span must lie in (0, 1], got {span}")
+    if not np.isfinite(phi) or phi < 0:
+        raise ValueError(f"phi must be a finite number >= 0 (phi = epoch / epochs), got {phi}")
     return min(float(phi) / span, 1.0)

@@ -24,10 +24,20 @@ DECISION: the occupancy is precomputed (about a second per shape, a few kB per s
 compressed) so evaluation needs no mesh; ``--no-occupancy`` stores the normalised mesh instead and
 `dataset.occupancy_of` computes the grid when it is needed.
 
-Resuming: each finished shape is written to ``NAME.npz.tmp`` and renamed (atomic), and only then
-appended to ``DATASET/progress.jsonl``. A rerun skips every shape in the journal whose file exists;
-anything else (a stray .tmp, a file that never made it into the journal) is redone. The settings are
-kept in ``DATASET/prepare.json``; a rerun with other settings is refused.
+Resuming and reruns: each finished shape is written to a temporary name and renamed (atomic), and only
+then appended to ``DATASET/progress.jsonl`` with the size and modification time of its source file (and
+of its label sidecar or .seg file). A rerun (interrupted or not) into the same DATASET:
+
+- reuses a shape whose journal row has the same source stamp and whose .npz exists (a skipped shape
+  with the same stamp stays skipped, with its reason);
+- redoes a shape whose source (or sidecar) changed since, so a repaired file that was skipped is retried,
+  and any shape missing from the journal (interrupted before its row was written);
+- drops the rows (and removes the .npz) of sources that are no longer in the input;
+- redoes every shape when the input is another folder or file than the one recorded in prepare.json;
+- refuses other settings (points, seed, up axis, ...) unless --overwrite, which starts again.
+
+The manifest is rewritten at the end from the journal; a torn last journal line (a killed run) is
+dropped. DATASET is locked while prepare runs: a second process stops with "DATASET is in use by process PID".
 """
 
 from __future__ import annotations
@@ -44,6 +54,8 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import grid
+from fine2coarse.files import (FolderLock, atomic_path, atomic_write_json, atomic_write_text, ensure_output_dir,
+                               read_jsonl, remove_stray_temporaries, write_jsonl)
 from fine2coarse.data import io as shape_io
 from fine2coarse.data.inside import candidate_cells, occupancy_grid
 from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
@@ -186,10 +198,12 @@ def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, 
     except (ValueError, FileNotFoundError, OSError) as e:
         reason = str(e).splitlines()[0] if str(e) else type(e).__name__
         prefix = f"{item.path}: "
-        row.update(status="skipped", reason=reason[len(prefix):] if reason.startswith(prefix) else reason, file="")
+        row.update(status="skipped", reason=reason[len(prefix):] if reason.startswith(prefix) else reason, file="",
+                   stamp=source_stamp(item))
         return row
     except Exception as e:  # noqa: BLE001 - a batch job reports any failure of one shape and goes on
-        row.update(status="skipped", reason=f"failed ({type(e).__name__}: {shape_io._first_line(e)})", file="")
+        row.update(status="skipped", reason=f"failed ({type(e).__name__}: {shape_io._first_line(e)})", file="",
+                   stamp=source_stamp(item))
         return row
     num_faces = arrays.pop("_num_faces", 0)
     arrays.update(
@@ -201,6 +215,7 @@ def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, 
     target = out_dir / file
     target.parent.mkdir(parents=True, exist_ok=True)
     save_npz(target, arrays)
+    row["stamp"] = source_stamp(item)
     extra = {}
     side = shape_io.sidecar_path(item.path)
     if item.kind == "mesh" and side.is_file():
@@ -219,16 +234,14 @@ def save_npz(path: Path, arrays: dict) -> None:
     (written to NAME.npz.tmp, then renamed)."""
     import zipfile
 
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for key, value in arrays.items():
-            info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            buf = _io.BytesIO()
-            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
-            zf.writestr(info, buf.getvalue())
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for key, value in arrays.items():
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                buf = _io.BytesIO()
+                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+                zf.writestr(info, buf.getvalue())
 
 
 def _work(args) -> dict:
@@ -236,18 +249,22 @@ def _work(args) -> dict:
 
 
 # -------------------------------------------------------------------------------------------------
-def _read_journal(path: Path) -> dict[str, dict]:
-    done: dict[str, dict] = {}
-    if not path.is_file():
-        return done
-    for line in path.read_text().splitlines():
+def source_stamp(item: shape_io.Item) -> list:
+    """[size, mtime_ns] of the item's file, its label sidecar and its .seg file (None for a missing one):
+    a rerun redoes a shape whose stamp changed."""
+    def one(p) -> list | None:
         try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut short by an interruption
-        if isinstance(row, dict) and "source" in row:
-            done[row["source"]] = row
-    return done
+            st = Path(p).stat()
+        except (OSError, TypeError):
+            return None
+        return [st.st_size, st.st_mtime_ns]
+
+    return [one(item.path), one(shape_io.sidecar_path(item.path)), one(item.seg) if item.seg else None]
+
+
+def _read_journal(path: Path) -> dict[str, dict]:
+    """The journal's rows by source (the last row of a source wins); a torn last line is skipped."""
+    return {row["source"]: row for row in read_jsonl(path) if isinstance(row, dict) and "source" in row}
 
 
 def assign_splits(rows: list[dict], seed: int, test_fraction: float = 0.2) -> None:
@@ -272,23 +289,35 @@ def write_manifest(path: Path, rows: list[dict]) -> None:
     w.writeheader()
     for r in sorted(rows, key=lambda r: r["source"]):
         w.writerow(r)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(buf.getvalue())
-    os.replace(tmp, path)
+    atomic_write_text(path, buf.getvalue())
 
 
 def prepare(input, out, settings: PrepareSettings | None = None, workers: int = 1, progress: bool = True,
             overwrite: bool = False) -> Summary:
-    """Prepare every shape under `input` into the dataset folder `out` (resumable). -> Summary."""
+    """Prepare every shape under `input` into the dataset folder `out` (resumable; see the module
+    docstring for what a rerun does). -> Summary."""
     settings = (settings or PrepareSettings()).check()
     input, out = Path(input), Path(out)
     items = shape_io.discover(input)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_output_dir(out)
+    with FolderLock(out, "prepare"):
+        remove_stray_temporaries(out)
+        return _prepare(input, out, items, settings, workers, progress, overwrite)
+
+
+def _prepare(input: Path, out: Path, items, settings: PrepareSettings, workers: int, progress: bool,
+             overwrite: bool) -> Summary:
     settings_path, journal_path = out / "prepare.json", out / "progress.jsonl"
     wanted = {"format_version": FORMAT_VERSION, **dataclasses.asdict(settings)}
+    previous_input = None
     if settings_path.is_file() and not overwrite:
-        have = json.loads(settings_path.read_text())
-        have.pop("input", None)
+        try:
+            have = json.loads(settings_path.read_text())
+        except (OSError, ValueError):
+            have = {}
+        if not isinstance(have, dict):
+            have = {}
+        previous_input = have.pop("input", None)
         if have != wanted:
             diff = {k: (have.get(k), v) for k, v in wanted.items() if have.get(k) != v}
             raise ValueError(
@@ -297,24 +326,36 @@ def prepare(input, out, settings: PrepareSettings | None = None, workers: int = 
             )
     if overwrite and journal_path.exists():
         journal_path.unlink()
-    tmp = settings_path.with_name("prepare.json.tmp")
-    tmp.write_text(json.dumps({**wanted, "input": str(input)}, indent=2))
-    os.replace(tmp, settings_path)
+    here = str(input.resolve())
+    done = _read_journal(journal_path)
+    if previous_input is not None and previous_input != here and done:
+        print(f"prepare: {out} was prepared from {previous_input}, now from {here}: every shape is redone")
+        done = {}
+    atomic_write_json(settings_path, {**wanted, "input": here}, indent=2)
 
     base = input if input.is_dir() else input.parent
     jobs, rows, reused = [], [], 0
-    done = _read_journal(journal_path)
     seen: set[str] = set()
     for it in items:
         source = it.path.relative_to(base).as_posix() if it.path.is_relative_to(base) else str(it.path)
         file = it.key + ".npz"
         seen.add(source)
         prev = done.get(source)
-        if prev is not None and (prev["status"] == "skipped" or (out / prev["file"]).is_file()):
+        if prev is not None and prev.get("stamp") == source_stamp(it) and (
+                prev["status"] == "skipped" or (prev.get("file") == file and (out / file).is_file())):
             rows.append(prev)
             reused += 1
             continue
         jobs.append((it, out, settings, source, file))
+    # sources that are gone: their rows are dropped and their files removed (inside DATASET only)
+    inside = out.resolve()
+    for source, prev in done.items():
+        if source not in seen and prev.get("file"):
+            stale = (out / prev["file"]).resolve()
+            if stale.is_relative_to(inside) and stale.suffix == ".npz" and stale.is_file():
+                stale.unlink()
+    # the journal again without torn lines and rows of other inputs, before appending to it
+    write_jsonl(journal_path, [done[s] for s in sorted(done) if s in seen])
 
     from tqdm.auto import tqdm
 
