@@ -245,9 +245,9 @@ class Config:
             text = json.dumps(self.to_dict(), indent=2)
         else:
             raise ValueError(f"{path}: expected a .yaml, .yml or .json file")
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        from fine2coarse.files import atomic_write_text
+
+        atomic_write_text(path, text)
 
     @classmethod
     def load(cls, path: str | Path) -> "Config":

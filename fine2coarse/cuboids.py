@@ -20,7 +20,6 @@ Cuboids are in the normalised frame of the input: normalised = (original - cente
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -138,11 +137,9 @@ class CuboidSet:
 
     def save_json(self, path: str | Path, extra: dict | None = None) -> None:
         """Write atomically (temporary file, then rename). `extra` adds top-level keys."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps({**self.to_dict(), **(extra or {})}, indent=1))
-        tmp.replace(path)
+        from fine2coarse.files import atomic_write_json
+
+        atomic_write_json(path, {**self.to_dict(), **(extra or {})}, indent=1)
 
     @classmethod
     def load_json(cls, path: str | Path) -> "CuboidSet":

@@ -13,7 +13,6 @@ and the integer Gamma(phi) of that epoch. This module records, reads and animate
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -68,10 +67,9 @@ class SnapshotRecorder:
         model.train(was)
         self.items = [s for s in self.items if s["epoch"] != epoch]
         self.items.append({"epoch": epoch, "target_count": record["target_count"], **cs.to_dict()})
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps({"source": self.source, "snapshots": sorted(self.items, key=lambda s: s["epoch"])}))
-        os.replace(tmp, self.path)
+        from fine2coarse.files import atomic_write_json
+
+        atomic_write_json(self.path, {"source": self.source, "snapshots": sorted(self.items, key=lambda s: s["epoch"])})
 
 
 def _read(path: Path) -> dict:
@@ -124,7 +122,8 @@ def render_gif(path: str | Path, gif: str | Path, points=None, fps: float = 3.0,
         images.append(pl.screenshot(return_img=True))
         pl.close()
     images += [images[-1]] * int(2 * fps)  # rest on the final abstraction
-    tmp = gif.with_name(gif.name + f".tmp{os.getpid()}.gif")
-    imageio.mimsave(tmp, images, duration=1.0 / fps, loop=0)
-    tmp.replace(gif)
+    from fine2coarse.files import atomic_path
+
+    with atomic_path(gif, suffix=".gif") as tmp:
+        imageio.mimsave(tmp, images, duration=1.0 / fps, loop=0)
     return gif

@@ -153,9 +153,9 @@ def save_png(obj, path) -> str:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = to_png(obj)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
+    from fine2coarse.files import atomic_write_bytes
+
+    atomic_write_bytes(path, data)
     return str(path)
 
 

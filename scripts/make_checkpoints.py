@@ -32,6 +32,7 @@ import torch  # noqa: E402
 
 from fine2coarse.config import CATEGORIES, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
+from fine2coarse.files import atomic_torch_save  # noqa: E402
 from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
 from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
@@ -117,9 +118,7 @@ def main(argv=None) -> int:
             ckpt = read_checkpoint(run / "checkpoint.pt")
             small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
             small["model"] = half_precision(small["model"])
-            tmp = target.with_name(target.name + f".tmp{os.getpid()}")
-            torch.save(small, tmp)
-            os.replace(tmp, target)
+            atomic_torch_save(small, target)
             shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
             shutil.copyfile(run / "snapshots.json", out / f"{name}.snapshots.json")
             s = test_summary(target, data, category)

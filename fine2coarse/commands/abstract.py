@@ -234,7 +234,10 @@ def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> i
             skipped += 1
     print(f"abstract: {done} shapes in {out}" + (f" ({reused} up to date from an earlier run)" if reused else "")
           + (f", {skipped} skipped" if skipped else ""))
-    return 0 if done else 2
+    if not done:
+        raise ValueError(f"no shape could be abstracted ({skipped} skipped, reasons above); expected at least one "
+                         "readable mesh or prepared shape")
+    return 0
 
 
 def _up_to_date(out: Path, name: str, formats: list[str], wanted: dict) -> bool:

@@ -16,8 +16,6 @@ By default the cuboids are the merged abstraction and the key is the ancestor co
 from __future__ import annotations
 
 import argparse
-import json
-import os
 from pathlib import Path
 
 from fine2coarse.commands import finite_float
@@ -57,10 +55,9 @@ def labelled_shapes(predictions) -> tuple[list, list]:
 
 
 def write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)
+    from fine2coarse.files import atomic_write_json
+
+    atomic_write_json(path, data, indent=1)
 
 
 def run(args: argparse.Namespace) -> int:

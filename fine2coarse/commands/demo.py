@@ -18,7 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fine2coarse.demo import run_demo
+    from fine2coarse.files import FolderLock, ensure_output_dir
 
-    run_demo(args.out, args.data, args.checkpoints, args.categories, args.pictures, args.limit, args.force,
-             not args.no_progress)
+    with FolderLock(ensure_output_dir(args.out), "demo"):
+        run_demo(args.out, args.data, args.checkpoints, args.categories, args.pictures, args.limit, args.force,
+                 not args.no_progress)
     return 0

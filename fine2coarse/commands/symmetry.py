@@ -41,15 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm.auto import tqdm
-
     from fine2coarse.commands.abstract import list_inputs
-    from fine2coarse.commands.cosegment import write_json
-    from fine2coarse.downstream.symmetry import detect_symmetries
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
+    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.inference import load_model
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -60,7 +54,21 @@ def run(args: argparse.Namespace) -> int:
     if args.data and not is_dataset:
         raise FileNotFoundError(f"{source}: --data expects a prepared dataset folder with manifest.csv")
     items = list_inputs(source, args.split, category if is_dataset else None)
-    out = Path(args.out)
+    out = ensure_output_dir(args.out)
+    with FolderLock(out, "symmetry"):
+        return _symmetry(args, items, out, model, cfg, category)
+
+
+def _symmetry(args, items, out: Path, model, cfg, category) -> int:
+    from tqdm.auto import tqdm
+
+    from fine2coarse.commands.cosegment import write_json
+    from fine2coarse.downstream.symmetry import detect_symmetries
+    from fine2coarse.evaluate import keep_at_least_one
+    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"

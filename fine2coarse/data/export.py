@@ -5,7 +5,6 @@ Writing procedural shapes as mesh files with their part-label sidecar (`fine2coa
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from fine2coarse.data.labels import sidecar_path, write_sidecar
@@ -23,10 +22,9 @@ def write_mesh(path: str | Path, vertices, faces) -> None:
     if fmt not in FORMATS:
         raise ValueError(f"{path}: unsupported mesh format {fmt!r}; expected one of {list(FORMATS)}")
     data = trimesh.Trimesh(vertices, faces, process=False).export(file_type=fmt)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data if isinstance(data, bytes) else data.encode())
-    os.replace(tmp, path)
+    from fine2coarse.files import atomic_write_bytes
+
+    atomic_write_bytes(path, data if isinstance(data, bytes) else data.encode())
 
 
 def write_shape(shape: LabelledShape, path: str | Path) -> Path:

@@ -23,7 +23,6 @@ with ``process=False``, Blender with "keep vertex order", MeshLab without cleani
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -49,9 +48,9 @@ def write_sidecar(path: str | Path, face_labels, part_names, category="", subtyp
         "face_labels": [int(x) for x in np.asarray(face_labels).ravel()],
         **extra,
     }
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, separators=(",", ":"), default=_json_default))
-    os.replace(tmp, path)
+    from fine2coarse.files import atomic_write_json
+
+    atomic_write_json(path, data, separators=(",", ":"), default=_json_default)
 
 
 def read_sidecar(path: str | Path, num_faces: int | None = None) -> dict:
