@@ -48,8 +48,8 @@ def read_checkpoint(path: str | Path, device="cpu") -> dict:
         ckpt = torch.load(path, map_location=resolve_device(device), weights_only=True)
     except Exception as e:  # noqa: BLE001 - a truncated, random or foreign file: every failure is the same answer
         why = _load_failure(e)
-        hint = ("; a training checkpoint of an older fine2coarse? If you made it yourself: "
-                f"python scripts/upgrade_checkpoint.py {path} --trust") if "GLOBAL numpy" in why else ""
+        hint = ("; a training checkpoint of an older fine2coarse? Convert it with "
+                f"python scripts/upgrade_checkpoint.py {path}") if "GLOBAL numpy" in why else ""
         raise ValueError(f"{path}: not a fine2coarse checkpoint ({why}){hint}") from None
     if not isinstance(ckpt, dict):
         raise ValueError(f"{path}: not a fine2coarse checkpoint (it holds a {type(ckpt).__name__}, not a dictionary)")

@@ -12,7 +12,14 @@ Files in RUN:
     log.jsonl       one JSON object per epoch: epoch, phi, target_count, active_latents, mean_cuboids, loss,
                     every named loss term, lr, seconds
     checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
-                    scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...)
+                    scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...); only
+                    tensors, numbers, strings, lists and dicts (the RNG states too), so it loads with
+                    torch.load(weights_only=True)
+    .fine2coarse.lock  while training: the PID of the process writing RUN (fine2coarse.files.FolderLock)
+
+A torn last line of log.jsonl (a killed run) is skipped by read_log and dropped when the run resumes.
+`fine2coarse train` refuses a RUN that already holds a run unless --resume or --overwrite is given
+(check_run_folder); the library's train() replaces it, as the notebooks rerun their cells.
 
 Reproducibility: every random draw of an epoch comes from generators seeded by (seed, epoch, shape index):
 the shuffle, the FPS start of each shape, the cuboid samples of each shape. So `resume` continues with

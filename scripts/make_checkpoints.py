@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import sys
 import time
@@ -32,7 +31,7 @@ import torch  # noqa: E402
 
 from fine2coarse.config import CATEGORIES, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
-from fine2coarse.files import atomic_torch_save  # noqa: E402
+from fine2coarse.files import atomic_torch_save, atomic_write_text  # noqa: E402
 from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
 from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
@@ -135,11 +134,9 @@ TRAINING_KEYS = ("train_seconds_this_call", "threads", "file_mb", "log_train_sec
 
 def write_summary(out: Path, name: str, s: dict) -> None:
     """One file per checkpoint, merged into summary.json (several copies of this script may run at once)."""
-    (out / f"{name}.summary.json").write_text(json.dumps(s, indent=1) + "\n")
+    atomic_write_text(out / f"{name}.summary.json", json.dumps(s, indent=1) + "\n")
     summary = {f.name[: -len(".summary.json")]: json.loads(f.read_text()) for f in sorted(out.glob("*.summary.json"))}
-    tmp = out / f"summary.json.tmp{os.getpid()}"
-    tmp.write_text(json.dumps(summary, indent=1) + "\n")
-    os.replace(tmp, out / "summary.json")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
 
 
 def report(name: str, s: dict, target: Path) -> None:

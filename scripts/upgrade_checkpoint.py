@@ -1,12 +1,13 @@
 """Rewrite a training checkpoint of an older fine2coarse (RNG states as numpy objects) so that it loads with
 ``torch.load(weights_only=True)``, which every fine2coarse command now uses.
 
-    python scripts/upgrade_checkpoint.py RUN/checkpoint.pt --trust
+    python scripts/upgrade_checkpoint.py RUN/checkpoint.pt
 
-Loading the old file runs its pickle, which can execute code: pass --trust only for a file you made
-yourself. The weights, optimiser, scheduler, config, epoch and meta are copied unchanged; the numpy and
-Python RNG states become tensors and lists (fine2coarse.train._rng_state's layout), so `train --resume`
-continues bit for bit. The old file is kept as FILE.old.
+The old file is read weights-only too, with numpy's array reconstruction (`_reconstruct`, `ndarray`,
+`dtype`) allowed in addition: those rebuild arrays and run no other code, so a crafted file is refused
+here as well. The weights, optimiser, scheduler, config, epoch and meta are copied unchanged; the numpy
+and Python RNG states become tensors and lists (fine2coarse.train._rng_state's layout), so
+`train --resume` continues bit for bit. The old file is kept as FILE.old.
 """
 
 from __future__ import annotations
@@ -24,6 +25,15 @@ import torch  # noqa: E402
 
 from fine2coarse.files import atomic_torch_save  # noqa: E402
 from fine2coarse.inference import read_checkpoint  # noqa: E402
+
+
+try:  # numpy >= 2
+    from numpy._core.multiarray import _reconstruct
+except ImportError:  # pragma: no cover - numpy 1.x
+    from numpy.core.multiarray import _reconstruct
+
+# What an RNG state of np.random.get_state() pickles to: an array of uint32 keys.
+NUMPY_ARRAYS = [_reconstruct, np.ndarray, np.dtype, type(np.dtype(np.uint32))]
 
 
 def upgrade_rng(rng: dict) -> dict:
@@ -44,13 +54,14 @@ def upgrade_rng(rng: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", type=Path)
-    ap.add_argument("--trust", action="store_true", help="I made this file: it may be unpickled")
     args = ap.parse_args(argv)
-    if not args.trust:
-        print("upgrade_checkpoint: pass --trust to unpickle the old file (only for a file you made yourself)",
+    try:
+        with torch.serialization.safe_globals(NUMPY_ARRAYS):
+            ckpt = torch.load(args.checkpoint, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - a foreign or crafted file
+        print(f"upgrade_checkpoint: {args.checkpoint}: not a fine2coarse checkpoint ({str(e).splitlines()[0][:200]})",
               file=sys.stderr)
         return 2
-    ckpt = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
     if not isinstance(ckpt, dict) or "model" not in ckpt or "config" not in ckpt:
         print(f"upgrade_checkpoint: {args.checkpoint}: not a fine2coarse checkpoint", file=sys.stderr)
         return 2

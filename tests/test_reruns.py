@@ -305,7 +305,7 @@ def test_temporary_names_are_unique_per_process_and_call(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
 
 
-def test_an_older_training_checkpoint_is_refused_with_a_hint_and_upgraded_on_trust(w, tmp_path):
+def test_an_older_training_checkpoint_is_refused_with_a_hint_and_upgraded_weights_only(w, tmp_path):
     import random
     import runpy
 
@@ -317,9 +317,14 @@ def test_an_older_training_checkpoint_is_refused_with_a_hint_and_upgraded_on_tru
     with pytest.raises(ValueError, match="upgrade_checkpoint.py"):
         read_checkpoint(path)
     upgrade = runpy.run_path(str(Path(__file__).resolve().parents[1] / "scripts" / "upgrade_checkpoint.py"))
-    assert upgrade["main"]([str(path)]) == 2  # not without --trust
-    assert upgrade["main"]([str(path), "--trust"]) == 0
+    assert upgrade["main"]([str(path)]) == 0
     new = read_checkpoint(path)
     assert np.array_equal(new["rng"]["numpy"]["keys"].numpy(), old["rng"]["numpy"][1])
     assert tuple(new["rng"]["python"]["state"]) == old["rng"]["python"][1]
     assert all(torch.equal(v, new["model"][k]) for k, v in old["model"].items())
+    # the upgrade reads weights-only too: a crafted file is refused there as well
+    from test_bad_inputs import Evil
+
+    marker = tmp_path / "EXECUTED"
+    torch.save({"model": {}, "config": {}, "x": Evil(marker)}, tmp_path / "evil.pt")
+    assert upgrade["main"]([str(tmp_path / "evil.pt")]) == 2 and not marker.exists()
