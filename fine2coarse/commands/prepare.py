@@ -3,7 +3,9 @@
     fine2coarse prepare INPUT --out DATASET [--category NAME] [--up y|z] [--workers N]
 
 Writes one .npz per shape and DATASET/manifest.csv (see fine2coarse/data/prepare.py). Bad files are
-skipped with a one-line reason; an interrupted run resumes where it stopped.
+skipped with a one-line reason; an interrupted run resumes where it stopped. A rerun redoes the shapes whose
+source changed (a repaired file is retried), drops the sources that are gone and redoes everything for
+another input; other settings are refused unless --overwrite (fine2coarse/data/prepare.py says exactly).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     if args.every < 0:
         raise ValueError(f"--every {args.every}: expected 0 (about 20 rows) or a positive step")
     if not 0 <= args.kappa_min <= args.kappa_max:
-        raise ValueError(f"--kappa-min {args.kappa_min}: expected a count in [0, --kappa-max {args.kappa_max}]")
+        raise ValueError(f"--kappa-min {args.kappa_min}: expected kappa_min in [0, --kappa-max {args.kappa_max}]")
     every = args.every or max(1, args.epochs // 20)
     print(f"{'epoch':>6} {'phi':>6} {'Gamma':>8} {'count':>6}")
     for e in list(range(0, args.epochs, every)) + [args.epochs]:
