@@ -49,7 +49,7 @@ import torch.distributed as dist
 
 from fine2coarse.config import Config
 from fine2coarse.files import FolderLock, atomic_torch_save, read_jsonl, write_jsonl
-from fine2coarse.inference import read_checkpoint, resolve_device
+from fine2coarse.inference import load_weights, read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
 from fine2coarse.schedules import integer_count, schedule_progress, target_count
@@ -248,7 +248,7 @@ def train(
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(step, warmup, total))
     start_epoch = 0
     if ckpt is not None:
-        model.load_state_dict(ckpt["model"])
+        load_weights(model, ckpt["model"], ckpt_path)
         opt.load_state_dict(ckpt["optimizer"])
         sched.load_state_dict(ckpt["scheduler"])
         _set_rng_state(ckpt["rng"])
