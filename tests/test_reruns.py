@@ -328,3 +328,17 @@ def test_an_older_training_checkpoint_is_refused_with_a_hint_and_upgraded_weight
     marker = tmp_path / "EXECUTED"
     torch.save({"model": {}, "config": {}, "x": Evil(marker)}, tmp_path / "evil.pt")
     assert upgrade["main"]([str(tmp_path / "evil.pt")]) == 2 and not marker.exists()
+
+
+def test_symmetry_redoes_a_shape_when_its_settings_differ(w, tmp_path, capsys):
+    _, data, (ckpt, _) = w
+    out = tmp_path / "sym"
+    base = ["symmetry", "--checkpoint", str(ckpt), "--data", str(data), "--split", "test", "--out", str(out)]
+    assert main([*base, "--threshold", "1e-9"]) == 0
+    files = sorted(out.rglob("*.json"))
+    assert len(files) == 3 and all(json.loads(p.read_text())["theta_sym"] == 1e-9 for p in files)
+    stamp = [p.stat().st_mtime_ns for p in files]
+    assert main([*base, "--threshold", "1e-9"]) == 0
+    assert [p.stat().st_mtime_ns for p in files] == stamp  # same settings: resumed, nothing redone
+    assert main([*base, "--threshold", "0.5"]) == 0
+    assert all(json.loads(p.read_text())["theta_sym"] == 0.5 for p in files)

@@ -12,7 +12,10 @@ X_S: the stored surface points of a prepared dataset, or 16384 points sampled on
 Writes OUT/<name>.json = {"source": .., "cuboids": [... as `abstract` writes them ...], "normalization":
 {..}, "groups": [[i, j, ...], ...], "theta_sym": .., "symmetric_pairs": [[i, j, Delta], ...]} with indices
 into that "cuboids" list; every cuboid is in exactly one group (a group of one is symmetric to nothing).
-Shapes whose JSON exists are skipped (resume) unless --overwrite. `--pictures` adds OUT/<name>.png.
+A shape whose JSON records the same settings (checkpoint content hash, --threshold, --merge-threshold,
+--category, --seed, the input file's size and time) and, with --pictures, whose PNG exists is skipped
+(resume); otherwise, or with --overwrite, it is redone. `--pictures` adds OUT/<name>.png. OUT is locked
+while symmetry runs.
 """
 
 from __future__ import annotations
@@ -69,10 +72,22 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
     from fine2coarse.merge import merge_cuboids
     from fine2coarse.metrics import shape_seed
 
+    from fine2coarse.commands.abstract import _up_to_date
+    from fine2coarse.files import file_hash
+
+    # what decides a shape's groups besides its input file (as `abstract`; a rerun redoes a shape when it differs)
+    settings = {"checkpoint_sha256": file_hash(args.checkpoint), "threshold": args.threshold,
+                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed}
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
-        if path.is_file() and not args.overwrite:
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            print(f"symmetry: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not args.overwrite and _up_to_date(out, name, ["png"] if args.pictures else [], wanted):
             done += 1
             continue
         try:
@@ -86,7 +101,8 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
             merged = merge_cuboids(cs, th_merge, cfg.eps_size) if th_merge > 0 else cs.existing()
             theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
             res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
-            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint)})
+            (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
+            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint), "settings": wanted})
             if args.pictures:
                 from fine2coarse.downstream.pictures import symmetry_view
                 from fine2coarse.viz import save_png
