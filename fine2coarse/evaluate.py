@@ -69,7 +69,7 @@ class Predictor:
         """What identifies the checkpoint's results: its content (sha256), not its name or time."""
         from fine2coarse.files import file_hash
 
-        return {"path": str(self.path.resolve()), "sha256": file_hash(self.path)}
+        return {"sha256": file_hash(self.path)}
 
 
 def find_checkpoints(folder: str | Path) -> list[dict]:
