@@ -46,6 +46,8 @@ def build_parser(load: str | None = None) -> argparse.ArgumentParser:
     from fine2coarse import __version__
 
     parser.add_argument("--version", action="version", version=f"fine2coarse {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an error (anywhere on the line; or F2C_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, help in COMMANDS.items():
         p = sub.add_parser(name, help=help, description=help)
