@@ -16,9 +16,9 @@ By default the cuboids are the merged abstraction and the key is the ancestor co
 from __future__ import annotations
 
 import argparse
-import json
-import os
 from pathlib import Path
+
+from fine2coarse.commands import finite_float
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="JSON", help="where to write the scores")
     p.add_argument("--key", choices=("ancestors", "index"),
                    help="cuboid key that votes: ancestor code (default with merging) or global index (default without)")
-    p.add_argument("--merge-threshold", type=float, metavar="T",
+    p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--category", help="the category of the checkpoint's shapes (default: the checkpoint's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets the network sees (default: 0)")
@@ -55,10 +55,9 @@ def labelled_shapes(predictions) -> tuple[list, list]:
 
 
 def write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)
+    from fine2coarse.files import atomic_write_json
+
+    atomic_write_json(path, data, indent=1)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,13 +12,18 @@ X_S: the stored surface points of a prepared dataset, or 16384 points sampled on
 Writes OUT/<name>.json = {"source": .., "cuboids": [... as `abstract` writes them ...], "normalization":
 {..}, "groups": [[i, j, ...], ...], "theta_sym": .., "symmetric_pairs": [[i, j, Delta], ...]} with indices
 into that "cuboids" list; every cuboid is in exactly one group (a group of one is symmetric to nothing).
-Shapes whose JSON exists are skipped (resume) unless --overwrite. `--pictures` adds OUT/<name>.png.
+A shape whose JSON records the same settings (checkpoint content hash, --threshold, --merge-threshold,
+--category, --seed, the input file's size and time) and, with --pictures, whose PNG exists is skipped
+(resume); otherwise, or with --overwrite, it is redone. `--pictures` adds OUT/<name>.png. OUT is locked
+while symmetry runs.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from fine2coarse.commands import finite_float
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,8 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="OUT", help="output folder, one JSON per shape")
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
     p.add_argument("--category", help="category for theta_sym and theta_merge (default: the checkpoint's)")
-    p.add_argument("--threshold", type=float, metavar="T", help="theta_sym (default: the category's, config)")
-    p.add_argument("--merge-threshold", type=float, metavar="T",
+    p.add_argument("--threshold", type=finite_float, metavar="T", help="theta_sym (default: the category's, config)")
+    p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
@@ -39,15 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm.auto import tqdm
-
     from fine2coarse.commands.abstract import list_inputs
-    from fine2coarse.commands.cosegment import write_json
-    from fine2coarse.downstream.symmetry import detect_symmetries
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
+    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.inference import load_model
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -58,11 +57,37 @@ def run(args: argparse.Namespace) -> int:
     if args.data and not is_dataset:
         raise FileNotFoundError(f"{source}: --data expects a prepared dataset folder with manifest.csv")
     items = list_inputs(source, args.split, category if is_dataset else None)
-    out = Path(args.out)
+    out = ensure_output_dir(args.out)
+    with FolderLock(out, "symmetry"):
+        return _symmetry(args, items, out, model, cfg, category)
+
+
+def _symmetry(args, items, out: Path, model, cfg, category) -> int:
+    from tqdm.auto import tqdm
+
+    from fine2coarse.commands.cosegment import write_json
+    from fine2coarse.downstream.symmetry import detect_symmetries
+    from fine2coarse.evaluate import keep_at_least_one
+    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
+    from fine2coarse.commands.abstract import _up_to_date
+    from fine2coarse.files import file_hash
+
+    # what decides a shape's groups besides its input file (as `abstract`; a rerun redoes a shape when it differs)
+    settings = {"checkpoint_sha256": file_hash(args.checkpoint), "threshold": args.threshold,
+                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed}
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
-        if path.is_file() and not args.overwrite:
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            print(f"symmetry: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not args.overwrite and _up_to_date(out, name, ["png"] if args.pictures else [], wanted):
             done += 1
             continue
         try:
@@ -76,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
             merged = merge_cuboids(cs, th_merge, cfg.eps_size) if th_merge > 0 else cs.existing()
             theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
             res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
-            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint)})
+            (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
+            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint), "settings": wanted})
             if args.pictures:
                 from fine2coarse.downstream.pictures import symmetry_view
                 from fine2coarse.viz import save_png
