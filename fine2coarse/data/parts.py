@@ -121,6 +121,100 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
+# ---- curved and rounded parts (the variety corpus, generators/*_variety.py) ---------------------
+def rounded_box(center, size, radius, segments: int = 8):
+    """Box of full size `size` with edges and corners rounded by `radius` (hull of 8 corner spheres).
+
+    radius is clipped to 0.45 of the smallest side, so the box keeps its size."""
+    size = np.asarray(size, float)
+    r = float(min(radius, 0.45 * size.min()))
+    M = _manifold()
+    corners = box_points(center, size - 2 * r)
+    return M.batch_hull([M.sphere(r, segments).translate(tuple(c)) for c in corners])
+
+
+def tube(points, radius, segments: int = 12):
+    """A round tube along the polyline `points` (K, 3): one capsule per segment.
+
+    DECISION: consecutive capsules alternate their radius by 1.5 %, so the spheres at a joint are
+    nested rather than coincident (the union rule: never two surfaces on top of each other)."""
+    P = np.asarray(points, float)
+    M = _manifold()
+    parts = [capsule(P[k], P[k + 1], radius * (1.0 + 0.015 * (k % 2)), segments=segments) for k in range(len(P) - 1)]
+    return M.batch_boolean(parts, _optype().Add) if len(parts) > 1 else parts[0]
+
+
+def _optype():
+    from manifold3d import OpType
+
+    return OpType
+
+
+def arc(center, radius, a0, a1, n: int = 8) -> np.ndarray:
+    """Points (n, 2) on a circle arc from angle a0 to a1 (radians) around the 2-D `center`."""
+    a = np.linspace(a0, a1, n)
+    return np.asarray(center, float) + radius * np.stack([np.cos(a), np.sin(a)], 1)
+
+
+def rounded_path(points, radius: float, n: int = 5) -> np.ndarray:
+    """The polyline (K, 3) with every inner corner replaced by a circular bend of `radius`
+    (n points per bend), as a bent tube frame is made. -> (K', 3)."""
+    P = np.asarray(points, float)
+    out = [P[0]]
+    for k in range(1, len(P) - 1):
+        a, b, c = P[k - 1], P[k], P[k + 1]
+        u, v = (a - b) / np.linalg.norm(a - b), (c - b) / np.linalg.norm(c - b)
+        cos = float(np.clip(np.dot(u, v), -1, 1))
+        half = np.arccos(cos) / 2
+        if abs(np.sin(half)) < 1e-6 or half > np.radians(89.5):
+            out.append(b)
+            continue
+        t = min(radius / np.tan(half), 0.45 * np.linalg.norm(a - b), 0.45 * np.linalg.norm(c - b))
+        p0, p1 = b + u * t, b + v * t
+        for s in np.linspace(0, 1, n):  # a quadratic Bezier through the corner: close to a circular bend
+            out.append((1 - s) ** 2 * p0 + 2 * s * (1 - s) * b + s**2 * p1)
+    out.append(P[-1])
+    return np.asarray(out)
+
+
+def extrude_profile(polygon, thickness: float, axis: str = "x", offset: float = 0.0):
+    """A prism: the 2-D polygon (K, 2) extruded by `thickness`, centred at `offset` along `axis`.
+
+    axis 'x': the polygon is a side view in (z, y) (a rocker, a sled runner, a side panel);
+    axis 'y': a top view in (x, z) (a curved shell back, a table top);
+    axis 'z': a front view in (x, y).
+    The polygon must be simple; either orientation is accepted."""
+    from manifold3d import CrossSection
+
+    poly = np.asarray(polygon, float)
+    area = 0.5 * np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
+    if area < 0:
+        poly = poly[::-1]
+    solid = _manifold().extrude(CrossSection([poly]), float(thickness)).translate((0, 0, -thickness / 2))
+    # columns: where the extrusion's u, v, w axes go (proper rotations, so the surface stays outward)
+    R = {"x": np.array([[0, 0, -1], [0, 1, 0], [1, 0, 0]]),  # u -> z, v -> y, w -> -x
+         "y": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]),  # u -> x, v -> z, w -> -y
+         "z": np.eye(3)}[axis].astype(float)
+    shift = {"x": (offset, 0, 0), "y": (0, offset, 0), "z": (0, 0, offset)}[axis]
+    return transform(solid, R, shift)
+
+
+def ring(center, radius: float, tube_radius: float, segments: int = 32, tube_segments: int = 10):
+    """A torus around the vertical axis through `center` (a foot ring, a table rim)."""
+    from manifold3d import CrossSection
+
+    circle = CrossSection.circle(float(tube_radius), tube_segments).translate((float(radius), 0.0))
+    solid = _manifold().revolve(circle, segments)  # around z, in the xy plane
+    return transform(solid, rot_x(-np.pi / 2), center)
+
+
+def elliptic_cylinder(center_bottom, radii, height: float, segments: int = 40):
+    """A vertical cylinder with an elliptic cross-section (semi-axes radii = (rx, rz)) standing on
+    `center_bottom` (an oval table top, an oval base)."""
+    c = _manifold().cylinder(float(height), 1.0, 1.0, segments).scale((float(radii[0]), float(radii[1]), 1.0))
+    return transform(c, rot_x(-np.pi / 2), center_bottom)  # z -> y, y -> -z
+
+
 # -------------------------------------------------------------------------------------------------
 @dataclass
 class LabelledShape:

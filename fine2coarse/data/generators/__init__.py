@@ -18,19 +18,34 @@ Shape `index` of a collection with `seed` is drawn from `numpy.random.default_rn
 so shape i is the same whatever the collection's size. DECISION: the sub-type is
 `SUBTYPES[category][index % k]` (k sub-types), so every collection is balanced across sub-types
 and clustering purity can be measured on small collections; all other choices are random.
+
+The variety corpus (`generate_variety_shape`, used by `fine2coarse.data.corpus.ProceduralCorpus` and
+`fine2coarse generate --variety`) adds many more sub-types per category (``*_variety.py``: armchairs,
+sofas, stools, office chairs, ...; oval, tripod and desk tables; propeller planes, gliders, twin
+booms, ...; many body shapes and poses) with the same part labels. Its shape `index` of `seed` comes
+from `default_rng([seed, index, VARIETY_STREAM])` and its sub-type is `VARIETY_SUBTYPES[category][index
+% k]`; the original sub-types are part of it, drawn from that other stream, so the bundled
+collections (`generate_shape`) are unchanged.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fine2coarse.data.generators import airplane, chair, human, table
+from fine2coarse.data.generators import (
+    airplane, airplane_variety, chair, chair_variety, human, human_variety, table, table_variety,
+)
 from fine2coarse.data.parts import LabelledShape
 
 MODULES = {"chair": chair, "table": table, "airplane": airplane, "human": human}
 CATEGORIES = tuple(MODULES)
 PART_NAMES = {name: m.PART_NAMES for name, m in MODULES.items()}
 SUBTYPES = {name: m.SUBTYPES for name, m in MODULES.items()}
+VARIETY_MODULES = {"chair": chair_variety, "table": table_variety, "airplane": airplane_variety,
+                   "human": human_variety}
+# the variety corpus: the original sub-types, then the new ones
+VARIETY_SUBTYPES = {name: MODULES[name].SUBTYPES + m.SUBTYPES for name, m in VARIETY_MODULES.items()}
+VARIETY_STREAM = 0x7A7E  # the third word of the variety corpus's seed sequence
 
 
 def generate_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledShape:
@@ -51,3 +66,19 @@ def generate_collection(category: str, count: int, seed: int = 0, start: int = 0
     """Yield shapes `start .. start + count - 1` of the collection (category, seed)."""
     for i in range(start, start + count):
         yield generate_shape(category, seed, i)
+
+
+def generate_variety_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledShape:
+    """One shape of the variety corpus (in metres, before normalisation) with its per-face part labels."""
+    if category not in VARIETY_MODULES:
+        raise ValueError(f"unknown category {category!r}; the generators know {list(CATEGORIES)}")
+    names = VARIETY_SUBTYPES[category]
+    if subtype is None:
+        subtype = names[index % len(names)]
+    elif subtype not in names:
+        raise ValueError(f"{category}: unknown subtype {subtype!r}; expected one of {list(names)}")
+    rng = np.random.default_rng([int(seed), int(index), VARIETY_STREAM])
+    module = MODULES[category] if subtype in MODULES[category].SUBTYPES else VARIETY_MODULES[category]
+    assembly, params = module.generate(rng, subtype)
+    return assembly.build(category=category, subtype=subtype, seed=int(seed), index=int(index),
+                          params={**params, "corpus": "variety"})

@@ -1,0 +1,4 @@
+"""placeholder"""
+SUBTYPES = ()
+def generate(rng, subtype):
+    raise ValueError(subtype)
