@@ -139,6 +139,13 @@ def tube(points, radius, segments: int = 12):
     DECISION: consecutive capsules alternate their radius by 1.5 %, so the spheres at a joint are
     nested rather than coincident (the union rule: never two surfaces on top of each other)."""
     P = np.asarray(points, float)
+    keep = [0]  # drop points closer than half the radius to the last one kept (no sliver capsules)
+    for k in range(1, len(P)):
+        if np.linalg.norm(P[k] - P[keep[-1]]) > 0.5 * radius or k == len(P) - 1:
+            keep.append(k)
+    if len(keep) > 2 and np.linalg.norm(P[keep[-1]] - P[keep[-2]]) <= 0.5 * radius:
+        keep.pop(-2)
+    P = P[keep]
     M = _manifold()
     parts = [capsule(P[k], P[k + 1], radius * (1.0 + 0.015 * (k % 2)), segments=segments) for k in range(len(P) - 1)]
     return M.batch_boolean(parts, _optype().Add) if len(parts) > 1 else parts[0]
