@@ -116,8 +116,13 @@ def _progress(total: int, initial: int, disable: bool):
 
 # -------------------------------------------------------------------------------------------------
 def open_dataset(cfg: Config, data: str | Path, category: str | None, split: str = "train", train: bool = True):
-    """The ShapeDataset of a prepared dataset folder, with the config's point counts."""
+    """The ShapeDataset of a prepared dataset folder, with the config's point counts; `data` =
+    'procedural:CATEGORY[:LENGTH[:SEED[:MODE]]]' gives the on-the-fly variety corpus (data/corpus.py)."""
+    from fine2coarse.data.corpus import is_procedural, open_procedural
     from fine2coarse.data.dataset import ShapeDataset
+
+    if is_procedural(data):
+        return open_procedural(data, cfg, category, split=split, train=train)
 
     return ShapeDataset(data, split=split, num_points=cfg.num_points, num_volume_points=cfg.num_volume_points,
                         train=train, seed=cfg.seed, category=category)
