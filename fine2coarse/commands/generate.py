@@ -4,7 +4,9 @@
 
 writes DIR/chair_0000.ply ... and, beside each mesh, chair_0000.parts.json with one part label per
 face (the format is described in fine2coarse/data/labels.py). `--category all` writes one
-sub-folder per category.
+sub-folder per category. `--variety` writes shapes of the variety corpus instead (many more sub-types:
+armchairs, sofas, stools, office chairs, desks, gliders, propeller planes, running and kneeling people;
+the shapes `fine2coarse train --data procedural:CATEGORY` trains on, see fine2coarse/data/corpus.py).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import argparse
 from pathlib import Path
 
 from fine2coarse.data.export import FORMATS
-from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES
+from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES, VARIETY_SUBTYPES
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,13 +26,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", default="ply", choices=FORMATS, help="mesh file format (default: ply)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--variety", action="store_true",
+                   help="shapes of the variety corpus (many more sub-types; the shapes of --data procedural:CATEGORY)")
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from fine2coarse.data.export import write_shape
-    from fine2coarse.data.generators import generate_shape
+    from fine2coarse.data.generators import generate_shape, generate_variety_shape
 
     if args.count < 1:
         raise ValueError(f"--count {args.count}: expected at least 1")
@@ -39,11 +43,13 @@ def run(args: argparse.Namespace) -> int:
     cats = CATEGORIES if args.category == "all" else (args.category,)
     out = Path(args.out)
     total = 0
+    make = generate_variety_shape if getattr(args, "variety", False) else generate_shape
+    names = VARIETY_SUBTYPES if getattr(args, "variety", False) else SUBTYPES
     for cat in cats:
         folder = out / cat if len(cats) > 1 else out
         for i in tqdm(range(args.start, args.start + args.count), desc=cat, unit="shape", disable=args.quiet):
-            write_shape(generate_shape(cat, args.seed, i), folder / f"{cat}_{i:04d}.{args.format}")
+            write_shape(make(cat, args.seed, i), folder / f"{cat}_{i:04d}.{args.format}")
             total += 1
         print(f"{cat}: {args.count} shapes -> {folder} (parts: {', '.join(f'{k} {n}' for k, n in enumerate(PART_NAMES[cat]))}; "
-              f"sub-types: {', '.join(SUBTYPES[cat])})")
+              f"sub-types: {', '.join(names[cat])})")
     return 0
