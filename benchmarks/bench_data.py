@@ -1,6 +1,12 @@
 """Shape collections: shapes per second for `generate` (per category: build + union, and writing the
 PLY + label sidecar) and for `prepare` with and without the 128³ occupancy, one process.
 
+The variety corpus (fine2coarse.data.corpus): `corpus_<category>_generate_shapes_per_s` (building the
+shapes only) and `corpus_<category>_shapes_per_s` (ProceduralCorpus items: build, prepare_arrays' cleaning,
+normalisation and sampling of 2048 surface and 2048 volume points, as a training run reads them without
+a cache), also at the cpu preset's 1024 + 1024 points (`..._cpu_preset_shapes_per_s`); one thread
+(torch.set_num_threads(1); run with OMP_NUM_THREADS=1).
+
 Also reports the parts of one shape's preparation (occupancy grid, X_V sampling) and the winding-number
 speed-up from splitting large triangles (`inside.winding_number(max_edge=...)`), and the size of one
 prepared npz. Timings are wall-clock on this machine, single process, median of `repeats` where
@@ -73,4 +79,31 @@ def run(quick: bool = False) -> dict:
         out["winding_64cubed_chair_split_s"] = round(t_split, 3)
         out["winding_64cubed_chair_unsplit_s"] = round(t_plain, 3)
         out["winding_split_speedup"] = round(t_plain / t_split, 2)
+    out.update(corpus(quick))
+    return out
+
+
+def corpus(quick: bool = False) -> dict:
+    """Shapes per second of the variety corpus, per category, one thread."""
+    import torch
+
+    from fine2coarse.data.corpus import ProceduralCorpus
+    from fine2coarse.data.generators import VARIETY_SUBTYPES, generate_variety_shape
+
+    torch.set_num_threads(1)
+    out: dict = {}
+    for cat, subtypes in VARIETY_SUBTYPES.items():
+        n = len(subtypes) if quick else 2 * len(subtypes)  # every sub-type once (quick) or twice
+        generate_variety_shape(cat, 0, 0)  # imports, untimed
+        t0 = time.perf_counter()
+        faces = [len(generate_variety_shape(cat, 0, i).faces) for i in range(n)]
+        out[f"corpus_{cat}_generate_shapes_per_s"] = round(n / (time.perf_counter() - t0), 1)
+        out[f"corpus_{cat}_mean_faces"] = int(np.mean(faces))
+        for key, pts in (("", 2048), ("_cpu_preset", 1024)):
+            ds = ProceduralCorpus(cat, seed=0, length=n, num_surface_points=pts, num_volume_points=pts)
+            t0 = time.perf_counter()
+            for i in range(n):
+                ds[i]
+            out[f"corpus_{cat}{key}_shapes_per_s"] = round(n / (time.perf_counter() - t0), 2)
+        out["corpus_shapes_per_category"] = n
     return out

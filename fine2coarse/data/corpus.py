@@ -31,8 +31,10 @@ Randomness, all from seeds, so items are identical in the main process and in Da
 ``category=None`` interleaves the four categories (item i is category ``CATEGORIES[i % 4]``).
 
 DECISION: no 128^3 occupancy for training items (the loss needs only X_S and X_V) and X_V proposed in
-the bounding box, as `prepare --no-occupancy` does; the measured speed is in benchmarks/bench_data.py
-(`corpus_<category>_shapes_per_s`).
+the bounding box, as `prepare --no-occupancy` does, with the first batch of candidates sized from the
+shape's exact volume (`prepare_arrays(fit_volume_batch=True)`): the inside test (the winding number)
+is nearly all of an item's cost, and the default first batch of 20000 candidates is 2-20x what 1024 or
+2048 inside points need. The measured speed is in benchmarks/bench_data.py (`corpus_*_shapes_per_s`).
 
 Training on it: `fine2coarse train --data procedural:chair` (`open_procedural`, called from
 `train.open_dataset`).
@@ -127,7 +129,7 @@ class ProceduralCorpus(_TorchDataset):
         rng = np.random.default_rng([self.seed, k, epoch, SAMPLING_STREAM])
         name = f"{PREFIX}:{category} seed {self.seed} shape {k} ({s.subtype})"
         try:
-            out = prepare_arrays(raw, self.settings, rng, name=name)
+            out = prepare_arrays(raw, self.settings, rng, name=name, fit_volume_batch=True)
         except ShapeError as e:  # a generator bug: name the shape so it can be reproduced
             raise ShapeError(f"{e} (generate_variety_shape({category!r}, {self.seed}, {k}))") from None
         out["subtype"] = s.subtype

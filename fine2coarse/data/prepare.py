@@ -47,7 +47,9 @@ from fine2coarse import grid
 from fine2coarse.data import io as shape_io
 from fine2coarse.data.inside import candidate_cells, occupancy_grid
 from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
-from fine2coarse.data.sampling import estimate_normals, face_areas_normals, sample_surface, sample_volume
+from fine2coarse.data.sampling import (
+    estimate_normals, expected_batch, face_areas_normals, sample_surface, sample_volume,
+)
 
 MANIFEST_COLUMNS = (
     "source", "status", "reason", "category", "split", "file", "subtype", "kind",
@@ -103,8 +105,13 @@ def shape_seed(seed: int, key: str) -> np.random.Generator:
 
 
 def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.random.Generator, name: str = "",
-                   kind: str = "mesh") -> dict:
-    """The npz arrays of one shape (see the module docstring). Raises ShapeError with the skip reason."""
+                   kind: str = "mesh", fit_volume_batch: bool = False) -> dict:
+    """The npz arrays of one shape (see the module docstring). Raises ShapeError with the skip reason.
+
+    fit_volume_batch: size the first batch of X_V candidates from the shape's volume
+    (sampling.expected_batch) instead of the default; for shapes known to be closed (the procedural
+    corpus, corpus.py), where it saves most of the inside tests. Off for `prepare`, whose files stay
+    as they were."""
     err = shape_io.ShapeError
     V = np.asarray(raw.vertices, dtype=np.float64)
     F = np.asarray(raw.faces, dtype=np.int64)
@@ -138,7 +145,9 @@ def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.ra
     occ = occupancy_grid(Vn, F) if settings.occupancy else None
     cells = candidate_cells(occ, Vn, F) if occ is not None else None
     try:
-        X_V = sample_volume(Vn, F, settings.volume_points, rng, cells) if settings.volume_points else np.zeros((0, 3), np.float32)
+        first = expected_batch(Vn, F, settings.volume_points) if fit_volume_batch and cells is None else None
+        X_V = (sample_volume(Vn, F, settings.volume_points, rng, cells, first_batch=first) if settings.volume_points
+               else np.zeros((0, 3), np.float32))
     except ValueError as e:
         raise err(f"{name}: {e}") from None
     out.update(surface_points=_round(P, settings), surface_normals=N, surface_labels=L, volume_points=_round(X_V, settings))

@@ -45,13 +45,17 @@ def sample_surface(vertices, faces, count: int, rng: np.random.Generator, face_l
 
 
 def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: np.ndarray | None = None,
-                  max_candidates: int = 4_000_000):
+                  max_candidates: int = 4_000_000, first_batch: int | None = None):
     """X_V: `count` points uniform inside the shape (float32 (count, 3)).
 
     Candidates are uniform in the bounding box, or, given `cells` (K, 3) of the evaluation grid that
     cover the whole inside (`inside.candidate_cells`), uniform in those cells (a cell drawn uniformly,
     then a point uniform in it: uniform over their union). Candidates that pass the inside test are
     kept, so the points are uniform over the inside either way.
+
+    first_batch: the number of candidates tried first (default max(4 count, 20000)); later batches
+    follow the measured acceptance. A caller that knows the acceptance (a watertight shape's volume
+    over its box's, `expected_batch`) tries about what it needs, the fewest winding numbers.
 
     Raises ValueError when the surface encloses no volume that the winding number can find (an open
     sheet, for instance): none of the first 200k candidates, or fewer than `count` of max_candidates.
@@ -68,7 +72,8 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
         pick = cells[rng.integers(0, len(cells), k)]
         return -grid.EXTENT + (pick + rng.random((k, 3))) * step
 
-    got, tried, batch, n = [], 0, max(4 * count, 20000), 0
+    got, tried, n = [], 0, 0
+    batch = max(4 * count, 20000) if first_batch is None else max(1, int(first_batch))
     while n < count and tried < max_candidates:
         q = propose(batch)
         keep = q[inside(V, faces, q)]
@@ -87,6 +92,19 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
             "the surface does not wrap around any volume"
         )
     return np.concatenate(got)[:count].astype(np.float32)
+
+
+def expected_batch(vertices, faces, count: int, margin: float = 1.15) -> int | None:
+    """Candidates in the bounding box that give about `count` inside points: margin x count x
+    vol(box) / vol(shape), with the shape's volume from the divergence theorem (exact for a closed,
+    outward-oriented mesh). None when the volume is not positive (not closed: use the default)."""
+    V = np.asarray(vertices, dtype=np.float64)
+    T = V[np.asarray(faces, dtype=np.int64)]
+    vol = float(np.einsum("ij,ij->i", T[:, 0], np.cross(T[:, 1], T[:, 2])).sum() / 6.0)
+    box = float(np.prod(V.max(0) - V.min(0)))
+    if not vol > 0 or not box > 0:
+        return None
+    return int(np.ceil(margin * count * box / min(vol, box))) + 64
 
 
 def estimate_normals(points: np.ndarray, k: int = 16) -> np.ndarray:

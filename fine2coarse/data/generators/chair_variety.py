@@ -356,7 +356,7 @@ def _office(a, rng):
     a.add(BACK, tube(rounded_path(bar, 0.05), bar_t))
     y0 = h + st + gap
     bw = sw_ * rng.uniform(0.8, 1.0)
-    rest = rounded_box((0, bh / 2, 0), (bw, bh, bt), rng.uniform(0.02, bt * 0.45))
+    rest = rounded_box((0, bh / 2, 0), (bw, bh, bt), rng.uniform(0.01, bt * 0.45))
     a.add(BACK, transform(rest, rot_x(-tilt), (0, y0, zb)))
     if rng.random() < 0.3:  # a headrest on a short stem
         hz = zb - (bh + 0.06) * np.sin(tilt)
