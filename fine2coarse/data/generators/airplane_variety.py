@@ -5,7 +5,7 @@ collections beyond airplane.py's three, with the same part labels (0 body, 1 win
 
 Sub-types:
 - ``prop_single``  a light aircraft with a nose propeller; high (with struts), mid or low wing;
-                   conventional, T- or V-tail
+                   conventional, T-, V- or cruciform tail
 - ``prop_twin``    two wing nacelles with propellers; low or high wing; conventional or T-tail
 - ``rear_jet``     a business jet / regional airliner: 2 or 3 engines on the rear fuselage, T-tail,
                    low wings with winglets or none
@@ -85,15 +85,15 @@ class Wing:
             a.add(label, surface(root, ct * 0.9, tt * 0.8, tip, ct * 0.4, tt * 0.4, vertical=True))
 
 
-def _tail(a, rng, body, L, kind, fin_c, fin_h, sweep, x_offsets=(0.0,), z_end=None):
-    """Fin(s) and stabilisers at the rear: 'conventional', 't_tail', 'cruciform', 'v_tail'."""
-    z_fin = (-0.5 * L if z_end is None else z_end) + fin_c * 0.5 + 0.02 * L
+def _tail(a, rng, body, L, kind, fin_c, fin_h, sweep, x_offsets=(0.0,)):
+    """Fin(s) and stabilisers at the rear of `body`: 'conventional', 't_tail', 'cruciform', 'v_tail'."""
+    z_fin = -0.5 * L + fin_c * 0.5 + 0.02 * L
     fin_sweep = np.radians(rng.uniform(25, 45)) if sweep is None else sweep
     taper = rng.uniform(0.35, 0.75)
     ft = 0.1 * fin_c
     tips = []
     if kind == "v_tail":
-        yc, rc = body.at(z_fin) if body is not None else (0.0, 0.02)
+        yc, rc = body.at(z_fin)
         dih = np.radians(rng.uniform(30, 45))
         span = fin_h * 1.3
         for sx in (-1, 1):
@@ -102,7 +102,7 @@ def _tail(a, rng, body, L, kind, fin_c, fin_h, sweep, x_offsets=(0.0,), z_end=No
             a.add(TAIL, surface(root, fin_c, ft, tip, fin_c * taper, ft * taper))
         return
     for x in x_offsets:
-        yc, rc = body.at(z_fin) if body is not None else (0.0, 0.02)
+        yc, rc = body.at(z_fin)
         root = np.array([x, yc + 0.35 * rc, z_fin])
         tip = root + [0, fin_h, -fin_h * np.tan(fin_sweep)]
         a.add(TAIL, surface(root, fin_c, ft, tip, fin_c * taper, ft * taper, vertical=True))
@@ -116,8 +116,8 @@ def _tail(a, rng, body, L, kind, fin_c, fin_h, sweep, x_offsets=(0.0,), z_end=No
         y_s, z_s, x_s = root[1], root[2], 0.2 * ft
     else:
         z_s = z_fin - fin_c * 0.1
-        y_s, r_s = body.at(z_s) if body is not None else (tips[0][1] * 0 + 0.0, 0.02)
-        x_s = 0.25 * r_s if body is not None else 0.0
+        y_s, r_s = body.at(z_s)
+        x_s = 0.25 * r_s
     s_span = fin_h * rng.uniform(2.0, 3.2)
     s_sweep = fin_sweep * rng.uniform(0.4, 0.9)
     for sx in (-1, 1):
@@ -170,7 +170,7 @@ def _prop_single(a, rng):
             xs = sx * span * rng.uniform(0.25, 0.35)
             zl, yl, cl, tl = wing.at(xs)
             a.add(WING, cylinder((sx * 0.5 * R, -0.5 * R, wing.z_le - 0.3 * wing.c_r), (xs, yl, zl - 0.4 * cl), 0.012 * L))
-    kind = str(rng.choice(["conventional", "t_tail", "v_tail"], p=[0.6, 0.25, 0.15]))
+    kind = str(rng.choice(["conventional", "t_tail", "v_tail", "cruciform"], p=[0.5, 0.2, 0.15, 0.15]))
     _tail(a, rng, body, L, kind, L * rng.uniform(0.12, 0.18), L * rng.uniform(0.1, 0.15), None)
     _propeller(a, rng, (0, body.at(0.5 * L)[0], 0.5 * L - 0.01 * L), L * rng.uniform(0.12, 0.18),
                int(rng.choice([2, 3, 4])), R * 0.35)
@@ -223,7 +223,7 @@ def _rear_jet(a, rng):
                                            box_points((sx * rc * 0.3, yc + 0.3 * rc, ze), (1e-3, re * 0.3, le * 0.6))])))
     fin_c, fin_h = L * rng.uniform(0.14, 0.2), L * rng.uniform(0.12, 0.17)
     if n == 3:  # a third engine at the fin's root
-        z3, _ = ze - 0.05 * L, None
+        z3 = ze - 0.05 * L
         y3, r3 = body.at(z3)
         a.add(ENGINE, cylinder((0, y3 + r3 * 0.9, z3 - le / 2), (0, y3 + r3 * 0.9, z3 + le / 2), re, re * 0.85, segments=20))
     _tail(a, rng, body, L, "t_tail", fin_c, fin_h, None)
