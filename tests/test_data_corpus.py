@@ -227,3 +227,35 @@ def test_generate_variety_on_the_command_line(tmp_path):
     s = generate_variety_shape("table", 0, 6)
     assert raw.subtype == s.subtype == VARIETY_SUBTYPES["table"][6]
     np.testing.assert_array_equal(raw.labels, s.face_labels)
+
+
+def test_is_clean_rejects_what_the_corpus_must_not_yield():
+    from fine2coarse.data.generators import is_clean
+    from fine2coarse.data.parts import Assembly, box
+
+    a = Assembly(("top", "support"))
+    a.add(0, box((0, 1, 0), (1, 0.1, 1)))  # y 0.95 .. 1.05
+    a.add(1, box((0, 0.55, 0), (0.1, 0.9, 0.1)))  # y 0.1 .. 1.0: reaches into the top
+    assert is_clean(a.build())
+    a.add(1, box((3, 0.5, 0), (0.1, 0.8, 0.1)))  # a part floating apart: two components
+    assert not is_clean(a.build())
+    inside = Assembly(("top", "support"))
+    inside.add(0, box((0, 1, 0), (1, 0.1, 1)))
+    inside.add(1, box((0, 1, 0), (0.1, 0.05, 0.1)))  # swallowed by the top: a declared part with no faces
+    assert not is_clean(inside.build())
+
+
+def test_gallery_script_renders(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    pytest.importorskip("pyvista")
+    path = Path(__file__).resolve().parents[1] / "scripts" / "make_corpus_gallery.py"
+    spec = importlib.util.spec_from_file_location("make_corpus_gallery", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--category", "table", "--count", "2", "--columns", "2", "--out", str(tmp_path)]) == 0
+    import imageio.v3 as iio
+
+    img = iio.imread(tmp_path / "corpus_table.png")
+    assert img.shape[:2] == (270, 600) and img.reshape(-1, img.shape[-1]).std(0).max() > 10  # not blank
