@@ -183,6 +183,16 @@ def test_workers_give_the_same_items():
         _same(a, b)
 
 
+def test_fill_cache_in_worker_processes_gives_the_same_items():
+    serial = ProceduralCorpus("chair", seed=4, length=4, cache=True, num_surface_points=64, num_volume_points=32)
+    parallel = ProceduralCorpus("chair", seed=4, length=4, cache=True, num_surface_points=64, num_volume_points=32)
+    assert parallel.fill_cache(workers=2) == 4 and parallel.fill_cache(workers=2) == 0  # done once
+    for i in range(4):
+        _same(serial[i], parallel[i])
+    with pytest.raises(ValueError, match="fill_cache needs cache=True"):
+        ProceduralCorpus("chair", length=2).fill_cache()
+
+
 def test_corpus_bad_arguments_one_line():
     with pytest.raises(ValueError, match="unknown category 'sofa'"):
         ProceduralCorpus("sofa")

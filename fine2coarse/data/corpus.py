@@ -26,7 +26,8 @@ Randomness, all from seeds, so items are identical in the main process and in Da
 - ``cache=True``: each shape is built and sampled once, with pool_factor times the points, and every
   epoch draws new subsets from the pool (as `ShapeDataset` does from a prepared file); the cost of an
   epoch after the first is then that of a prepared dataset (the cache lives in the process that reads
-  the item: with DataLoader workers, use persistent workers);
+  the item: with DataLoader workers, use persistent workers, or `fill_cache(workers)` first, which
+  builds the shapes in parallel processes; `open_procedural` does so when cfg.num_workers > 1);
 - ``split="test"``: shape indices start at TEST_OFFSET, disjoint from any training index.
 ``category=None`` interleaves the four categories (item i is category ``CATEGORIES[i % 4]``).
 
@@ -158,10 +159,48 @@ class ProceduralCorpus(_TorchDataset):
             "index": index,
         }
 
+    def fill_cache(self, workers: int = 0, progress: bool = False) -> int:
+        """Build and sample every shape of a cached corpus now, in `workers` processes (0: here).
+        -> the number of shapes computed. The items are the same as computed one by one (each from
+        its own seeds); with workers, an epoch's worth of shapes costs 1 / workers of the time."""
+        if not self.cache:
+            raise ValueError("procedural corpus: fill_cache needs cache=True (a fixed set of shapes)")
+        todo = [i for i in range(self.length) if i not in self._cache]
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc="procedural corpus", unit="shape", disable=not progress)
+        if workers <= 1 or len(todo) <= 1:
+            for i in todo:
+                self.arrays(i)
+                bar.update(1)
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                chunk = max(1, len(todo) // (8 * workers))
+                for i, arrays in zip(todo, pool.map(_cached_arrays, [(self, i) for i in todo], chunksize=chunk)):
+                    self._cache[i] = arrays
+                    bar.update(1)
+        bar.close()
+        return len(todo)
+
+    def __getstate__(self):  # worker processes get the settings, not the cache
+        state = dict(self.__dict__)
+        state["_cache"] = {}
+        return state
+
     def describe(self) -> str:
         cats = ", ".join(f"{c} ({len(VARIETY_SUBTYPES[c])} sub-types)" for c in self.categories)
         fresh = ", new shapes every epoch" if self.fresh_shapes else ""
         return f"procedural corpus: {self.length} {self.split} shapes of {cats}, seed {self.seed}{fresh}"
+
+
+def _cached_arrays(job) -> dict:
+    corpus, index = job
+    corpus.arrays(index)
+    return corpus._cache[index]
 
 
 def is_procedural(data) -> bool:
@@ -219,6 +258,9 @@ def open_procedural(spec: str, cfg, category: str | None = None, split: str = "t
         raise ValueError(f"--data {spec!r} names category {kw['category']!r} but --category is {category!r}")
     cat = kw["category"] if kw["category"] is not None else category
     fresh = kw.get("fresh_shapes", True) and split == "train"
-    return ProceduralCorpus(cat, seed=kw.get("seed", cfg.seed), length=kw.get("length", DEFAULT_LENGTH),
-                            num_surface_points=cfg.num_points, num_volume_points=cfg.num_volume_points,
-                            train=train, split=split, fresh_shapes=fresh, cache=kw.get("cache", False))
+    ds = ProceduralCorpus(cat, seed=kw.get("seed", cfg.seed), length=kw.get("length", DEFAULT_LENGTH),
+                          num_surface_points=cfg.num_points, num_volume_points=cfg.num_volume_points,
+                          train=train, split=split, fresh_shapes=fresh, cache=kw.get("cache", False))
+    if ds.cache and cfg.num_workers > 1:  # build the cached shapes in parallel before training starts
+        ds.fill_cache(cfg.num_workers)
+    return ds
