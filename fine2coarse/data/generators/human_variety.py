@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.generators.human import _align_y, limb_direction
-from fine2coarse.data.parts import Assembly, capsule, ellipsoid, rot_x, rot_z
+from fine2coarse.data.parts import Assembly, capsule, ellipsoid, rot_x, rot_y, rotation_to
 
 PART_NAMES = ("head", "torso", "arm", "leg")
 SUBTYPES = ("running", "reaching", "kneeling", "crouching", "waving", "lunge", "free")
@@ -95,7 +95,7 @@ def generate(rng: np.random.Generator, subtype: str):
     params = dict(height=H, build=build, child=child, belly=belly)
 
     pelvis = np.array([0.0, leg_len, 0.0])
-    Rs = rot_z(0) @ _rot_y(ang["twist"]) @ rot_x(-ang["spine"])  # lean forwards, then turn
+    Rs = rot_y(ang["twist"]) @ rot_x(-ang["spine"])  # lean forwards, then turn
     chest = pelvis + Rs @ np.array([0.0, torso_len * 0.75, 0.0])
     neck = pelvis + Rs @ np.array([0.0, torso_len, 0.0])
 
@@ -138,22 +138,10 @@ def generate(rng: np.random.Generator, subtype: str):
         # the foot points along +z, turned up towards the shin's direction when the shin lies back
         foot_dir = np.array([0.0, 0.0, 1.0]) if d2[1] < -0.5 else _unit(np.array([0.0, -d2[2], 0.0]) + [0, 0, 0.3])
         foot_c = ankle + foot_dir * H * 0.05 + np.array([0.0, -H * 0.015, 0.0])
-        a.add(LEG, ellipsoid(foot_c, (H * 0.03, H * 0.022, H * 0.075), segments=12, R=_z_to(foot_dir)))
+        a.add(LEG, ellipsoid(foot_c, (H * 0.03, H * 0.022, H * 0.075), segments=12, R=rotation_to(foot_dir)))
     params.update({k: [float(np.degrees(x)) for x in np.atleast_1d(v)] for k, v in ang.items()})
     return a, params
 
 
 def _unit(v):
     return v / np.linalg.norm(v)
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _z_to(d: np.ndarray) -> np.ndarray:
-    """A rotation (3, 3) mapping +z onto the unit vector d."""
-    from fine2coarse.data.parts import rotation_to
-
-    return rotation_to(d)
