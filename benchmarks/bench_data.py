@@ -5,7 +5,8 @@ The variety corpus (fine2coarse.data.corpus): `corpus_<category>_generate_shapes
 shapes only) and `corpus_<category>_shapes_per_s` (ProceduralCorpus items: build, prepare_arrays' cleaning,
 normalisation and sampling of 2048 surface and 2048 volume points, as a training run reads them without
 a cache), also at the cpu preset's 1024 + 1024 points (`..._cpu_preset_shapes_per_s`); one thread
-(torch.set_num_threads(1); run with OMP_NUM_THREADS=1).
+(torch.set_num_threads(1); run with OMP_NUM_THREADS=1). `diversity_*`: how far apart the shapes of the
+bundled collection and of the corpus are (see `diversity`).
 
 Also reports the parts of one shape's preparation (occupancy grid, X_V sampling) and the winding-number
 speed-up from splitting large triangles (`inside.winding_number(max_edge=...)`), and the size of one
@@ -80,6 +81,37 @@ def run(quick: bool = False) -> dict:
         out["winding_64cubed_chair_unsplit_s"] = round(t_plain, 3)
         out["winding_split_speedup"] = round(t_plain / t_split, 2)
     out.update(corpus(quick))
+    out.update(diversity(quick))
+    return out
+
+
+def diversity(quick: bool = False) -> dict:
+    """How far apart the shapes of a collection are: the mean distance from each of n shapes to its
+    nearest other shape, on 8^3 histograms of 4000 surface samples in the normalised frame (L1, in
+    [0, 2]), for the bundled collection's generator and for the variety corpus. Not a speed: a
+    measurement of the corpus beside its cost."""
+    from fine2coarse.data.generators import SUBTYPES, VARIETY_SUBTYPES, generate_shape, generate_variety_shape
+    from fine2coarse.data.normalize import normalize_vertices
+    from fine2coarse.data.sampling import sample_surface
+
+    n = 24 if quick else 64
+    out: dict = {"diversity_shapes": n}
+
+    def nn_distance(shapes):
+        feats = []
+        for s in shapes:
+            V = normalize_vertices(s.vertices)[0]
+            P, _, _ = sample_surface(V, s.faces, 4000, np.random.default_rng(0))
+            h, _ = np.histogramdd(P, bins=8, range=[(-0.5, 0.5)] * 3)
+            feats.append(h.ravel() / len(P))
+        X = np.array(feats)
+        d = np.abs(X[:, None] - X[None]).sum(-1) + np.eye(len(X)) * 1e9
+        return float(d.min(1).mean())
+
+    for cat in SUBTYPES:
+        out[f"diversity_{cat}_bundled_nn_l1"] = round(nn_distance(generate_shape(cat, 0, i) for i in range(n)), 3)
+        out[f"diversity_{cat}_corpus_nn_l1"] = round(nn_distance(generate_variety_shape(cat, 0, i) for i in range(n)), 3)
+        out[f"diversity_{cat}_subtypes"] = f"{len(SUBTYPES[cat])} -> {len(VARIETY_SUBTYPES[cat])}"
     return out
 
 
