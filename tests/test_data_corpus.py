@@ -269,3 +269,20 @@ def test_gallery_script_renders(tmp_path):
 
     img = iio.imread(tmp_path / "corpus_table.png")
     assert img.shape[:2] == (270, 600) and img.reshape(-1, img.shape[-1]).std(0).max() > 10  # not blank
+
+
+def test_expected_batch_from_the_exact_volume():
+    """Candidates needed = margin x count x vol(box) / vol(shape): a box fills its box, an octahedron
+    with vertices at +-1 on the axes fills 1/6 of it (4/3 of 8); an open sheet has no volume."""
+    from fine2coarse.data.sampling import expected_batch, sample_volume
+
+    box = trimesh.creation.box((1.0, 2.0, 3.0))
+    assert expected_batch(box.vertices, box.faces, 1000) == int(np.ceil(1.15 * 1000)) + 64
+    octa = trimesh.Trimesh(np.vstack([np.eye(3), -np.eye(3)]),
+                           [[0, 1, 2], [1, 3, 2], [3, 4, 2], [4, 0, 2], [1, 0, 5], [3, 1, 5], [4, 3, 5], [0, 4, 5]])
+    assert octa.is_watertight and octa.volume > 0
+    assert expected_batch(octa.vertices, octa.faces, 1000) == int(np.ceil(1.15 * 1000 * 6.0)) + 64
+    sheet = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    assert expected_batch(sheet.vertices, sheet.faces, 10) is None
+    X = sample_volume(octa.vertices, octa.faces, 500, np.random.default_rng(0), first_batch=100)
+    assert X.shape == (500, 3) and (np.abs(X).sum(1) <= 1 + 1e-6).all()  # |x|+|y|+|z| <= 1 inside
