@@ -35,7 +35,14 @@ DECISION: no 128^3 occupancy for training items (the loss needs only X_S and X_V
 the bounding box, as `prepare --no-occupancy` does, with the first batch of candidates sized from the
 shape's exact volume (`prepare_arrays(fit_volume_batch=True)`): the inside test (the winding number)
 is nearly all of an item's cost, and the default first batch of 20000 candidates is 2-20x what 1024 or
-2048 inside points need. The measured speed is in benchmarks/bench_data.py (`corpus_*_shapes_per_s`).
+2048 inside points need. Measured (bench_data.corpus(quick=True), one thread on a shared 2-core machine,
+chairs at 2048 / 1024 points): 1.35 / 2.44 shapes/s with the default first batch, 2.05 / 3.53 sized
+from the volume. The full numbers are in benchmarks/bench_data.py (`corpus_*_shapes_per_s`).
+
+Fresh or cached, measured with `fine2coarse train --config cpu --category chair --set epochs=3 threads=1`
+(seconds per epoch of 32 chairs, 8 steps): prepared data_samples 1.7 s; `procedural:chair:32` (fresh)
+7-11 s; `procedural:chair:32:0:cached` 19 s for the first epoch (the pool), then 2.0 s. So on CPU the
+corpus costs 4-6x the training step when every epoch brings new shapes; a cached pool costs once.
 
 Training on it: `fine2coarse train --data procedural:chair` (`open_procedural`, called from
 `train.open_dataset`).
@@ -65,8 +72,7 @@ class ProceduralCorpus(_TorchDataset):
 
     def __init__(self, category: str | None = "chair", seed: int = 0, length: int = DEFAULT_LENGTH,
                  num_surface_points: int = 2048, num_volume_points: int = 2048, train: bool = True,
-                 split: str = "train", fresh_shapes: bool = False, cache: bool = False, pool_factor: int = 2,
-                 up: str = "y"):
+                 split: str = "train", fresh_shapes: bool = False, cache: bool = False, pool_factor: int = 2):
         if category is not None and category not in CATEGORIES:
             raise ValueError(f"procedural corpus: unknown category {category!r}; expected one of {list(CATEGORIES)} or None (all)")
         if split not in ("train", "test"):
@@ -87,7 +93,7 @@ class ProceduralCorpus(_TorchDataset):
             raise ValueError(f"procedural corpus: pool_factor {pool_factor}: expected >= 1")
         k = self.pool_factor if self.cache else 1
         self.settings = PrepareSettings(points=self.num_points * k, volume_points=self.num_volume_points * k,
-                                        occupancy=False, up=up, precision_bits=0).check()
+                                        occupancy=False, precision_bits=0).check()
         self._cache: dict[int, dict] = {}
 
     def __len__(self) -> int:
