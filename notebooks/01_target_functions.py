@@ -113,14 +113,15 @@ explorer = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-co
 explorer
 
 # %% [markdown]
-# A slider move is just a change of the widget's value, so code can do the same. This is how the tests check the
-# explorer (the picture must change):
+# A slider move is just a change of the widget's value, so code can do the same. The check below moves the sliders
+# of a *second* explorer that is never shown, so the one above keeps whatever you set (the tests use this cell: the
+# picture must change when a slider moves).
 
 # %%
-before = explorer.pngs[0]
-explorer.set(kind="linear", kappa_min=20)
-assert explorer.pngs[0] != before
-explorer.set(kind="half-cos", kappa_min=k_min)
+probe = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
+before = probe.pngs[0]
+probe.set(kind="linear", kappa_min=20)
+assert probe.pngs[0] != before
 
 # %% [markdown]
 # ## Your own target function

@@ -33,7 +33,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1 (nothing here is heavy)
-DATA = "../data_samples/shapes"                  # the bundled prepared shapes
+DATA = None                                      # None: the bundled data_samples/shapes (found through the package)
 CATEGORY = "chair"
 
 # %%
@@ -50,27 +50,18 @@ cfg = preset("paper")  # alpha, beta, lambda_vol, lambda_surf as in the paper
 # ## A shape: X_S and X_V
 #
 # A prepared shape carries surface points X_S (with part labels) and volume points X_V, uniform inside the shape.
-# If the bundled samples are missing we fall back on a box-and-legs "table" built from cuboids (so the notebook still
-# runs).
+# `fine2coarse.course.shapes_dir()` finds the bundled collections through the package, whatever folder the kernel
+# started in; if they are missing it raises an error that names the missing file (no silent stand-in shape).
 
 # %%
-from pathlib import Path
+from fine2coarse import course
+from fine2coarse.data.dataset import ShapeDataset
 
-if (Path(DATA) / "manifest.csv").is_file():
-    from fine2coarse.data.dataset import ShapeDataset
-
-    ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
-    item = ds[0]
-    XS, XV = item["surface_points"][None].double(), item["volume_points"][None].double()
-    print(f"{ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.shape)}")
-else:
-    q = torch.tensor([[1.0, 0, 0, 0]], dtype=torch.float64).expand(5, 4)[None]
-    t = torch.tensor([[[0, 0.15, 0], [-0.25, -0.05, -0.15], [0.25, -0.05, -0.15], [-0.25, -0.05, 0.15], [0.25, -0.05, 0.15]]],
-                     dtype=torch.float64)
-    s = torch.tensor([[[0.3, 0.03, 0.2]] + [[0.025, 0.18, 0.025]] * 4], dtype=torch.float64)
-    XS = geometry.sample_surface(q, t, s, 410).reshape(1, -1, 3)
-    XV = geometry.sample_volume(q, t, s, 410).reshape(1, -1, 3)
-    print("no bundled samples: a cuboid table instead")
+DATA = course.resolve(DATA, course.shapes_dir())
+ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
+item = ds[0]
+XS, XV = item["surface_points"][None].double(), item["volume_points"][None].double()
+print(f"{DATA}: {ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.shape)}")
 
 # %% [markdown]
 # ## One cuboid, every term
@@ -95,13 +86,22 @@ def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic"):
 
 lo, hi = XS[0].min(0).values, XS[0].max(0).values
 bbox_t, bbox_s = (lo + hi) / 2, (hi - lo) / 2
-for k, v in terms(bbox_t, bbox_s).items():
+bbox = terms(bbox_t, bbox_s)
+for k, v in bbox.items():
     print(f"{k:9s} {v:.4f}")
+area, volume = geometry.surface_area(bbox_s).item(), geometry.volume(bbox_s).item()
+print(f"S_m: area {area:.3f}, volume {volume:.4f};  mean sample distance = P→X / S_m: "
+      f"surface {bbox['surf P→X'] / area:.3f}, volume {bbox['vol P→X'] / volume:.3f}")
+assert bbox["vol X→P"] == 0.0  # every point of X_V lies inside the box
 
 # %% [markdown]
-# The bounding box covers every point, so **vol X→P is 0** (every x ∈ X_V is inside the solid cuboid), but much of
-# its volume is empty, so **vol P→X is large**. Its surface is far from most of the chair's surface: both surface
-# terms are large.
+# The bounding box covers every point, so **vol X→P is exactly 0** (every x ∈ X_V is inside the solid cuboid). Its
+# two P→X terms are not 0, and their sizes need reading with care: with the default `size_mode="raw"`, P→X is S_m
+# times the mean sample distance, an *integral* of the distance over the cuboid. vol P→X is the second smallest
+# number printed only because the box's volume (S_m ≈ 0.16) is ten times smaller than its area (≈ 1.8); per sample,
+# the volume samples lie about as far from X_V as the surface samples from X_S (≈ 0.09–0.1, the last line): much of
+# the box is empty space between the legs and in front of the back. surf X→P is small-ish (the chair's points are on
+# average 0.05 from the box's faces), surf P→X is the largest term: most of the box's surface is far from the chair.
 #
 # ## Move and resize the cuboid
 #
@@ -137,16 +137,31 @@ panel.set(sy=float(bbox_s[1]))
 #
 # For one point x with distances Δ to M cuboids, sort them ascending; the k-th closest cuboid is the closest
 # *existing* one with probability γ_(k)·Π_{j<k}(1 − γ_(j)). Eq. 3 is the expected distance under that probability.
-# Note that "no cuboid exists", with probability Π(1 − γ), costs nothing: the reconstruction loss alone would
-# happily switch every cuboid off. The abstraction loss (below) prevents that.
 
 # %%
 dist = torch.tensor([[[0.30, 0.10, 0.20]]], dtype=torch.float64)  # one point, three cuboids
-gamma = torch.tensor([[0.9, 0.5, 0.8]], dtype=torch.float64)
+gamma = torch.tensor([[0.9, 0.5, 0.8]], dtype=torch.float64, requires_grad=True)
 # sorted: cuboid 1 (0.10, γ 0.5), cuboid 2 (0.20, γ 0.8), cuboid 0 (0.30, γ 0.9)
 by_hand = 0.10 * 0.5 + 0.20 * 0.8 * (1 - 0.5) + 0.30 * 0.9 * (1 - 0.5) * (1 - 0.8)
-print(losses.points_to_primitives(dist, gamma).item(), by_hand)
-assert np.isclose(losses.points_to_primitives(dist, gamma).item(), by_hand)
+x_to_p = losses.points_to_primitives(dist, gamma)
+print(x_to_p.item(), by_hand)
+assert np.isclose(x_to_p.item(), by_hand)
+
+# %% [markdown]
+# What does X→P do to the γ? "No cuboid exists", with probability Π(1 − γ), costs nothing, so all γ = 0 is a
+# minimum of Eq. 3. But training never goes there: near any state where some cuboids exist, Eq. 3 *rewards* the
+# cuboid closest to a point for existing. Raising γ_(1) moves probability from the farther cuboids to the nearest one:
+# ∂L/∂γ_(1) = Δ_(1) − (expected distance to the closest existing among the others), negative as long as those others
+# exist with a fair probability. Only the farthest cuboids, whose γ just adds a chance of a large distance, are pushed
+# down. So X→P alone prefers *more* cuboids near the shape (the paper: "L_rec is prone to maximizing the number of used
+# primitives"), P→X charges every existing cuboid its γ·S_m·(mean distance), and L_abs asks for exactly Γ(φ).
+
+# %%
+x_to_p.backward()
+print("∂(X→P)/∂γ for cuboids 0, 1, 2:", gamma.grad.numpy().round(3))
+rest = 0.20 * 0.8 + 0.30 * 0.9 * (1 - 0.8)  # expected distance to the closest existing among cuboids 2 and 0
+assert np.isclose(gamma.grad[0, 1].item(), 0.10 - rest) and gamma.grad[0, 1] < 0  # the nearest cuboid: exist more
+assert gamma.grad[0, 0] > 0                                                       # the farthest: exist less
 
 # %% [markdown]
 # ## Sampled versus analytic X→P
@@ -222,7 +237,8 @@ print("L_abs:", losses.abstraction_loss(logits, 3).item())
 # - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol) and by
 #   γ_m: an integral of the distance over the cuboids, so cuboids that stick out of the shape pay for it.
 # - X→P (Eq. 3) sorts each point's cuboid distances and weights the k-th by γ_(k)·Π_{j<k}(1 − γ_(j)): the expected
-#   distance to the closest existing cuboid; "no cuboid" costs nothing, so L_abs must keep Γ(φ) of them alive.
+#   distance to the closest existing cuboid. It rewards the nearest cuboid of every point for existing, so the
+#   reconstruction loss prefers many cuboids; L_abs is what asks for Γ(φ) of them.
 # - The surface terms barely tell a solid from a hollow of plates; the volume terms can, which is why the paper adds L_vol.
 #
 # ## Exercises

@@ -43,7 +43,7 @@ UP = "y"                                        # up axis of your meshes: "y" or
 WORK = "../outputs/10_your_own_meshes"          # everything this notebook writes goes here
 CHECKPOINTS = "../data_samples/checkpoints"     # shipped checkpoints <category>.pt (make checkpoints)
 TRAIN = None                                    # None: train only without a shipped checkpoint; True / False: always / never
-EPOCHS = 3 if FAST else 150                     # epochs of that training run (3 learn nothing; the cpu preset trains 150)
+EPOCHS = 3 if FAST else 150                     # epochs of a run here (3 learn nothing; the cpu preset's default is 500)
 DEMO_SHAPES = 5 if FAST else 24                 # procedural shapes in the demo folder
 SHOW = 3                                        # shapes shown as mesh beside cuboids
 
@@ -366,8 +366,10 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 #
 # 1. **A z-up folder.** Write a copy of the demo meshes with +z up (swap y and z), prepare it with `--up z`, abstract
 #    it with `--frame original` and check that the cuboids still line up with the meshes.
-# 2. **How many cuboids?** Abstract the dataset with `--merge-threshold 0` (no merging), the category's θ_merge, and
-#    a high θ_merge, and compare the number of cuboids per shape. Which shapes merge most?
+# 2. **How many cuboids?** Abstract the dataset without merging, with the category's θ_merge, and with a high
+#    θ_merge, and compare the number of cuboids per shape. Which shapes merge most? (Careful: on the command line
+#    `--merge-threshold 0` is a switch, "0 or less: no merging". It is *not* θ_merge = 0: by the rule of notebook 07,
+#    merge while V^ratio > θ_merge, a smaller θ merges *more*, and θ = 0 would merge nearly every pair.)
 # 3. **How well do the cuboids fit your meshes?** In the original frame, sample points on each mesh and compute their
 #    distance to the nearest cuboid (`geometry.point_cuboid_distance`); report the mean and the 95th percentile as a
 #    fraction of the mesh's diagonal.

@@ -2,6 +2,11 @@
 # jupyter:
 #   jupytext:
 #     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -29,15 +34,27 @@ PAPER_KINDS = ("linear", "exp", "cosine", "half-cos")
 # ## 1. When does each kind reach 2·κ_min?
 
 # %%
+first_epoch = {}
 for kind in PAPER_KINDS:
     counts = np.array([count_at_epoch(e, EPOCHS, kind, K_MAX, K_MIN) for e in range(EPOCHS + 1)])
-    first = int(np.argmax(counts <= 2 * K_MIN)) if (counts <= 2 * K_MIN).any() else None
-    print(f"{kind:9s} first epoch with <= {2 * K_MIN} cuboids: {first}")
+    first_epoch[kind] = int(np.argmax(counts <= 2 * K_MIN))  # every kind ends at <= 2 κ_min, so argmax is the first
+    print(f"{kind:9s} first epoch with <= {2 * K_MIN} cuboids: {first_epoch[kind]:4d} "
+          f"({100 * first_epoch[kind] / EPOCHS:.0f} % of training; {EPOCHS - first_epoch[kind]} epochs with few cuboids)")
+
+# half-cos by hand: the count is <= 2κ_min once Γ < 2κ_min + 1/2 (rounding to nearest), i.e.
+# κ_min + (κ_max − κ_min)(1 − sin(πφ/2)) < 2κ_min + 1/2  ⇔  φ > (2/π) arcsin(1 − (κ_min + 1/2)/(κ_max − κ_min))
+phi_half_cos = 2 / np.pi * np.arcsin(1 - (K_MIN + 0.5) / (K_MAX - K_MIN))
+print(f"half-cos by hand: φ = {phi_half_cos:.3f}")
+assert abs(first_epoch["half-cos"] - phi_half_cos * EPOCHS) <= 1
+assert first_epoch["exp"] < first_epoch["half-cos"] < first_epoch["cosine"] < first_epoch["linear"]
 
 # %% [markdown]
-# exp gets there first (it falls fastest), then half-cos; linear and cosine only near the very end. With half-cos the
-# network spends roughly the last half of training with few cuboids and can settle on them; with linear the target
-# keeps moving until the last epochs (the paper's explanation of linear's weaker result).
+# Expected output: exp first (epoch 724, 72 %), then half-cos (epoch 775, about 78 %), cosine (84 %) and linear
+# (94 %). So with half-cos the network trains the last ~22 % of the run (225 of 1000 epochs) with at most
+# 2·κ_min cuboids, against only ~6 % with linear: linear's target keeps moving until the last epochs, which is the
+# paper's explanation of its weaker result ("the network has very limited time to adjust its weights in the final
+# epochs"). exp gets there earliest but, as the paper says, "is forced to discard a large number of primitives
+# already in the first stage of training".
 
 # %% [markdown]
 # ## 2. Mean number of cuboids over training

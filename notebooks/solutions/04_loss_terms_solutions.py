@@ -20,7 +20,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"
-DATA = "../../data_samples/shapes"
+DATA = None  # None: the bundled data_samples/shapes
 CATEGORY = "chair"
 
 # %%
@@ -31,20 +31,17 @@ import torch
 
 from fine2coarse import geometry, losses
 
-if (Path(DATA) / "manifest.csv").is_file():
-    from fine2coarse.data.dataset import ShapeDataset
+from fine2coarse import course
+from fine2coarse.data.dataset import ShapeDataset
 
-    ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
-    XS, XV = ds[0]["surface_points"][None].double(), ds[0]["volume_points"][None].double()
-else:  # a single box stands in for the bundled shapes
-    q = torch.tensor([[[1.0, 0, 0, 0]]], dtype=torch.float64)
-    t0, s0 = torch.zeros(1, 1, 3, dtype=torch.float64), torch.full((1, 1, 3), 0.2, dtype=torch.float64)
-    XS = geometry.sample_surface(q, t0, s0, 2048)[0]
-    XV = geometry.sample_volume(q, t0, s0, 2048)[0]
+DATA = course.resolve(DATA, course.shapes_dir())
+ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
+XS, XV = ds[0]["surface_points"][None].double(), ds[0]["volume_points"][None].double()
 q1 = torch.tensor([[[1.0, 0, 0, 0]]], dtype=torch.float64)
 
 
-def terms(t, s, alpha, beta, size_mode="normalized", J=512):
+def terms(t, s, alpha, beta, size_mode="raw", J=512):
+    """The lesson's terms: S_m raw (area / volume itself, the lesson's and the paper preset's default)."""
     t = torch.as_tensor(t, dtype=torch.float64).reshape(1, 1, 3)
     s = torch.as_tensor(s, dtype=torch.float64).reshape(1, 1, 3)
     g, gens = torch.ones(1, 1, dtype=torch.float64), [torch.Generator().manual_seed(0)]
@@ -59,16 +56,28 @@ centre, half = (lo + hi) / 2, (hi - lo) / 2
 # %% [markdown]
 # ## 1. α = β = 1 while the cuboid grows past the shape
 #
-# Growing the bounding-box cuboid beyond the shape only adds empty volume and far surface: both P→X terms grow,
-# X→P of the volume stays 0 (every point of X_V stays covered) and X→P of the surface grows as the cuboid's faces
-# move away from the shape. Only the surface term's X→P and the two P→X terms push back; with α = β = 1 the
-# surface P→X grows fastest.
+# The same terms as in the lesson (S_m raw: the area for L_surf, the volume for L_vol), with α = β = 1, while the
+# bounding-box cuboid grows to 1.25 and 1.5 times its size.
 
 # %%
+rows = {}
 for f in (1.0, 1.25, 1.5):
     surf, vol = terms(centre, half * f, 1.0, 1.0)
-    print(f"scale {f:.2f}: surf P→X {surf['p_to_x'].item():.4f} X→P {surf['x_to_p'].item():.4f}   "
-          f"vol P→X {vol['p_to_x'].item():.4f} X→P {vol['x_to_p'].item():.4f}")
+    rows[f] = {k: v.item() for k, v in (("surf P→X", surf["p_to_x"]), ("surf X→P", surf["x_to_p"]),
+                                        ("vol P→X", vol["p_to_x"]), ("vol X→P", vol["x_to_p"]))}
+    print(f"scale {f:.2f}: " + "   ".join(f"{k} {v:.4f}" for k, v in rows[f].items()))
+growth = {k: rows[1.5][k] - rows[1.0][k] for k in rows[1.0]}
+print("growth from scale 1 to 1.5:", {k: round(v, 4) for k, v in growth.items()})
+assert all(rows[f]["vol X→P"] == 0.0 for f in rows)          # X_V stays inside the box
+assert max(growth, key=growth.get) == "surf P→X"              # the surface P→X term dominates
+
+# %% [markdown]
+# Expected output: vol X→P stays exactly 0 (every point of X_V stays inside the growing box); the three other terms
+# grow. **surf P→X dominates**: it is an integral over the box's surface (S_m = the area grows with the square of the
+# scale) of a mean distance that also grows, so it rises from 0.17 to about 0.88, five times; vol P→X grows fastest
+# relative to itself (the volume grows with the cube) but is on a smaller scale (0.015 → 0.078); surf X→P grows only
+# with the mean distance of the chair's points to the faces (0.05 → 0.16). With α = β = 1 instead of (1.2, 0.8) the
+# ordering does not change: P→X is what stops a cuboid from growing past the shape.
 
 # %% [markdown]
 # ## 2. Raw versus normalised S_m

@@ -16,66 +16,94 @@
 # %% [markdown]
 # # 06 · Training on a CPU — solutions
 #
-# Every exercise trains; FAST (the tests) shrinks the runs to seconds, which shows the mechanics but not the results.
-# With FAST = False each run is the cpu preset on one category (minutes each).
+# Exercises 1 and 4 read the shipped checkpoints and logs (no training). Exercise 2 trains a tiny run twice (seconds).
+# Exercises 3 and 5 compare *small* runs of the cpu preset (100 instead of 500 epochs, Γ reaching κ_min at epoch 50):
+# each was trained once with `fine2coarse.course.cached_run`, and its log and test-split summary are stored in
+# `notebooks/solutions/cache/06_*.json`; the notebook reads them (set `RETRAIN = True` to train them again here,
+# about 1–3 minutes each on 2 cores). A cache is only used when it was made with exactly the configuration asked for.
 
 # %% tags=["parameters"]
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"
 CATEGORY = "chair"
-DATA = "../../data_samples/shapes"
-OUT = "../../outputs/notebook_06_solutions"
+DATA = None        # None: the bundled data_samples/shapes
+RETRAIN = False    # True: train the small runs of exercises 3 and 5 again instead of reading their cache
 
 # %%
 from pathlib import Path
 
+import numpy as np
 import torch
 
+from fine2coarse import course, viz
 from fine2coarse.config import preset
-from fine2coarse.data.dataset import ShapeDataset
-from fine2coarse.inference import load_model, summarize_abstraction
-from fine2coarse.train import read_log, train
+from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
+from fine2coarse.inference import load_model, predict_cuboid_sets, summarize_abstraction
+from fine2coarse.losses import samples_per_cuboid
+from fine2coarse.metrics import shape_metrics
+from fine2coarse.train import train
 
-base = preset("cpu")
-if FAST:
-    base = base.override(["epochs=4", "num_points=256", "num_volume_points=256", "num_centres=16", "num_neighbours=8",
-                          "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
+DATA = course.resolve(DATA, course.shapes_dir())
+CACHE = Path(course.__file__).resolve().parents[1] / "notebooks" / "solutions" / "cache"
+base = preset("cpu").override(["threads=1"])
 test = ShapeDataset(DATA, split="test", num_points=base.num_points, num_volume_points=16, train=False, category=CATEGORY)
 xs = torch.stack([test[i]["surface_points"] for i in range(len(test))])
 labels = torch.stack([test[i]["surface_labels"] for i in range(len(test))])
+prepared = PreparedDataset(DATA)
+shapes = [prepared.load(r) for r in test.records]
 
 
-def run(name, cfg, **kw):
-    train(cfg, Path(OUT) / name, data=DATA, category=CATEGORY, progress=False, **kw)
-    model, _, _ = load_model(Path(OUT) / name / "checkpoint.pt")
-    return model, read_log(Path(OUT) / name)
+def evaluate(model):
+    """Test-split summary plus mean CD / IoU of the cuboids with γ > 0.5 (no merging), as JSON."""
+    s = summarize_abstraction(model, xs, labels)
+    sets = predict_cuboid_sets(model, [x.numpy() for x in xs])
+    m = [shape_metrics(cs.existing(), shape, seed=0) for cs, shape in zip(sets, shapes)]
+    keep = ("mean_cuboids", "mean_covering", "empty", "thin", "degenerate", "min_half_size", "purity")
+    return {**{k: float(s[k]) for k in keep}, "cd": float(np.mean([x["cd"] for x in m])),
+            "iou": float(np.mean([x["iou"] for x in m]))}
 
 
 # %% [markdown]
 # ## 1. The fixed-count baseline
 #
-# `schedule=constant` asks for κ_min cuboids from the first epoch. Compare count and part purity on the test split.
+# The shipped `chair_fixed_count.pt` is the same cpu preset trained with `schedule=constant` (Γ = κ_min from epoch 0),
+# beside the fine-to-coarse `chair.pt`. Compare count, empty cuboids, part purity and the part table.
 
 # %%
-f2c, _ = run("f2c", base)
-fixed, _ = run("fixed", base.override(["schedule=constant"]))
-for name, model in (("fine to coarse", f2c), ("fixed count", fixed)):
+results = {}
+for name, fixed in (("fine to coarse", False), ("fixed count", True)):
+    model, cfg, meta = load_model(course.checkpoint(CATEGORY, fixed_count=fixed))
     s = summarize_abstraction(model, xs, labels)
-    print(f"{name:15s} {s['mean_cuboids']:.2f} cuboids, {s['mean_covering']:.2f} covering, {s['empty']} empty, "
-          f"{s['degenerate']} degenerate, purity {s['purity']:.2f}")
+    results[name] = s
+    print(f"{name:15s} schedule {cfg.schedule:9s} {s['mean_cuboids']:.2f} cuboids, {s['mean_covering']:.2f} covering, "
+          f"{s['empty']} empty, {s['degenerate']} degenerate, purity {s['purity']:.2f}")
+    part_names = prepared.load(test.records[0])["part_names"]
+    for index, counts in sorted(s["parts"].items(), key=lambda kv: -sum(kv[1]))[:4]:
+        print(f"    latent {index:3d}: mostly {part_names[int(np.argmax(counts))]:6s} ({max(counts) / sum(counts):.0%} of "
+              f"its {sum(counts)} points)")
+
+# %% [markdown]
+# Expected: both end with κ_min = 8 cuboids per chair; read the purity and the number of cuboids that cover points
+# above to see which abstraction follows the parts better on this small collection. Notebook 08 compares both on
+# Chamfer distance and IoU over all categories.
 
 # %% [markdown]
 # ## 2. Stop and resume
 #
 # Every random draw of an epoch comes from generators seeded by (seed, epoch, shape), and the checkpoint holds the
-# optimiser, the scheduler and the pruning mask, so the resumed run is the uninterrupted one, bit for bit.
+# optimiser, the scheduler and the pruning mask, so the resumed run is the uninterrupted one, bit for bit. A tiny
+# configuration (4 epochs, a small network) shows it in seconds.
 
 # %%
-train(base, Path(OUT) / "part", data=DATA, category=CATEGORY, progress=False, stop_after=2)
-train(base, Path(OUT) / "part", data=DATA, category=CATEGORY, progress=False, resume=True)
-a = torch.load(Path(OUT) / "f2c" / "checkpoint.pt", weights_only=False)["model"]
-b = torch.load(Path(OUT) / "part" / "checkpoint.pt", weights_only=False)["model"]
+tiny = base.override(["epochs=4", "num_points=256", "num_volume_points=256", "num_centres=16", "num_neighbours=8",
+                      "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
+OUT = course.outputs_dir("06_solutions")
+train(tiny, OUT / "whole", data=DATA, category=CATEGORY, progress=False)
+train(tiny, OUT / "part", data=DATA, category=CATEGORY, progress=False, stop_after=2)
+train(tiny, OUT / "part", data=DATA, category=CATEGORY, progress=False, resume=True)
+a = torch.load(OUT / "whole" / "checkpoint.pt", weights_only=False)["model"]
+b = torch.load(OUT / "part" / "checkpoint.pt", weights_only=False)["model"]
 same = all(torch.equal(a[k], b[k]) for k in a)
 print("resumed run equals the uninterrupted one:", same)
 assert same
@@ -83,13 +111,106 @@ assert same
 # %% [markdown]
 # ## 3. The paper's λ_abs = 1e-3 in a short run
 #
-# Eq. 3 gives the "no cuboid exists" case a cost of 0, and Eq. 1 weights every cuboid's distances by γ: the
-# reconstruction terms alone push all γ down. L_abs pulls the Γ(φ) largest back up, but with weight 1e-3 its gradient
-# is far smaller than that of λ_vol L_vol + λ_surf L_surf, so within a few hundred steps the count with γ > 0.5 does
-# not track Γ(φ) (it drops below it early). The paper's 1000 epochs over thousands of shapes give the weak term far more
-# steps to act; the cpu preset raises λ_abs instead.
+# Two small runs of the cpu preset (100 epochs, so Γ reaches κ_min = 8 at epoch 50 and holds it), one with the
+# preset's λ_abs = 0.03 and one with the paper's 1e-3.
 
 # %%
-_, log = run("weak_abs", base.override(["lambda_abs=0.001"]))
-for r in log[:: max(1, len(log) // 8)] + [log[-1]]:
-    print(f"epoch {r['epoch']:4d}  Γ {r['target_count']:3d}  mean cuboids {r['mean_cuboids']:6.2f}")
+small = base.override(["epochs=100"])
+runs = {"λ_abs 0.03 (cpu preset)": course.cached_run("06_small_base", small, CATEGORY, CACHE, DATA, RETRAIN, evaluate),
+        "λ_abs 1e-3 (paper)": course.cached_run("06_small_weak_abs", small.override(["lambda_abs=0.001"]), CATEGORY,
+                                                CACHE, DATA, RETRAIN, evaluate)}
+for name, r in runs.items():
+    log = r["log"]
+    print(f"{name}  ({'read from the cache' if r['cached'] else 'trained now'})")
+    for rec in [log[i] for i in (0, 10, 25, 50, 75)] + [log[-1]]:
+        print(f"   epoch {rec['epoch']:3d}  Γ {rec['target_count']:3d}  mean cuboids with γ > 0.5 {rec['mean_cuboids']:6.2f}"
+              f"  active latents {rec['active_latents']:3d}")
+
+fig = viz.new_figure((6.4, 3.4))
+ax = fig.subplots()
+for (name, r), color in zip(runs.items(), ("C0", "C3")):
+    e = [x["epoch"] for x in r["log"]]
+    ax.plot(e, [x["mean_cuboids"] for x in r["log"]], color=color, label=f"{name}: cuboids with γ > 0.5")
+    ax.plot(e, [x["active_latents"] for x in r["log"]], color=color, ls=":", label=f"{name}: active latents")
+ax.plot(e, [x["target_count"] for x in runs["λ_abs 0.03 (cpu preset)"]["log"]], "k", drawstyle="steps-post", label="Γ(φ)")
+ax.set_xlabel("epoch")
+ax.set_ylabel("cuboids")
+ax.legend(fontsize=7)
+fig
+
+# %%
+weak, strong = runs["λ_abs 1e-3 (paper)"]["log"][-1], runs["λ_abs 0.03 (cpu preset)"]["log"][-1]
+print(f"end of the run: Γ = {weak['target_count']}; λ_abs 1e-3: {weak['mean_cuboids']:.2f} cuboids, "
+      f"{weak['active_latents']} active latents; λ_abs 0.03: {strong['mean_cuboids']:.2f} cuboids, "
+      f"{strong['active_latents']} active latents")
+assert weak["mean_cuboids"] > weak["target_count"] + 1, "with the paper's weak λ_abs the count stays above Γ"
+assert abs(strong["mean_cuboids"] - strong["target_count"]) < 1, "with λ_abs 0.03 the count follows Γ"
+
+# %% [markdown]
+# What the cached runs show (the numbers above): with λ_abs = 1e-3 the count with γ > 0.5 does **not** follow Γ(φ):
+# it stays *above* Γ, far above κ_min = 8 at the end, and few latents are pruned; with the preset's λ_abs = 0.03 it
+# follows Γ down to 8. (On the full 500-epoch preset the same weak λ_abs ended at 13.2 cuboids against Γ = 8, nothing
+# pruned.) Why above and not below: the reconstruction loss does *not* push every γ down. In Eq. 3 the closest cuboid
+# of a point that exists makes the expected distance small, so X→P rewards existence of every cuboid that is the
+# nearest one for some points; L_rec prefers *more* cuboids (the paper: "L_rec is prone to maximizing the number of
+# used primitives"). L_abs is the only term that asks for fewer, and with weight 1e-3 its gradient is small against
+# λ_vol L_vol + λ_surf L_surf. The paper's ablation says the same of a weaker λ_abs: "setting a smaller λ_abs leads to
+# an improved reconstruction quality at the cost of compactness" (10.00 cuboids with λ_abs = 1e-4 instead of 7.00).
+# The paper's 1000 epochs over thousands of shapes give the weak term far more steps; the cpu preset raises λ_abs.
+
+# %% [markdown]
+# ## 4. J grows as cuboids are pruned
+#
+# The paper: "we do not use a fixed number of samples per primitive [...], but increase it anti-proportional to the
+# number of remaining primitives". `losses.samples_per_cuboid(total, M)` gives J = ⌈total / M⌉ for the M active
+# latents. From the shipped chair log:
+
+# %%
+import json
+
+log = [json.loads(line) for line in (course.checkpoints_dir() / f"{CATEGORY}.log.jsonl").read_text().splitlines()]
+model, cfg, _ = load_model(course.checkpoint(CATEGORY))
+M = np.array([r["active_latents"] for r in log])
+J = np.array([samples_per_cuboid(cfg.primitive_samples, m, cfg.min_samples_per_cuboid) for m in M])
+fig = viz.new_figure((6.4, 3.0))
+ax1 = fig.subplots()
+ax1.plot(M, label="active latents M")
+ax1.set_xlabel("epoch")
+ax1.set_ylabel("M")
+ax2 = ax1.twinx()
+ax2.plot(J, color="C3", label="J per cuboid")
+ax2.set_ylabel("J", color="C3")
+fig.legend(loc="upper center", fontsize=8)
+print(f"M from {M[0]} to {M[-1]}; J from {J[0]} to {J[-1]}; J·M stays in [{(J * M).min()}, {(J * M).max()}] "
+      f"(total {cfg.primitive_samples})")
+assert np.all(J * M >= cfg.primitive_samples) and np.all(J * M < cfg.primitive_samples + M)
+fig
+
+# %% [markdown]
+# Expected: M falls from κ_max = 32 to the latents that survive pruning and J rises in proportion, so J·M, the number of
+# samples drawn on all cuboids together, stays at 1024 (up to rounding): a constant sample density per shape.
+
+# %% [markdown]
+# ## 5. A real ablation: L_surf only and L_vol only
+#
+# The paper's ablation table (planes): L_rec = L_surf gives 17.3 cuboids, CD 0.058, IoU 0.0 % ("degenerate
+# primitives, which approximate the surface shape with thin lines"); L_rec = L_vol gives 7.00, 0.032, 51.3 %; both
+# together 7.00, 0.024, 61.1 %. The same three small runs here (chairs, λ_vol = 0 or λ_surf = 0):
+
+# %%
+ablation = {"L_surf + L_vol": runs["λ_abs 0.03 (cpu preset)"],
+            "L_surf only": course.cached_run("06_small_surf_only", small.override(["lambda_vol=0"]), CATEGORY, CACHE,
+                                             DATA, RETRAIN, evaluate),
+            "L_vol only": course.cached_run("06_small_vol_only", small.override(["lambda_surf=0"]), CATEGORY, CACHE,
+                                            DATA, RETRAIN, evaluate)}
+print(f"{'L_rec':15s} {'Num':>6s} {'covering':>9s} {'thin':>5s} {'degen.':>6s} {'CD':>7s} {'IoU%':>6s}")
+for name, r in ablation.items():
+    x = r["result"]
+    print(f"{name:15s} {x['mean_cuboids']:6.2f} {x['mean_covering']:9.2f} {x['thin']:5.0f} {x['degenerate']:6.0f} "
+          f"{x['cd']:7.4f} {100 * x['iou']:6.1f}")
+
+# %% [markdown]
+# Read it against the paper's table: which run has the most thin / degenerate cuboids, and which the lowest IoU?
+# Without L_vol nothing asks a cuboid to fill the inside of a part (notebook 04's plates-versus-solid experiment), so
+# expect thin cuboids and a low IoU; without L_surf the cuboids fill the volume but follow the surface less closely
+# (a higher CD). These are single small runs on 32 training chairs, so differences of a few per cent are noise.

@@ -115,8 +115,13 @@ for p in sorted(zup.glob("*.ply"))[:3]:
 # %% [markdown]
 # ## 2. How many cuboids?
 #
-# `--merge-threshold 0` keeps every cuboid with γ > 0.5 (no merging); the default is the category's θ_merge; a high
-# θ_merge merges only pairs that overlap a lot (V^ratio above it), so it merges less than the default.
+# On the command line `--merge-threshold 0` (or any value <= 0) is a switch that turns merging off and keeps every
+# cuboid with γ > 0.5. It does not mean θ_merge = 0: merging runs while the best pair's V^ratio > θ_merge, so a
+# smaller θ merges more, and a real θ_merge = 0 would merge nearly every pair (every V^ratio is positive). The
+# default is the category's θ_merge; a high θ_merge merges only pairs that overlap a lot, so it merges less than the
+# default. Expected, for every shape: count without merging >= count at θ_merge 2.0 >= count at the default (the
+# check below asserts both); θ_merge 2.0 merges almost nothing, since a ratio above 2 needs two nearly coinciding
+# cuboids.
 
 # %%
 from fine2coarse.config import Config
@@ -137,6 +142,8 @@ default = next(v for k, v in counts.items() if "default" in k)
 most = max(names, key=lambda n: base[n] - default[n])
 print(f"most merges at the default θ_merge: {most} ({base[most]} → {default[most]})")
 assert all(default[n] <= base[n] for n in names), "merging never adds cuboids"
+high = counts["θ_merge 2.0"]
+assert all(default[n] <= high[n] <= base[n] for n in names), "a higher θ_merge merges less"
 
 # %% [markdown]
 # ## 3. How well do the cuboids fit the meshes?

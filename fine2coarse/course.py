@@ -1,0 +1,106 @@
+"""Where the course notebooks find the bundled data, the shipped checkpoints and their own outputs.
+
+The notebooks resolve every path through the package, so they run the same whatever folder the kernel
+starts in, and a missing bundle is an error that says what is missing (never a silent stand-in):
+
+    >>> from fine2coarse import course
+    >>> course.shapes_dir()             # data_samples/shapes (the prepared collections)   # doctest: +SKIP
+    >>> course.checkpoint("chair")      # data_samples/checkpoints/chair.pt                # doctest: +SKIP
+    >>> course.outputs_dir("06")        # outputs/06 beside data_samples/, created          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from fine2coarse.demo import default_samples
+
+
+def samples_dir() -> Path:
+    """The bundled data_samples/ folder (beside the package, or in the working directory).
+
+    Raises FileNotFoundError naming the missing manifest when there is none.
+    """
+    return default_samples()
+
+
+def shapes_dir() -> Path:
+    """data_samples/shapes: the prepared shape collections (manifest.csv + one .npz per shape)."""
+    return samples_dir() / "shapes"
+
+
+def checkpoints_dir() -> Path:
+    """data_samples/checkpoints: the shipped CPU checkpoints, their logs, summaries and snapshots."""
+    path = samples_dir() / "checkpoints"
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: no shipped checkpoints (`make checkpoints` trains them)")
+    return path
+
+
+def checkpoint(category: str, fixed_count: bool = False) -> Path:
+    """The shipped checkpoint of a category (`<category>.pt`, or `<category>_fixed_count.pt`)."""
+    path = checkpoints_dir() / f"{category}{'_fixed_count' if fixed_count else ''}.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no shipped checkpoint for category {category!r}")
+    return path
+
+
+def outputs_dir(name: str) -> Path:
+    """outputs/<name> beside data_samples/ (created): where a notebook writes runs and files."""
+    path = samples_dir().parent / "outputs" / name
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def resolve(path: str | os.PathLike | None, default: Path) -> Path:
+    """`path` when given (it must exist: FileNotFoundError otherwise), else `default`."""
+    if path is None:
+        return default
+    p = Path(path).expanduser()
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: not found (leave it None to use {default})")
+    return p
+
+
+def cached_run(name: str, cfg, category: str, cache_dir: str | os.PathLike, data: str | os.PathLike | None = None,
+               retrain: bool = False, evaluate=None) -> dict:
+    """A small training run whose result is kept in `cache_dir/<name>.json`, so a solution need not retrain.
+
+    The cache holds the run's configuration, its log (one record per epoch) and `evaluate(model)` (a JSON-able
+    dict, e.g. a summarize_abstraction on the test split). It is used only when its configuration and category
+    equal the requested ones; otherwise (or with retrain=True) the run trains into outputs/<cache name>/<name>
+    and the cache is rewritten atomically. Returns {"config", "category", "log", "result", "cached": bool}.
+    """
+    import json
+
+    from fine2coarse.inference import load_model
+    from fine2coarse.train import read_log, train
+
+    cache = Path(cache_dir) / f"{name}.json"
+    wanted = {"config": cfg.to_dict(), "category": category}
+    if cache.is_file() and not retrain:
+        stored = json.loads(cache.read_text())
+        mine = json.loads(json.dumps(wanted["config"]))
+        theirs = stored.get("config", {})
+        # Keys both know must agree (a key added to Config later, at its default, does not void the cache).
+        same = all(theirs[k] == mine[k] for k in mine.keys() & theirs.keys())
+        if same and stored.get("category") == category:
+            return {**stored, "cached": True}
+        print(f"{cache}: made with another configuration; training again")
+    run = outputs_dir(f"{Path(cache_dir).name}_runs") / name
+    train(cfg, run, data=data if data is not None else shapes_dir(), category=category, progress=False)
+    model, _, _ = load_model(run / "checkpoint.pt")
+    out = {**wanted, "log": read_log(run), "result": evaluate(model) if evaluate else None}
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    tmp = cache.with_name(cache.name + ".tmp")
+    tmp.write_text(json.dumps(out, indent=1, default=_jsonable))
+    tmp.replace(cache)
+    return {**json.loads(cache.read_text()), "cached": False}
+
+
+def _jsonable(x):
+    """numpy / torch scalars and arrays as JSON."""
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
