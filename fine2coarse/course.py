@@ -104,3 +104,12 @@ def _jsonable(x):
     if hasattr(x, "tolist"):
         return x.tolist()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def output(path: str | os.PathLike | None, name: str) -> Path:
+    """Where a notebook writes: `path` when given (created), else outputs/<name> (see outputs_dir)."""
+    if path is None:
+        return outputs_dir(name)
+    p = Path(path).expanduser()
+    p.mkdir(parents=True, exist_ok=True)
+    return p

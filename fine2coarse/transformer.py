@@ -31,13 +31,22 @@ class Attention(nn.Module):
         self.v_bias = nn.Parameter(torch.zeros(inner))
         self.proj = nn.Linear(inner, width)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, return_weights: bool = False):
+        """x (B, T, D) -> (B, T, D); with return_weights also the attention weights softmax(q k^T / sqrt(d)),
+        (B, H, T, T), each row summing to 1 (for looking at the network, e.g. course notebook 05).
+
+        Without return_weights the output is computed by scaled_dot_product_attention (training and inference);
+        with it, from the explicit weights (the same values up to float rounding).
+        """
         B, T, _ = x.shape
         bias = torch.cat([self.q_bias, torch.zeros_like(self.q_bias), self.v_bias])
         qkv = F.linear(x, self.qkv.weight, bias)
         q, k, v = qkv.view(B, T, 3, self.heads, self.head_dim).permute(2, 0, 3, 1, 4)  # (B, H, T, d) each
-        out = F.scaled_dot_product_attention(q, k, v)
-        return self.proj(out.transpose(1, 2).reshape(B, T, -1))
+        if not return_weights:
+            out = F.scaled_dot_product_attention(q, k, v)
+            return self.proj(out.transpose(1, 2).reshape(B, T, -1))
+        w = torch.softmax(q @ k.transpose(-1, -2) / self.head_dim ** 0.5, dim=-1)  # (B, H, T, T)
+        return self.proj((w @ v).transpose(1, 2).reshape(B, T, -1)), w
 
 
 class Block(nn.Module):
@@ -49,7 +58,12 @@ class Block(nn.Module):
         hidden = int(round(width * mlp_ratio))
         self.mlp = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width))
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, return_weights: bool = False):
+        """(B, T, D) -> (B, T, D), or (output, attention weights (B, H, T, T)) with return_weights."""
+        if return_weights:
+            a, w = self.attn(self.norm1(x), return_weights=True)
+            x = x + a
+            return x + self.mlp(self.norm2(x)), w
         x = x + self.attn(self.norm1(x))
         return x + self.mlp(self.norm2(x))
 
@@ -63,7 +77,14 @@ class ViT(nn.Module):
         self.norm = nn.LayerNorm(width, eps=1e-6) if layers > 0 else nn.Identity()
         self.apply(_init)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, return_weights: bool = False):
+        """(B, T, D) -> (B, T, D), or (output, [attention weights (B, H, T, T) of every layer]) with return_weights."""
+        if return_weights:
+            maps = []
+            for blk in self.blocks:
+                x, w = blk(x, return_weights=True)
+                maps.append(w)
+            return self.norm(x), maps
         for blk in self.blocks:
             x = blk(x)
         return self.norm(x)

@@ -247,10 +247,68 @@ def cuboid_plotter(
         else:
             plotter.add_mesh(cloud, color=point_color, point_size=point_size, render_points_as_spheres=True)
     if title:
-        plotter.add_text(title, font_size=10)
-    plotter.camera_position = "iso"
+        plotter.add_text(vtk_text(title), font_size=10)
+    y_up(plotter)
+    return plotter
+
+
+# The one camera of the course's 3D pictures: from the front-right-top, +y up (the up axis of every prepared shape;
+# PyVista's "iso" view is z-up and shows y-up shapes lying on their back).
+Y_UP_CAMERA = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]
+
+
+def y_up(plotter, camera=Y_UP_CAMERA):
+    """Point the plotter's (current subplot's) camera from the front-right-top with +y up, and fit the scene."""
+    plotter.camera_position = [tuple(c) for c in camera]
     plotter.reset_camera()
     return plotter
+
+
+# VTK's text renderer draws Latin-1 only: Greek letters and subscripts vanish from a title ("Γ = 8" becomes " = 8").
+_VTK_NAMES = {"Γ": "Gamma", "γ": "gamma", "κ": "kappa", "θ": "theta", "φ": "phi", "ε": "eps", "λ": "lambda",
+              "α": "alpha", "β": "beta", "Δ": "Delta", "→": "->", "≈": "~", "≤": "<=", "≥": ">=", "·": "*"}
+
+
+def vtk_text(text: str) -> str:
+    """`text` with the symbols VTK cannot draw spelled out (Γ -> Gamma, θ -> theta, ...)."""
+    for symbol, name in _VTK_NAMES.items():
+        text = text.replace(symbol, name)
+    return text
+
+
+def add_points(plotter, xyz, color=None, scalars=None, rgb: bool = False, size: float = 5.0, cmap=None, clim=None,
+               name: str = "value"):
+    """Points (N, 3) as spheres: one colour, or coloured by `scalars` (N,) through `cmap`, or RGB (N, 3) uint8."""
+    import pyvista as pv
+
+    cloud = pv.PolyData(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
+    kw = dict(point_size=size, render_points_as_spheres=True, show_scalar_bar=False)
+    if scalars is None:
+        plotter.add_mesh(cloud, color=color or "black", **kw)
+    else:
+        cloud.point_data[name] = np.asarray(scalars)
+        plotter.add_mesh(cloud, scalars=name, rgb=rgb, cmap=cmap, clim=clim, **kw)
+    return plotter
+
+
+def axis_angle(axis, degrees: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) (4,) of a rotation by `degrees` about `axis` (3,)."""
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    half = np.radians(degrees) / 2
+    return np.r_[np.cos(half), np.sin(half) * axis]
+
+
+def box_set(centres, halves, quats=None, existence=None, index=None):
+    """A CuboidSet from centres (M, 3), half sizes (M, 3) and optional quaternions (M, 4) (default: identity),
+    existence (M,) (default 1) and global indices (M,) (default 0..M-1): hand-made cuboids for the lessons."""
+    from fine2coarse.cuboids import CuboidSet
+
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    M = len(centres)
+    q = np.tile([1.0, 0, 0, 0], (M, 1)) if quats is None else np.asarray(quats, dtype=float).reshape(M, 4)
+    g = np.ones(M) if existence is None else np.asarray(existence, dtype=float)
+    idx = np.arange(M) if index is None else np.asarray(index)
+    return CuboidSet(q, centres, np.asarray(halves, dtype=float).reshape(M, 3), g, idx)
 
 
 # -------------------------------------------------------------------------------------------------

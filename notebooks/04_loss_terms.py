@@ -33,7 +33,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1 (nothing here is heavy)
-DATA = None                                      # None: the bundled data_samples/shapes (found through the package)
+DATA = None                                      # None: the bundled data_samples/shapes
 CATEGORY = "chair"
 
 # %%
@@ -45,6 +45,68 @@ from fine2coarse.config import preset
 
 torch.manual_seed(0)
 cfg = preset("paper")  # alpha, beta, lambda_vol, lambda_surf as in the paper
+
+# %% [markdown]
+# ## The paper's equations, and the functions that compute them
+#
+# **Eqs. 1–2, primitives → target.** *"To compute the loss from the primitives to the target [...] we compute the
+# closest neighbor x of p_j^m [...] and its distance Δ_j^m. Next, we average the distance across all points of all
+# cuboids as"*
+#
+# $$\mathcal{L}_{P \rightarrow X}(P, X) = \sum^M_{m=1} \frac{S_m}{J} \sum^J_{j=1} \Delta^m_j \gamma_m
+# \qquad (1) \qquad\qquad \Delta_j^m = \min_{x \in X} \lVert x - p_j^m \rVert_2 \qquad (2)$$
+#
+# *"and weight its influence by its size S_m."* → `losses.primitives_to_points(prim_points, points, gamma, size)`;
+# Δ_j^m comes from `losses.sample_distances`.
+#
+# **Eqs. 3–4, target → primitives.** *"Similarly, the loss from the target point cloud to the primitives X → P is
+# computed as"*
+#
+# $$\mathcal{L}_{X \rightarrow P}(X, P) = \sum_{i = 1}^I \sum_{m=1}^M \Delta_i^m \gamma_m
+#   \prod^{m-1}_{\bar{m}=1} (1-\gamma_{\bar{m}}) \qquad (3) \qquad\qquad
+#   \Delta_i^m = \min_{p \in P^m} \lVert x_i - p \rVert_2 \qquad (4)$$
+#
+# *"where γ_m̄ is a shorthand notation to denote that there exists a primitive closer than primitive m"*: the m of
+# Eq. 3 run over each point's cuboids sorted by distance. → `losses.points_to_primitives(prim_dist, gamma)`.
+# **fine2coarse departs here twice:** it averages Eq. 3 over the points (mean over i, so the term does not grow with
+# the number of points; the paper writes a sum), and it can replace Eq. 4's nearest *sample* by the exact
+# point–cuboid distance (`x_to_p_distance="analytic"`, the cpu preset's choice: exact, and about ten times cheaper on
+# a CPU; measured in `benchmarks/bench_train.py`). The section "Sampled versus analytic X→P" below compares the two.
+#
+# **S_m, L_surf and L_vol.** *"we compute the box size S_m to weight the loss either as the surface area or its
+# volume"*:
+#
+# $$S_m = 8\,(s_x s_y + s_y s_z + s_z s_x) \ \text{(surface area, for } \mathcal{L}_{surf}) \qquad
+#   S_m = 8\,s_x s_y s_z \ \text{(volume, for } \mathcal{L}_{vol})$$
+#
+# with s the half sizes (`geometry.surface_area`, `geometry.volume`; `losses.size_weights` with the default
+# `size_mode="raw"` uses them as they are, `"normalized"` divides by their sum over the cuboids, a choice the paper
+# leaves open). *"we sample the surface of each primitive uniformly to obtain P_S and compare it with the target
+# surface point cloud X_S"*, and the volume likewise:
+#
+# $$\mathcal{L}_{surf} = \alpha \mathcal{L}_{P \rightarrow X}(P_S, X_S) + \beta \mathcal{L}_{X \rightarrow P}(X_S, P_S)
+# \qquad \mathcal{L}_{vol} = \alpha \mathcal{L}_{P \rightarrow X}(P_V, X_V) + \beta \mathcal{L}_{X \rightarrow P}(X_V, P_V)$$
+#
+# *"We weight both losses with default values α = 1.2 and β = 0.8"* → `losses.reconstruction_term("surf" | "vol", ...)`
+# (P_S from `geometry.sample_surface`, P_V from `geometry.sample_volume`). Then
+# $\mathcal{L}_{rec} = \lambda_{vol} \mathcal{L}_{vol} + \lambda_{surf} \mathcal{L}_{surf}$.
+#
+# **L_abs.** *"To follow Γ(φ) closely we use the binary cross entropy as the primitive abstraction loss"*
+#
+# $$\mathcal{L}_{abs} = \sum_i - t_i \log \gamma_i - (1 - t_i) \log (1 - \gamma_i),$$
+#
+# *"where t_i = 1 for Γ(φ) cuboids with the largest existence probability γ_i, otherwise t_i = 0."* →
+# `losses.abstraction_targets(logits, count)` and `losses.abstraction_loss(logits, count)` (computed on the logits,
+# which is the same BCE without log(0); count is the integer of notebook 01).
+#
+# **The final loss.** *"The final loss used to optimize the cuboid prediction network is a sum of the previously
+# defined losses"*
+#
+# $$\mathcal{L} = \mathcal{L}_{rec} + \lambda_{abs} \mathcal{L}_{abs}
+#   = \lambda_{vol} \mathcal{L}_{vol} + \lambda_{surf} \mathcal{L}_{surf} + \lambda_{abs} \mathcal{L}_{abs}$$
+#
+# with *"λ_vol = 1e1, λ_surf = 1e0 and λ_abs = 1e-3"* → `losses.total_loss(pred, X_S, X_V, cfg, count)`, every term
+# averaged over the batch. (The cpu preset of notebook 06 raises λ_abs to 0.03; see there.)
 
 # %% [markdown]
 # ## A shape: X_S and X_V
@@ -123,14 +185,14 @@ panel = viz.slider_panel(render, sliders, title="one cuboid against the shape")
 panel
 
 # %% [markdown]
-# A slider move is a change of the control's value, so code can do the same (the tests check that the picture and the
-# numbers change):
+# A slider move is a change of the control's value, so code can do the same. The check moves a second, hidden panel
+# (so your sliders above stay where you put them): the picture must change.
 
 # %%
-before = panel.pngs[0]
-panel.set(sy=0.05)
-assert panel.pngs[0] != before
-panel.set(sy=float(bbox_s[1]))
+probe = viz.slider_panel(render, {name: viz.float_slider(name, c.min, c.max, c.value) for name, c in sliders.items()})
+before = probe.pngs[0]
+probe.set(sy=0.05)
+assert probe.pngs[0] != before
 
 # %% [markdown]
 # ## Eq. 3 by hand: sort, then an exclusive cumulative product

@@ -38,16 +38,64 @@
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
 
+# %% [markdown]
+# ## The paper's architecture in formulas, and the code for each step
+#
+# The paper writes no numbered equations for the network; its sentences define each map, and fine2coarse implements
+# each in one place (the cpu preset's sizes in brackets: N = 64 centres, K = 16 neighbours, D = 64, M = κ_max = 32).
+#
+# **Local shape features.** *"we select a subset of N points using furthest point sampling. Next, for each selected
+# sample we compute the K nearest neighbors to extract a point cloud patch, which is finally embedded into the latent
+# space using a small PointNet to obtain a local shape feature f_l ∈ ℝ^{N×128}"*:
+#
+# $$c = \mathrm{FPS}_N(X_S), \qquad f_l^n = \mathrm{MLP}_2\Big(\max_{k \le K} \mathrm{MLP}_1\big(\mathrm{emb}(x_{n,k} - c_n)\big)\Big)
+#   + W\,\mathrm{emb}(c_n), \qquad f_l \in \mathbb{R}^{N \times D}$$
+#
+# with x_{n,k} the K nearest points of centre c_n and emb a Fourier embedding (3DILG's encoder, which the paper
+# refers to). → `encoder.furthest_point_sampling`, `encoder.k_nearest_neighbours`, `encoder.PatchEncoder`.
+#
+# **Global shape features.** *"To obtain global shape features f_g ∈ ℝ^{N×128} we pass f_l through a small Vision
+# Transformer (ViT)"*: $f_g = \mathrm{ViT}_1(f_l)$, each of its blocks
+# $x \leftarrow x + \mathrm{Attn}(\mathrm{LN}(x)),\ x \leftarrow x + \mathrm{MLP}(\mathrm{LN}(x))$ with
+# $\mathrm{Attn}(x) = \mathrm{softmax}\big(q k^\top / \sqrt{d}\big)\, v$ per head. → `transformer.ViT`,
+# `transformer.Attention` (`return_weights=True` also returns the softmax weights; used below).
+#
+# **Cuboid latents and features.** *"we define learnable cuboid latents l_c ∈ ℝ^{M×128} as random vectors and
+# optimize them with the weights of our network jointly. Next, we concatenate [f_g, l_c] and pass it through the
+# second ViT block [...] From the output token sequence we discard all tokens at the positions of f_g and the
+# remaining tokens form the abstract cuboid features f_c"*:
+#
+# $$f_c = \mathrm{ViT}_2\big([f_g, l_c]\big)_{N+1 \,\dots\, N+M} \in \mathbb{R}^{M \times D}$$
+#
+# → `Fine2CoarseNet.latents` (the table l_c; fine2coarse draws it with a larger std in the cpu preset,
+# `latent_init_std`, a departure explained in 06) and `Fine2CoarseNet.cuboid_features`.
+#
+# **Heads.** *"The parameters p_m = [r_m, t_m, s_m, γ_m] are computed by fully connected layers each of which share
+# their parameters across all cuboids"*; the paper refers to CAS for the details, so the output maps are
+# fine2coarse's choices (`model.CuboidHeads`):
+#
+# $$r_m = \frac{W_r f_c^m + b_r}{\lVert W_r f_c^m + b_r \rVert}, \quad t_m = 0.5 \tanh(W_t f_c^m + b_t), \quad
+#   s_m = s_{floor} + 0.5\,\sigma(W_s f_c^m + b_s), \quad \gamma_m = \sigma\big(\mathrm{MLP}_\gamma(f_c^m)\big)$$
+#
+# (shapes are normalised into [−0.5, 0.5]³, so t and s cover that cube; the floor s_floor = `min_half_size` keeps
+# every cuboid non-degenerate).
+
 # %% tags=["parameters"]
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes and repetitions
 CATEGORY = "chair"                              # which category's checkpoint and test shapes to use
-DATA = "../data_samples/shapes"                 # a prepared dataset folder (fine2coarse prepare)
-CHECKPOINTS = "../data_samples/checkpoints"     # shipped checkpoints <category>.pt (make checkpoints)
+DATA = None                                     # None: the bundled data_samples/shapes
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 SHAPE = 0                                       # which test shape to look at
 PRUNE_SHAPES = 4 if FAST else 8                 # test shapes whose largest γ decide which latents are pruned
 REPEATS = 3 if FAST else 20                     # forward passes timed before and after pruning
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 import copy
@@ -105,28 +153,11 @@ part_names = record["part_names"].split("|")
 print(f"shape {record['source']} ({record['subtype']}): X_S {tuple(X.shape)}, parts {part_names}")
 
 # %%
-def y_up(pl):
-    """Look at the current subplot from the front-right-top with +y up (the data's up axis)."""
-    pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]
-    pl.reset_camera()
-
-
-def add_points(pl, xyz, color=None, scalars=None, rgb=False, size=5.0, cmap=None, clim=None, name="value"):
-    """Points as spheres: one colour, or coloured by `scalars` (N,) through `cmap`, or RGB (N, 3) uint8."""
-    cloud = pv.PolyData(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
-    kw = dict(point_size=size, render_points_as_spheres=True, show_scalar_bar=False)
-    if scalars is None:
-        pl.add_mesh(cloud, color=color or "black", **kw)
-    else:
-        cloud.point_data[name] = np.asarray(scalars)
-        pl.add_mesh(cloud, scalars=name, rgb=rgb, cmap=cmap, clim=clim, **kw)
-
-
 pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
-add_points(pl, X[0], scalars=labels, cmap="tab10", clim=[0, 9], name="part")
+viz.add_points(pl, X[0], scalars=labels, cmap="tab10", clim=[0, 9], name="part")
 pl.add_text(f"X_S: {X.shape[1]} surface points, coloured by part\n"
             + ", ".join(f"{n} {c}" for n, c in zip(part_names, ("blue", "orange", "green", "red"))), font_size=10)
-y_up(pl)
+viz.y_up(pl)
 pl.show()
 
 # %% [markdown]
@@ -170,17 +201,17 @@ fig
 # %%
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 pl.subplot(0, 0)
-add_points(pl, X[0], color="lightgray", size=3)
-add_points(pl, centres[0, :8], color="red", size=12)
+viz.add_points(pl, X[0], color="lightgray", size=3)
+viz.add_points(pl, centres[0, :8], color="red", size=12)
 pl.add_point_labels(centres[0, :8].numpy().astype(float), [str(i) for i in range(8)], font_size=12,
                     shape_opacity=0.4, always_visible=True)
 pl.add_text("the first 8 centres, in FPS order", font_size=10)
-y_up(pl)
+viz.y_up(pl)
 pl.subplot(0, 1)
-add_points(pl, X[0], color="lightgray", size=3)
-add_points(pl, centres[0], color="red", size=9)
+viz.add_points(pl, X[0], color="lightgray", size=3)
+viz.add_points(pl, centres[0], color="red", size=9)
 pl.add_text(f"all N = {N} centres", font_size=10)
-y_up(pl)
+viz.y_up(pl)
 pl.link_views()
 pl.show()
 
@@ -214,10 +245,10 @@ palette = np.random.default_rng(1).uniform(0.15, 0.95, (N, 3))
 colours = np.where((membership > 0).numpy()[:, None], palette[owner.numpy()], 0.85)
 
 pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
-add_points(pl, X[0], scalars=(colours * 255).astype(np.uint8), rgb=True, size=6, name="patch")
-add_points(pl, centres[0], color="black", size=4)
+viz.add_points(pl, X[0], scalars=(colours * 255).astype(np.uint8), rgb=True, size=6, name="patch")
+viz.add_points(pl, centres[0], color="black", size=4)
 pl.add_text(f"{N} patches of K = {K} (grey: in no patch)", font_size=10)
-y_up(pl)
+viz.y_up(pl)
 pl.show()
 
 # %%
@@ -278,10 +309,10 @@ centre_part = labels[idx[0].numpy()]
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 for k, (name, tokens) in enumerate((("f_l (local)", f_l), ("f_g (after ViT 1)", f_g))):
     pl.subplot(0, k)
-    add_points(pl, X[0], color="lightgray", size=2)
-    add_points(pl, centres[0], scalars=(pca_rgb(tokens[0]) * 255).astype(np.uint8), rgb=True, size=13, name="pca")
+    viz.add_points(pl, X[0], color="lightgray", size=2)
+    viz.add_points(pl, centres[0], scalars=(pca_rgb(tokens[0]) * 255).astype(np.uint8), rgb=True, size=13, name="pca")
     pl.add_text(f"{name}: PCA colours", font_size=10)
-    y_up(pl)
+    viz.y_up(pl)
 pl.link_views()
 pl.show()
 
@@ -309,32 +340,16 @@ fig
 # of a cuboid is fixed: the same latent predicts "its" cuboid on every shape, which is what makes abstractions of
 # a collection consistent (and what gives cuboids their colour in every picture).
 #
-# **Attention from cuboid tokens to shape tokens.** The attention module computes its weights inside
-# `scaled_dot_product_attention` and does not return them. We record them with a forward hook on every layer's
-# attention module: the hook gets the layer's (normalised) input, recomputes softmax(q·kᵀ/√d) from the module's own
-# weights, and checks that these weights reproduce the module's output.
+# **Attention from cuboid tokens to shape tokens.** `transformer.Attention` normally computes its weights inside
+# `scaled_dot_product_attention`; called with `return_weights=True` it also returns softmax(q·kᵀ/√d), and
+# `ViT(tokens, return_weights=True)` returns the weights of every layer. We check that this path gives the same
+# output as the normal one.
 
 # %%
 def attention_maps(vit, tokens):
     """Run `vit` on tokens (B, T, D) -> (output (B, T, D), [attention weights (B, H, T, T) of every layer])."""
-    maps = []
-
-    def record(attn, inputs, output):
-        (x,) = inputs
-        B, T, _ = x.shape
-        bias = torch.cat([attn.q_bias, torch.zeros_like(attn.q_bias), attn.v_bias])  # no key bias
-        q, k, v = F.linear(x, attn.qkv.weight, bias).view(B, T, 3, attn.heads, attn.head_dim).permute(2, 0, 3, 1, 4)
-        w = torch.softmax(q @ k.transpose(-1, -2) / attn.head_dim ** 0.5, dim=-1)  # (B, H, T, T), rows sum to 1
-        again = attn.proj((w @ v).transpose(1, 2).reshape(B, T, -1))
-        assert torch.allclose(again, output, atol=1e-5), "recomputed attention differs from the module's"
-        maps.append(w)
-
-    hooks = [blk.attn.register_forward_hook(record) for blk in vit.blocks]
-    try:
-        out = vit(tokens)
-    finally:
-        for hk in hooks:
-            hk.remove()
+    out, maps = vit(tokens, return_weights=True)
+    assert torch.allclose(out, vit(tokens), atol=1e-5), "the weights path differs from the module's output"
     return out, maps
 
 
@@ -375,12 +390,47 @@ pl = pv.Plotter(shape=(1, len(shown)), window_size=(1200, 320), off_screen=pv.OF
 for k, m in enumerate(shown):
     pl.subplot(0, k)
     w = last[N + m, :N].numpy()
-    add_points(pl, centres[0], scalars=N * w / w.sum(), cmap="inferno", clim=[0, 2], size=11, name=f"attention {m}")
+    viz.add_points(pl, centres[0], scalars=N * w / w.sum(), cmap="inferno", clim=[0, 2], size=11, name=f"attention {m}")
     viz.cuboid_plotter(cuboids.subset([m]), plotter=pl, opacity=0.35,
                        title=f"latent {int(active[m])}: gamma {float(gamma[m]):.2f}")
-    y_up(pl)
+    viz.y_up(pl)
 pl.link_views()
 pl.show()
+
+# %% [markdown]
+# **Pick a token, a layer and a head.** The same picture for any cuboid token (listed by γ, largest first), any layer
+# of ViT 2 and any head (or their mean). Early layers tend to spread attention widely; compare with the last.
+
+# %%
+order_by_gamma = torch.argsort(gamma, descending=True).tolist()
+token_options = [(f"latent {int(active[m])} (γ {float(gamma[m]):.2f})", m) for m in order_by_gamma]
+heads_of = maps[0].shape[1]
+
+
+def attention_view(token, layer, head):
+    w = maps[layer][0].mean(0) if head == "mean" else maps[layer][0, int(head)]
+    row = w[N + token, :N].numpy()
+    pl = pv.Plotter(window_size=(480, 380), off_screen=True)
+    viz.add_points(pl, centres[0], scalars=N * row / row.sum(), cmap="inferno", clim=[0, 2], size=11)
+    viz.cuboid_plotter(cuboids.subset([token]), plotter=pl, opacity=0.35,
+                       title=f"latent {int(active[token])}, layer {layer}, head {head}")
+    share = float(row.sum())
+    return pl, f"<p>share of this token's attention on the N shape tokens: <b>{share:.2f}</b> (uniform {N / (N + M):.2f})</p>"
+
+
+attention_panel = viz.slider_panel(attention_view, token=viz.dropdown("cuboid token", token_options, order_by_gamma[0]),
+                                   layer=viz.int_slider("layer of ViT 2", 0, len(maps) - 1, len(maps) - 1),
+                                   head=viz.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"),
+                                   title="Attention of a cuboid token on the shape tokens")
+attention_panel
+
+# %%
+probe = viz.slider_panel(attention_view, token=viz.dropdown("cuboid token", token_options, order_by_gamma[0]),
+                         layer=viz.int_slider("layer", 0, len(maps) - 1, len(maps) - 1),
+                         head=viz.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"))
+before = probe.pngs[0]
+probe.set(layer=0)
+assert probe.pngs[0] != before, "another layer shows other attention"
 
 # %% [markdown]
 # Attention need not be local: after ViT 1 every shape token carries context from the whole shape, so a cuboid
@@ -569,10 +619,10 @@ kept = CuboidSet(*(after[k][0].double().numpy() for k in ("rotation", "translati
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 pl.subplot(0, 0)
 viz.cuboid_plotter(before.existing(), plotter=pl, opacity=0.7, title=f"before: {M} latents, gamma > 0.5 shown")
-y_up(pl)
+viz.y_up(pl)
 pl.subplot(0, 1)
 viz.cuboid_plotter(kept.existing(), plotter=pl, opacity=0.7, title=f"after pruning: {len(kept)} latents, gamma > 0.5 shown")
-y_up(pl)
+viz.y_up(pl)
 pl.link_views()
 pl.show()
 

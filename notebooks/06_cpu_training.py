@@ -38,9 +38,16 @@ import os
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a live run (if any) is tiny
 TRAIN = False                                   # True: train the cpu preset live (minutes) instead of loading
 CATEGORY = "chair"                              # chair, table, airplane or human
-DATA = "../data_samples/shapes"                 # the bundled prepared shapes
-CHECKPOINTS = "../data_samples/checkpoints"     # the shipped checkpoints, logs and snapshots
-RUN = "../outputs/notebook_06_run"              # where a live run writes config.yaml, log.jsonl, checkpoint.pt
+DATA = None                                     # None: the bundled data_samples/shapes
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
+RUN = None                                      # None: outputs/notebook_06_run beside data_samples/
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
+RUN = course.output(RUN, "notebook_06_run")
 
 # %%
 import json
@@ -76,6 +83,43 @@ rows = "".join(f"<tr><td>{k}</td><td>{paper[k]}</td><td>{cpu[k]}</td></tr>" for 
 from IPython.display import HTML, display  # noqa: E402
 
 display(HTML(f"<table><tr><th>key</th><th>paper</th><th>cpu</th></tr>{rows}</table>"))
+
+# %% [markdown]
+# ## What one epoch computes: Γ(φ), J ∝ 1/M and pruning, in the paper's words
+#
+# **The count.** *"To control the number of primitives we define a target function Γ(φ) ∈ ℝ"*, with
+# *"φ = epoch_cur / epoch_max"* and the paper's default half-cos (notebook 01):
+#
+# $$\Gamma(\phi) = \kappa_{min} + (\kappa_{max} - \kappa_{min}) \cdot \big(\cos(\tfrac{\pi}{2} + \tfrac{\pi}{2} \phi) + 1\big)$$
+#
+# → `schedules.target_count(φ, "half-cos", κ_max, κ_min)`, rounded by `schedules.integer_count` for L_abs.
+# **Departure (cpu preset):** Γ is read at φ' = min(φ / span, 1) with `schedule_span = 0.5`
+# (`schedules.schedule_progress`), so the count reaches κ_min half-way and the final cuboids have the second half of
+# a short run to settle. With span = 1 (the paper, `preset("paper")`) φ' = φ.
+#
+# **Samples per cuboid.** *"we do not use a fixed number of samples per primitive as [Paschalidou et al.], but
+# increase it anti-proportional to the number of remaining primitives. This allows us to keep a constant sample
+# density throughout the training"*:
+#
+# $$J = \Big\lceil \frac{J_{total}}{M} \Big\rceil \ \propto\ \frac{1}{M}$$
+#
+# for the M active latents → `losses.samples_per_cuboid(cfg.primitive_samples, M)` (J_total = `primitive_samples`,
+# 1024 in the cpu preset; exercise 4 follows J through the shipped run).
+#
+# **Pruning.** *"we restrict the number of processed cuboids by masking out l_c^m with γ_c^m < 0.01 in every
+# prediction at the end of each epoch"*:
+#
+# $$\text{keep } l_c^m \iff \max_{\text{training shapes of the epoch}} \gamma_m \ \ge\ 0.01$$
+#
+# → `train.prune_decision(max_gamma, cfg.prune_threshold, κ_min)` and `Fine2CoarseNet.prune`. fine2coarse reads
+# "in every prediction" as *on every training shape* (a latent goes only when no shape uses it) and never prunes
+# below κ_min latents.
+#
+# **The loss of a batch** is notebook 04's $\mathcal{L} = \lambda_{vol}\mathcal{L}_{vol} + \lambda_{surf}\mathcal{L}_{surf}
+# + \lambda_{abs}\mathcal{L}_{abs}$ (`losses.total_loss`), optimised with AdamW, a linear warm-up and cosine
+# annealing (`train.lr_factor`): *"trained for 1000 epochs with a batch size of 16 using AdamW with a learning rate
+# of 1e-3 and a cosine annealing scheduler with warm-up for the first 5 epochs"*. The cpu preset keeps the optimiser
+# and the warm-up, and shortens the rest (the table above).
 
 # %% [markdown]
 # ## Train live, or load the shipped run

@@ -32,10 +32,17 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few shapes only
 CATEGORY = "chair"                              # category of the checkpoint and the test shapes
-DATA = "../data_samples"                        # prepared dataset folder(s)
-CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+DATA = None                                     # None: the bundled data_samples
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 LIMIT = 4 if FAST else None                     # test shapes per category (None: all)
-WORK = "../outputs/08_evaluation"               # where a stand-in dataset and model go if there are none
+WORK = None                                     # None: outputs/08_evaluation beside data_samples/
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.samples_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
+WORK = course.output(WORK, "08_evaluation")
 
 # %%
 from pathlib import Path
@@ -99,9 +106,15 @@ print("data:", data, "\ncheckpoint:", ckpt, "\nfixed-count checkpoint:", fixed_c
 # %% [markdown]
 # ## The three metrics, by hand
 #
+# The paper: *"Chamfer distance (CD) is used to measure the surface reconstruction quality. We uniformly sample 2048
+# points on the ground-truth shape surface and the predicted cuboid surface. To measure how well the abstraction does
+# approximate the spatial volume of the original shape we compute Intersection over Union (IoU) on a uniformly sampled
+# grid with the size of 128³. Furthermore, we report the mean number of used cuboid primitives (Num)."*
+#
 # **Chamfer distance.** 2048 points a on the ground-truth surface (drawn from the dataset's surface samples) and
-# 2048 points b on the kept cuboids' surfaces, spread over the cuboids in proportion to their areas. With
-# d(x, Y) = min_y ‖x − y‖, fine2coarse reports
+# 2048 points b on the kept cuboids' surfaces, spread over the cuboids in proportion to their areas
+# (`metrics.sample_ground_truth`, `metrics.sample_cuboid_surfaces`). The paper does not write its CD formula; with
+# d(x, Y) = min_y ‖x − y‖, fine2coarse reports (`metrics.chamfer_distance`)
 #
 # $$ CD = \tfrac12\Big(\tfrac{1}{|a|}\sum_a d(a, b) + \tfrac{1}{|b|}\sum_b d(b, a)\Big) $$
 #
@@ -125,9 +138,15 @@ for squared in (False, True):
 # the mean. The paper's values (0.025 to 0.04) only make sense unsquared; see the docstring of
 # `fine2coarse.metrics` for the full argument.
 #
-# **IoU.** The 128³ cell centres of the normalisation cube [−0.5, 0.5]³ (`fine2coarse.grid`). Ground truth: the
-# dataset's `occupancy`, computed by `prepare` with a robust inside test. Prediction: the union of the cuboids.
-# A slice through the middle of the shape:
+# **IoU.** The 128³ cell centres g of the normalisation cube [−0.5, 0.5]³ (`fine2coarse.grid`). Ground truth: the
+# dataset's `occupancy` O_gt, computed by `prepare` with a robust inside test. Prediction: the union of the kept
+# cuboids, O_Ĉ(g) = [g inside some C ∈ Ĉ] (`metrics.grid_occupancy`):
+#
+# $$ IoU = \frac{|O_{gt} \cap O_{\hat C}|}{|O_{gt} \cup O_{\hat C}|}, \qquad
+#    Num = \frac{1}{|S|} \sum_{shapes} |\hat C| $$
+#
+# with Num the mean number of kept cuboids over the test shapes S (`metrics.shape_metrics` returns all three for
+# one shape). A slice through the middle of the shape:
 
 # %%
 gt = grid.unpack(shape["occupancy"]).reshape(128, 128, 128)
@@ -152,6 +171,57 @@ table, rows = evaluate([ckpt], data, split="test", with_baselines=True,
                        progress=False)
 print(format_table(table))
 print("\n".join(check_against_kmeans(table)))
+
+# %% [markdown]
+# ## The paper's reconstruction table beside ours
+#
+# The paper's Table "reconstruction" (ShapeNet planes, chairs, tables; DFAUST humans; test sets of thousands of
+# shapes; 1000 epochs on a GPU):
+#
+# | | method | plane | chair | table | human |
+# |---|---|---|---|---|---|
+# | **Num↓** | HCA | 7.14 | 6.38 | 4.44 | – |
+# | | CAS | 10.64 | 9.77 | 7.64 | 7.50 |
+# | | DPF_PPM | 15.93 | 11.42 | 9.45 | 16.00 |
+# | | Ours | 6.03 | 8.37 | 5.67 | 6.02 |
+# | **CD↓** | HCA | 0.040 | 0.054 | 0.058 | – |
+# | | CAS | 0.029 | 0.036 | 0.044 | 0.029 |
+# | | DPF_PPM | 0.035 | 0.056 | 0.056 | 0.040 |
+# | | Ours | 0.026 | 0.036 | 0.035 | 0.032 |
+# | **IoU%↑** | HCA | 36.2 | 39.3 | 29.7 | – |
+# | | CAS | 38.1 | 49.5 | 37.1 | 32.0 |
+# | | DPF_PPM | 55.4 | 44.3 | 42.3 | 44.4 |
+# | | Ours | 56.0 | 54.9 | 45.1 | 58.8 |
+#
+# fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
+# computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
+# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size trained 500 epochs on 32
+# shapes, and κ_min = 8 for chairs instead of 10. The comparison shows the scale, not a ranking.
+
+# %%
+from IPython.display import HTML, display
+
+PAPER_OURS = {"airplane": (6.03, 0.026, 56.0), "chair": (8.37, 0.036, 54.9), "table": (5.67, 0.035, 45.1),
+              "human": (6.02, 0.032, 58.8)}
+all_cats = list(PAPER_OURS)
+ours, _ = evaluate([course.checkpoint(c) for c in all_cats], data, split="test", with_baselines=False,
+                   categories=all_cats, limit=LIMIT, progress=False)
+cells = ""
+for metric, k, fmt in (("Num↓", 0, "{:.2f}"), ("CD↓", 1, "{:.3f}"), ("IoU%↑", 2, "{:.1f}")):
+    key = ("num", "cd", "iou")[k]
+    mine = [ours[c]["f2c"][key] * (100 if key == "iou" else 1) for c in all_cats]
+    cells += (f"<tr><td rowspan=2><b>{metric}</b></td><td>paper, Ours</td>"
+              + "".join(f"<td>{fmt.format(PAPER_OURS[c][k])}</td>" for c in all_cats) + "</tr>"
+              + "<tr><td>fine2coarse f2c (cpu preset)</td>" + "".join(f"<td>{fmt.format(v)}</td>" for v in mine) + "</tr>")
+display(HTML("<table><tr><th></th><th>method</th>" + "".join(f"<th>{c}</th>" for c in all_cats) + "</tr>" + cells
+             + "</table>"))
+assert all(ours[c]["f2c"]["num"] >= 1 for c in all_cats)
+
+# %% [markdown]
+# Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
+# directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
+# over 8 test shapes after merging at the paper's θ_merge, and our IoU is on procedural shapes whose thin legs and
+# frames are hard for 7–8 cuboids.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that

@@ -38,10 +38,16 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"   # tests set F2C_FAST=1: smaller collections
-DATA = "../data_samples/shapes"                 # a prepared dataset (fine2coarse prepare)
-CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+DATA = None                                     # None: the bundled data_samples/shapes
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 N_SHAPES = 9 if FAST else 24                    # procedural shapes per collection in the reference part
 POINTS = 16384                                  # surface points X_S per shape for symmetry detection
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 from pathlib import Path
@@ -91,6 +97,28 @@ pictures.segmentation_view(chair["points"], chair["labels"], chair["part_names"]
 # %% [markdown]
 # ## Partial symmetry detection
 #
+# The paper: *"We do so by sampling a surface point cloud X_S of each shape and extract points X_m ⊆ X_S enclosed by
+# each cuboid C_m. To ensure that each cuboid encloses its corresponding surface points we add a small epsilon
+# ε_size to their size. Next, we register pairs of point clouds X_i, X_j on top of each other using the iterative
+# closest points algorithm to compute a symmetry matrix M^sym. We mark M^sym_ij as symmetric if the Chamfer distance
+# Δ_ij after the registration is below a merge threshold Δ_ij < θ_sym. Finally, we extract symmetry groups by
+# computing connected components of the symmetry matrix M^sym."* With θ_sym = 5e-4 (1e-3 for tables):
+#
+# $$ X_m = \{x \in X_S : x \in C_m^{+\varepsilon}\}, \qquad
+#    M^{sym}_{ij} = \big[\Delta_{ij} < \theta_{sym}\big], \qquad \text{groups} = \text{connected components of } M^{sym} $$
+#
+# → `downstream.symmetry.detect_symmetries(points, cuboids, θ_sym, ε_size, frame_scale)`; X_m is
+# `symmetry.part_point_sets`, the registration `symmetry.register` (ICP from several starts, each step
+# `symmetry.best_orthogonal_transform`), the groups `symmetry.symmetry_groups` (connected components, scipy).
+#
+# **Where fine2coarse departs from or adds to the paper** (each is stated and measured in `symmetry.py`):
+# 1. *Reflections.* The paper's ICP (Besl & McKay) registers by rigid motions; a left wing is the *mirror* image of a
+#    right wing, which no rotation maps onto it. fine2coarse's ICP allows every orthogonal map (det A = ±1).
+# 2. *Scale of θ_sym.* The paper does not say on which scale 5e-4 is read; fine2coarse reads it on shapes of
+#    bounding-box diagonal 2 (`symmetry_frame_scale`).
+# 3. *Sampling floor.* Δ of two samplings of the same surface is not 0; fine2coarse subtracts each part's own floor
+#    (below), so θ_sym does not depend on the number of points.
+#
 # For every kept cuboid C_m take the surface points it encloses, X_m ⊆ X_S (cuboid enlarged by ε_size). Register
 # every pair X_i → X_j by ICP over **orthogonal** maps x ↦ A x + b, det A = ±1 (reflections allowed, so a left wing
 # can land on a right wing). Each ICP step solves the orthogonal Procrustes problem
@@ -131,11 +159,19 @@ pictures.symmetry_view(res_plane).show()
 # %% [markdown]
 # ## Co-segmentation by index voting
 #
-# Every labelled point of every *training* shape votes for the label of its nearest cuboid's key (the global index;
-# after merging, the ancestor code); each key takes the majority label; test points take the label of their
-# nearest cuboid. Per shape, IoU_l = |P_l ∩ G_l| / |P_l ∪ G_l| for every part l of the category (1 when a part is
-# in neither prediction nor ground truth: the PointNet convention), mIoU = the mean over parts, then over shapes.
-# A consistent abstraction scores high; the same boxes with their indices shuffled per shape do not.
+# The paper: *"To obtain a semantic mapping from class labels to primitive indices, we use all annotated shapes from
+# the training set and assign each primitive to a label via a voting scheme. Next, we propagate the primitive class
+# labels to point clouds of the test set via nearest neighbor and evaluate the segmentation quality."* It gives no
+# formula; fine2coarse's reading (`downstream.cosegmentation.cosegment`): every labelled point x of every *training*
+# shape votes for the label of its nearest cuboid's key k(x) (the global index; after merging, the ancestor code),
+#
+# $$ \mathrm{label}(k) = \arg\max_l \ \big|\{x \in X^{train} : k(x) = k,\ \mathrm{label}(x) = l\}\big|, \qquad
+#    \hat{\ell}(y) = \mathrm{label}\big(k(y)\big) \ \text{for a test point } y, $$
+#
+# and per shape, for every part l of the category, Acc_l = |P_l ∩ G_l| / |G_l| and IoU_l = |P_l ∩ G_l| / |P_l ∪ G_l|
+# (P_l predicted, G_l ground-truth points of part l; IoU_l = 1 when a part is in neither: the PointNet convention);
+# mAcc and mIoU are the means over parts, then over shapes. A consistent abstraction scores high; the same boxes
+# with their indices shuffled per shape do not.
 
 # %%
 def labelled(shapes, shuffle=None):
@@ -233,9 +269,34 @@ for category in ("chair", "airplane", "table"):
     k = min(5, len(every))
     cl = clustering.cluster_shapes([s.unmerged for s in every], k=k, subtypes=[s.subtype for s in every])
     rt = retrieval.retrieve([s.unmerged for s in every], k=3, subtypes=[s.subtype for s in every])
-    network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl)
+    network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl, co=co)
     print(f"{category:9s} mAcc {co['mAcc']:.3f} mIoU {co['mIoU']:.3f} | k={k} purity {cl.purity:.3f} "
           f"ARI {cl.adjusted_rand:.3f} | precision@3 {rt.precision:.3f} (random {rt.chance:.3f})")
+
+# %% [markdown]
+# ### The paper's co-segmentation table beside ours
+#
+# The paper's Table "co_seg" (ShapeNet test sets; 4 parts for planes and chairs, 2 for tables):
+#
+# | | mAcc plane | mAcc chair | mAcc table | mIoU plane | mIoU chair | mIoU table |
+# |---|---|---|---|---|---|---|
+# | HCA | 61.0 | 63.3 | 52.2 | 41.4 | 48.4 | 36.3 |
+# | CAS | 84.5 | 91.3 | 92.6 | 74.9 | 84.8 | 85.9 |
+# | DPF_PPM | 78.9 | 83.4 | 86.6 | 62.9 | 74.7 | 76.5 |
+# | Ours | 85.5 | 82.0 | 93.6 | 66.3 | 73.7 | 87.1 |
+#
+# Ours, computed above from the shipped cpu-preset checkpoints on the bundled procedural collections (32 training
+# shapes vote, 8 test shapes are scored; the procedural parts are the generators' labels, not ShapeNet's annotations):
+
+# %%
+PAPER_COSEG = {"airplane": (85.5, 66.3), "chair": (82.0, 73.7), "table": (93.6, 87.1)}
+print(f"{'':28s}" + "".join(f"{'mAcc ' + c:>14s}" for c in PAPER_COSEG) + "".join(f"{'mIoU ' + c:>14s}" for c in PAPER_COSEG))
+print(f"{'paper, Ours':28s}" + "".join(f"{PAPER_COSEG[c][0]:14.1f}" for c in PAPER_COSEG)
+      + "".join(f"{PAPER_COSEG[c][1]:14.1f}" for c in PAPER_COSEG))
+mine = {c: network[c]["co"] for c in PAPER_COSEG if c in network}
+print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.1f}" if c in mine else f"{'-':>14s}"
+                                                    for c in PAPER_COSEG)
+      + "".join(f"{100 * mine[c]['mIoU']:14.1f}" if c in mine else f"{'-':>14s}" for c in PAPER_COSEG))
 
 # %%
 for category, net in network.items():

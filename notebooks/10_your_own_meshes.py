@@ -40,12 +40,18 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few sha
 MY_MESHES = None                                # a folder of your meshes; None: write a demo folder under WORK
 CATEGORY = "chair"                              # what the shapes are: picks κ_min, θ_merge and the shipped checkpoint
 UP = "y"                                        # up axis of your meshes: "y" or "z"
-WORK = "../outputs/10_your_own_meshes"          # everything this notebook writes goes here
-CHECKPOINTS = "../data_samples/checkpoints"     # shipped checkpoints <category>.pt (make checkpoints)
+WORK = None                                     # None: outputs/10_your_own_meshes beside data_samples/
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 TRAIN = None                                    # None: train only without a shipped checkpoint; True / False: always / never
 EPOCHS = 3 if FAST else 150                     # epochs of a run here (3 learn nothing; the cpu preset's default is 500)
 DEMO_SHAPES = 5 if FAST else 24                 # procedural shapes in the demo folder
 SHOW = 3                                        # shapes shown as mesh beside cuboids
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+WORK = course.output(WORK, "10_your_own_meshes")
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 import csv

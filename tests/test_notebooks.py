@@ -42,7 +42,7 @@ def kernel_env() -> dict[str, str]:
 
 def test_course_notebooks_exist():
     names = [p.stem for p in NOTEBOOKS.glob("*.py")]
-    assert "01_target_functions" in names and "02_cuboids_and_sampling" in names, names
+    assert "00_big_picture" in names and "01_target_functions" in names and "02_cuboids_and_sampling" in names, names
 
 
 @pytest.mark.slow

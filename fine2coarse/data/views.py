@@ -36,8 +36,9 @@ def mesh_polydata(vertices, faces, face_labels=None):
 
 
 def _y_up(plotter) -> None:
-    plotter.view_vector((1.2, 0.8, 1.6), viewup=(0, 1, 0))
-    plotter.reset_camera()
+    from fine2coarse.viz import y_up  # the course's one y-up camera
+
+    y_up(plotter)
 
 
 def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=None, titles=None):
@@ -52,7 +53,9 @@ def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=No
     for k, s in enumerate(shapes):
         pl.subplot(k // columns, k % columns)
         pl.add_mesh(mesh_polydata(s.vertices, s.faces, s.face_labels), scalars="rgb", rgb=True)
-        pl.add_text(titles[k] if titles else f"{s.category} {s.index}: {s.subtype}", font_size=8)
+        from fine2coarse.viz import vtk_text
+
+        pl.add_text(vtk_text(titles[k] if titles else f"{s.category} {s.index}: {s.subtype}"), font_size=8)
         _y_up(pl)
     return pl
 
@@ -70,6 +73,8 @@ def points_plotter(points, labels=None, color="steelblue", point_size: float = 5
     else:
         pl.add_mesh(cloud, color=color, point_size=point_size, render_points_as_spheres=True)
     if title:
-        pl.add_text(title, font_size=10)
+        from fine2coarse.viz import vtk_text
+
+        pl.add_text(vtk_text(title), font_size=10)
     _y_up(pl)
     return pl

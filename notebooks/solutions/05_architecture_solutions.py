@@ -23,9 +23,15 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes
 CATEGORY = "chair"
-DATA = "../../data_samples/shapes"
-CHECKPOINTS = "../../data_samples/checkpoints"
+DATA = None  # None: the bundled data_samples/shapes
+CHECKPOINTS = None  # None: the shipped data_samples/checkpoints
 SHAPES = 3 if FAST else 8                       # test shapes averaged in exercise 1
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 import copy

@@ -84,9 +84,12 @@ for name, fixed in (("fine to coarse", False), ("fixed count", True)):
               f"its {sum(counts)} points)")
 
 # %% [markdown]
-# Expected: both end with κ_min = 8 cuboids per chair; read the purity and the number of cuboids that cover points
-# above to see which abstraction follows the parts better on this small collection. Notebook 08 compares both on
-# Chamfer distance and IoU over all categories.
+# Expected output (shipped checkpoints, 8 test chairs): both end with κ_min = 8 cuboids per chair. Fine to coarse:
+# 5.75 of them cover points, 0 degenerate, part purity 0.98, one latent per part (seat, back, legs). Fixed count:
+# 6.50 covering but 16 of 64 cuboids degenerate (sheets standing in for thicker parts) and purity 0.91, with the back
+# split over two latents, one of them mixing back and other parts (78 %). Starting fine and ending coarse gives
+# cleaner parts, which is the paper's point ("This fine-to-coarse approach allows us to overcome local minima
+# introduced through suboptimal initialization"). Notebook 08 compares both on Chamfer distance and IoU.
 
 # %% [markdown]
 # ## 2. Stop and resume
@@ -147,16 +150,20 @@ assert weak["mean_cuboids"] > weak["target_count"] + 1, "with the paper's weak �
 assert abs(strong["mean_cuboids"] - strong["target_count"]) < 1, "with λ_abs 0.03 the count follows Γ"
 
 # %% [markdown]
-# What the cached runs show (the numbers above): with λ_abs = 1e-3 the count with γ > 0.5 does **not** follow Γ(φ):
-# it stays *above* Γ, far above κ_min = 8 at the end, and few latents are pruned; with the preset's λ_abs = 0.03 it
-# follows Γ down to 8. (On the full 500-epoch preset the same weak λ_abs ended at 13.2 cuboids against Γ = 8, nothing
-# pruned.) Why above and not below: the reconstruction loss does *not* push every γ down. In Eq. 3 the closest cuboid
-# of a point that exists makes the expected distance small, so X→P rewards existence of every cuboid that is the
-# nearest one for some points; L_rec prefers *more* cuboids (the paper: "L_rec is prone to maximizing the number of
-# used primitives"). L_abs is the only term that asks for fewer, and with weight 1e-3 its gradient is small against
-# λ_vol L_vol + λ_surf L_surf. The paper's ablation says the same of a weaker λ_abs: "setting a smaller λ_abs leads to
-# an improved reconstruction quality at the cost of compactness" (10.00 cuboids with λ_abs = 1e-4 instead of 7.00).
-# The paper's 1000 epochs over thousands of shapes give the weak term far more steps; the cpu preset raises λ_abs.
+# Expected output (the cached runs): with λ_abs = 1e-3 the count with γ > 0.5 does **not** follow Γ(φ). It rises to
+# all 32 latents while Γ falls, and ends at 16.8 cuboids against Γ = 8, with not one latent pruned (32 active); with
+# the preset's λ_abs = 0.03 it follows Γ down to 8.00 and pruning leaves 8 latents. (On the full 500-epoch preset the
+# same weak λ_abs ended at 13.2 cuboids against Γ = 8, nothing pruned.)
+#
+# Why *above* Γ and not below: the reconstruction loss does not push the γ down. In Eq. 3 the nearest existing cuboid
+# of a point makes the expected distance small, so X→P rewards every cuboid that is the nearest one for some points
+# for existing (notebook 04 computes ∂L/∂γ): L_rec prefers *more* cuboids, as the paper says ("L_rec is prone to
+# maximizing the number of used primitives"). L_abs is the only term that asks for fewer, and with weight 1e-3 its
+# gradient is small against λ_vol L_vol + λ_surf L_surf. Since pruning removes only latents whose γ < 0.01 on every
+# training shape, nothing is pruned. The paper's ablation says the same of a weaker λ_abs: "setting a smaller λ_abs
+# leads to an improved reconstruction quality at the cost of compactness. The network focuses mainly on minimizing the
+# reconstruction error using more primitives" (10.00 cuboids with λ_abs = 1e-4 against 7.00). The paper's 1000 epochs
+# over thousands of shapes give the weak term far more steps; the cpu preset raises λ_abs instead.
 
 # %% [markdown]
 # ## 4. J grows as cuboids are pruned
@@ -210,7 +217,17 @@ for name, r in ablation.items():
           f"{x['cd']:7.4f} {100 * x['iou']:6.1f}")
 
 # %% [markdown]
-# Read it against the paper's table: which run has the most thin / degenerate cuboids, and which the lowest IoU?
-# Without L_vol nothing asks a cuboid to fill the inside of a part (notebook 04's plates-versus-solid experiment), so
-# expect thin cuboids and a low IoU; without L_surf the cuboids fill the volume but follow the surface less closely
-# (a higher CD). These are single small runs on 32 training chairs, so differences of a few per cent are noise.
+# Expected output (the cached runs, 8 test chairs, no merging):
+#
+# | L_rec | Num | covering | thin | degenerate | CD | IoU % |
+# |---|---|---|---|---|---|---|
+# | L_surf + L_vol | 8.00 | 7.25 | 4 | 1 | 0.0285 | 33.3 |
+# | L_surf only | 8.00 | 8.00 | 8 | 8 | 0.0394 | 9.2 |
+# | L_vol only | 8.00 | 7.25 | 0 | 0 | 0.0369 | 19.9 |
+#
+# As in the paper: without L_vol the cuboids degenerate (all 8 "degenerate" ones are sheets, thinner than half the
+# points they cover: "degenerate primitives, which approximate the surface shape with thin lines") and the IoU
+# collapses (9.2 %, the paper's 0.0 %), because nothing asks a cuboid to fill the inside of a part (notebook 04's
+# plates-versus-solid experiment). Without L_surf nothing degenerates but "the cuboids reconstruct the surface less
+# accurately" (CD 0.037 against 0.029). Both together are best on CD and IoU. These are single small runs (100 epochs,
+# 32 training chairs), so differences of a few per cent are noise; the orderings above are not.

@@ -25,10 +25,17 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"
 CATEGORY = "chair"
-DATA = "../../data_samples"
-CHECKPOINTS = "../../data_samples/checkpoints"
-STAND_IN = "../../outputs/08_evaluation"
+DATA = None  # None: the bundled data_samples
+CHECKPOINTS = None  # None: the shipped data_samples/checkpoints
+STAND_IN = None  # None: outputs/08_evaluation beside data_samples/
 LIMIT = 3 if FAST else 20
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.samples_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
+STAND_IN = course.output(STAND_IN, "08_evaluation")
 
 # %%
 from pathlib import Path

@@ -24,11 +24,17 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few shapes, a few epochs
 CATEGORY = "chair"
-WORK = "../../outputs/10_your_own_meshes_solutions"
-CHECKPOINTS = "../../data_samples/checkpoints"
+WORK = None  # None: outputs/10_your_own_meshes_solutions beside data_samples/
+CHECKPOINTS = None  # None: the shipped data_samples/checkpoints
 EPOCHS = 3 if FAST else 150                     # training epochs when there is no shipped checkpoint
 DEMO_SHAPES = 5 if FAST else 24
 SAMPLES = 2000 if FAST else 20000               # points sampled on each mesh in exercise 3
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+WORK = course.output(WORK, "10_your_own_meshes_solutions")
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 import shlex
