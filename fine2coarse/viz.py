@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from fine2coarse.schedules import KINDS, integer_count, target_count
+from fine2coarse.schedules import KINDS, integer_count, schedule_progress, target_count
 
 # The four target functions of the paper's ablation; `constant` (the fixed-count baseline) is extra.
 PAPER_KINDS = ("linear", "exp", "cosine", "half-cos")
@@ -60,15 +60,17 @@ def new_figure(figsize: tuple[float, float] = (6.4, 4.0), **kwargs):
 
 # -------------------------------------------------------------------------------------------------
 # Target functions Gamma(phi)
-def schedule_curves(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos"):
+def schedule_curves(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos", span: float = 1.0):
     """Gamma and its integer count at every epoch 0..epochs.
 
-    -> (epoch (E+1,) int, Gamma (E+1,) float, count (E+1,) int), phi = epoch / epochs.
+    -> (epoch (E+1,) int, Gamma (E+1,) float, count (E+1,) int), phi = epoch / epochs. span < 1: Gamma falls over
+    the first `span` of training and then holds kappa_min (schedules.schedule_progress, the cpu preset's 0.5).
     """
     if epochs < 1:
         raise ValueError(f"epochs must be >= 1, got {epochs}")
     epoch = np.arange(epochs + 1)
-    gamma = np.asarray(target_count(epoch / epochs, kind, kappa_max, kappa_min), dtype=np.float64)
+    phi = np.array([schedule_progress(e / epochs, span) for e in epoch])
+    gamma = np.asarray(target_count(phi, kind, kappa_max, kappa_min), dtype=np.float64)
     return epoch, gamma, integer_count(gamma, kappa_min, kappa_max)
 
 
@@ -81,6 +83,7 @@ def plot_schedules(
     highlight: str | None = None,
     epoch: int | None = None,
     figsize: tuple[float, float] = (6.4, 4.0),
+    span: float = 1.0,
 ):
     """Gamma(phi) of each kind over the epochs, as a matplotlib Figure (see `new_figure`).
 
@@ -92,7 +95,7 @@ def plot_schedules(
     ax = fig.add_subplot()
     for kind in kinds:
         name = kind if isinstance(kind, str) else getattr(kind, "__name__", "custom")
-        e, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind)
+        e, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind, span)
         color = KIND_COLORS.get(name)
         faded = highlight is not None and name != highlight
         alpha, width = (0.3, 1.2) if faded else (1.0, 2.2 if highlight == name else 1.8)
@@ -103,6 +106,8 @@ def plot_schedules(
             step.set_gid(f"count:{name}")
     if epoch is not None:
         ax.axvline(epoch, color="k", lw=0.8, ls="--")
+    if span < 1.0:
+        ax.axvline(span * epochs, color="0.5", lw=0.8, ls="-.", label=f"span {span:g}: Γ = κ_min from here")
     ax.axhline(kappa_min, color="0.5", lw=0.6, ls=":")
     ax.set_xlim(0, epochs)
     ax.set_ylim(0, kappa_max * 1.05)
@@ -114,9 +119,10 @@ def plot_schedules(
     return fig
 
 
-def count_table_html(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos", rows: int = 11) -> str:
+def count_table_html(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos", rows: int = 11,
+                     span: float = 1.0) -> str:
     """An HTML table of epoch, phi, Gamma and the integer count at `rows` evenly spaced epochs."""
-    e, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind)
+    e, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind, span)
     picks = np.unique(np.linspace(0, epochs, rows).round().astype(int))
     cells = "".join(
         f"<tr><td>{i}</td><td>{i / epochs:.2f}</td><td>{gamma[i]:.2f}</td><td><b>{count[i]}</b></td></tr>" for i in picks
@@ -357,14 +363,22 @@ class SliderPanel:
 
         self.controls = dict(controls)
         self.render = render
-        self.output = w.Output()
+        # DECISION: the result is shown by Image and HTML widgets whose values are replaced on every redraw, not
+        # by an Output widget that captures display() calls: no capture state to keep in sync with the front end
+        # (headless runs through nbclient stalled for minutes after some captured redraws), and a redraw is one
+        # value change per image. The box carries the CSS class "widget-output" so front ends and the browser
+        # test find the pictures where an Output widget would have them. Other displayable results still go
+        # to an Output widget.
+        self.view = w.VBox([])
+        self.view.add_class("widget-output")
+        self.output = self.view  # the area that shows the result (kept under its former name)
         self.result: Any = None
         self.pngs: list[bytes] = []
         self.error: str | None = None
         self.redraws = 0
         box = w.HBox if layout == "horizontal" else w.VBox
         children = [w.HTML(f"<b>{title}</b>")] if title else []
-        children += [box(list(self.controls.values())), self.output]
+        children += [box(list(self.controls.values())), self.view]
         self.ui = w.VBox(children)
         for control in self.controls.values():
             control.observe(self._changed, names="value")
@@ -384,7 +398,8 @@ class SliderPanel:
         self.redraw()
 
     def redraw(self) -> None:
-        from IPython.display import HTML, Image, display
+        import ipywidgets as w
+        from IPython.display import display
 
         try:
             result = self.render(**self.values())
@@ -399,17 +414,37 @@ class SliderPanel:
                 if hasattr(item, "close") and hasattr(item, "screenshot"):
                     item.close()
                 pngs.append(png)
-                shown.append(Image(data=png, format="png"))
+                shown.append(("image", png))
             elif isinstance(item, str):
-                shown.append(HTML(item))
+                shown.append(("html", item))
             elif item is not None:
-                shown.append(item)
+                shown.append(("other", item))
+        old = list(self.view.children)
+        kinds = [k for k, _ in shown]
+        reuse = len(old) == len(shown) and all(getattr(c, "_f2c_kind", None) == k for c, k in zip(old, kinds))
+        children = []
+        for i, (kind, value) in enumerate(shown):
+            if reuse and kind != "other":
+                child = old[i]
+            elif kind == "image":
+                child = w.Image(format="png")
+            elif kind == "html":
+                child = w.HTML()
+            else:
+                child = w.Output()
+            child._f2c_kind = kind
+            if kind == "image":
+                child.value = value
+            elif kind == "html":
+                child.value = value
+            else:
+                with child:
+                    display(value)
+            children.append(child)
         self.result, self.pngs = result, pngs
         self.redraws += 1
-        self.output.clear_output(wait=True)
-        with self.output:
-            for item in shown:
-                display(item)
+        if not reuse:
+            self.view.children = children
 
     def _ipython_display_(self) -> None:
         from IPython.display import display
@@ -424,14 +459,15 @@ def slider_panel(render: Callable[..., Any], controls: Mapping[str, Any] | None 
 
 
 class ScheduleExplorer(SliderPanel):
-    """Sliders κ_max, κ_min, kind, epochs (and an epoch marker) over the target functions Γ(φ).
+    """Sliders κ_max, κ_min, kind, epochs, an epoch marker and the schedule span over the target functions Γ(φ).
 
     Redraws the four curves with the chosen kind highlighted, the integer count per epoch as steps, and
     a table of the counts. κ_min's slider never goes above κ_max; the epoch marker never past epochs.
     """
 
     def __init__(self, kappa_max: int = 128, kappa_min: int = 7, kind: str = "half-cos", epochs: int = 1000,
-                 epoch: int = 0, kinds: Sequence[str] = PAPER_KINDS, max_kappa: int = 256, max_epochs: int = 2000):
+                 epoch: int = 0, kinds: Sequence[str] = PAPER_KINDS, max_kappa: int = 256, max_epochs: int = 2000,
+                 span: float = 1.0):
         self.kinds = tuple(kinds)
         controls = {
             "kappa_max": int_slider("κ_max", 1, max_kappa, kappa_max),
@@ -439,6 +475,7 @@ class ScheduleExplorer(SliderPanel):
             "kind": dropdown("kind", [k for k in KINDS if k in self.kinds or k == kind], kind),
             "epochs": int_slider("epochs", 1, max_epochs, epochs),
             "epoch": int_slider("epoch", 0, epochs, epoch),
+            "span": float_slider("schedule span", 0.1, 1.0, span, step=0.05),
         }
         super().__init__(controls, self._render, title="Target function Γ(φ)")
 
@@ -451,16 +488,69 @@ class ScheduleExplorer(SliderPanel):
             c["epoch"].max = c["epochs"].value
         self.redraw()
 
-    def _render(self, kappa_max, kappa_min, kind, epochs, epoch):
+    def _render(self, kappa_max, kappa_min, kind, epochs, epoch, span=1.0):
         epoch = min(epoch, epochs)
-        fig = plot_schedules(kappa_max, kappa_min, epochs, kinds=self.kinds, highlight=kind, epoch=epoch)
-        _, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind)
-        now = (f"<p><b>{kind}</b> at epoch {epoch} (φ = {epoch / epochs:.3f}): Γ = {gamma[epoch]:.2f} → "
+        fig = plot_schedules(kappa_max, kappa_min, epochs, kinds=self.kinds, highlight=kind, epoch=epoch, span=span)
+        _, gamma, count = schedule_curves(kappa_max, kappa_min, epochs, kind, span)
+        now = (f"<p><b>{kind}</b> at epoch {epoch} (φ = {epoch / epochs:.3f}, span {span:g}): Γ = {gamma[epoch]:.2f} → "
                f"<b>{count[epoch]}</b> cuboids</p>")
-        return fig, now + count_table_html(kappa_max, kappa_min, epochs, kind)
+        return fig, now + count_table_html(kappa_max, kappa_min, epochs, kind, span=span)
 
 
 def schedule_explorer(kappa_max: int = 128, kappa_min: int = 7, kind: str = "half-cos", epochs: int = 1000,
                       **kwargs) -> ScheduleExplorer:
     """The interactive Γ(φ) explorer (display it as a notebook cell's last expression)."""
     return ScheduleExplorer(kappa_max=kappa_max, kappa_min=kappa_min, kind=kind, epochs=epochs, **kwargs)
+
+
+# -------------------------------------------------------------------------------------------------
+# Live training
+class TrainingMonitor:
+    """A live figure for `train(..., on_epoch_end=monitor)`: the loss terms and the cuboid count against Γ(φ),
+    redrawn every `every` epochs while the run trains (in a notebook: one image updated in place; call `show()`
+    after the run for the final state).
+
+    Keeps the log records it received (`.records`) and the number of redraws (`.redraws`); `figure()` draws the
+    current state. Call it as on_epoch_end(epoch, model, record); `also` is called first (e.g. a SnapshotRecorder).
+    """
+
+    def __init__(self, every: int = 1, also: Callable | None = None, title: str = "training, live"):
+        self.every, self.also, self.title = max(1, int(every)), also, title
+        self.records: list[dict] = []
+        self.redraws = 0
+        self._handle = None
+
+    def figure(self):
+        fig = new_figure((9.0, 3.2))
+        ax1, ax2 = fig.subplots(1, 2)
+        e = [r["epoch"] for r in self.records]
+        for key in ("loss", "L_surf", "L_vol", "L_abs"):
+            ax1.plot(e, [max(r[key], 1e-12) for r in self.records], label=key)
+        ax1.set_yscale("log")
+        ax1.set_xlabel("epoch")
+        ax1.legend(fontsize=7)
+        ax1.set_title(f"{self.title}: loss terms")
+        ax2.plot(e, [r["target_count"] for r in self.records], "k", drawstyle="steps-post", label="Γ(φ) (integer)")
+        ax2.plot(e, [r["mean_cuboids"] for r in self.records], label="mean cuboids with γ > 0.5")
+        ax2.plot(e, [r["active_latents"] for r in self.records], ls=":", label="active latents")
+        ax2.set_xlabel("epoch")
+        ax2.legend(fontsize=7)
+        ax2.set_title("cuboid count against Γ(φ)")
+        return fig
+
+    def __call__(self, epoch: int, model, record: dict) -> None:
+        if self.also is not None:
+            self.also(epoch, model, record)
+        self.records.append(dict(record))
+        if len(self.records) % self.every == 0:
+            self.show()
+
+    def show(self) -> None:
+        from IPython.display import Image, display
+
+        img = Image(data=figure_png(self.figure()), format="png")
+        if self._handle is None:
+            self._handle = display(img, display_id=True)
+        else:
+            self._handle.update(img)
+        self.redraws += 1

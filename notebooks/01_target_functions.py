@@ -107,6 +107,11 @@ for kind in ("linear", "exp", "cosine", "half-cos"):
 # Move κ_max, κ_min, the number of epochs and the kind. The chosen kind is drawn bold, the epoch slider marks one
 # epoch and prints its count, and the table lists the integer counts at eleven epochs.
 # (κ_min can never exceed κ_max: its slider follows κ_max.)
+#
+# The **schedule span** is fine2coarse's addition (`Config.schedule_span`, `schedules.schedule_progress`): Γ is read
+# at φ' = min(φ / span, 1), so it reaches κ_min after the first `span` of training and holds it. span = 1 is the
+# paper; the cpu preset of notebook 06 uses 0.5, so that a short run keeps half its epochs for the final cuboids to
+# settle. Set it to 0.5 and watch the dash-dotted line.
 
 # %%
 explorer = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
@@ -122,6 +127,8 @@ probe = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos",
 before = probe.pngs[0]
 probe.set(kind="linear", kappa_min=20)
 assert probe.pngs[0] != before
+probe.set(kind="half-cos", kappa_min=k_min, span=0.5, epoch=EPOCHS // 2)
+assert f"<b>{k_min}</b> cuboids" in probe.result[1]  # with span 0.5, Γ has reached κ_min half-way
 
 # %% [markdown]
 # ## Your own target function

@@ -56,11 +56,7 @@ _ = torch.manual_seed(0)
 # index, so the same latent always has the same colour. Here is a small table: a top and four slightly splayed legs.
 
 # %%
-def axis_angle(axis, degrees):
-    """Quaternion (w, x, y, z) of a rotation by `degrees` about `axis`."""
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    half = np.radians(degrees) / 2
-    return np.r_[np.cos(half), np.sin(half) * axis]
+axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]

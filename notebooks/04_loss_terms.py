@@ -133,15 +133,18 @@ print(f"{DATA}: {ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.
 # α·P→X + β·X→P. Let us score one cuboid: the bounding box of the shape.
 
 # %%
-def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic"):
+def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic", alpha=None, beta=None):
+    """The six numbers for cuboids t (M, 3), s (M, 3), q (1, M, 4) (default identity), γ (1, M) (default 1)."""
+    alpha = cfg.alpha if alpha is None else alpha
+    beta = cfg.beta if beta is None else beta
     t = torch.as_tensor(t, dtype=torch.float64).reshape(1, -1, 3)
     s = torch.as_tensor(s, dtype=torch.float64).reshape(1, -1, 3)
     M = s.shape[1]
     q = torch.tensor([1.0, 0, 0, 0], dtype=torch.float64).expand(1, M, 4) if q is None else q
     gamma = torch.ones(1, M, dtype=torch.float64) if gamma is None else gamma
     gens = [torch.Generator().manual_seed(0)]
-    surf = losses.reconstruction_term("surf", q, t, s, gamma, XS, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
-    vol = losses.reconstruction_term("vol", q, t, s, gamma, XV, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
+    surf = losses.reconstruction_term("surf", q, t, s, gamma, XS, J, alpha, beta, x_to_p, generators=gens)
+    vol = losses.reconstruction_term("vol", q, t, s, gamma, XV, J, alpha, beta, x_to_p, generators=gens)
     return {"L_surf": surf["total"].item(), "surf P→X": surf["p_to_x"].item(), "surf X→P": surf["x_to_p"].item(),
             "L_vol": vol["total"].item(), "vol P→X": vol["p_to_x"].item(), "vol X→P": vol["x_to_p"].item()}
 
@@ -165,34 +168,64 @@ assert bbox["vol X→P"] == 0.0  # every point of X_V lies inside the box
 # the box is empty space between the legs and in front of the back. surf X→P is small-ish (the chair's points are on
 # average 0.05 from the box's faces), surf P→X is the largest term: most of the box's surface is far from the chair.
 #
-# ## Move and resize the cuboid
+# ## Move, turn and switch the cuboids
 #
-# Use the sliders to move (t) and resize (half-size s) one cuboid. The picture shows the cuboid with X_S; the table
-# shows all six numbers. Try to make the cuboid fit the seat only, then the back, then the whole chair: watch how
-# P→X (samples must lie near the shape) and X→P (the shape must lie near the cuboid) pull in opposite directions.
+# Two cuboids against the shape. The first starts as the bounding box; move (t), resize (half-size s) and turn it
+# (an angle about the up axis y), and set its existence γ. The second cuboid starts switched off (γ₂ = 0): give it a
+# γ₂ > 0 and move it onto a part. α and β weigh the two directions as in L_surf and L_vol. The picture shows the
+# cuboids (the opacity follows γ) with X_S; the table shows all six numbers. Try to make cuboid 1 fit the seat and
+# cuboid 2 the back; watch how P→X (samples must lie near the shape: it charges each cuboid γ·S_m·its mean distance)
+# and X→P (the shape must lie near the nearest *existing* cuboid) pull in opposite directions, and what γ₂ = 0.5
+# does to X→P compared with γ₂ = 1.
 
 # %%
-def render(tx, ty, tz, sx, sy, sz):
-    t, s = [tx, ty, tz], [sx, sy, sz]
-    plotter = viz.cuboid_plotter(([1.0, 0, 0, 0], t, s), points=XS[0].numpy(), opacity=0.5, window_size=(480, 360))
-    rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in terms(t, s, J=256).items())
+def render(tx, ty, tz, sx, sy, sz, angle, gamma1, tx2, ty2, sx2, sy2, gamma2, alpha, beta):
+    t = [[tx, ty, tz], [tx2, ty2, 0.0]]
+    s = [[sx, sy, sz], [sx2, sy2, float(bbox_s[2])]]
+    q = torch.tensor(np.stack([viz.axis_angle([0, 1, 0], angle), viz.axis_angle([0, 1, 0], 0)]))[None]
+    g = torch.tensor([[gamma1, gamma2]], dtype=torch.float64)
+    numbers = terms(t, s, q=q, gamma=g, J=256, alpha=alpha, beta=beta)
+    plotter = viz.cuboid_plotter(viz.box_set(t[:1], s[:1], q[0, :1].numpy()), points=XS[0].numpy(),
+                                 opacity=max(0.1, 0.6 * gamma1), window_size=(480, 360))
+    if gamma2 > 0:
+        viz.cuboid_plotter(viz.box_set(t[1:], s[1:], index=[1]), plotter=plotter, opacity=max(0.1, 0.6 * gamma2))
+    rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in numbers.items())
     return plotter, f"<table>{rows}</table>"
 
 
-sliders = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
-sliders.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
-panel = viz.slider_panel(render, sliders, title="one cuboid against the shape")
+def movable_controls():
+    c = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
+    c.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
+    c["angle"] = viz.float_slider("angle about y (°)", -90, 90, 0.0, step=5)
+    c["gamma1"] = viz.float_slider("γ₁", 0.0, 1.0, 1.0)
+    c.update({"tx2": viz.float_slider("tx₂", -0.5, 0.5, 0.0), "ty2": viz.float_slider("ty₂", -0.5, 0.5, 0.2),
+              "sx2": viz.float_slider("sx₂", 0.01, 0.5, 0.2), "sy2": viz.float_slider("sy₂", 0.01, 0.5, 0.2),
+              "gamma2": viz.float_slider("γ₂ (0: off)", 0.0, 1.0, 0.0)})
+    c["alpha"] = viz.float_slider("α", 0.0, 2.0, cfg.alpha, step=0.1)
+    c["beta"] = viz.float_slider("β", 0.0, 2.0, cfg.beta, step=0.1)
+    return c
+
+
+panel = viz.slider_panel(render, movable_controls(), title="two cuboids against the shape")
 panel
 
 # %% [markdown]
 # A slider move is a change of the control's value, so code can do the same. The check moves a second, hidden panel
-# (so your sliders above stay where you put them): the picture must change.
+# (so your sliders above stay where you put them): the picture and the numbers must change, and switching the second
+# cuboid on where it is nearer to part of the shape must lower X→P.
 
 # %%
-probe = viz.slider_panel(render, {name: viz.float_slider(name, c.min, c.max, c.value) for name, c in sliders.items()})
-before = probe.pngs[0]
-probe.set(sy=0.05)
-assert probe.pngs[0] != before
+probe = viz.slider_panel(render, movable_controls())
+before, html_before = probe.pngs[0], probe.result[1]
+probe.set(sy=0.05, angle=30.0)
+assert probe.pngs[0] != before and probe.result[1] != html_before
+probe.set(sy=float(bbox_s[1]), angle=0.0, sx=0.1, sz=0.1)      # cuboid 1 shrunk to the middle of the chair
+off = terms([[float(bbox_t[0]), float(bbox_t[1]), float(bbox_t[2])], [0, 0.2, 0]], [[0.1, float(bbox_s[1]), 0.1],
+            [0.2, 0.2, float(bbox_s[2])]], gamma=torch.tensor([[1.0, 0.0]], dtype=torch.float64))
+on = terms([[float(bbox_t[0]), float(bbox_t[1]), float(bbox_t[2])], [0, 0.2, 0]], [[0.1, float(bbox_s[1]), 0.1],
+           [0.2, 0.2, float(bbox_s[2])]], gamma=torch.tensor([[1.0, 1.0]], dtype=torch.float64))
+print(f"surf X→P with cuboid 2 off {off['surf X→P']:.4f}, on {on['surf X→P']:.4f}")
+assert on["surf X→P"] < off["surf X→P"]
 
 # %% [markdown]
 # ## Eq. 3 by hand: sort, then an exclusive cumulative product

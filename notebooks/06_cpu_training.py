@@ -146,7 +146,9 @@ if live:
         snap_points = test_set[0]["surface_points"].numpy()
     snap_path = Path(RUN) / "snapshots.json"
     recorder = SnapshotRecorder.first_test_shape(snap_path, DATA, cfg, CATEGORY, count=6)
-    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=recorder)
+    monitor = viz.TrainingMonitor(every=max(1, cfg.epochs // 50), also=recorder, title=f"{CATEGORY}, live")
+    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=monitor, progress=False)
+    monitor.show()
     log = read_log(RUN)
     model, cfg, meta = load_model(Path(RUN) / "checkpoint.pt")
 else:
@@ -203,14 +205,47 @@ fig
 # %% [markdown]
 # ## From fine to coarse
 #
-# The same test shape at a few epochs of the run, all cuboids with γ > 0.5, coloured by their global latent index.
-# Early on many small cuboids reconstruct the shape; at the end a few remain, each covering a part.
+# The same test shape at the epochs the run recorded, all cuboids with γ > 0.5, coloured by their global latent
+# index. Move the slider through the snapshots: early on many small cuboids reconstruct the shape; at the end a few
+# remain, each covering a part.
 
 # %%
-for epoch, count, cs in snapshots:
+def snapshot_view(snapshot):
+    epoch, count, cs = snapshots[snapshot]
     kept = cs.existing()
-    viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(360, 300),
-                       title=f"epoch {epoch}: Γ = {count}, {len(kept)} cuboids").show()
+    return viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(420, 360),
+                              title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
+
+
+snapshot_panel = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0),
+                                  title=f"the recorded snapshots of the run ({len(snapshots)}, epochs "
+                                        f"{snapshots[0][0]} to {snapshots[-1][0]})")
+snapshot_panel
+
+# %%
+probe = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0))
+first = probe.pngs[0]
+probe.set(snapshot=len(snapshots) - 1)
+assert probe.pngs[0] != first, "the first and the last snapshot differ"
+
+# %% [markdown]
+# ## Watch a run live
+#
+# A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
+# with `viz.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
+# while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
+# down; the shipped run above is the same preset for 500 epochs.)
+
+# %%
+live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
+if FAST:
+    live_cfg = live_cfg.override(["epochs=3", "num_points=256", "num_volume_points=256", "num_centres=16",
+                                  "num_neighbours=8", "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
+live_monitor = viz.TrainingMonitor(every=2, title=f"{CATEGORY}, {live_cfg.epochs} epochs")
+train(live_cfg, course.output(None, "notebook_06_live"), data=DATA, category=CATEGORY, on_epoch_end=live_monitor,
+      progress=False)
+live_monitor.show()
+assert len(live_monitor.records) == live_cfg.epochs and live_monitor.redraws >= 2
 
 # %% [markdown]
 # ## Where the run ends: the test split

@@ -345,8 +345,8 @@ fig.tight_layout()
 #
 # 1. Set ε_size to 0 and to 0.03 for the "touching" pair and the three boxes in a row. At which θ_merge do they
 #    merge? Why does ε_size matter more for thin cuboids than for fat ones?
-# 2. For your prediction, find the smallest θ_merge at which Num equals κ_min of the category. How much IoU does
-#    that cost compared with no merging?
+# 2. For the prediction above, walk Num(θ_merge) step by step: at which θ_merge does each merge happen, how much IoU
+#    does each cost compared with no merging, and what is the smallest θ_merge with Num = κ_min?
 # 3. Write a merge that only uses axis-aligned bounding boxes (BB_ij = the AABB of both cuboids). On which pairs
 #    of the prediction does it give a different V^ratio, and why?
 #

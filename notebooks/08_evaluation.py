@@ -263,8 +263,6 @@ def side_by_side(shape, title=""):
         m = shape_metrics(cs, shape, seed=0)
         viz.cuboid_plotter(cs, points=shape["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2,
                            title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
-        pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]  # +y up, the data's up axis
-        pl.reset_camera()
     if title:
         pl.subplot(0, 0)
         pl.add_text(title, position="lower_left", font_size=8)
@@ -272,6 +270,22 @@ def side_by_side(shape, title=""):
 
 
 side_by_side(shape, shape["source"]).show()
+
+# %% [markdown]
+# **Browse the test shapes.** Pick any test shape of the category: each method's cuboids and its numbers.
+
+# %%
+sources = [str(rec["source"]) for rec in records]
+shape_panel = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                               source=viz.dropdown("test shape", sources), title=f"{CATEGORY}: the methods per shape")
+shape_panel
+
+# %%
+probe = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                         source=viz.dropdown("test shape", sources))
+first = probe.pngs[0]
+probe.set(source=sources[-1])
+assert probe.pngs[0] != first, "another shape, another picture"
 
 # %% [markdown]
 # ## Best and worst shapes

@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fine2coarse import viz
 from fine2coarse.config import Config
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
@@ -146,6 +147,34 @@ print("Δ after ICP (diagonal-2 frame):\n", res.chamfer)
 print("Δ* = Δ minus the sampling floor:\n", res.excess)
 pictures.symmetry_view(res).show()
 
+# %% [markdown]
+# **θ_sym, live.** The registered distances do not depend on θ_sym; only the test Δ*_ij < θ_sym does. Move θ_sym
+# (log scale) and watch the groups form and split: at 1e-5 hardly any pair is symmetric, at 1e-2 parts of different
+# shapes join.
+
+# %%
+def symmetry_at(log10_theta):
+    theta = 10.0 ** log10_theta
+    symmetric = (res.chamfer if res.excess is None else res.excess) < theta
+    np.fill_diagonal(symmetric, True)
+    groups = symmetry.symmetry_groups(symmetric)
+    view = symmetry.SymmetryResult(res.cuboids, res.part_points, res.chamfer, symmetric, groups, theta,
+                                   res.frame_scale, res.registrations, res.excess, res.floors)
+    names = [[chair["names"][m] for m in g] for g in groups if len(g) > 1]
+    return pictures.symmetry_view(view), f"<p>θ_sym = {theta:.1e}: symmetric groups {names}</p>"
+
+
+theta_panel = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider(
+    "log10 θ_sym", -5.0, -2.0, float(np.log10(cfg.symmetry_threshold_for("chair"))), step=0.1),
+    title="partial symmetry of the reference chair")
+theta_panel
+
+# %%
+probe = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider("log10 θ_sym", -5.0, -2.0, -5.0, step=0.1))
+few = probe.result[1]
+probe.set(log10_theta=-2.0)
+assert probe.result[1] != few, "a larger θ_sym groups more parts"
+
 # %%
 plane = reference("airplane", first("airplane", lambda sh: sh.subtype == "airliner"))
 res_plane = symmetry.detect_symmetries(plane["points"], plane["cuboids"], cfg.symmetry_threshold_for("airplane"),
@@ -222,11 +251,27 @@ print(f"airliner vs fighter, k=2: purity {c2.purity:.3f}  adjusted Rand {c2.adju
 r = retrieval.retrieve(sets, k=3, subtypes=subtypes)
 print(f"precision@3 {r.precision:.3f} (random ranking {r.chance:.3f})")
 
+# %% [markdown]
+# **k, live.** The paper clusters with k = 5. Move k and watch the clusters and their purity (computed from the
+# generators' sub-types, which k-means never sees).
+
 # %%
-c = clustering.cluster_shapes(sets, k=3, subtypes=subtypes)
-pictures.cluster_grid(sets, c.clusters, per_cluster=3,
-                      titles=[f"cluster {j}: " + "/".join(sorted({subtypes[i] for i in m})) for j, m in
-                              enumerate(c.members())]).show()
+def clusters_at(k):
+    c = clustering.cluster_shapes(sets, k=k, subtypes=subtypes)
+    grid_view = pictures.cluster_grid(sets, c.clusters, per_cluster=3,
+                                      titles=[f"cluster {j}: " + "/".join(sorted({subtypes[i] for i in m}))
+                                              for j, m in enumerate(c.members())])
+    return grid_view, f"<p>k = {k}: purity {c.purity:.3f}, adjusted Rand {c.adjusted_rand:.3f}</p>"
+
+
+k_panel = viz.slider_panel(clusters_at, k=viz.int_slider("k (clusters)", 2, 6, 3), title="k-means on the cuboid features")
+k_panel
+
+# %%
+probe = viz.slider_panel(clusters_at, k=viz.int_slider("k", 2, 6, 2))
+two_clusters = probe.pngs[0]
+probe.set(k=5)
+assert probe.pngs[0] != two_clusters
 
 # %%
 pictures.retrieval_rows(sets, r.queries[:3], r.neighbours[:3], labels=subtypes).show()

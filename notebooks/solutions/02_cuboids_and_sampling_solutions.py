@@ -27,15 +27,13 @@ import numpy as np
 import torch
 
 from fine2coarse import geometry as G
+from fine2coarse import viz
 from fine2coarse.cuboids import CuboidSet
 
 _ = torch.manual_seed(0)
 
 
-def axis_angle(axis, degrees):
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    half = np.radians(degrees) / 2
-    return np.r_[np.cos(half), np.sin(half) * axis]
+axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]

@@ -32,10 +32,9 @@ from fine2coarse.geometry import corners
 from fine2coarse.merge import merge_trace, pair_ratios
 
 
-def box_set(centres, halves, index=None):
-    M = len(centres)
-    return CuboidSet(np.tile([1.0, 0, 0, 0], (M, 1)), np.asarray(centres, float), np.asarray(halves, float),
-                     np.ones(M), np.arange(M) if index is None else index)
+from fine2coarse import viz
+
+box_set = viz.box_set  # CuboidSet from centres, half sizes (identity rotations, γ = 1, indices 0..M-1)
 
 
 # %% [markdown]
@@ -76,32 +75,57 @@ for name, cs in (("fat", touching), ("thin", thin)):
         print(f"{name:5s} pair, 3° tilt, ε_size = {eps:4.2f}: V_ratio = {r:.3f}")
 
 # %% [markdown]
-# ## 2. The smallest θ_merge that leaves κ_min cuboids
+# ## 2. Num(θ_merge) and its cost in IoU, on the lesson's prediction
 #
-# Num(θ) is a step function: every merge step happens for θ_merge below its ratio. Walking the recorded steps
-# gives Num for every θ at once. (The stand-in table of the notebook is used here; with a checkpoint, use its
-# prediction instead.)
+# The lesson's prediction: the shipped human checkpoint on the human test shape with the largest pair ratio.
+# Num(θ) is a step function: merge k happens for θ_merge below its ratio, provided every earlier ratio is above θ
+# too (the greedy loop stops at the first ratio <= θ). So the recorded trace gives every step at once.
 
 # %%
-top = [[-0.2, 0.12, 0.0], [0.0, 0.12, 0.0], [0.2, 0.12, 0.0]]
-legs = [[sx * 0.28, -0.08, sz * 0.17] for sx in (-1, 1) for sz in (-1, 1)]
-centres = top + [[x, y + dy, z] for x, y, z in legs for dy in (-0.09, 0.09)]
-halves = [[0.12, 0.025, 0.2]] * 3 + [[0.025, 0.09, 0.025]] * 8
-prediction = box_set(centres, halves)
-trace = merge_trace(prediction, 0.5, 0.01)
-kappa_min = 7
-# after the first k merges there are K - k cuboids; merge k happens for θ below the k-th ratio, provided every
-# earlier ratio is above θ too (the sequence stops at the first ratio <= θ)
-prefix_min = np.minimum.accumulate([s.ratio for s in trace.steps])
+import itertools
+
+from fine2coarse import course
+from fine2coarse.config import Config
+from fine2coarse.data.dataset import PreparedDataset
+from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+from fine2coarse.metrics import shape_metrics
+
+CATEGORY = "human"
+model, mcfg, _ = load_model(course.checkpoint(CATEGORY))
+prepared = PreparedDataset(course.shapes_dir())
+shapes = [prepared.load(r) for r in prepared.records(split="test", category=CATEGORY)]
+sets = predict_cuboid_sets(model, [fit_point_count(x["surface_points"], mcfg.num_points, seed=0) for x in shapes])
+
+
+def best_ratio(cs):
+    e = cs.existing()
+    r, t, s = (torch.as_tensor(x, dtype=torch.float64) for x in (e.rotation, e.translation, e.half_size))
+    return float(pair_ratios(r, t, s, torch.tensor(list(itertools.combinations(range(len(e)), 2))), mcfg.eps_size)[0].max())
+
+
+pick = int(np.argmax([best_ratio(cs) for cs in sets]))
+prediction, shape = sets[pick], shapes[pick]
+trace = merge_trace(prediction, 0.5, mcfg.eps_size)
+kappa_min = Config().kappa_min_for(CATEGORY)
 K = len(trace.initial)
-need = K - kappa_min  # merges needed
-theta = prefix_min[need - 1] - 1e-9 if need <= len(prefix_min) else None
-print(f"{K} cuboids; κ_min = {kappa_min}: the largest θ_merge with Num <= κ_min is {theta:.4f}")
-assert len(trace.at(theta)) <= kappa_min
+base = shape_metrics(trace.initial, shape, seed=0)
+print(f"{shape['source']}: {K} cuboids with γ > 0.5 (κ_min = {kappa_min}); without merging IoU {100 * base['iou']:.1f}%")
+prefix_min = np.minimum.accumulate([step.ratio for step in trace.steps])
+for k, theta_k in enumerate(prefix_min, start=1):
+    merged = trace.at(theta_k - 1e-9)
+    m = shape_metrics(merged, shape, seed=0)
+    print(f"θ_merge < {theta_k:.4f}: Num {len(merged)}  IoU {100 * m['iou']:.1f}% "
+          f"(cost {100 * (base['iou'] - m['iou']):+.1f} points)  CD {m['cd']:.4f}")
+    assert len(merged) == K - k
+theta0 = Config().merge_threshold_for(CATEGORY)
+print(f"at the paper's θ_merge = {theta0}: Num {len(trace.at(theta0))}")
 
 # %% [markdown]
-# ("Smallest θ with Num equal to κ_min" and "largest θ with Num at most κ_min" are the same step of Num(θ);
-# any θ just below the ratio of the (K − κ_min)-th merge gives κ_min cuboids.)
+# Expected output: this human already has κ_min = 7 cuboids with γ > 0.5, so *no* merging is needed to reach κ_min:
+# the smallest θ_merge with Num = κ_min is any θ at or above the largest pair ratio (≈ 1.016), and it costs no IoU.
+# Below that ratio each further step merges one more pair of touching limb cuboids; the printout gives the IoU each
+# merge costs (the merged box covers the empty space between the two cuboids, which the ground truth may not fill).
+# At the paper's θ_merge = 1.0 for humans the first merges happen (the lesson's sweep: Num 7 → 5.67 on average).
 
 # %% [markdown]
 # ## 3. Axis-aligned bounding boxes only
