@@ -325,5 +325,12 @@ side_by_side(ds.load(by_source[worst["source"]]), "worst: " + Path(worst["source
 #    IoU and CD change, and why?
 # 3. How stable is the table? Evaluate with seeds 0, 1, 2 and report the spread of CD and IoU. How many test shapes
 #    would you need for a difference of 0.001 in CD to mean something?
+# 4. **The paper's limitations.** *"Similar to previous work we assume our dataset to be axis-aligned. This allows
+#    the network to learn the position and shape of common parts, but does not ensure that the network is aware of
+#    the relationships between them. Introducing rotational-invariance to the prediction of primitives would enable
+#    the network to be more approachable in real-world scenarios."* Turn the test shapes about their up axis by 0°,
+#    15°, 30°, 45° and 90°, predict with the shipped checkpoint, turn the cuboids back, and report Num, CD and IoU.
+#    Which part of the abstraction breaks first? The section also names merging as post-processing and the 2^n
+#    ancestor codes: why would a learned merge (a loss) remove the need for them?
 #
 # Solutions: `notebooks/solutions/08_evaluation_solutions.py`.

@@ -111,20 +111,22 @@ K = len(trace.initial)
 base = shape_metrics(trace.initial, shape, seed=0)
 print(f"{shape['source']}: {K} cuboids with γ > 0.5 (κ_min = {kappa_min}); without merging IoU {100 * base['iou']:.1f}%")
 prefix_min = np.minimum.accumulate([step.ratio for step in trace.steps])
-for k, theta_k in enumerate(prefix_min, start=1):
+for theta_k in sorted(set(prefix_min.tolist()), reverse=True):  # equal prefix minima: several merges at once
     merged = trace.at(theta_k - 1e-9)
     m = shape_metrics(merged, shape, seed=0)
     print(f"θ_merge < {theta_k:.4f}: Num {len(merged)}  IoU {100 * m['iou']:.1f}% "
           f"(cost {100 * (base['iou'] - m['iou']):+.1f} points)  CD {m['cd']:.4f}")
-    assert len(merged) == K - k
+    assert len(merged) == K - int(np.sum(prefix_min >= theta_k))
 theta0 = Config().merge_threshold_for(CATEGORY)
 print(f"at the paper's θ_merge = {theta0}: Num {len(trace.at(theta0))}")
 
 # %% [markdown]
 # Expected output: this human already has κ_min = 7 cuboids with γ > 0.5, so *no* merging is needed to reach κ_min:
 # the smallest θ_merge with Num = κ_min is any θ at or above the largest pair ratio (≈ 1.016), and it costs no IoU.
-# Below that ratio each further step merges one more pair of touching limb cuboids; the printout gives the IoU each
-# merge costs (the merged box covers the empty space between the two cuboids, which the ground truth may not fill).
+# Below that ratio the merges come one by one (θ_merge < 1.0157: 6 cuboids, < 1.0113: 5, both free in IoU: the
+# merged boxes of touching limb cuboids fill no empty space; < 0.989: 4, −1.7 IoU points; < 0.82: 3, −6.9; below
+# 0.62 everything becomes one box, −24.9). The first merges below 1.02 cost nothing, which is why the paper merges
+# humans at θ_merge = 1.0; merges of pairs with V^ratio < 1 fill empty space and cost IoU.
 # At the paper's θ_merge = 1.0 for humans the first merges happen (the lesson's sweep: Num 7 → 5.67 on average).
 
 # %% [markdown]

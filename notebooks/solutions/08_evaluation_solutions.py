@@ -136,3 +136,55 @@ per_shape = [r["methods"]["f2c"]["cd"] for r in tables[0][1]]
 print(f"f2c CD over seeds {np.round(cds, 4)} (spread {np.ptp(cds):.4f}); IoU {np.round(ious, 3)}")
 sd = float(np.std(per_shape, ddof=1)) if len(per_shape) > 1 else float("nan")
 print(f"per-shape CD std {sd:.4f}: a difference of 0.001 is 2 standard errors with n ≈ {(2 * sd / 0.001) ** 2:.0f} shapes")
+
+# %% [markdown]
+# ## 4. The paper's limitations: axis-aligned data
+#
+# Turn the input points by an angle about y, predict, turn the predicted cuboids back (rotation R⁻¹·r, translation
+# R⁻¹·t) and score them against the unturned shape, so CD and IoU use the shape's own ground truth. f2c without
+# merging (γ > 0.5) isolates what the network does.
+
+# %%
+import torch
+
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.geometry import matrix_to_quaternion, quaternion_to_matrix
+
+
+def about_y(deg):
+    a = np.radians(deg)
+    return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+
+
+angles = (0, 15, 30, 45, 90)
+scores = {a: [] for a in angles}
+for rec in records:
+    shape = ds.load(rec)
+    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
+    for a in angles:
+        R = about_y(a)
+        cs = model.cuboid_sets([(pts @ R.T).astype(np.float32)], [shape])[0].existing()
+        Rinv = torch.as_tensor(R.T)
+        rot = quaternion_to_matrix(torch.as_tensor(cs.rotation, dtype=torch.float64))
+        back = CuboidSet(matrix_to_quaternion(Rinv @ rot).numpy(), cs.translation @ R, cs.half_size, cs.existence,
+                         cs.index)
+        scores[a].append(shape_metrics(back, shape, seed=0))
+print(f"{'angle':>6} {'Num':>6} {'CD':>7} {'IoU%':>6}   ({len(records)} {CATEGORY} test shapes, unmerged)")
+for a in angles:
+    print(f"{a:>5}° {np.mean([m['num'] for m in scores[a]]):6.2f} {np.mean([m['cd'] for m in scores[a]]):7.4f} "
+          f"{100 * np.mean([m['iou'] for m in scores[a]]):6.1f}")
+assert np.mean([m["iou"] for m in scores[90]]) < np.mean([m["iou"] for m in scores[0]])
+
+# %% [markdown]
+# Expected output: the scores are best at 0° and get worse as the angle grows (the assert checks 90° against 0°).
+# The network has only seen upright, front-facing shapes: each latent l_c^m learned *where* its part usually is
+# (a template of the collection, which the paper names as what the latents give it) and predicts cuboids aligned
+# with the training frame. Turned inputs get cuboids at the usual places and orientations, so CD grows and IoU
+# falls. Rotational invariance (the paper's future work) or rotation augmentation in training would address it;
+# notebook 10's `--up` option only fixes the up axis, not the heading.
+#
+# On the second question: merging runs after inference with a threshold θ_merge per category, and the ancestor
+# codes (one bit per latent) exist to give merged cuboids a stable identity for co-segmentation; with n = κ_min
+# latents they can take up to 2^n values. A merge learned as part of the loss would make the network predict the
+# merged abstraction directly, keeping one latent per final cuboid and so one index per part, with no threshold to
+# choose and no new indices.
