@@ -28,6 +28,8 @@
 # Training starts with κ_max cuboid latents (128 in the paper): so many cuboids that the network can
 # *reconstruct* the shape closely. Γ(φ) then lowers the number of cuboids that are allowed to exist as the training
 # progress φ = epoch / epoch_max goes from 0 to 1, until κ_min (7; 10 for chairs) remain: a coarse *abstraction*.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 4 s.
 
 # %% tags=["parameters"]
 import os

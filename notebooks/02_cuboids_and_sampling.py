@@ -29,6 +29,8 @@
 # volume ratio V_ij^ratio = (V(C_i) + V(C_j)) / V(BB_ij).
 #
 # Letters used in tensor shapes: **B** batch, **N** points, **M** cuboids, **J** samples per cuboid.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 8 s.
 
 # %% tags=["parameters"]
 import os

@@ -29,6 +29,8 @@
 # (airplane: body, wing, tail, engine; chair: back, seat, leg, arm; table: top, support; human: head, torso, arm,
 # leg). *Cuboid Shape Abstraction*: the input point cloud X_S and the volume samples X_V of the losses L_surf and
 # L_vol; the IoU on a 128³ grid.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 11 s, fast mode (`F2C_FAST=1`) 10 s.
 
 # %% tags=["parameters"]
 import os

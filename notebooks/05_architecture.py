@@ -37,6 +37,8 @@
 #
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 15 s, fast mode (`F2C_FAST=1`) 11 s.
 
 # %% [markdown]
 # ## The paper's architecture in formulas, and the code for each step

@@ -31,6 +31,10 @@
 # of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
 # training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`); set `TRAIN = True` to train
 # it live here instead.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 37 s (loading the
+# shipped run; the live section trains 20 epochs), fast mode (`F2C_FAST=1`) 13 s; `TRAIN = True` trains the full preset
+# (500 epochs, about 5 min of training in the shipped log).
 
 # %% tags=["parameters"]
 import os

@@ -30,6 +30,8 @@
 # The two training objectives pull apart: L_rec likes many cuboids, L_abs few. Where a part is round (a table's
 # round top, an airplane's body) two cuboids often overlap, one turned by 45° about the other. Both exist (γ > 0.5),
 # but for the *abstraction* they are one part. Merging cleans this up after inference.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 10 s, fast mode (`F2C_FAST=1`) 10 s.
 
 # %% tags=["parameters"]
 import os

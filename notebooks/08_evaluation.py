@@ -26,6 +26,8 @@
 #
 # **Paper.** Section *Structured Shape Reconstruction* (Table "reconstruction": Num, CD, IoU per category) and the
 # merge ablation (Table "ablation_merge").
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 15 s, fast mode (`F2C_FAST=1`) 13 s.
 
 # %% tags=["parameters"]
 import os

@@ -33,6 +33,8 @@
 # We first run every task on a **reference abstraction** that follows the parts exactly (one box per part piece,
 # built from the generators' labels, no network): it shows what each task gives when the abstraction is perfect.
 # Then we run them on the **network's** abstraction from the shipped checkpoints.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 25 s, fast mode (`F2C_FAST=1`) 23 s.
 
 # %% tags=["parameters"]
 import os

@@ -15,6 +15,8 @@
 
 # %% [markdown]
 # # 01 · Target functions Γ(φ): solutions
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 2 s, fast mode (`F2C_FAST=1`) 2 s.
 
 # %% tags=["parameters"]
 import os

@@ -15,6 +15,8 @@
 
 # %% [markdown]
 # # 02 · Cuboids and sampling: solutions
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 3 s, fast mode (`F2C_FAST=1`) 3 s.
 
 # %% tags=["parameters"]
 import os

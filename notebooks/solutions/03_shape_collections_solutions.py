@@ -15,6 +15,8 @@
 
 # %% [markdown]
 # # 03 · Shape collections: solutions
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 3 s.
 
 # %% tags=["parameters"]
 import os

@@ -15,6 +15,8 @@
 
 # %% [markdown]
 # # 04 · The loss terms — solutions
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 3 s, fast mode (`F2C_FAST=1`) 4 s.
 
 # %% tags=["parameters"]
 import os

@@ -17,6 +17,8 @@
 # # 05 · The architecture: solutions
 #
 # Solutions to the exercises of `05_architecture`. Each section runs on its own.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 4 s.
 
 # %% tags=["parameters"]
 import os

@@ -21,6 +21,9 @@
 # each was trained once with `fine2coarse.course.cached_run`, and its log and test-split summary are stored in
 # `notebooks/solutions/cache/06_*.json`; the notebook reads them (set `RETRAIN = True` to train them again here,
 # about 1–3 minutes each on 2 cores). A cache is only used when it was made with exactly the configuration asked for.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 10 s, fast mode (`F2C_FAST=1`) 11 s,
+# both reading the cached runs; with no cache (or `RETRAIN = True`) training the four small runs took 8.7 min.
 
 # %% tags=["parameters"]
 import os

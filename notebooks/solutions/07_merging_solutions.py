@@ -17,6 +17,8 @@
 # # 07 · Merging primitives: solutions
 #
 # Solutions to the exercises of `07_merging`. Each cell runs on its own (it rebuilds what it needs).
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 4 s.
 
 # %% tags=["parameters"]
 import os

@@ -19,6 +19,8 @@
 # Solutions to the exercises of `08_evaluation`. They need a prepared test split and a checkpoint: the course's
 # samples (`data_samples/`), or the stand-in that `08_evaluation` writes to `outputs/08_evaluation` when those are
 # missing (run it first).
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 7 s.
 
 # %% tags=["parameters"]
 import os

@@ -17,6 +17,8 @@
 # # 09 · Downstream tasks: solutions
 #
 # Solutions to the exercises of `09_downstream_tasks`. Each cell runs on its own (it rebuilds what it needs).
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 9 s, fast mode (`F2C_FAST=1`) 8 s.
 
 # %% tags=["parameters"]
 import os
