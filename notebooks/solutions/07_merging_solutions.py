@@ -158,3 +158,24 @@ rotated = CuboidSet(q, [[-0.05, 0, 0], [0.05, 0, 0]], [[0.1, 0.04, 0.03]] * 2, n
 for name, cs in (("axis-aligned touching", touching), ("rotated pair", rotated)):
     print(f"{name:22s} OBB ratio {obb_ratio(cs, 0, 1, 0.01):.3f}   AABB ratio {aabb_ratio(cs, 0, 1, 0.01):.3f}")
 assert np.isclose(obb_ratio(touching, 0, 1, 0.01), aabb_ratio(touching, 0, 1, 0.01))
+
+# %% [markdown]
+# On the lesson's prediction (the human of exercise 2): every pair of its cuboids with γ > 0.5, oriented box of
+# `merge.pair_ratios` against the AABB, largest differences first.
+
+# %%
+e = prediction.existing()
+rows = []
+for i, j in itertools.combinations(range(len(e)), 2):
+    rows.append((i, j, obb_ratio(e, i, j, mcfg.eps_size), aabb_ratio(e, i, j, mcfg.eps_size)))
+rows.sort(key=lambda x: -(x[2] - x[3]))
+for i, j, o, a in rows[:5]:
+    print(f"pair ({i}, {j}): OBB ratio {o:.3f}  AABB ratio {a:.3f}  difference {o - a:+.3f}")
+assert all(o >= a - 1e-9 for _, _, o, a in rows), "the AABB is one candidate box, never smaller than the chosen one"
+
+# %% [markdown]
+# Expected output: the AABB ratio is never larger (the AABB is one of the boxes the oriented box is chosen against,
+# so it is never smaller in volume). All the largest differences involve cuboid 3, which the network turned away
+# from the axes: its AABB contains empty corners. The two pairs that merge at the human θ_merge = 1.0, (1, 3) at
+# 1.016 and (3, 5) at 1.011, score only 0.61 with the AABB: an AABB-only merge would merge nothing on this shape.
+# For axis-aligned pairs both agree.
