@@ -37,8 +37,8 @@ else
 	$(BIN)/fine2coarse demo --out outputs
 endif
 
-lab: env  ## open the course in JupyterLab
-	$(BIN)/jupyter lab notebooks/
+lab: env  ## open the course in JupyterLab, with live 3D views (PyVista's trame backend; the tests use static PNGs)
+	PYVISTA_JUPYTER_BACKEND=trame $(BIN)/jupyter lab notebooks/
 
 bench: env  ## speed and memory benchmarks (writes outputs/bench.json)
 	$(BIN)/python benchmarks/run.py --out outputs/bench.json

@@ -230,6 +230,44 @@ print(f"surf X→P with cuboid 2 off {off['surf X→P']:.4f}, on {on['surf X→P
 assert on["surf X→P"] < off["surf X→P"]
 
 # %% [markdown]
+# ## A live 3D view
+#
+# The pictures above are PNG snapshots (they work everywhere). With `make lab`, PyVista's *trame* backend makes a 3D
+# view live: rotate and zoom it with the mouse, and the slider below moves the cuboid inside the running view (the
+# kernel renders, the view updates). Under the static backend (the headless tests) the view is one PNG and the
+# slider only moves the cuboid in the kernel.
+
+# %%
+import ipywidgets as widgets
+import pyvista as pv
+from IPython.display import display
+
+from fine2coarse.geometry import to_pyvista
+
+live_backend = pv.global_theme.jupyter_backend  # "static" in the tests, "trame" with `make lab`
+live = pv.Plotter(window_size=(560, 420), notebook=True)
+viz.add_points(live, XS[0].numpy()[::2], color="black", size=3)
+seat = to_pyvista(np.array([[1.0, 0, 0, 0]]), bbox_t.numpy()[None], (bbox_s.numpy() * [1.0, 0.15, 1.0])[None], [0])
+live_actor = live.add_mesh(seat, color="tomato", opacity=0.7)
+viz.y_up(live)
+live_slider = viz.float_slider("live cuboid height", -0.4, 0.4, 0.0, step=0.02)
+if live_backend in ("trame", "server", "client"):
+    pv.set_jupyter_backend(live_backend)  # starts the kernel's trame server (once)
+    live_view = live.show(jupyter_backend=live_backend, return_viewer=True)
+
+    def _move_live(change):
+        live_actor.position = (0.0, change["new"], 0.0)
+        live.render()
+        live_view.viewer.update()
+
+    live_slider.observe(_move_live, names="value")
+    display(widgets.VBox([live_slider, live_view]))
+else:
+    live_slider.observe(lambda change: setattr(live_actor, "position", (0.0, change["new"], 0.0)), names="value")
+    display(live_slider)
+    live.show()
+
+# %% [markdown]
 # ## Eq. 3 by hand: sort, then an exclusive cumulative product
 #
 # For one point x with distances Δ to M cuboids, sort them ascending; the k-th closest cuboid is the closest

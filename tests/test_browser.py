@@ -2,7 +2,9 @@
 
 The suite starts JupyterLab on 127.0.0.1 (a token, a free port) over a temporary copy of notebooks/, drives Debian's
 Chromium through Playwright, opens a notebook, runs all cells, moves a slider and checks that the picture in the
-slider panel changed. Screenshots go to the test's temporary folder and to outputs/browser/.
+slider panel changed. A second JupyterLab runs its kernels with PyVista's trame backend (as `make lab` does) and
+checks that a live 3D view follows a slider: the view's pixels before and after the move differ. Screenshots go to
+the test's temporary folder and to outputs/browser/.
 
 Run alone with `pytest -m browser tests/test_browser.py`. Needs `/usr/bin/chromium` (`apt-get install chromium`;
 `.ci/run` installs it) and the Python package `playwright` (its own browser download is not used).
@@ -76,12 +78,13 @@ def _lab_settings(dst: Path) -> Path:
 class Lab:
     """A JupyterLab server in its own process group; `stop()` shuts it and its kernels down."""
 
-    def __init__(self, root: Path, work: Path):
+    def __init__(self, root: Path, work: Path, env_overrides: dict | None = None):
         self.port = _free_port()
         self.token = os.urandom(12).hex()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log_path = work / "jupyterlab.log"
         env = kernel_env()
+        env.update(env_overrides or {})
         env["JUPYTER_RUNTIME_DIR"] = str(work / "runtime")
         cmd = [
             str(Path(sys.executable).with_name("jupyter")), "lab", "--no-browser",
@@ -346,3 +349,58 @@ def test_merging_threshold_slider_redraws(browser_context, lab, tmp_path):
                                 "07_merging.png")
     print(f"07: run all {r['run_all_s']:.1f} s, {MERGE_LABEL} {r['value'][0]} -> {r['value'][1]}")
     r["page"].close()
+
+
+LIVE_LABEL = "live cuboid height"
+
+
+@pytest.fixture(scope="module")
+def live_lab(tmp_path_factory):
+    """JupyterLab whose kernels use PyVista's trame backend (what `make lab` sets): live 3D views."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
+    pytest.importorskip("trame_pyvista", reason="PyVista's trame backend (pyvista[jupyter]) is not installed")
+    work = tmp_path_factory.mktemp("live_lab")
+    server = Lab(_course_copy(work / "course"), work, {"PYVISTA_JUPYTER_BACKEND": "trame"})
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+def test_live_3d_view_follows_a_slider(browser_context, live_lab, tmp_path):
+    """Notebook 04 under the trame backend: the 3D view is a live page served by the kernel, and moving the slider
+    moves the cuboid in it (the view's pixels change)."""
+    page = browser_context.new_page()
+    try:
+        _open_and_run(page, live_lab, "notebooks/04_loss_terms.ipynb")
+        slider = _slider(page, LIVE_LABEL)
+        slider.scroll_into_view_if_needed()
+        frame = slider.locator("xpath=following::iframe").first
+        _wait(page, lambda: frame.count() > 0, REDRAW_S, "the live view's iframe")
+        frame.scroll_into_view_if_needed()
+        page.wait_for_timeout(5000)  # the trame page loads and draws its first image
+
+        def settled():  # the same pixels twice in a row: the view is drawn and still (not still loading)
+            a = frame.screenshot()
+            page.wait_for_timeout(2000)
+            return a if frame.screenshot() == a else None
+
+        before = _wait(page, settled, REDRAW_S, "the live view to settle", poll_s=0.5)
+        (tmp_path / "04_live_before.png").write_bytes(before)
+        _screenshot(page, tmp_path, "04_live_before_page.png")
+        _move_slider(page, slider)
+
+        def changed():
+            shot = frame.screenshot()
+            return shot if shot != before else None
+
+        after = _wait(page, changed, REDRAW_S, "the live 3D view to change after moving the slider", poll_s=1.0)
+        (tmp_path / "04_live_after.png").write_bytes(after)
+        _screenshot(page, tmp_path, "04_live_after_page.png")
+        assert len(before) > 5_000 and len(after) > 5_000, "the live view shows a picture, not an empty frame"
+    except BaseException:
+        _screenshot(page, tmp_path, "04_live_failed.png")
+        raise
+    finally:
+        page.close()
