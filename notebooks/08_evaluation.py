@@ -37,14 +37,12 @@ CATEGORY = "chair"                              # category of the checkpoint and
 DATA = None                                     # None: the bundled data_samples
 CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 LIMIT = 4 if FAST else None                     # test shapes per category (None: all)
-WORK = None                                     # None: outputs/08_evaluation beside data_samples/
 
 # %%
 from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
 
 DATA = course.resolve(DATA, course.samples_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
-WORK = course.output(WORK, "08_evaluation")
 
 # %%
 from pathlib import Path
@@ -62,14 +60,12 @@ from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid
 # %% [markdown]
 # ## The data and the checkpoints
 #
-# We look for a prepared test split of `CATEGORY` and its checkpoints (the fine-to-coarse one, and the
-# `schedule=constant` one for the fixed-count baseline). If the course's samples are not there, we make stand-ins:
-# 40 procedural shapes (12 in the fast mode of the tests), prepared, and two networks trained for a few minutes
-# (seconds in the fast mode, which are not enough to learn anything). Run this notebook again after
-# `make checkpoints` for the real numbers.
+# We look for a prepared test split of `CATEGORY` under `DATA` and its checkpoints under `CHECKPOINTS` (the
+# fine-to-coarse one, and the `schedule=constant` one for the fixed-count baseline). By default both are the bundled
+# samples and the shipped checkpoints; with your own folders, a missing test split or checkpoint is an error that
+# names the folder (no stand-in numbers that would look like results).
 
 # %%
-from fine2coarse.cli import main as fine2coarse
 from fine2coarse.data.dataset import PreparedDataset
 
 
@@ -88,21 +84,10 @@ def find_models(category):
 
 
 data, (ckpt, fixed_ckpt) = find_dataset(CATEGORY), find_models(CATEGORY)
-work = Path(WORK)
 if data is None:
-    print(f"no prepared {CATEGORY} test split under {DATA}: making a stand-in dataset in {work}")
-    fine2coarse(["generate", "--category", CATEGORY, "--count", "12" if FAST else "40", "--out", str(work / "meshes"),
-                 "--quiet"])
-    fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
-    data = work / "data"
+    raise FileNotFoundError(f"{DATA}: no prepared dataset with a {CATEGORY} test split (fine2coarse prepare makes one)")
 if ckpt is None:
-    print(f"no trained {CATEGORY} checkpoint under {CHECKPOINTS}: training stand-ins in {work}")
-    for run, schedule in (("f2c", "half-cos"), ("fixed", "constant")):
-        if not (work / run / "checkpoint.pt").is_file():
-            fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / run), "--category",
-                         CATEGORY, "--no-progress", "--set", "epochs=" + ("15" if FAST else "150"),
-                         f"schedule={schedule}", "kappa_max=16"])
-    ckpt, fixed_ckpt = work / "f2c" / "checkpoint.pt", work / "fixed" / "checkpoint.pt"
+    raise FileNotFoundError(f"{CHECKPOINTS}: no fine-to-coarse {CATEGORY} checkpoint (make checkpoints trains them)")
 print("data:", data, "\ncheckpoint:", ckpt, "\nfixed-count checkpoint:", fixed_ckpt)
 
 # %% [markdown]
