@@ -28,6 +28,8 @@
 # Training starts with κ_max cuboid latents (128 in the paper): so many cuboids that the network can
 # *reconstruct* the shape closely. Γ(φ) then lowers the number of cuboids that are allowed to exist as the training
 # progress φ = epoch / epoch_max goes from 0 to 1, until κ_min (7; 10 for chairs) remain: a coarse *abstraction*.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 4 s.
 
 # %% tags=["parameters"]
 import os
@@ -107,20 +109,28 @@ for kind in ("linear", "exp", "cosine", "half-cos"):
 # Move κ_max, κ_min, the number of epochs and the kind. The chosen kind is drawn bold, the epoch slider marks one
 # epoch and prints its count, and the table lists the integer counts at eleven epochs.
 # (κ_min can never exceed κ_max: its slider follows κ_max.)
+#
+# The **schedule span** is fine2coarse's addition (`Config.schedule_span`, `schedules.schedule_progress`): Γ is read
+# at φ' = min(φ / span, 1), so it reaches κ_min after the first `span` of training and holds it. span = 1 is the
+# paper; the cpu preset of notebook 06 uses 0.5, so that a short run keeps half its epochs for the final cuboids to
+# settle. Set it to 0.5 and watch the dash-dotted line.
 
 # %%
 explorer = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
 explorer
 
 # %% [markdown]
-# A slider move is just a change of the widget's value, so code can do the same. This is how the tests check the
-# explorer (the picture must change):
+# A slider move is just a change of the widget's value, so code can do the same. The check below moves the sliders
+# of a *second* explorer that is never shown, so the one above keeps whatever you set (the tests use this cell: the
+# picture must change when a slider moves).
 
 # %%
-before = explorer.pngs[0]
-explorer.set(kind="linear", kappa_min=20)
-assert explorer.pngs[0] != before
-explorer.set(kind="half-cos", kappa_min=k_min)
+probe = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
+before = probe.pngs[0]
+probe.set(kind="linear", kappa_min=20)
+assert probe.pngs[0] != before
+probe.set(kind="half-cos", kappa_min=k_min, span=0.5, epoch=EPOCHS // 2)
+assert f"<b>{k_min}</b> cuboids" in probe.result[1]  # with span 0.5, Γ has reached κ_min half-way
 
 # %% [markdown]
 # ## Your own target function

@@ -2,6 +2,11 @@
 # jupyter:
 #   jupytext:
 #     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -24,6 +29,8 @@
 # volume ratio V_ij^ratio = (V(C_i) + V(C_j)) / V(BB_ij).
 #
 # Letters used in tensor shapes: **B** batch, **N** points, **M** cuboids, **J** samples per cuboid.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 8 s.
 
 # %% tags=["parameters"]
 import os
@@ -51,11 +58,7 @@ _ = torch.manual_seed(0)
 # index, so the same latent always has the same colour. Here is a small table: a top and four slightly splayed legs.
 
 # %%
-def axis_angle(axis, degrees):
-    """Quaternion (w, x, y, z) of a rotation by `degrees` about `axis`."""
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    half = np.radians(degrees) / 2
-    return np.r_[np.cos(half), np.sin(half) * axis]
+axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]

@@ -2,6 +2,11 @@
 # jupyter:
 #   jupytext:
 #     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -24,6 +29,8 @@
 # (airplane: body, wing, tail, engine; chair: back, seat, leg, arm; table: top, support; human: head, torso, arm,
 # leg). *Cuboid Shape Abstraction*: the input point cloud X_S and the volume samples X_V of the losses L_surf and
 # L_vol; the IoU on a 128³ grid.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 11 s, fast mode (`F2C_FAST=1`) 10 s.
 
 # %% tags=["parameters"]
 import os

@@ -28,12 +28,14 @@
 # L_vol, L_rec, L_abs and the final loss; the ablation "surface only" in *Ablation Study and Analysis*.
 #
 # Everything here calls `fine2coarse.losses`; the notebook only chooses inputs and draws them.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 9 s.
 
 # %% tags=["parameters"]
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1 (nothing here is heavy)
-DATA = "../data_samples/shapes"                  # the bundled prepared shapes
+DATA = None                                      # None: the bundled data_samples/shapes
 CATEGORY = "chair"
 
 # %%
@@ -47,30 +49,83 @@ torch.manual_seed(0)
 cfg = preset("paper")  # alpha, beta, lambda_vol, lambda_surf as in the paper
 
 # %% [markdown]
+# ## The paper's equations, and the functions that compute them
+#
+# **Eqs. 1–2, primitives → target.** *"To compute the loss from the primitives to the target [...] we compute the
+# closest neighbor x of p_j^m [...] and its distance Δ_j^m. Next, we average the distance across all points of all
+# cuboids as"*
+#
+# $$\mathcal{L}_{P \rightarrow X}(P, X) = \sum^M_{m=1} \frac{S_m}{J} \sum^J_{j=1} \Delta^m_j \gamma_m
+# \qquad (1) \qquad\qquad \Delta_j^m = \min_{x \in X} \lVert x - p_j^m \rVert_2 \qquad (2)$$
+#
+# *"and weight its influence by its size S_m."* → `losses.primitives_to_points(prim_points, points, gamma, size)`;
+# Δ_j^m comes from `losses.sample_distances`.
+#
+# **Eqs. 3–4, target → primitives.** *"Similarly, the loss from the target point cloud to the primitives X → P is
+# computed as"*
+#
+# $$\mathcal{L}_{X \rightarrow P}(X, P) = \sum_{i = 1}^I \sum_{m=1}^M \Delta_i^m \gamma_m
+#   \prod^{m-1}_{\bar{m}=1} (1-\gamma_{\bar{m}}) \qquad (3) \qquad\qquad
+#   \Delta_i^m = \min_{p \in P^m} \lVert x_i - p \rVert_2 \qquad (4)$$
+#
+# *"where γ_m̄ is a shorthand notation to denote that there exists a primitive closer than primitive m"*: the m of
+# Eq. 3 run over each point's cuboids sorted by distance. → `losses.points_to_primitives(prim_dist, gamma)`.
+# **fine2coarse departs here twice:** it averages Eq. 3 over the points (mean over i, so the term does not grow with
+# the number of points; the paper writes a sum), and it can replace Eq. 4's nearest *sample* by the exact
+# point–cuboid distance (`x_to_p_distance="analytic"`, the cpu preset's choice: exact, and about ten times cheaper on
+# a CPU; measured in `benchmarks/bench_train.py`). The section "Sampled versus analytic X→P" below compares the two.
+#
+# **S_m, L_surf and L_vol.** *"we compute the box size S_m to weight the loss either as the surface area or its
+# volume"*:
+#
+# $$S_m = 8\,(s_x s_y + s_y s_z + s_z s_x) \ \text{(surface area, for } \mathcal{L}_{surf}) \qquad
+#   S_m = 8\,s_x s_y s_z \ \text{(volume, for } \mathcal{L}_{vol})$$
+#
+# with s the half sizes (`geometry.surface_area`, `geometry.volume`; `losses.size_weights` with the default
+# `size_mode="raw"` uses them as they are, `"normalized"` divides by their sum over the cuboids, a choice the paper
+# leaves open). *"we sample the surface of each primitive uniformly to obtain P_S and compare it with the target
+# surface point cloud X_S"*, and the volume likewise:
+#
+# $$\mathcal{L}_{surf} = \alpha \mathcal{L}_{P \rightarrow X}(P_S, X_S) + \beta \mathcal{L}_{X \rightarrow P}(X_S, P_S)
+# \qquad \mathcal{L}_{vol} = \alpha \mathcal{L}_{P \rightarrow X}(P_V, X_V) + \beta \mathcal{L}_{X \rightarrow P}(X_V, P_V)$$
+#
+# *"We weight both losses with default values α = 1.2 and β = 0.8"* → `losses.reconstruction_term("surf" | "vol", ...)`
+# (P_S from `geometry.sample_surface`, P_V from `geometry.sample_volume`). Then
+# $\mathcal{L}_{rec} = \lambda_{vol} \mathcal{L}_{vol} + \lambda_{surf} \mathcal{L}_{surf}$.
+#
+# **L_abs.** *"To follow Γ(φ) closely we use the binary cross entropy as the primitive abstraction loss"*
+#
+# $$\mathcal{L}_{abs} = \sum_i - t_i \log \gamma_i - (1 - t_i) \log (1 - \gamma_i),$$
+#
+# *"where t_i = 1 for Γ(φ) cuboids with the largest existence probability γ_i, otherwise t_i = 0."* →
+# `losses.abstraction_targets(logits, count)` and `losses.abstraction_loss(logits, count)` (computed on the logits,
+# which is the same BCE without log(0); count is the integer of notebook 01).
+#
+# **The final loss.** *"The final loss used to optimize the cuboid prediction network is a sum of the previously
+# defined losses"*
+#
+# $$\mathcal{L} = \mathcal{L}_{rec} + \lambda_{abs} \mathcal{L}_{abs}
+#   = \lambda_{vol} \mathcal{L}_{vol} + \lambda_{surf} \mathcal{L}_{surf} + \lambda_{abs} \mathcal{L}_{abs}$$
+#
+# with *"λ_vol = 1e1, λ_surf = 1e0 and λ_abs = 1e-3"* → `losses.total_loss(pred, X_S, X_V, cfg, count)`, every term
+# averaged over the batch. (The cpu preset of notebook 06 raises λ_abs to 0.03; see there.)
+
+# %% [markdown]
 # ## A shape: X_S and X_V
 #
 # A prepared shape carries surface points X_S (with part labels) and volume points X_V, uniform inside the shape.
-# If the bundled samples are missing we fall back on a box-and-legs "table" built from cuboids (so the notebook still
-# runs).
+# `fine2coarse.course.shapes_dir()` finds the bundled collections through the package, whatever folder the kernel
+# started in; if they are missing it raises an error that names the missing file (no silent stand-in shape).
 
 # %%
-from pathlib import Path
+from fine2coarse import course
+from fine2coarse.data.dataset import ShapeDataset
 
-if (Path(DATA) / "manifest.csv").is_file():
-    from fine2coarse.data.dataset import ShapeDataset
-
-    ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
-    item = ds[0]
-    XS, XV = item["surface_points"][None].double(), item["volume_points"][None].double()
-    print(f"{ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.shape)}")
-else:
-    q = torch.tensor([[1.0, 0, 0, 0]], dtype=torch.float64).expand(5, 4)[None]
-    t = torch.tensor([[[0, 0.15, 0], [-0.25, -0.05, -0.15], [0.25, -0.05, -0.15], [-0.25, -0.05, 0.15], [0.25, -0.05, 0.15]]],
-                     dtype=torch.float64)
-    s = torch.tensor([[[0.3, 0.03, 0.2]] + [[0.025, 0.18, 0.025]] * 4], dtype=torch.float64)
-    XS = geometry.sample_surface(q, t, s, 410).reshape(1, -1, 3)
-    XV = geometry.sample_volume(q, t, s, 410).reshape(1, -1, 3)
-    print("no bundled samples: a cuboid table instead")
+DATA = course.resolve(DATA, course.shapes_dir())
+ds = ShapeDataset(DATA, split="test", num_points=2048, num_volume_points=2048, train=False, category=CATEGORY)
+item = ds[0]
+XS, XV = item["surface_points"][None].double(), item["volume_points"][None].double()
+print(f"{DATA}: {ds.records[0]['source']}: X_S {tuple(XS.shape)}, X_V {tuple(XV.shape)}")
 
 # %% [markdown]
 # ## One cuboid, every term
@@ -80,73 +135,168 @@ else:
 # α·P→X + β·X→P. Let us score one cuboid: the bounding box of the shape.
 
 # %%
-def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic"):
+def terms(t, s, q=None, gamma=None, J=512, x_to_p="analytic", alpha=None, beta=None):
+    """The six numbers for cuboids t (M, 3), s (M, 3), q (1, M, 4) (default identity), γ (1, M) (default 1)."""
+    alpha = cfg.alpha if alpha is None else alpha
+    beta = cfg.beta if beta is None else beta
     t = torch.as_tensor(t, dtype=torch.float64).reshape(1, -1, 3)
     s = torch.as_tensor(s, dtype=torch.float64).reshape(1, -1, 3)
     M = s.shape[1]
     q = torch.tensor([1.0, 0, 0, 0], dtype=torch.float64).expand(1, M, 4) if q is None else q
     gamma = torch.ones(1, M, dtype=torch.float64) if gamma is None else gamma
     gens = [torch.Generator().manual_seed(0)]
-    surf = losses.reconstruction_term("surf", q, t, s, gamma, XS, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
-    vol = losses.reconstruction_term("vol", q, t, s, gamma, XV, J, cfg.alpha, cfg.beta, x_to_p, generators=gens)
+    surf = losses.reconstruction_term("surf", q, t, s, gamma, XS, J, alpha, beta, x_to_p, generators=gens)
+    vol = losses.reconstruction_term("vol", q, t, s, gamma, XV, J, alpha, beta, x_to_p, generators=gens)
     return {"L_surf": surf["total"].item(), "surf P→X": surf["p_to_x"].item(), "surf X→P": surf["x_to_p"].item(),
             "L_vol": vol["total"].item(), "vol P→X": vol["p_to_x"].item(), "vol X→P": vol["x_to_p"].item()}
 
 
 lo, hi = XS[0].min(0).values, XS[0].max(0).values
 bbox_t, bbox_s = (lo + hi) / 2, (hi - lo) / 2
-for k, v in terms(bbox_t, bbox_s).items():
+bbox = terms(bbox_t, bbox_s)
+for k, v in bbox.items():
     print(f"{k:9s} {v:.4f}")
+area, volume = geometry.surface_area(bbox_s).item(), geometry.volume(bbox_s).item()
+print(f"S_m: area {area:.3f}, volume {volume:.4f};  mean sample distance = P→X / S_m: "
+      f"surface {bbox['surf P→X'] / area:.3f}, volume {bbox['vol P→X'] / volume:.3f}")
+assert bbox["vol X→P"] == 0.0  # every point of X_V lies inside the box
 
 # %% [markdown]
-# The bounding box covers every point, so **vol X→P is 0** (every x ∈ X_V is inside the solid cuboid), but much of
-# its volume is empty, so **vol P→X is large**. Its surface is far from most of the chair's surface: both surface
-# terms are large.
+# The bounding box covers every point, so **vol X→P is exactly 0** (every x ∈ X_V is inside the solid cuboid). Its
+# two P→X terms are not 0, and their sizes need reading with care: with the default `size_mode="raw"`, P→X is S_m
+# times the mean sample distance, an *integral* of the distance over the cuboid. vol P→X is the second smallest
+# number printed only because the box's volume (S_m ≈ 0.16) is ten times smaller than its area (≈ 1.8); per sample,
+# the volume samples lie about as far from X_V as the surface samples from X_S (≈ 0.09–0.1, the last line): much of
+# the box is empty space between the legs and in front of the back. surf X→P is small-ish (the chair's points are on
+# average 0.05 from the box's faces), surf P→X is the largest term: most of the box's surface is far from the chair.
 #
-# ## Move and resize the cuboid
+# ## Move, turn and switch the cuboids
 #
-# Use the sliders to move (t) and resize (half-size s) one cuboid. The picture shows the cuboid with X_S; the table
-# shows all six numbers. Try to make the cuboid fit the seat only, then the back, then the whole chair: watch how
-# P→X (samples must lie near the shape) and X→P (the shape must lie near the cuboid) pull in opposite directions.
+# Two cuboids against the shape. The first starts as the bounding box; move (t), resize (half-size s) and turn it
+# (an angle about the up axis y), and set its existence γ. The second cuboid starts switched off (γ₂ = 0): give it a
+# γ₂ > 0 and move it onto a part. α and β weigh the two directions as in L_surf and L_vol. The picture shows the
+# cuboids (the opacity follows γ) with X_S; the table shows all six numbers. Try to make cuboid 1 fit the seat and
+# cuboid 2 the back; watch how P→X (samples must lie near the shape: it charges each cuboid γ·S_m·its mean distance)
+# and X→P (the shape must lie near the nearest *existing* cuboid) pull in opposite directions, and what γ₂ = 0.5
+# does to X→P compared with γ₂ = 1.
 
 # %%
-def render(tx, ty, tz, sx, sy, sz):
-    t, s = [tx, ty, tz], [sx, sy, sz]
-    plotter = viz.cuboid_plotter(([1.0, 0, 0, 0], t, s), points=XS[0].numpy(), opacity=0.5, window_size=(480, 360))
-    rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in terms(t, s, J=256).items())
+def render(tx, ty, tz, sx, sy, sz, angle, gamma1, tx2, ty2, sx2, sy2, gamma2, alpha, beta):
+    t = [[tx, ty, tz], [tx2, ty2, 0.0]]
+    s = [[sx, sy, sz], [sx2, sy2, float(bbox_s[2])]]
+    q = torch.tensor(np.stack([viz.axis_angle([0, 1, 0], angle), viz.axis_angle([0, 1, 0], 0)]))[None]
+    g = torch.tensor([[gamma1, gamma2]], dtype=torch.float64)
+    numbers = terms(t, s, q=q, gamma=g, J=256, alpha=alpha, beta=beta)
+    plotter = viz.cuboid_plotter(viz.box_set(t[:1], s[:1], q[0, :1].numpy()), points=XS[0].numpy(),
+                                 opacity=max(0.1, 0.6 * gamma1), window_size=(480, 360))
+    if gamma2 > 0:
+        viz.cuboid_plotter(viz.box_set(t[1:], s[1:], index=[1]), plotter=plotter, opacity=max(0.1, 0.6 * gamma2))
+    rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in numbers.items())
     return plotter, f"<table>{rows}</table>"
 
 
-sliders = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
-sliders.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
-panel = viz.slider_panel(render, sliders, title="one cuboid against the shape")
+def movable_controls():
+    c = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
+    c.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
+    c["angle"] = viz.float_slider("angle about y (°)", -90, 90, 0.0, step=5)
+    c["gamma1"] = viz.float_slider("γ₁", 0.0, 1.0, 1.0)
+    c.update({"tx2": viz.float_slider("tx₂", -0.5, 0.5, 0.0), "ty2": viz.float_slider("ty₂", -0.5, 0.5, 0.2),
+              "sx2": viz.float_slider("sx₂", 0.01, 0.5, 0.2), "sy2": viz.float_slider("sy₂", 0.01, 0.5, 0.2),
+              "gamma2": viz.float_slider("γ₂ (0: off)", 0.0, 1.0, 0.0)})
+    c["alpha"] = viz.float_slider("α", 0.0, 2.0, cfg.alpha, step=0.1)
+    c["beta"] = viz.float_slider("β", 0.0, 2.0, cfg.beta, step=0.1)
+    return c
+
+
+panel = viz.slider_panel(render, movable_controls(), title="two cuboids against the shape")
 panel
 
 # %% [markdown]
-# A slider move is a change of the control's value, so code can do the same (the tests check that the picture and the
-# numbers change):
+# A slider move is a change of the control's value, so code can do the same. The check moves a second, hidden panel
+# (so your sliders above stay where you put them): the picture and the numbers must change, and switching the second
+# cuboid on where it is nearer to part of the shape must lower X→P.
 
 # %%
-before = panel.pngs[0]
-panel.set(sy=0.05)
-assert panel.pngs[0] != before
-panel.set(sy=float(bbox_s[1]))
+probe = viz.slider_panel(render, movable_controls())
+before, html_before = probe.pngs[0], probe.result[1]
+probe.set(sy=0.05, angle=30.0)
+assert probe.pngs[0] != before and probe.result[1] != html_before
+probe.set(sy=float(bbox_s[1]), angle=0.0, sx=0.1, sz=0.1)      # cuboid 1 shrunk to the middle of the chair
+off = terms([[float(bbox_t[0]), float(bbox_t[1]), float(bbox_t[2])], [0, 0.2, 0]], [[0.1, float(bbox_s[1]), 0.1],
+            [0.2, 0.2, float(bbox_s[2])]], gamma=torch.tensor([[1.0, 0.0]], dtype=torch.float64))
+on = terms([[float(bbox_t[0]), float(bbox_t[1]), float(bbox_t[2])], [0, 0.2, 0]], [[0.1, float(bbox_s[1]), 0.1],
+           [0.2, 0.2, float(bbox_s[2])]], gamma=torch.tensor([[1.0, 1.0]], dtype=torch.float64))
+print(f"surf X→P with cuboid 2 off {off['surf X→P']:.4f}, on {on['surf X→P']:.4f}")
+assert on["surf X→P"] < off["surf X→P"]
+
+# %% [markdown]
+# ## A live 3D view
+#
+# The pictures above are PNG snapshots (they work everywhere). With `make lab`, PyVista's *trame* backend makes a 3D
+# view live: rotate and zoom it with the mouse, and the slider below moves the cuboid inside the running view (the
+# kernel renders, the view updates). Under the static backend (the headless tests) the view is one PNG and the
+# slider only moves the cuboid in the kernel.
+
+# %%
+import ipywidgets as widgets
+import pyvista as pv
+from IPython.display import display
+
+from fine2coarse.geometry import to_pyvista
+
+live_backend = pv.global_theme.jupyter_backend  # "static" in the tests, "trame" with `make lab`
+live = pv.Plotter(window_size=(560, 420), notebook=True)
+viz.add_points(live, XS[0].numpy()[::2], color="black", size=3)
+seat = to_pyvista(np.array([[1.0, 0, 0, 0]]), bbox_t.numpy()[None], (bbox_s.numpy() * [1.0, 0.15, 1.0])[None], [0])
+live_actor = live.add_mesh(seat, color="tomato", opacity=0.7)
+viz.y_up(live)
+live_slider = viz.float_slider("live cuboid height", -0.4, 0.4, 0.0, step=0.02)
+if live_backend in ("trame", "server", "client"):
+    pv.set_jupyter_backend(live_backend)  # starts the kernel's trame server (once)
+    live_view = live.show(jupyter_backend=live_backend, return_viewer=True)
+
+    def _move_live(change):
+        live_actor.position = (0.0, change["new"], 0.0)
+        live.render()
+        live_view.viewer.update()
+
+    live_slider.observe(_move_live, names="value")
+    display(widgets.VBox([live_slider, live_view]))
+else:
+    live_slider.observe(lambda change: setattr(live_actor, "position", (0.0, change["new"], 0.0)), names="value")
+    display(live_slider)
+    live.show()
 
 # %% [markdown]
 # ## Eq. 3 by hand: sort, then an exclusive cumulative product
 #
 # For one point x with distances Δ to M cuboids, sort them ascending; the k-th closest cuboid is the closest
 # *existing* one with probability γ_(k)·Π_{j<k}(1 − γ_(j)). Eq. 3 is the expected distance under that probability.
-# Note that "no cuboid exists", with probability Π(1 − γ), costs nothing: the reconstruction loss alone would
-# happily switch every cuboid off. The abstraction loss (below) prevents that.
 
 # %%
 dist = torch.tensor([[[0.30, 0.10, 0.20]]], dtype=torch.float64)  # one point, three cuboids
-gamma = torch.tensor([[0.9, 0.5, 0.8]], dtype=torch.float64)
+gamma = torch.tensor([[0.9, 0.5, 0.8]], dtype=torch.float64, requires_grad=True)
 # sorted: cuboid 1 (0.10, γ 0.5), cuboid 2 (0.20, γ 0.8), cuboid 0 (0.30, γ 0.9)
 by_hand = 0.10 * 0.5 + 0.20 * 0.8 * (1 - 0.5) + 0.30 * 0.9 * (1 - 0.5) * (1 - 0.8)
-print(losses.points_to_primitives(dist, gamma).item(), by_hand)
-assert np.isclose(losses.points_to_primitives(dist, gamma).item(), by_hand)
+x_to_p = losses.points_to_primitives(dist, gamma)
+print(x_to_p.item(), by_hand)
+assert np.isclose(x_to_p.item(), by_hand)
+
+# %% [markdown]
+# What does X→P do to the γ? "No cuboid exists", with probability Π(1 − γ), costs nothing, so all γ = 0 is a
+# minimum of Eq. 3. But training never goes there: near any state where some cuboids exist, Eq. 3 *rewards* the
+# cuboid closest to a point for existing. Raising γ_(1) moves probability from the farther cuboids to the nearest one:
+# ∂L/∂γ_(1) = Δ_(1) − (expected distance to the closest existing among the others), negative as long as those others
+# exist with a fair probability. Only the farthest cuboids, whose γ just adds a chance of a large distance, are pushed
+# down. So X→P alone prefers *more* cuboids near the shape (the paper: "L_rec is prone to maximizing the number of used
+# primitives"), P→X charges every existing cuboid its γ·S_m·(mean distance), and L_abs asks for exactly Γ(φ).
+
+# %%
+x_to_p.backward()
+print("∂(X→P)/∂γ for cuboids 0, 1, 2:", gamma.grad.numpy().round(3))
+rest = 0.20 * 0.8 + 0.30 * 0.9 * (1 - 0.8)  # expected distance to the closest existing among cuboids 2 and 0
+assert np.isclose(gamma.grad[0, 1].item(), 0.10 - rest) and gamma.grad[0, 1] < 0  # the nearest cuboid: exist more
+assert gamma.grad[0, 0] > 0                                                       # the farthest: exist less
 
 # %% [markdown]
 # ## Sampled versus analytic X→P
@@ -222,7 +372,8 @@ print("L_abs:", losses.abstraction_loss(logits, 3).item())
 # - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol) and by
 #   γ_m: an integral of the distance over the cuboids, so cuboids that stick out of the shape pay for it.
 # - X→P (Eq. 3) sorts each point's cuboid distances and weights the k-th by γ_(k)·Π_{j<k}(1 − γ_(j)): the expected
-#   distance to the closest existing cuboid; "no cuboid" costs nothing, so L_abs must keep Γ(φ) of them alive.
+#   distance to the closest existing cuboid. It rewards the nearest cuboid of every point for existing, so the
+#   reconstruction loss prefers many cuboids; L_abs is what asks for Γ(φ) of them.
 # - The surface terms barely tell a solid from a hollow of plates; the volume terms can, which is why the paper adds L_vol.
 #
 # ## Exercises

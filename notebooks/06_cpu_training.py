@@ -31,6 +31,10 @@
 # of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
 # training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`); set `TRAIN = True` to train
 # it live here instead.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 37 s (loading the
+# shipped run; the live section trains 20 epochs), fast mode (`F2C_FAST=1`) 13 s; `TRAIN = True` trains the full preset
+# (500 epochs, about 5 min of training in the shipped log).
 
 # %% tags=["parameters"]
 import os
@@ -38,9 +42,16 @@ import os
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a live run (if any) is tiny
 TRAIN = False                                   # True: train the cpu preset live (minutes) instead of loading
 CATEGORY = "chair"                              # chair, table, airplane or human
-DATA = "../data_samples/shapes"                 # the bundled prepared shapes
-CHECKPOINTS = "../data_samples/checkpoints"     # the shipped checkpoints, logs and snapshots
-RUN = "../outputs/notebook_06_run"              # where a live run writes config.yaml, log.jsonl, checkpoint.pt
+DATA = None                                     # None: the bundled data_samples/shapes
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
+RUN = None                                      # None: outputs/notebook_06_run beside data_samples/
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
+RUN = course.output(RUN, "notebook_06_run")
 
 # %%
 import json
@@ -78,6 +89,43 @@ from IPython.display import HTML, display  # noqa: E402
 display(HTML(f"<table><tr><th>key</th><th>paper</th><th>cpu</th></tr>{rows}</table>"))
 
 # %% [markdown]
+# ## What one epoch computes: Γ(φ), J ∝ 1/M and pruning, in the paper's words
+#
+# **The count.** *"To control the number of primitives we define a target function Γ(φ) ∈ ℝ"*, with
+# *"φ = epoch_cur / epoch_max"* and the paper's default half-cos (notebook 01):
+#
+# $$\Gamma(\phi) = \kappa_{min} + (\kappa_{max} - \kappa_{min}) \cdot \big(\cos(\tfrac{\pi}{2} + \tfrac{\pi}{2} \phi) + 1\big)$$
+#
+# → `schedules.target_count(φ, "half-cos", κ_max, κ_min)`, rounded by `schedules.integer_count` for L_abs.
+# **Departure (cpu preset):** Γ is read at φ' = min(φ / span, 1) with `schedule_span = 0.5`
+# (`schedules.schedule_progress`), so the count reaches κ_min half-way and the final cuboids have the second half of
+# a short run to settle. With span = 1 (the paper, `preset("paper")`) φ' = φ.
+#
+# **Samples per cuboid.** *"we do not use a fixed number of samples per primitive as [Paschalidou et al.], but
+# increase it anti-proportional to the number of remaining primitives. This allows us to keep a constant sample
+# density throughout the training"*:
+#
+# $$J = \Big\lceil \frac{J_{total}}{M} \Big\rceil \ \propto\ \frac{1}{M}$$
+#
+# for the M active latents → `losses.samples_per_cuboid(cfg.primitive_samples, M)` (J_total = `primitive_samples`,
+# 1024 in the cpu preset; exercise 4 follows J through the shipped run).
+#
+# **Pruning.** *"we restrict the number of processed cuboids by masking out l_c^m with γ_c^m < 0.01 in every
+# prediction at the end of each epoch"*:
+#
+# $$\text{keep } l_c^m \iff \max_{\text{training shapes of the epoch}} \gamma_m \ \ge\ 0.01$$
+#
+# → `train.prune_decision(max_gamma, cfg.prune_threshold, κ_min)` and `Fine2CoarseNet.prune`. fine2coarse reads
+# "in every prediction" as *on every training shape* (a latent goes only when no shape uses it) and never prunes
+# below κ_min latents.
+#
+# **The loss of a batch** is notebook 04's $\mathcal{L} = \lambda_{vol}\mathcal{L}_{vol} + \lambda_{surf}\mathcal{L}_{surf}
+# + \lambda_{abs}\mathcal{L}_{abs}$ (`losses.total_loss`), optimised with AdamW, a linear warm-up and cosine
+# annealing (`train.lr_factor`): *"trained for 1000 epochs with a batch size of 16 using AdamW with a learning rate
+# of 1e-3 and a cosine annealing scheduler with warm-up for the first 5 epochs"*. The cpu preset keeps the optimiser
+# and the warm-up, and shortens the rest (the table above).
+
+# %% [markdown]
 # ## Train live, or load the shipped run
 #
 # A live run calls `fine2coarse.train.train` (the same function as `fine2coarse train`), with a callback called after
@@ -102,7 +150,9 @@ if live:
         snap_points = test_set[0]["surface_points"].numpy()
     snap_path = Path(RUN) / "snapshots.json"
     recorder = SnapshotRecorder.first_test_shape(snap_path, DATA, cfg, CATEGORY, count=6)
-    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=recorder)
+    monitor = viz.TrainingMonitor(every=max(1, cfg.epochs // 50), also=recorder, title=f"{CATEGORY}, live")
+    train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=monitor, progress=False)
+    monitor.show()
     log = read_log(RUN)
     model, cfg, meta = load_model(Path(RUN) / "checkpoint.pt")
 else:
@@ -159,14 +209,47 @@ fig
 # %% [markdown]
 # ## From fine to coarse
 #
-# The same test shape at a few epochs of the run, all cuboids with γ > 0.5, coloured by their global latent index.
-# Early on many small cuboids reconstruct the shape; at the end a few remain, each covering a part.
+# The same test shape at the epochs the run recorded, all cuboids with γ > 0.5, coloured by their global latent
+# index. Move the slider through the snapshots: early on many small cuboids reconstruct the shape; at the end a few
+# remain, each covering a part.
 
 # %%
-for epoch, count, cs in snapshots:
+def snapshot_view(snapshot):
+    epoch, count, cs = snapshots[snapshot]
     kept = cs.existing()
-    viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(360, 300),
-                       title=f"epoch {epoch}: Γ = {count}, {len(kept)} cuboids").show()
+    return viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(420, 360),
+                              title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
+
+
+snapshot_panel = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0),
+                                  title=f"the recorded snapshots of the run ({len(snapshots)}, epochs "
+                                        f"{snapshots[0][0]} to {snapshots[-1][0]})")
+snapshot_panel
+
+# %%
+probe = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0))
+first = probe.pngs[0]
+probe.set(snapshot=len(snapshots) - 1)
+assert probe.pngs[0] != first, "the first and the last snapshot differ"
+
+# %% [markdown]
+# ## Watch a run live
+#
+# A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
+# with `viz.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
+# while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
+# down; the shipped run above is the same preset for 500 epochs.)
+
+# %%
+live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
+if FAST:
+    live_cfg = live_cfg.override(["epochs=3", "num_points=256", "num_volume_points=256", "num_centres=16",
+                                  "num_neighbours=8", "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
+live_monitor = viz.TrainingMonitor(every=2, title=f"{CATEGORY}, {live_cfg.epochs} epochs")
+train(live_cfg, course.output(None, "notebook_06_live"), data=DATA, category=CATEGORY, on_epoch_end=live_monitor,
+      progress=False)
+live_monitor.show()
+assert len(live_monitor.records) == live_cfg.epochs and live_monitor.redraws >= 2
 
 # %% [markdown]
 # ## Where the run ends: the test split
@@ -248,11 +331,16 @@ else:
 #
 # ## Exercises
 #
-# 1. Train live with `schedule=constant` (the fixed-count baseline) for the same epochs and compare the part table
-#    with the fine-to-coarse one.
-# 2. Stop a live run after a few epochs (`stop_after=3`) and continue it with `resume=True`. Check that the weights
+# 1. Compare the shipped fixed-count baseline (`<category>_fixed_count.pt`: the same preset with `schedule=constant`)
+#    with the fine-to-coarse checkpoint: counts, empty cuboids, part purity and the part table.
+# 2. Stop a live run after a few epochs (`stop_after=2`) and continue it with `resume=True`. Check that the weights
 #    equal those of an uninterrupted run.
-# 3. Lower λ_abs to the paper's 1e-3 in the cpu preset (`cfg.override(["lambda_abs=0.001"])`) and train: does the
-#    count still follow Γ(φ) in this short run? Why (think of what Eq. 3 does when all γ fall)?
+# 3. Lower λ_abs to the paper's 1e-3 (`cfg.override(["lambda_abs=0.001"])`) in a small run (100 epochs) and compare
+#    with the same run at the preset's 0.03: does the count still follow Γ(φ)? Above or below it, and why (think of
+#    what Eq. 3 rewards)? What does the paper's ablation say about a weaker λ_abs?
+# 4. J grows as cuboids are pruned: from the shipped log, compute J = `losses.samples_per_cuboid(primitive_samples, M)`
+#    for the active latents M of every epoch, plot it, and check that J·M stays at the total (a constant density).
+# 5. A real ablation: train the small run with L_surf only (`lambda_vol=0`) and with L_vol only (`lambda_surf=0`) and
+#    compare Num, thin/degenerate cuboids, CD and IoU with the paper's ablation table.
 #
 # Solutions: `notebooks/solutions/06_cpu_training_solutions.py`.

@@ -26,16 +26,23 @@
 #
 # **Paper.** Section *Structured Shape Reconstruction* (Table "reconstruction": Num, CD, IoU per category) and the
 # merge ablation (Table "ablation_merge").
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 15 s, fast mode (`F2C_FAST=1`) 13 s.
 
 # %% tags=["parameters"]
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few shapes only
 CATEGORY = "chair"                              # category of the checkpoint and the test shapes
-DATA = "../data_samples"                        # prepared dataset folder(s)
-CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+DATA = None                                     # None: the bundled data_samples
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 LIMIT = 4 if FAST else None                     # test shapes per category (None: all)
-WORK = "../outputs/08_evaluation"               # where a stand-in dataset and model go if there are none
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.samples_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 from pathlib import Path
@@ -53,14 +60,12 @@ from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid
 # %% [markdown]
 # ## The data and the checkpoints
 #
-# We look for a prepared test split of `CATEGORY` and its checkpoints (the fine-to-coarse one, and the
-# `schedule=constant` one for the fixed-count baseline). If the course's samples are not there, we make stand-ins:
-# 40 procedural shapes (12 in the fast mode of the tests), prepared, and two networks trained for a few minutes
-# (seconds in the fast mode, which are not enough to learn anything). Run this notebook again after
-# `make checkpoints` for the real numbers.
+# We look for a prepared test split of `CATEGORY` under `DATA` and its checkpoints under `CHECKPOINTS` (the
+# fine-to-coarse one, and the `schedule=constant` one for the fixed-count baseline). By default both are the bundled
+# samples and the shipped checkpoints; with your own folders, a missing test split or checkpoint is an error that
+# names the folder (no stand-in numbers that would look like results).
 
 # %%
-from fine2coarse.cli import main as fine2coarse
 from fine2coarse.data.dataset import PreparedDataset
 
 
@@ -79,29 +84,24 @@ def find_models(category):
 
 
 data, (ckpt, fixed_ckpt) = find_dataset(CATEGORY), find_models(CATEGORY)
-work = Path(WORK)
 if data is None:
-    print(f"no prepared {CATEGORY} test split under {DATA}: making a stand-in dataset in {work}")
-    fine2coarse(["generate", "--category", CATEGORY, "--count", "12" if FAST else "40", "--out", str(work / "meshes"),
-                 "--quiet"])
-    fine2coarse(["prepare", str(work / "meshes"), "--out", str(work / "data"), "--quiet"])
-    data = work / "data"
+    raise FileNotFoundError(f"{DATA}: no prepared dataset with a {CATEGORY} test split (fine2coarse prepare makes one)")
 if ckpt is None:
-    print(f"no trained {CATEGORY} checkpoint under {CHECKPOINTS}: training stand-ins in {work}")
-    for run, schedule in (("f2c", "half-cos"), ("fixed", "constant")):
-        if not (work / run / "checkpoint.pt").is_file():
-            fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / run), "--category",
-                         CATEGORY, "--no-progress", "--set", "epochs=" + ("15" if FAST else "150"),
-                         f"schedule={schedule}", "kappa_max=16"])
-    ckpt, fixed_ckpt = work / "f2c" / "checkpoint.pt", work / "fixed" / "checkpoint.pt"
+    raise FileNotFoundError(f"{CHECKPOINTS}: no fine-to-coarse {CATEGORY} checkpoint (make checkpoints trains them)")
 print("data:", data, "\ncheckpoint:", ckpt, "\nfixed-count checkpoint:", fixed_ckpt)
 
 # %% [markdown]
 # ## The three metrics, by hand
 #
+# The paper: *"Chamfer distance (CD) is used to measure the surface reconstruction quality. We uniformly sample 2048
+# points on the ground-truth shape surface and the predicted cuboid surface. To measure how well the abstraction does
+# approximate the spatial volume of the original shape we compute Intersection over Union (IoU) on a uniformly sampled
+# grid with the size of 128³. Furthermore, we report the mean number of used cuboid primitives (Num)."*
+#
 # **Chamfer distance.** 2048 points a on the ground-truth surface (drawn from the dataset's surface samples) and
-# 2048 points b on the kept cuboids' surfaces, spread over the cuboids in proportion to their areas. With
-# d(x, Y) = min_y ‖x − y‖, fine2coarse reports
+# 2048 points b on the kept cuboids' surfaces, spread over the cuboids in proportion to their areas
+# (`metrics.sample_ground_truth`, `metrics.sample_cuboid_surfaces`). The paper does not write its CD formula; with
+# d(x, Y) = min_y ‖x − y‖, fine2coarse reports (`metrics.chamfer_distance`)
 #
 # $$ CD = \tfrac12\Big(\tfrac{1}{|a|}\sum_a d(a, b) + \tfrac{1}{|b|}\sum_b d(b, a)\Big) $$
 #
@@ -125,9 +125,15 @@ for squared in (False, True):
 # the mean. The paper's values (0.025 to 0.04) only make sense unsquared; see the docstring of
 # `fine2coarse.metrics` for the full argument.
 #
-# **IoU.** The 128³ cell centres of the normalisation cube [−0.5, 0.5]³ (`fine2coarse.grid`). Ground truth: the
-# dataset's `occupancy`, computed by `prepare` with a robust inside test. Prediction: the union of the cuboids.
-# A slice through the middle of the shape:
+# **IoU.** The 128³ cell centres g of the normalisation cube [−0.5, 0.5]³ (`fine2coarse.grid`). Ground truth: the
+# dataset's `occupancy` O_gt, computed by `prepare` with a robust inside test. Prediction: the union of the kept
+# cuboids, O_Ĉ(g) = [g inside some C ∈ Ĉ] (`metrics.grid_occupancy`):
+#
+# $$ IoU = \frac{|O_{gt} \cap O_{\hat C}|}{|O_{gt} \cup O_{\hat C}|}, \qquad
+#    Num = \frac{1}{|S|} \sum_{shapes} |\hat C| $$
+#
+# with Num the mean number of kept cuboids over the test shapes S (`metrics.shape_metrics` returns all three for
+# one shape). A slice through the middle of the shape:
 
 # %%
 gt = grid.unpack(shape["occupancy"]).reshape(128, 128, 128)
@@ -152,6 +158,57 @@ table, rows = evaluate([ckpt], data, split="test", with_baselines=True,
                        progress=False)
 print(format_table(table))
 print("\n".join(check_against_kmeans(table)))
+
+# %% [markdown]
+# ## The paper's reconstruction table beside ours
+#
+# The paper's Table "reconstruction" (ShapeNet planes, chairs, tables; DFAUST humans; test sets of thousands of
+# shapes; 1000 epochs on a GPU):
+#
+# | | method | plane | chair | table | human |
+# |---|---|---|---|---|---|
+# | **Num↓** | HCA | 7.14 | 6.38 | 4.44 | – |
+# | | CAS | 10.64 | 9.77 | 7.64 | 7.50 |
+# | | DPF_PPM | 15.93 | 11.42 | 9.45 | 16.00 |
+# | | Ours | 6.03 | 8.37 | 5.67 | 6.02 |
+# | **CD↓** | HCA | 0.040 | 0.054 | 0.058 | – |
+# | | CAS | 0.029 | 0.036 | 0.044 | 0.029 |
+# | | DPF_PPM | 0.035 | 0.056 | 0.056 | 0.040 |
+# | | Ours | 0.026 | 0.036 | 0.035 | 0.032 |
+# | **IoU%↑** | HCA | 36.2 | 39.3 | 29.7 | – |
+# | | CAS | 38.1 | 49.5 | 37.1 | 32.0 |
+# | | DPF_PPM | 55.4 | 44.3 | 42.3 | 44.4 |
+# | | Ours | 56.0 | 54.9 | 45.1 | 58.8 |
+#
+# fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
+# computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
+# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size trained 500 epochs on 32
+# shapes, and κ_min = 8 for chairs instead of 10. The comparison shows the scale, not a ranking.
+
+# %%
+from IPython.display import HTML, display
+
+PAPER_OURS = {"airplane": (6.03, 0.026, 56.0), "chair": (8.37, 0.036, 54.9), "table": (5.67, 0.035, 45.1),
+              "human": (6.02, 0.032, 58.8)}
+all_cats = list(PAPER_OURS)
+ours, _ = evaluate([course.checkpoint(c) for c in all_cats], data, split="test", with_baselines=False,
+                   categories=all_cats, limit=LIMIT, progress=False)
+cells = ""
+for metric, k, fmt in (("Num↓", 0, "{:.2f}"), ("CD↓", 1, "{:.3f}"), ("IoU%↑", 2, "{:.1f}")):
+    key = ("num", "cd", "iou")[k]
+    mine = [ours[c]["f2c"][key] * (100 if key == "iou" else 1) for c in all_cats]
+    cells += (f"<tr><td rowspan=2><b>{metric}</b></td><td>paper, Ours</td>"
+              + "".join(f"<td>{fmt.format(PAPER_OURS[c][k])}</td>" for c in all_cats) + "</tr>"
+              + "<tr><td>fine2coarse f2c (cpu preset)</td>" + "".join(f"<td>{fmt.format(v)}</td>" for v in mine) + "</tr>")
+display(HTML("<table><tr><th></th><th>method</th>" + "".join(f"<th>{c}</th>" for c in all_cats) + "</tr>" + cells
+             + "</table>"))
+assert all(ours[c]["f2c"]["num"] >= 1 for c in all_cats)
+
+# %% [markdown]
+# Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
+# directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
+# over 8 test shapes after merging at the paper's θ_merge, and our IoU is on procedural shapes whose thin legs and
+# frames are hard for 7–8 cuboids.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
@@ -193,8 +250,6 @@ def side_by_side(shape, title=""):
         m = shape_metrics(cs, shape, seed=0)
         viz.cuboid_plotter(cs, points=shape["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2,
                            title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
-        pl.camera_position = [(1.3, 1.0, 1.8), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]  # +y up, the data's up axis
-        pl.reset_camera()
     if title:
         pl.subplot(0, 0)
         pl.add_text(title, position="lower_left", font_size=8)
@@ -202,6 +257,22 @@ def side_by_side(shape, title=""):
 
 
 side_by_side(shape, shape["source"]).show()
+
+# %% [markdown]
+# **Browse the test shapes.** Pick any test shape of the category: each method's cuboids and its numbers.
+
+# %%
+sources = [str(rec["source"]) for rec in records]
+shape_panel = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                               source=viz.dropdown("test shape", sources), title=f"{CATEGORY}: the methods per shape")
+shape_panel
+
+# %%
+probe = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                         source=viz.dropdown("test shape", sources))
+first = probe.pngs[0]
+probe.set(source=sources[-1])
+assert probe.pngs[0] != first, "another shape, another picture"
 
 # %% [markdown]
 # ## Best and worst shapes
@@ -241,5 +312,12 @@ side_by_side(ds.load(by_source[worst["source"]]), "worst: " + Path(worst["source
 #    IoU and CD change, and why?
 # 3. How stable is the table? Evaluate with seeds 0, 1, 2 and report the spread of CD and IoU. How many test shapes
 #    would you need for a difference of 0.001 in CD to mean something?
+# 4. **The paper's limitations.** *"Similar to previous work we assume our dataset to be axis-aligned. This allows
+#    the network to learn the position and shape of common parts, but does not ensure that the network is aware of
+#    the relationships between them. Introducing rotational-invariance to the prediction of primitives would enable
+#    the network to be more approachable in real-world scenarios."* Turn the test shapes about their up axis by 0°,
+#    15°, 30°, 45° and 90°, predict with the shipped checkpoint, turn the cuboids back, and report Num, CD and IoU.
+#    Which part of the abstraction breaks first? The section also names merging as post-processing and the 2^n
+#    ancestor codes: why would a learned merge (a loss) remove the need for them?
 #
 # Solutions: `notebooks/solutions/08_evaluation_solutions.py`.

@@ -33,21 +33,30 @@
 # We first run every task on a **reference abstraction** that follows the parts exactly (one box per part piece,
 # built from the generators' labels, no network): it shows what each task gives when the abstraction is perfect.
 # Then we run them on the **network's** abstraction from the shipped checkpoints.
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 25 s, fast mode (`F2C_FAST=1`) 23 s.
 
 # %% tags=["parameters"]
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"   # tests set F2C_FAST=1: smaller collections
-DATA = "../data_samples/shapes"                 # a prepared dataset (fine2coarse prepare)
-CHECKPOINTS = "../data_samples/checkpoints"     # trained checkpoints (make checkpoints)
+DATA = None                                     # None: the bundled data_samples/shapes
+CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 N_SHAPES = 9 if FAST else 24                    # procedural shapes per collection in the reference part
 POINTS = 16384                                  # surface points X_S per shape for symmetry detection
+
+# %%
+from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
+
+DATA = course.resolve(DATA, course.shapes_dir())
+CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
 from pathlib import Path
 
 import numpy as np
 
+from fine2coarse import viz
 from fine2coarse.config import Config
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
@@ -91,6 +100,28 @@ pictures.segmentation_view(chair["points"], chair["labels"], chair["part_names"]
 # %% [markdown]
 # ## Partial symmetry detection
 #
+# The paper: *"We do so by sampling a surface point cloud X_S of each shape and extract points X_m ⊆ X_S enclosed by
+# each cuboid C_m. To ensure that each cuboid encloses its corresponding surface points we add a small epsilon
+# ε_size to their size. Next, we register pairs of point clouds X_i, X_j on top of each other using the iterative
+# closest points algorithm to compute a symmetry matrix M^sym. We mark M^sym_ij as symmetric if the Chamfer distance
+# Δ_ij after the registration is below a merge threshold Δ_ij < θ_sym. Finally, we extract symmetry groups by
+# computing connected components of the symmetry matrix M^sym."* With θ_sym = 5e-4 (1e-3 for tables):
+#
+# $$ X_m = \{x \in X_S : x \in C_m^{+\varepsilon}\}, \qquad
+#    M^{sym}_{ij} = \big[\Delta_{ij} < \theta_{sym}\big], \qquad \text{groups} = \text{connected components of } M^{sym} $$
+#
+# → `downstream.symmetry.detect_symmetries(points, cuboids, θ_sym, ε_size, frame_scale)`; X_m is
+# `symmetry.part_point_sets`, the registration `symmetry.register` (ICP from several starts, each step
+# `symmetry.best_orthogonal_transform`), the groups `symmetry.symmetry_groups` (connected components, scipy).
+#
+# **Where fine2coarse departs from or adds to the paper** (each is stated and measured in `symmetry.py`):
+# 1. *Reflections.* The paper's ICP (Besl & McKay) registers by rigid motions; a left wing is the *mirror* image of a
+#    right wing, which no rotation maps onto it. fine2coarse's ICP allows every orthogonal map (det A = ±1).
+# 2. *Scale of θ_sym.* The paper does not say on which scale 5e-4 is read; fine2coarse reads it on shapes of
+#    bounding-box diagonal 2 (`symmetry_frame_scale`).
+# 3. *Sampling floor.* Δ of two samplings of the same surface is not 0; fine2coarse subtracts each part's own floor
+#    (below), so θ_sym does not depend on the number of points.
+#
 # For every kept cuboid C_m take the surface points it encloses, X_m ⊆ X_S (cuboid enlarged by ε_size). Register
 # every pair X_i → X_j by ICP over **orthogonal** maps x ↦ A x + b, det A = ±1 (reflections allowed, so a left wing
 # can land on a right wing). Each ICP step solves the orthogonal Procrustes problem
@@ -118,6 +149,34 @@ print("Δ after ICP (diagonal-2 frame):\n", res.chamfer)
 print("Δ* = Δ minus the sampling floor:\n", res.excess)
 pictures.symmetry_view(res).show()
 
+# %% [markdown]
+# **θ_sym, live.** The registered distances do not depend on θ_sym; only the test Δ*_ij < θ_sym does. Move θ_sym
+# (log scale) and watch the groups form and split: at 1e-5 hardly any pair is symmetric, at 1e-2 parts of different
+# shapes join.
+
+# %%
+def symmetry_at(log10_theta):
+    theta = 10.0 ** log10_theta
+    symmetric = (res.chamfer if res.excess is None else res.excess) < theta
+    np.fill_diagonal(symmetric, True)
+    groups = symmetry.symmetry_groups(symmetric)
+    view = symmetry.SymmetryResult(res.cuboids, res.part_points, res.chamfer, symmetric, groups, theta,
+                                   res.frame_scale, res.registrations, res.excess, res.floors)
+    names = [[chair["names"][m] for m in g] for g in groups if len(g) > 1]
+    return pictures.symmetry_view(view), f"<p>θ_sym = {theta:.1e}: symmetric groups {names}</p>"
+
+
+theta_panel = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider(
+    "log10 θ_sym", -5.0, -2.0, float(np.log10(cfg.symmetry_threshold_for("chair"))), step=0.1),
+    title="partial symmetry of the reference chair")
+theta_panel
+
+# %%
+probe = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider("log10 θ_sym", -5.0, -2.0, -5.0, step=0.1))
+few = probe.result[1]
+probe.set(log10_theta=-2.0)
+assert probe.result[1] != few, "a larger θ_sym groups more parts"
+
 # %%
 plane = reference("airplane", first("airplane", lambda sh: sh.subtype == "airliner"))
 res_plane = symmetry.detect_symmetries(plane["points"], plane["cuboids"], cfg.symmetry_threshold_for("airplane"),
@@ -131,11 +190,19 @@ pictures.symmetry_view(res_plane).show()
 # %% [markdown]
 # ## Co-segmentation by index voting
 #
-# Every labelled point of every *training* shape votes for the label of its nearest cuboid's key (the global index;
-# after merging, the ancestor code); each key takes the majority label; test points take the label of their
-# nearest cuboid. Per shape, IoU_l = |P_l ∩ G_l| / |P_l ∪ G_l| for every part l of the category (1 when a part is
-# in neither prediction nor ground truth: the PointNet convention), mIoU = the mean over parts, then over shapes.
-# A consistent abstraction scores high; the same boxes with their indices shuffled per shape do not.
+# The paper: *"To obtain a semantic mapping from class labels to primitive indices, we use all annotated shapes from
+# the training set and assign each primitive to a label via a voting scheme. Next, we propagate the primitive class
+# labels to point clouds of the test set via nearest neighbor and evaluate the segmentation quality."* It gives no
+# formula; fine2coarse's reading (`downstream.cosegmentation.cosegment`): every labelled point x of every *training*
+# shape votes for the label of its nearest cuboid's key k(x) (the global index; after merging, the ancestor code),
+#
+# $$ \mathrm{label}(k) = \arg\max_l \ \big|\{x \in X^{train} : k(x) = k,\ \mathrm{label}(x) = l\}\big|, \qquad
+#    \hat{\ell}(y) = \mathrm{label}\big(k(y)\big) \ \text{for a test point } y, $$
+#
+# and per shape, for every part l of the category, Acc_l = |P_l ∩ G_l| / |G_l| and IoU_l = |P_l ∩ G_l| / |P_l ∪ G_l|
+# (P_l predicted, G_l ground-truth points of part l; IoU_l = 1 when a part is in neither: the PointNet convention);
+# mAcc and mIoU are the means over parts, then over shapes. A consistent abstraction scores high; the same boxes
+# with their indices shuffled per shape do not.
 
 # %%
 def labelled(shapes, shuffle=None):
@@ -186,11 +253,27 @@ print(f"airliner vs fighter, k=2: purity {c2.purity:.3f}  adjusted Rand {c2.adju
 r = retrieval.retrieve(sets, k=3, subtypes=subtypes)
 print(f"precision@3 {r.precision:.3f} (random ranking {r.chance:.3f})")
 
+# %% [markdown]
+# **k, live.** The paper clusters with k = 5. Move k and watch the clusters and their purity (computed from the
+# generators' sub-types, which k-means never sees).
+
 # %%
-c = clustering.cluster_shapes(sets, k=3, subtypes=subtypes)
-pictures.cluster_grid(sets, c.clusters, per_cluster=3,
-                      titles=[f"cluster {j}: " + "/".join(sorted({subtypes[i] for i in m})) for j, m in
-                              enumerate(c.members())]).show()
+def clusters_at(k):
+    c = clustering.cluster_shapes(sets, k=k, subtypes=subtypes)
+    grid_view = pictures.cluster_grid(sets, c.clusters, per_cluster=3,
+                                      titles=[f"cluster {j}: " + "/".join(sorted({subtypes[i] for i in m}))
+                                              for j, m in enumerate(c.members())])
+    return grid_view, f"<p>k = {k}: purity {c.purity:.3f}, adjusted Rand {c.adjusted_rand:.3f}</p>"
+
+
+k_panel = viz.slider_panel(clusters_at, k=viz.int_slider("k (clusters)", 2, 6, 3), title="k-means on the cuboid features")
+k_panel
+
+# %%
+probe = viz.slider_panel(clusters_at, k=viz.int_slider("k", 2, 6, 2))
+two_clusters = probe.pngs[0]
+probe.set(k=5)
+assert probe.pngs[0] != two_clusters
 
 # %%
 pictures.retrieval_rows(sets, r.queries[:3], r.neighbours[:3], labels=subtypes).show()
@@ -233,9 +316,34 @@ for category in ("chair", "airplane", "table"):
     k = min(5, len(every))
     cl = clustering.cluster_shapes([s.unmerged for s in every], k=k, subtypes=[s.subtype for s in every])
     rt = retrieval.retrieve([s.unmerged for s in every], k=3, subtypes=[s.subtype for s in every])
-    network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl)
+    network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl, co=co)
     print(f"{category:9s} mAcc {co['mAcc']:.3f} mIoU {co['mIoU']:.3f} | k={k} purity {cl.purity:.3f} "
           f"ARI {cl.adjusted_rand:.3f} | precision@3 {rt.precision:.3f} (random {rt.chance:.3f})")
+
+# %% [markdown]
+# ### The paper's co-segmentation table beside ours
+#
+# The paper's Table "co_seg" (ShapeNet test sets; 4 parts for planes and chairs, 2 for tables):
+#
+# | | mAcc plane | mAcc chair | mAcc table | mIoU plane | mIoU chair | mIoU table |
+# |---|---|---|---|---|---|---|
+# | HCA | 61.0 | 63.3 | 52.2 | 41.4 | 48.4 | 36.3 |
+# | CAS | 84.5 | 91.3 | 92.6 | 74.9 | 84.8 | 85.9 |
+# | DPF_PPM | 78.9 | 83.4 | 86.6 | 62.9 | 74.7 | 76.5 |
+# | Ours | 85.5 | 82.0 | 93.6 | 66.3 | 73.7 | 87.1 |
+#
+# Ours, computed above from the shipped cpu-preset checkpoints on the bundled procedural collections (32 training
+# shapes vote, 8 test shapes are scored; the procedural parts are the generators' labels, not ShapeNet's annotations):
+
+# %%
+PAPER_COSEG = {"airplane": (85.5, 66.3), "chair": (82.0, 73.7), "table": (93.6, 87.1)}
+print(f"{'':28s}" + "".join(f"{'mAcc ' + c:>14s}" for c in PAPER_COSEG) + "".join(f"{'mIoU ' + c:>14s}" for c in PAPER_COSEG))
+print(f"{'paper, Ours':28s}" + "".join(f"{PAPER_COSEG[c][0]:14.1f}" for c in PAPER_COSEG)
+      + "".join(f"{PAPER_COSEG[c][1]:14.1f}" for c in PAPER_COSEG))
+mine = {c: network[c]["co"] for c in PAPER_COSEG if c in network}
+print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.1f}" if c in mine else f"{'-':>14s}"
+                                                    for c in PAPER_COSEG)
+      + "".join(f"{100 * mine[c]['mIoU']:14.1f}" if c in mine else f"{'-':>14s}" for c in PAPER_COSEG))
 
 # %%
 for category, net in network.items():

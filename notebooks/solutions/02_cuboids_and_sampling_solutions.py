@@ -2,6 +2,11 @@
 # jupyter:
 #   jupytext:
 #     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -10,6 +15,8 @@
 
 # %% [markdown]
 # # 02 · Cuboids and sampling: solutions
+#
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 3 s, fast mode (`F2C_FAST=1`) 3 s.
 
 # %% tags=["parameters"]
 import os
@@ -22,15 +29,13 @@ import numpy as np
 import torch
 
 from fine2coarse import geometry as G
+from fine2coarse import viz
 from fine2coarse.cuboids import CuboidSet
 
 _ = torch.manual_seed(0)
 
 
-def axis_angle(axis, degrees):
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    half = np.radians(degrees) / 2
-    return np.r_[np.cos(half), np.sin(half) * axis]
+axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]
