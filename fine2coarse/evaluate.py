@@ -6,6 +6,10 @@ metrics.shape_metrics and average per category:
 
     f2c            the network's cuboids (γ > 0.5), merged at the category's θ_merge
     f2c_unmerged   the same cuboids, not merged (the ablation's "w/o" row)
+    f2c_with_surplus  f2c with the surplus cuboids (covering < 1 % of the surface) kept, as the paper
+                   counts Num (abstraction.py, step 5); absent with keep_surplus, where f2c keeps them
+    f2c_refined    with refine_steps > 0: the cuboids refined on each shape (refine.py), merged at θ_merge;
+                   f2c_refined_unmerged alongside
     fixed_count    the network trained with a constant target function (if a checkpoint is given), merged
                    like f2c; fixed_count_unmerged alongside
     single_box, kmeans_obb   baselines.py (kmeans_obb with κ_min clusters of the f2c checkpoint)
@@ -26,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import baselines
-from fine2coarse.cuboids import CuboidSet
+from fine2coarse.abstraction import abstract_batch, keep_at_least_one  # noqa: F401 (keep_at_least_one: re-exported)
 from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
 
@@ -55,14 +59,16 @@ class Predictor:
         return self.category is None or self.category == category
 
     def cuboid_sets(self, clouds: list, shapes: list) -> list:
-        from fine2coarse.inference import predict_cuboid_sets
+        """The unmerged prediction (every active latent with its gamma) of each cloud."""
+        return [a.unmerged for a in self.abstractions(clouds, shapes, merge_threshold=0)]
 
-        return predict_cuboid_sets(
-            self.model, clouds,
-            sources=[str(s.get("source", "")) for s in shapes],
-            centers=[s.get("center", np.zeros(3)) for s in shapes],
-            scales=[float(s.get("scale", 1.0)) for s in shapes],
-        )
+    def abstractions(self, clouds: list, shapes: list, **options) -> list:
+        """abstraction.abstract_batch of clouds (P_i, 3) with the shapes' source, center, scale and volume
+        points; options go to abstract_batch (clouds of cfg.num_points points are taken as they are)."""
+        inputs = [{**{k: s[k] for k in ("source", "center", "scale", "volume_points") if k in s},
+                   "surface_points": c} for c, s in zip(clouds, shapes)]
+        options.setdefault("subset_seeds", [0] * len(inputs))
+        return abstract_batch(self.model, self.cfg, inputs, **options)
 
     def signature(self) -> str:
         st = self.path.stat()
@@ -126,22 +132,6 @@ def find_fixed_count(predictor: Predictor) -> Path | None:
 
 # -------------------------------------------------------------------------------------------------
 # One shape
-def keep_at_least_one(cuboids):
-    """(cuboids, False), or when no cuboid has γ > 0.5: (the same with the most likely one's γ set to 1, True).
-
-    DECISION: a prediction with no existing cuboid has no surface for the Chamfer distance. Skipping such
-    shapes would hide the failure, so the most likely cuboid stands in and the row is marked "empty";
-    the table's printout counts them. A trained network keeps κ_min cuboids above 0.5 (L_abs), so this
-    only happens to barely trained ones.
-    """
-    if len(cuboids) == 0 or (cuboids.existence > 0.5).any():
-        return cuboids, False
-    g = cuboids.existence.copy()
-    g[int(np.argmax(g))] = 1.0
-    return CuboidSet(cuboids.rotation, cuboids.translation, cuboids.half_size, g, cuboids.index,
-                     list(cuboids.ancestors), cuboids.source, cuboids.center, cuboids.scale), True
-
-
 def score_shape(
     shape: dict,
     f2c_set,
@@ -151,8 +141,14 @@ def score_shape(
     fixed_set=None,
     with_baselines: bool = True,
     merge_threshold: float | None = None,
+    refined=None,
+    with_surplus=None,
 ) -> dict:
-    """{method: {"num", "cd", "iou"}} and {"merge_sweep": {θ: {...}}} of one shape."""
+    """{method: {"num", "cd", "iou"}} and {"merge_sweep": {θ: {...}}} of one shape.
+
+    refined: the refined cuboids (abstraction.Abstraction.kept with refinement), scored as f2c_refined
+    (merged at θ_merge) and f2c_refined_unmerged; with_surplus: the cuboids before the surplus ones were
+    discarded (Abstraction.existing), scored as f2c_with_surplus (merged at θ_merge, the paper's count)."""
     s = shape_seed(seed, shape.get("source", ""))
     theta = cfg.merge_threshold_for(category) if merge_threshold is None else float(merge_threshold)
     cache: dict = {}
@@ -175,6 +171,12 @@ def score_shape(
     out["f2c"] = score(trace.at(theta))
     out["f2c_unmerged"] = score(trace.initial)
     out["merge_sweep"] = {sweep_key(t): score(trace.at(t)) for t in SWEEP}
+    if with_surplus is not None:
+        out["f2c_with_surplus"] = score(merge_trace(keep_at_least_one(with_surplus)[0], theta, cfg.eps_size).at(theta))
+    if refined is not None:
+        rtrace = merge_trace(keep_at_least_one(refined)[0], theta, cfg.eps_size)
+        out["f2c_refined"] = score(rtrace.at(theta))
+        out["f2c_refined_unmerged"] = score(rtrace.initial)
     if fixed_set is not None:
         ftrace = merge_trace(fixed_set, theta, cfg.eps_size)
         out["fixed_count"] = score(ftrace.at(theta))
@@ -252,12 +254,16 @@ def evaluate(
     device: str = "cpu",
     rows_path: str | Path | None = None,
     progress: bool = True,
+    refine_steps: int = 0,
+    keep_surplus: bool = False,
 ) -> tuple[dict, list[dict]]:
     """Score every shape of `split` with every method. -> (table, per-shape rows).
 
     checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them; fixed_count: checkpoints
     trained with schedule=constant (matched by category; None: look beside each checkpoint when
     with_baselines). rows_path: the per-shape JSON-lines file (resumed when its signature matches).
+    refine_steps > 0 adds f2c_refined (refine.py); keep_surplus keeps the cuboids that cover no part
+    (abstraction.py, step 5); without it f2c_with_surplus reports the paper's count beside f2c.
     """
     from tqdm.auto import tqdm
 
@@ -284,7 +290,8 @@ def evaluate(
         if missing:
             raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
         cats = [c for c in cats if c in categories]
-    sig = _signature(predictors, fixed, dict(split=split, b=with_baselines, limit=limit, seed=seed, theta=merge_threshold))
+    sig = _signature(predictors, fixed, dict(split=split, b=with_baselines, limit=limit, seed=seed, theta=merge_threshold,
+                                                     refine=refine_steps, surplus=keep_surplus))
     done: dict = {}
     if rows_path is not None:
         old_sig, old_rows = read_rows(rows_path)
@@ -325,11 +332,19 @@ def evaluate(
                 fit_point_count(s["surface_points"], pred.cfg.num_points, shape_seed(seed, _source(r)))
                 for s, r in zip(shapes, chunk)
             ]
-            sets = pred.cuboid_sets(clouds, shapes)
-            fsets = fc.cuboid_sets(clouds, shapes) if fc is not None else [None] * len(shapes)
-            for rec, shape, cs, fs in zip(chunk, shapes, sets, fsets):
+            common = dict(merge_threshold=0, keep_surplus=keep_surplus,
+                          subset_seeds=[shape_seed(seed, _source(r)) for r in chunk])
+            sets = pred.abstractions(clouds, shapes, **common)
+            fsets = fc.abstractions(clouds, shapes, **common) if fc is not None else [None] * len(shapes)
+            rsets = (pred.abstractions(clouds, shapes, refine_steps=refine_steps, progress=progress, **common)
+                     if refine_steps else [None] * len(shapes))
+            for rec, shape, ab, fs, rs in zip(chunk, shapes, sets, fsets, rsets):
                 try:
-                    methods = score_shape(shape, cs, pred.cfg, cat, seed, fs, with_baselines, merge_threshold)
+                    methods = score_shape(shape, ab.kept, pred.cfg, cat, seed, fs.kept if fs else None, with_baselines,
+                                          merge_threshold, refined=rs.kept if rs else None,
+                                          with_surplus=None if keep_surplus else ab.existing)
+                    if ab.empty or (fs is not None and fs.empty):
+                        methods["empty"] = True
                 except ValueError as e:
                     _skip(rec, e)
                     bar.update(1)
@@ -365,7 +380,8 @@ def write_json(table: dict, path: str | Path) -> None:
 
 # -------------------------------------------------------------------------------------------------
 # Printing
-ORDER = ("single_box", "kmeans_obb", "fixed_count_unmerged", "fixed_count", "f2c_unmerged", "f2c")
+ORDER = ("single_box", "kmeans_obb", "fixed_count_unmerged", "fixed_count", "f2c_unmerged", "f2c", "f2c_with_surplus",
+         "f2c_refined_unmerged", "f2c_refined")
 
 
 def format_table(table: dict) -> str:

@@ -36,6 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
     p.add_argument("--seed", type=int, default=0, help="seed of the point sampling (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape for STEPS optimisation steps (fine2coarse.refine; "
+                        "default 0: the network's cuboids)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -50,7 +55,8 @@ def parse_formats(text: str) -> list[str]:
 
 # -------------------------------------------------------------------------------------------------
 # Inputs: (name, load) pairs; load() -> dict with surface_points, center, scale, source (normalised frame)
-def list_inputs(path: Path, split: str | None = None, category: str | None = None) -> list[tuple[str, object]]:
+def list_inputs(path: Path, split: str | None = None, category: str | None = None,
+                volume_points: int = 0) -> list[tuple[str, object]]:
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such mesh file, folder or prepared dataset")
     if path.is_dir() and (path / "manifest.csv").is_file():
@@ -65,24 +71,27 @@ def list_inputs(path: Path, split: str | None = None, category: str | None = Non
         files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
         if not files:
             raise ValueError(f"{path}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
-        return [(str(f.relative_to(path).with_suffix("")), (lambda f=f: _mesh(f))) for f in files]
+        return [(str(f.relative_to(path).with_suffix("")), (lambda f=f: _mesh(f, volume_points))) for f in files]
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{path}: expected a mesh file ({', '.join(MESH_SUFFIXES)}), a folder or a prepared dataset")
-    return [(path.stem, lambda: _mesh(path))]
+    return [(path.stem, lambda: _mesh(path, volume_points))]
 
 
 def _prepared(ds, rec) -> dict:
+    import numpy as np
+
     d = ds.load(rec)
     return {
         "surface_points": d["surface_points"], "center": d["center"], "scale": float(d["scale"]),
         "source": str(d.get("source", rec.get("source", rec["file"]))), "category": str(d.get("category", "")),
-        "up_rotation": d.get("up_rotation"),
+        "up_rotation": d.get("up_rotation"), "volume_points": d.get("volume_points", np.zeros((0, 3))),
     }
 
 
-def _mesh(path: Path) -> dict:
+def _mesh(path: Path, volume_points: int = 0) -> dict:
     """A raw mesh: read (data.io), normalise to unit bounding-box diagonal (data.normalize, +y up as
-    given), sample its surface uniformly by area (data.sampling), seeded."""
+    given), sample its surface uniformly by area (data.sampling), seeded; and `volume_points` points
+    inside it when asked (refinement's X_V; none when the mesh encloses no volume)."""
     import numpy as np
 
     from fine2coarse.data.io import load_mesh
@@ -94,8 +103,17 @@ def _mesh(path: Path) -> dict:
         raise ValueError(f"{path}: no faces to sample (a point cloud?)")
     center, scale, R = normalization(raw.vertices)
     points, _, _ = sample_surface(raw.vertices, raw.faces, SURFACE_SAMPLES, np.random.default_rng(0))
-    return {"surface_points": apply_normalization(points, center, scale, R), "center": center, "scale": scale,
-            "source": str(path)}
+    out = {"surface_points": apply_normalization(points, center, scale, R), "center": center, "scale": scale,
+           "source": str(path)}
+    if volume_points:
+        from fine2coarse.data.sampling import sample_volume
+
+        Vn = apply_normalization(np.asarray(raw.vertices, dtype=np.float64), center, scale, R)
+        try:
+            out["volume_points"] = sample_volume(Vn, np.asarray(raw.faces), volume_points, np.random.default_rng(1))
+        except ValueError:  # an open surface: refinement uses L_surf alone
+            out["volume_points"] = np.zeros((0, 3), np.float32)
+    return out
 
 
 # -------------------------------------------------------------------------------------------------
@@ -153,37 +171,54 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
     return written
 
 
+def _same_settings(path: Path, args) -> bool:
+    """Whether an abstraction written earlier was made with this run's --refine and --keep-surplus."""
+    import json
+
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return (int((d.get("refine") or {}).get("steps", 0)) == args.refine
+            and ("surplus_discarded" not in d) == bool(args.keep_surplus))
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.inference import load_model
 
+    if args.refine < 0:
+        raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     formats = parse_formats(args.format)
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
     theta = cfg.merge_threshold_for(category) if args.merge_threshold is None else float(args.merge_threshold)
-    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None)
+    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None,
+                        cfg.num_volume_points if args.refine else 0)
     out = Path(args.out)
     done = skipped = 0
     for name, load in tqdm(items, desc="abstract", disable=args.no_progress):
-        if (out / f"{name}.json").is_file() and not args.overwrite:
+        if (out / f"{name}.json").is_file() and not args.overwrite and _same_settings(out / f"{name}.json", args):
             done += 1
             continue
         try:
             shape = load()
-            pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(args.seed, shape["source"]))
-            (cs,) = predict_cuboid_sets(model, [pts], sources=[shape["source"]], centers=[shape["center"]],
-                                        scales=[shape["scale"]])
             cat = category or shape.get("category") or None
             th = theta if args.merge_threshold is not None or category else cfg.merge_threshold_for(cat)
-            cs, empty = keep_at_least_one(cs)
-            if empty:
+            ab = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th,
+                                 refine_steps=args.refine, volume_points=shape.get("volume_points"),
+                                 keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
+                                 scale=shape["scale"])
+            if ab.empty:
                 print(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
-            merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
+            merged = ab.merged
             extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint)}
+            if args.refine:
+                extra["refine"] = ab.refine
+            if ab.surplus is not None:
+                extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
             write_abstraction(merged, out, name, formats, args.frame, extra, shape.get("up_rotation"))
             done += 1
         except (ValueError, OSError, KeyError) as e:

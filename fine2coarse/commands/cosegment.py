@@ -33,6 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", help="the category of the checkpoint's shapes (default: the checkpoint's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets the network sees (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape first (fine2coarse.refine; default 0)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -52,6 +56,20 @@ def labelled_shapes(predictions) -> tuple[list, list]:
         except ValueError as e:
             skipped.append({"source": sh.source, "reason": str(e)})
     return shapes, skipped
+
+
+def refined_part_changes(predictions) -> dict:
+    """Over the labelled shapes: refine.part_changes of each shape's kept cuboids before vs after refinement."""
+    from fine2coarse.refine import part_changes
+
+    total = {"cuboids": 0, "changed": 0}
+    for sh in predictions.shapes:
+        ab, a = sh.abstraction, sh.arrays
+        if ab is None or ab.predicted is None or "surface_labels" not in a:
+            continue
+        c = part_changes(ab.predicted, ab.existing, a["surface_points"], a["surface_labels"])
+        total = {k: total[k] + c[k] for k in total}
+    return total
 
 
 def write_json(path: Path, data) -> None:
@@ -74,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         if not category:
             raise ValueError(f"{ckpt}: the checkpoint names no category; pass --category")
         common = dict(category=category, merge_threshold=args.merge_threshold, seed=args.seed,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, refine_steps=args.refine, keep_surplus=args.keep_surplus)
         train_pred, _, _ = predict_dataset((model, cfg, meta), args.data, split="train", **common)
         test_pred, _, _ = predict_dataset((model, cfg, meta), args.data, split="test", **common)
         train, skipped_train = labelled_shapes(train_pred)
@@ -85,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
                                      else args.merge_threshold)
         scores["checkpoint"] = str(ckpt)
         scores["empty_predictions"] = train_pred.empty + test_pred.empty
+        scores["refine_steps"] = args.refine
+        if args.refine:
+            scores["part_changes"] = refined_part_changes(test_pred)
+            ch = scores["part_changes"]
+            print(f"cosegment {category}: {ch['changed']} of {ch['cuboids']} refined test cuboids ended on another "
+                  "part than they started (majority label of their nearest points)")
         results[category] = scores
         print(f"cosegment {category}: mAcc {scores['mAcc']:.3f}  mIoU {scores['mIoU']:.3f}  "
               f"({scores['train_shapes']} train / {scores['shapes']} test shapes, key {key})")

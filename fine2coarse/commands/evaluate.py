@@ -28,6 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
     p.add_argument("--per-shape", metavar="JSONL",
                    help="per-shape rows (default: OUT with suffix .per_shape.jsonl); a rerun resumes from it")
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="also score f2c_refined: the cuboids refined on each shape for STEPS steps (fine2coarse.refine)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep the cuboids that cover < 1%% of the surface (the paper's Num; default: discard them "
+                        "and report f2c_with_surplus beside f2c)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -35,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
 
     out = Path(args.out)
+    if args.refine < 0:
+        raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     if args.limit is not None and args.limit < 1:
         raise ValueError(f"--limit {args.limit}: expected a positive number of shapes")
     rows_path = Path(args.per_shape) if args.per_shape else out.with_suffix(".per_shape.jsonl")
@@ -42,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         args.checkpoint, args.data, split=args.split, with_baselines=args.baselines,
         fixed_count=args.fixed_count, categories=args.category, limit=args.limit, seed=args.seed,
         merge_threshold=args.merge_threshold, device=args.device, rows_path=rows_path,
-        progress=not args.no_progress,
+        progress=not args.no_progress, refine_steps=args.refine, keep_surplus=args.keep_surplus,
     )
     if not rows:
         raise ValueError(f"{args.data}: no shape could be scored")

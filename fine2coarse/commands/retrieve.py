@@ -28,6 +28,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--picture-queries", type=int, default=4, help="query rows in the picture (default: 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape first (fine2coarse.refine; default 0)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -49,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.downstream.retrieval import retrieve
 
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
-                                      seed=args.seed, device=args.device, progress=not args.no_progress)
+                                      seed=args.seed, device=args.device, progress=not args.no_progress,
+                                      refine_steps=args.refine, keep_surplus=args.keep_surplus)
     queries = find_queries(pred.shapes, args.query) if args.query else None
     res = retrieve([s.unmerged for s in pred.shapes], k=args.top_k, queries=queries,
                    subtypes=[s.subtype for s in pred.shapes])

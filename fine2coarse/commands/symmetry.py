@@ -34,8 +34,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape first (fine2coarse.refine; default 0)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _same_settings(path: Path, args) -> bool:
+    """Whether a result written earlier was made with this run's --refine and --keep-surplus."""
+    import json
+
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return int(d.get("refine_steps", 0)) == args.refine and bool(d.get("keep_surplus", True)) == bool(args.keep_surplus)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,10 +59,8 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.commands.abstract import list_inputs
     from fine2coarse.commands.cosegment import write_json
     from fine2coarse.downstream.symmetry import detect_symmetries
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.inference import load_model
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -57,26 +70,26 @@ def run(args: argparse.Namespace) -> int:
     is_dataset = source.is_dir() and (source / "manifest.csv").is_file()
     if args.data and not is_dataset:
         raise FileNotFoundError(f"{source}: --data expects a prepared dataset folder with manifest.csv")
-    items = list_inputs(source, args.split, category if is_dataset else None)
+    items = list_inputs(source, args.split, category if is_dataset else None, cfg.num_volume_points if args.refine else 0)
     out = Path(args.out)
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
-        if path.is_file() and not args.overwrite:
+        if path.is_file() and not args.overwrite and _same_settings(path, args):
             done += 1
             continue
         try:
             shape = load()
             cat = category or shape.get("category") or None
-            pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(args.seed, shape["source"]))
-            (cs,) = predict_cuboid_sets(model, [pts], sources=[shape["source"]], centers=[shape["center"]],
-                                        scales=[shape["scale"]])
-            cs, _ = keep_at_least_one(cs)
             th_merge = cfg.merge_threshold_for(cat) if args.merge_threshold is None else args.merge_threshold
-            merged = merge_cuboids(cs, th_merge, cfg.eps_size) if th_merge > 0 else cs.existing()
+            merged = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th_merge,
+                                     refine_steps=args.refine, volume_points=shape.get("volume_points"),
+                                     keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
+                                     scale=shape["scale"]).merged
             theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
             res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
-            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint)})
+            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint),
+                              "refine_steps": args.refine, "keep_surplus": bool(args.keep_surplus)})
             if args.pictures:
                 from fine2coarse.downstream.pictures import symmetry_view
                 from fine2coarse.viz import save_png

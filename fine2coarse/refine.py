@@ -1,0 +1,247 @@
+"""Test-time refinement: fit each shape's kept cuboids to its own points with the training losses.
+
+Beyond the paper. The network predicts cuboids for a whole collection at once; on a shape unlike its
+training shapes they sit roughly where the parts are but fit them loosely. Refinement starts from the
+network's cuboids and optimises every kept cuboid's rotation, translation and size on this one shape's
+surface points X_S and volume points X_V with the reconstruction part of the training loss
+(losses.py, Eqs. 1-4):
+
+    L_refine = lambda_surf L_surf + lambda_vol L_vol,
+    L_surf   = alpha L_{P->X}(P_S, X_S) + beta L_{X->P}(X_S, P_S)      S_m = surface area   (Eq. 1, Eq. 3)
+    L_vol    = alpha L_{P->X}(P_V, X_V) + beta L_{X->P}(X_V, P_V)      S_m = volume
+
+with the checkpoint's lambda, alpha, beta and S_m weighting (cfg.primitive_size_weight). The network is
+not changed; L_abs has nothing to do (the count is fixed).
+
+DECISIONS (measured on the bundled procedural test shapes; numbers in the README and beside the defaults):
+  - gamma is held fixed at 1 for every kept cuboid: they are the abstraction (gamma > 0.5 kept them),
+    and a gamma below 1 would let Eq. 3 blame a farther cuboid for part of a point's distance. The
+    cuboids' stored gamma is returned unchanged (downstream features weight by it).
+  - Every kept cuboid keeps its position in the set, its global index and its ancestor mask, so
+    co-segmentation, clustering and symmetry keep working on refined abstractions.
+  - Parameters: translation t; half-size s = exp(u) (always positive); rotation as an unconstrained
+    quaternion, renormalised after every step (geometry.quaternion_to_matrix normalises in the forward
+    pass, so the loss does not see the norm).
+  - Delta_i^m of Eq. 4 is the exact point-cuboid distance (geometry.point_cuboid_distance: surface
+    distance for L_surf, solid distance for L_vol): exact and cheaper than the sampled minimum.
+  - J = SAMPLES_PER_CUBOID samples per cuboid for Eq. 1, drawn afresh every step from one generator per
+    shape (seeded by the shape's seed), so a shape refines to the same cuboids alone or in any batch.
+  - Adam with a cosine-annealed learning rate (LR -> LR / 10 over the steps).
+  - A shape without volume points (a prepared point cloud) refines on L_surf alone.
+
+Shapes: B shapes, M cuboids (padded with gamma = 0 cuboids to the largest kept count of the batch),
+N surface points, N_V volume points, J samples per cuboid.
+
+    >>> refined, info = refine_cuboid_sets(sets, surfaces, volumes, cfg, steps=DEFAULT_STEPS)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from fine2coarse import geometry
+from fine2coarse.losses import points_to_primitives, primitives_to_points, sample_distances, size_weights
+
+# Defaults chosen from the measurements in the README ("Test-time refinement"); see also benchmarks/.
+DEFAULT_STEPS = 100
+LR = 0.01  # Adam's initial learning rate (the frame has unit bounding-box diagonal)
+SAMPLES_PER_CUBOID = 128  # J of Eq. 1
+BATCH = 16  # shapes optimised together
+
+
+# -------------------------------------------------------------------------------------------------
+def _samples(kind: str, rotation: Tensor, translation: Tensor, half_size: Tensor, counts: list[int], J: int,
+             generators: list[torch.Generator]) -> Tensor:
+    """(B, M, J, 3) samples: shape b draws only for its counts[b] cuboids with its own generator (so the
+    draw does not depend on the batch); padding cuboids get their centre, they carry gamma = 0."""
+    fn = geometry.sample_surface if kind == "surf" else geometry.sample_volume
+    B, M, _ = half_size.shape
+    out = []
+    for b in range(B):
+        k = counts[b]
+        p = fn(rotation[b:b + 1, :k], translation[b:b + 1, :k], half_size[b:b + 1, :k], J, generator=generators[b])
+        if k < M:
+            pad = translation[b:b + 1, k:].detach()[:, :, None, :].expand(1, M - k, J, 3)
+            p = torch.cat([p, pad], 1)
+        out.append(p)
+    return torch.cat(out, 0)
+
+
+def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, gamma: Tensor, surface: Tensor,
+                     volume: Tensor | None, cfg, J: int = SAMPLES_PER_CUBOID, generators=None,
+                     counts: list[int] | None = None, volume_weight: Tensor | None = None) -> Tensor:
+    """L_refine per shape (see the module docstring). -> (B,)
+
+    rotation (B, M, 4), translation (B, M, 3), half_size (B, M, 3); gamma (B, M) held fixed (1 for a kept
+    cuboid, 0 for padding); surface X_S (B, N, 3); volume X_V (B, N_V, 3) or None; counts: the real
+    cuboids of each shape (the first counts[b]; default all M); volume_weight (B,) 1 where X_V exists.
+    generators: one torch.Generator per shape for the samples of Eq. 1 (default: a fresh seed-0 one each).
+    """
+    B, M, _ = half_size.shape
+    counts = [M] * B if counts is None else list(counts)
+    if generators is None:
+        generators = [torch.Generator(device=half_size.device).manual_seed(0) for _ in range(B)]
+
+    def term(kind: str, target: Tensor) -> Tensor:
+        prim = _samples(kind, rotation, translation, half_size, counts, J, generators)
+        delta_p, _ = sample_distances(prim, target, x_to_p=False)
+        size = geometry.surface_area(half_size) if kind == "surf" else geometry.volume(half_size)
+        p_to_x = primitives_to_points(prim, target, gamma, size_weights(size, cfg.primitive_size_weight), delta_p)
+        dist = geometry.point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
+        return cfg.alpha * p_to_x + cfg.beta * points_to_primitives(dist, gamma)
+
+    loss = cfg.lambda_surf * term("surf", surface)
+    if volume is not None and cfg.lambda_vol > 0:
+        vol = term("vol", volume)
+        loss = loss + cfg.lambda_vol * (vol if volume_weight is None else vol * volume_weight)
+    return loss
+
+
+# -------------------------------------------------------------------------------------------------
+def _fit(points, n: int, seed: int) -> np.ndarray:
+    from fine2coarse.inference import fit_point_count
+
+    return fit_point_count(points, n, seed)
+
+
+def refine_cuboid_sets(
+    sets: list,
+    surfaces: list,
+    volumes: list | None,
+    cfg,
+    steps: int = DEFAULT_STEPS,
+    lr: float = LR,
+    seeds: list[int] | None = None,
+    samples_per_cuboid: int = SAMPLES_PER_CUBOID,
+    batch_size: int = BATCH,
+    dtype: torch.dtype = torch.float32,
+    progress: bool = False,
+) -> tuple[list, list[dict]]:
+    """Refine every cuboid of each CuboidSet on its shape's points. -> (refined sets, info per shape).
+
+    sets: one CuboidSet per shape (the kept cuboids; all of them are refined, gamma held at 1);
+    surfaces: (N_b, 3) surface points X_S per shape; volumes: (N_V, 3) volume points X_V per shape (or
+    None / an empty array: L_surf only). Point clouds are brought to cfg.num_points / cfg.num_volume_points
+    by a seeded subset (seeds[b], default 0), as the network's input is. info: {"loss_before",
+    "loss_after"} per shape, both evaluated with the same samples (the generator re-seeded), so they compare.
+    The refined sets keep every cuboid's position, index, ancestors, gamma, source and normalisation.
+    """
+    from tqdm.auto import tqdm
+
+    if steps < 0:
+        raise ValueError(f"refine: steps = {steps}, expected 0 or more optimisation steps")
+    if len(surfaces) != len(sets) or (volumes is not None and len(volumes) != len(sets)):
+        raise ValueError(f"refine: {len(sets)} cuboid sets but {len(surfaces)} surfaces / "
+                         f"{len(volumes) if volumes is not None else 0} volumes")
+    seeds = [0] * len(sets) if seeds is None else [int(s) for s in seeds]
+    out: list = list(sets)
+    info: list[dict] = [{"loss_before": float("nan"), "loss_after": float("nan")} for _ in sets]
+    todo = [i for i, cs in enumerate(sets) if len(cs) > 0]
+    if steps == 0 or not todo:
+        return out, info
+    bar = tqdm(total=len(todo) * steps, desc="refine", disable=not progress, unit="step")
+    for start in range(0, len(todo), batch_size):
+        chunk = todo[start:start + batch_size]
+        vols = [None if volumes is None else volumes[i] for i in chunk]
+        refined, losses = _refine_batch([sets[i] for i in chunk], [surfaces[i] for i in chunk], vols, cfg, steps,
+                                        lr, [seeds[i] for i in chunk], samples_per_cuboid, dtype, bar)
+        for i, cs, inf in zip(chunk, refined, losses):
+            out[i], info[i] = cs, inf
+    bar.close()
+    return out, info
+
+
+def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar):
+    B = len(sets)
+    counts = [len(cs) for cs in sets]
+    M = max(counts)
+    r = torch.zeros(B, M, 4, dtype=dtype)
+    t = torch.zeros(B, M, 3, dtype=dtype)
+    u = torch.zeros(B, M, 3, dtype=dtype)
+    r[..., 0] = 1.0
+    gamma = torch.zeros(B, M, dtype=dtype)
+    for b, cs in enumerate(sets):
+        k = counts[b]
+        r[b, :k] = torch.as_tensor(cs.rotation, dtype=dtype)
+        t[b, :k] = torch.as_tensor(cs.translation, dtype=dtype)
+        u[b, :k] = torch.as_tensor(np.log(np.maximum(cs.half_size, 1e-6)), dtype=dtype)
+        t[b, k:] = t[b, 0]
+        u[b, k:] = math.log(1e-3)
+        gamma[b, :k] = 1.0
+    surf = torch.as_tensor(np.stack([_fit(p, cfg.num_points, s) for p, s in zip(surfaces, seeds)]), dtype=dtype)
+    has_vol = [v is not None and len(v) > 0 for v in volumes]
+    vol = vol_w = None
+    if any(has_vol):
+        vol = torch.as_tensor(np.stack([
+            _fit(v, cfg.num_volume_points, s) if h else _fit(p, cfg.num_volume_points, s)
+            for v, p, s, h in zip(volumes, surfaces, seeds, has_vol)
+        ]), dtype=dtype)
+        vol_w = torch.tensor(has_vol, dtype=dtype)
+    params = [r.requires_grad_(), t.requires_grad_(), u.requires_grad_()]
+    opt = torch.optim.Adam(params, lr=lr)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * k / steps)))
+    gens = [torch.Generator().manual_seed(int(s)) for s in seeds]
+
+    def objective(generators):
+        return refine_objective(r, t, u.exp(), gamma, surf, vol, cfg, J, generators, counts, vol_w)
+
+    def measure() -> list[float]:
+        with torch.no_grad():
+            fixed = [torch.Generator().manual_seed(int(s) + 1) for s in seeds]
+            return objective(fixed).tolist()
+
+    before = measure()
+    for _ in range(steps):
+        opt.zero_grad(set_to_none=True)
+        objective(gens).sum().backward()
+        opt.step()
+        sched.step()
+        with torch.no_grad():
+            r.copy_(geometry.normalize_quaternion(r))
+        bar.update(B)
+    after = measure()
+    rot = geometry.normalize_quaternion(r.detach()).double().numpy()
+    trans = t.detach().double().numpy()
+    half = u.detach().exp().double().numpy()
+    out = []
+    for b, cs in enumerate(sets):
+        k = counts[b]
+        out.append(dataclasses.replace(cs, rotation=rot[b, :k], translation=trans[b, :k], half_size=half[b, :k],
+                                       existence=cs.existence.copy(), index=cs.index.copy(),
+                                       ancestors=list(cs.ancestors)))
+    return out, [{"loss_before": x, "loss_after": y} for x, y in zip(before, after)]
+
+
+# -------------------------------------------------------------------------------------------------
+def part_changes(before, after, points, labels) -> dict:
+    """How often a refined cuboid ends on another part than it started.
+
+    before / after: the same cuboids (CuboidSet, same order) before and after refinement; points (N, 3)
+    the shape's surface points, labels (N,) their part ids (-1 unknown). Each cuboid's part is the
+    majority label of the points nearest to it (nearest cuboid by distance to its surface, as
+    inference.summarize_prediction counts); a cuboid nearest to no labelled point has none.
+    -> {"cuboids": cuboids with a part before, "changed": of those, how many have another (or no) part after}.
+    """
+    def parts(cs) -> list:
+        if len(cs) == 0:
+            return []
+        r, t, s = cs.tensors(torch.float64)
+        pts = torch.as_tensor(np.asarray(points, dtype=np.float64))[None]
+        nearest = geometry.point_cuboid_distance(pts, r, t, s).argmin(-1)[0].numpy()
+        lab = np.asarray(labels)
+        out = []
+        for m in range(len(cs)):
+            mine = lab[(nearest == m) & (lab >= 0)]
+            out.append(int(np.bincount(mine).argmax()) if len(mine) else None)
+        return out
+
+    a, b = parts(before), parts(after)
+    if len(a) != len(b):
+        raise ValueError(f"part_changes: {len(a)} cuboids before but {len(b)} after refinement")
+    started = [i for i, p in enumerate(a) if p is not None]
+    return {"cuboids": len(started), "changed": sum(1 for i in started if b[i] != a[i])}
