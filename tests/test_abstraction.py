@@ -1,0 +1,86 @@
+"""The one inference pipeline (fine2coarse/abstraction.py): the same cuboids as its steps done by hand,
+surplus cuboids discarded without renumbering the others, and refinement inside the pipeline."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fine2coarse.abstraction import abstract_batch, abstract_points, discard_surplus, keep_at_least_one
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.geometry import sample_surface
+
+SAMPLES = Path(__file__).resolve().parents[1] / "data_samples"
+IDENTITY = [1.0, 0.0, 0.0, 0.0]
+
+
+def test_a_speck_is_discarded_and_the_rest_keep_their_index_and_ancestors():
+    import torch
+
+    t = np.array([[-0.2, 0, 0], [0.2, 0, 0], [0.2, 0, 0.0], [0.0, 0.5, 0]])
+    s = np.array([[0.15, 0.1, 0.1], [0.15, 0.1, 0.1], [0.005, 0.005, 0.005], [0.01, 0.01, 0.01]])
+    cs = CuboidSet(np.tile(IDENTITY, (4, 1)), t, s, np.ones(4), np.array([9, 2, 4, 6]), [1 << 9, 0b101, 1 << 4, 1 << 6])
+    r, tt, ss = cs.subset([0, 1]).tensors()
+    pts = sample_surface(r, tt, ss, 500, generator=torch.Generator().manual_seed(0)).reshape(-1, 3).numpy()
+    kept, surplus = discard_surplus(cs, pts)
+    assert kept.index.tolist() == [9, 2] and kept.ancestors == [1 << 9, 0b101]
+    assert surplus.index.tolist() == [4, 6]
+    np.testing.assert_array_equal(kept.translation, t[:2])
+    # no cuboid reaches the share: the best-covering one stays
+    kept, surplus = discard_surplus(cs.subset([0, 1]), pts, share=0.6)
+    assert len(kept) == 1 and len(surplus) == 1
+
+
+def test_keep_at_least_one_marks_an_empty_prediction():
+    cs = CuboidSet(np.tile(IDENTITY, (2, 1)), np.zeros((2, 3)), np.full((2, 3), 0.1), np.array([0.2, 0.4]),
+                   np.array([0, 1]))
+    out, empty = keep_at_least_one(cs)
+    assert empty and out.existence.tolist() == [0.2, 1.0]
+    assert keep_at_least_one(out)[1] is False
+
+
+@pytest.fixture(scope="module")
+def chair():
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.inference import load_model
+
+    model, cfg, meta = load_model(SAMPLES / "checkpoints" / "chair.pt")
+    ds = PreparedDataset(SAMPLES / "shapes")
+    shapes = [ds.load(r) for r in ds.records("test", "chair")[:3]]
+    return model, cfg, shapes
+
+
+def test_pipeline_equals_its_steps_by_hand_on_a_shipped_checkpoint(chair):
+    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
+    from fine2coarse.merge import merge_cuboids
+    from fine2coarse.metrics import shape_seed
+
+    model, cfg, shapes = chair
+    got = abstract_batch(model, cfg, shapes, seed=0, keep_surplus=True)
+    for shape, ab in zip(shapes, got):
+        pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(0, str(shape["source"])))
+        (cs,) = predict_cuboid_sets(model, [pts], sources=[str(shape["source"])])
+        expected = merge_cuboids(keep_at_least_one(cs)[0], cfg.merge_threshold_for("chair"), cfg.eps_size)
+        np.testing.assert_allclose(ab.merged.translation, expected.translation, atol=1e-6)
+        np.testing.assert_allclose(ab.merged.half_size, expected.half_size, atol=1e-6)
+        assert ab.merged.ancestors == expected.ancestors and ab.surplus is None and ab.predicted is None
+    one = abstract_points(model, cfg, shapes[0]["surface_points"], source=str(shapes[0]["source"]), keep_surplus=True,
+                          category="chair")
+    np.testing.assert_allclose(one.merged.translation, got[0].merged.translation, atol=1e-6)
+
+
+def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
+    model, cfg, shapes = chair
+    raw = abstract_batch(model, cfg, shapes, keep_surplus=True)
+    clean = abstract_batch(model, cfg, shapes)
+    refined = abstract_batch(model, cfg, shapes, refine_steps=10)
+    for r, c, f in zip(raw, clean, refined):
+        assert set(c.kept.index) | set(c.surplus.index) == set(r.kept.index)
+        assert len(c.kept) + len(c.surplus) == len(r.kept)
+        assert f.predicted.index.tolist() == f.existing.index.tolist() == r.existing.index.tolist()
+        assert f.existing.ancestors == r.existing.ancestors
+        assert f.refine["steps"] == 10 and f.refine["loss_after"] < f.refine["loss_before"]
+        # the refined cuboids sit in their slots of the unmerged prediction
+        slot = {int(i): k for k, i in enumerate(f.unmerged.index)}
+        for k, i in enumerate(f.existing.index):
+            np.testing.assert_allclose(f.unmerged.translation[slot[int(i)]], f.existing.translation[k])

@@ -1,0 +1,116 @@
+"""Test-time refinement (fine2coarse/refine.py): the objective's gradients, a known answer in float64,
+determinism, and that refined cuboids keep their index, ancestors and gamma."""
+
+import numpy as np
+import pytest
+import torch
+
+from fine2coarse.config import preset
+from fine2coarse.cuboids import CuboidSet
+from fine2coarse.geometry import quaternion_to_matrix, sample_surface, sample_volume
+from fine2coarse.refine import part_changes, refine_cuboid_sets, refine_objective
+
+CFG = preset("cpu")
+
+
+def quat_z(deg):
+    a = np.radians(deg) / 2
+    return [np.cos(a), 0.0, 0.0, np.sin(a)]
+
+
+def box_points(t, s, n=2048, seed=0):
+    """Surface and volume points of one axis-aligned box (float64)."""
+    r = torch.tensor([[[1.0, 0, 0, 0]]], dtype=torch.float64)
+    tt = torch.tensor([[t]], dtype=torch.float64)
+    ss = torch.tensor([[s]], dtype=torch.float64)
+    g = torch.Generator().manual_seed(seed)
+    return sample_surface(r, tt, ss, n, generator=g)[0, 0].numpy(), sample_volume(r, tt, ss, n, generator=g)[0, 0].numpy()
+
+
+def one(t, s, q=(1.0, 0, 0, 0), index=5, ancestors=None, gamma=0.8):
+    return CuboidSet(np.array([q]), np.array([t]), np.array([s]), np.array([gamma]), np.array([index]),
+                     [ancestors or (1 << index)])
+
+
+def test_gradcheck_of_the_refine_objective():
+    torch.manual_seed(0)
+    B, M, N = 2, 2, 24
+    r = torch.nn.functional.normalize(torch.randn(B, M, 4, dtype=torch.float64), dim=-1).requires_grad_()
+    t = (0.2 * torch.randn(B, M, 3, dtype=torch.float64)).requires_grad_()
+    s = (0.1 + 0.1 * torch.rand(B, M, 3, dtype=torch.float64)).requires_grad_()
+    gamma = torch.tensor([[1.0, 1.0], [1.0, 0.0]], dtype=torch.float64)  # shape 1 has one real cuboid
+    surf = 0.3 * torch.randn(B, N, 3, dtype=torch.float64)
+    vol = 0.2 * torch.randn(B, N, 3, dtype=torch.float64)
+
+    def f(r, t, s):
+        return refine_objective(r, t, s, gamma, surf, vol, CFG, J=6, counts=[2, 1])
+
+    assert torch.autograd.gradcheck(f, (r, t, s), eps=1e-6, atol=1e-5)
+
+
+def test_a_shifted_box_refines_back_onto_the_box_float64():
+    t_true, s_true = [0.05, 0.0, -0.02], [0.2, 0.1, 0.05]
+    surf, vol = box_points(t_true, s_true)
+    start = one([0.09, -0.03, 0.0], [0.24, 0.08, 0.06], q=quat_z(6))
+    (out,), (info,) = refine_cuboid_sets([start], [surf], [vol], CFG, steps=300, lr=0.01, dtype=torch.float64)
+    assert info["loss_after"] < 0.2 * info["loss_before"]
+    np.testing.assert_allclose(out.translation[0], t_true, atol=0.006)
+    # the box's axes: compare the extents along the world axes (the box may come back with its axes permuted)
+    R = quaternion_to_matrix(torch.as_tensor(out.rotation))[0].numpy()
+    extents = np.abs(R) @ out.half_size[0]
+    np.testing.assert_allclose(extents, s_true, atol=0.006)
+    angle = np.degrees(np.arccos(np.clip(np.abs(R).max(0).min(), -1, 1)))
+    assert angle < 2.0
+
+
+def test_refinement_keeps_index_ancestors_gamma_and_order_and_lowers_the_loss():
+    surf, vol = box_points([0.0, 0.0, 0.0], [0.2, 0.1, 0.1])
+    cs = CuboidSet(np.array([[1.0, 0, 0, 0], quat_z(10)]), np.array([[-0.1, 0.02, 0], [0.12, -0.01, 0.01]]),
+                   np.array([[0.08, 0.12, 0.09], [0.11, 0.08, 0.1]]), np.array([0.9, 0.6]), np.array([7, 3]),
+                   [0b10000000, 0b1000], source="s", center=np.ones(3), scale=2.0)
+    (out,), (info,) = refine_cuboid_sets([cs], [surf], [vol], CFG, steps=40)
+    assert out.index.tolist() == [7, 3] and out.ancestors == cs.ancestors
+    np.testing.assert_array_equal(out.existence, cs.existence)
+    assert out.source == "s" and out.scale == 2.0 and np.all(out.center == 1)
+    assert info["loss_after"] < info["loss_before"]
+    np.testing.assert_allclose(np.linalg.norm(out.rotation, axis=1), 1.0, atol=1e-6)
+    assert np.all(out.half_size > 0)
+    assert not np.allclose(out.translation, cs.translation)
+
+
+def test_refinement_is_deterministic_and_independent_of_the_batch():
+    surf_a, vol_a = box_points([0.0, 0.0, 0.0], [0.2, 0.1, 0.1], seed=1)
+    surf_b, vol_b = box_points([0.1, 0.0, 0.0], [0.1, 0.2, 0.1], seed=2)
+    a = one([0.02, 0.0, 0.0], [0.15, 0.1, 0.1])
+    b = CuboidSet(np.array([[1.0, 0, 0, 0]] * 2), np.array([[0.1, 0.1, 0], [0.1, -0.1, 0]]),
+                  np.array([[0.1, 0.1, 0.1]] * 2), np.ones(2), np.array([0, 1]))
+    first, _ = refine_cuboid_sets([a, b], [surf_a, surf_b], [vol_a, vol_b], CFG, steps=20, seeds=[3, 4])
+    again, _ = refine_cuboid_sets([a, b], [surf_a, surf_b], [vol_a, vol_b], CFG, steps=20, seeds=[3, 4])
+    alone, _ = refine_cuboid_sets([b], [surf_b], [vol_b], CFG, steps=20, seeds=[4])
+    for x, y in zip(first, again):
+        np.testing.assert_array_equal(x.translation, y.translation)
+        np.testing.assert_array_equal(x.half_size, y.half_size)
+        np.testing.assert_array_equal(x.rotation, y.rotation)
+    np.testing.assert_allclose(first[1].translation, alone[0].translation, atol=1e-5)
+    np.testing.assert_allclose(first[1].half_size, alone[0].half_size, atol=1e-5)
+
+
+def test_zero_steps_returns_the_input_and_bad_steps_are_named():
+    surf, vol = box_points([0.0, 0.0, 0.0], [0.2, 0.1, 0.1])
+    a = one([0.02, 0.0, 0.0], [0.15, 0.1, 0.1])
+    (out,), _ = refine_cuboid_sets([a], [surf], [vol], CFG, steps=0)
+    assert out is a
+    with pytest.raises(ValueError, match="steps = -1"):
+        refine_cuboid_sets([a], [surf], [vol], CFG, steps=-1)
+
+
+def test_part_changes_counts_cuboids_that_move_to_another_part():
+    surf_a, _ = box_points([-0.3, 0.0, 0.0], [0.1, 0.1, 0.1], n=512)
+    surf_b, _ = box_points([0.3, 0.0, 0.0], [0.1, 0.1, 0.1], n=512)
+    pts = np.concatenate([surf_a, surf_b])
+    labels = np.r_[np.zeros(512, int), np.ones(512, int)]
+    before = CuboidSet(np.array([[1.0, 0, 0, 0]] * 2), np.array([[-0.3, 0, 0], [0.3, 0, 0]]),
+                       np.array([[0.1, 0.1, 0.1]] * 2), np.ones(2), np.array([0, 1]))
+    assert part_changes(before, before, pts, labels) == {"cuboids": 2, "changed": 0}
+    swapped = CuboidSet(before.rotation, before.translation[::-1].copy(), before.half_size, np.ones(2), np.array([0, 1]))
+    assert part_changes(before, swapped, pts, labels) == {"cuboids": 2, "changed": 2}
