@@ -288,6 +288,124 @@ def cuboids_bounding_box(rotation: Tensor, translation: Tensor, half_size: Tenso
     return oriented_bounding_box(pts, quaternion_to_matrix(rotation))
 
 
+def _hull_directions(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit face normals (F, 3) and unit edge directions (E, 3) of the convex hull of points (P, 3), deduplicated.
+
+    Empty arrays when the points span no volume (qhull fails even when joggled)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except (QhullError, ValueError):
+        try:
+            hull = ConvexHull(points, qhull_options="QJ")
+        except (QhullError, ValueError):
+            return np.zeros((0, 3)), np.zeros((0, 3))
+    P = len(points)
+    edges = np.concatenate([hull.simplices[:, [0, 1]], hull.simplices[:, [1, 2]], hull.simplices[:, [2, 0]]])
+    edges = np.sort(edges, 1)
+    key = np.unique(edges[:, 0] * P + edges[:, 1])
+    d = points[key % P] - points[key // P]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    return _unique_directions(hull.equations[:, :3]), _unique_directions(d)
+
+
+def _unique_directions(v: np.ndarray) -> np.ndarray:
+    """Unit vectors (K, 3) without repeats (v and -v count as one), to 1e-5, in their first order."""
+    if len(v) == 0:
+        return v
+    v = np.where(v[:, :1] < 0, -v, v)
+    q = np.round(v * 1e5).astype(np.int64) + 100_001
+    _, keep = np.unique((q[:, 0] * 200_003 + q[:, 1]) * 200_003 + q[:, 2], return_index=True)
+    return v[np.sort(keep)]
+
+
+def _face_flush_boxes(points: Tensor) -> tuple[Tensor, Tensor]:
+    """Candidate frames of a minimal box for each point set: one box face flush with a convex-hull face.
+
+    points (B, P, 3) float64 -> frames (B, C, 3, 3) (columns = axes), valid (B, C) bool. For each hull face
+    normal n the box's other two axes follow a hull edge projected onto the plane normal to n: the edges of
+    the projected hull are projections of hull edges, and a minimal-area rectangle of a convex polygon has a
+    side on one of its edges (Freeman & Shapira 1975), so these frames hold the best box with a face on n.
+    """
+    B = points.shape[0]
+    dirs = [_hull_directions(p) for p in points.detach().cpu().numpy()]
+    F = max([len(n) for n, _ in dirs] + [1])
+    E = max([len(e) for _, e in dirs] + [1])
+    n = torch.zeros(B, F, 3, dtype=torch.float64)
+    e = torch.zeros(B, E, 3, dtype=torch.float64)
+    has_n = torch.zeros(B, F, dtype=torch.bool)
+    has_e = torch.zeros(B, E, dtype=torch.bool)
+    for b, (nb, eb) in enumerate(dirs):
+        n[b, :len(nb)] = torch.as_tensor(nb)
+        e[b, :len(eb)] = torch.as_tensor(eb)
+        has_n[b, :len(nb)] = True
+        has_e[b, :len(eb)] = True
+    n = n.to(points)
+    e = e.to(points)
+    # e1 = e projected onto the plane normal to n, normalised; e2 = n x e1.
+    v = e[:, None, :, :] - (e[:, None, :, :] * n[:, :, None, :]).sum(-1, keepdim=True) * n[:, :, None, :]  # (B, F, E, 3)
+    length = v.norm(dim=-1)
+    valid = has_n[:, :, None] & has_e[:, None, :] & (length > 1e-9)
+    e1 = v / length.clamp_min(1e-12)[..., None]
+    nn = n[:, :, None, :].expand_as(e1)
+    e2 = torch.linalg.cross(nn, e1)
+    frames = torch.stack([e1, e2, nn], -1)  # (B, F, E, 3, 3), columns e1, e2, n (right-handed)
+    return frames.reshape(B, F * E, 3, 3), valid.reshape(B, F * E)
+
+
+def minimal_bounding_box(points, candidate_frames=None):
+    """The minimal-volume oriented bounding box of a point set (or of a batch of equally sized sets).
+
+    points (P, 3) numpy / torch -> rotation (4,), translation (3,), half_size (3,) of the same kind;
+    points (B, P, 3) -> (B, 4), (B, 3), (B, 3). candidate_frames (B, C, 3, 3) (columns = axes) are tried
+    first (for cuboids: their own frames), so a box among them wins every tie.
+
+    Method: the smallest box over (1) the candidate frames and the PCA frame and (2) every frame with one
+    face flush with a face of the points' convex hull (scipy's qhull) and a side along a projected hull
+    edge (_face_flush_boxes): the method of trimesh's `bounds.oriented_bounds`, vectorised, and
+    tested against it (tests/test_geometry.py). The exact optimum (O'Rourke 1985) may instead have two
+    adjacent faces each flush with a hull edge and no face on a hull face; such boxes are not searched,
+    so in those rare cases the result is an upper bound of the minimum. For two equal cuboids twisted by
+    45 degrees about their shared long axis it gives the octagonal prism's box, V_ratio = 1 / cos^2(pi/8).
+    DECISION: a tie within a relative 1e-9 goes to the earlier candidate (the given frames, then PCA), so
+    boxes that share a frame merge into a box in that frame.
+    """
+    as_numpy = not isinstance(points, Tensor)
+    pts = torch.as_tensor(np.asarray(points) if as_numpy else points)
+    single = pts.ndim == 2
+    if single:
+        pts = pts[None]
+        if candidate_frames is not None:
+            candidate_frames = torch.as_tensor(candidate_frames)[None] if torch.as_tensor(candidate_frames).ndim == 3 \
+                else torch.as_tensor(candidate_frames)
+    pts = pts.to(torch.float64)
+    frames = _pca_frames(pts)[:, None]
+    if candidate_frames is not None:
+        frames = torch.cat([torch.as_tensor(candidate_frames).to(pts), frames], 1)
+    flush, valid = _face_flush_boxes(pts)
+    frames = torch.cat([frames, flush], 1)  # (B, C', 3, 3)
+    centre, half, vol = _box_in_frames(pts, frames)
+    ok = torch.cat([torch.ones(frames.shape[0], frames.shape[1] - flush.shape[1], dtype=torch.bool), valid], 1)
+    vol = vol.masked_fill(~ok, float("inf"))
+    best_vol = vol.min(1, keepdim=True).values
+    best = (vol <= best_vol * (1 + 1e-9)).to(torch.int8).argmax(1)  # the first frame within the tolerance
+    idx = torch.arange(pts.shape[0])
+    r, t, s = matrix_to_quaternion(frames[idx, best]), centre[idx, best], half[idx, best]
+    if single:
+        r, t, s = r[0], t[0], s[0]
+    return (r.numpy(), t.numpy(), s.numpy()) if as_numpy else (r, t, s)
+
+
+def cuboids_minimal_box(rotation: Tensor, translation: Tensor, half_size: Tensor):
+    """Minimal-volume box of each group of cuboids (the union of their corners; minimal_bounding_box with the
+    cuboids' frames as the first candidates). rotation (B, G, 4), translation (B, G, 3), half_size (B, G, 3)
+    -> (B, 4), (B, 3), (B, 3)."""
+    B, G, _ = half_size.shape
+    pts = corners(rotation, translation, half_size).reshape(B, G * 8, 3)
+    return minimal_bounding_box(pts, quaternion_to_matrix(rotation))
+
+
 # -------------------------------------------------------------------------------------------------
 # Meshes for export and viewing (numpy; one cuboid set, not batched)
 def cuboid_mesh_arrays(rotation, translation, half_size):

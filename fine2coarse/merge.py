@@ -20,8 +20,15 @@ Greedy merging is deterministic and the pair it picks in a round does not depend
 only decides when to stop. So the merges for a lower threshold extend those for a higher one, and
 `MergeTrace` records the sequence once and gives the result for any θ_merge (the merge sweep).
 
+BB_ij is the minimal-volume oriented box of the pair's 16 corners (geometry.minimal_bounding_box: every
+box with a face flush with a face of their convex hull, and the cuboids' own frames). A box among a few
+candidate frames only (the cuboids' frames and the PCA frame) is an upper bound that misses the paper's
+motivating case: two equal cuboids twisted by 45 degrees about a shared long axis have V_ratio =
+1 / cos^2(pi/8) = 1.17 with the minimal box, 1.00 in either cuboid's frame.
+
 Pair scoring is vectorised: the first round scores all K(K-1)/2 pairs in one batched bounding-box
-call; after a merge only the K-1 pairs of the merged cuboid are re-scored.
+call; after a merge only the K-1 pairs of the merged cuboid are re-scored, and BB_ij of the un-enlarged
+cuboids is computed only for the pair that merges.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.geometry import cuboids_bounding_box, volume
+from fine2coarse.geometry import cuboids_minimal_box, volume
 
 # Guards for degenerate cuboids: a half size below MIN_HALF_SIZE counts as MIN_HALF_SIZE in the ratio,
 # and a bounding-box volume never drops below MIN_VOLUME, so a flat or collapsed cuboid gives a finite ratio.
@@ -100,6 +107,28 @@ def _enlarged(half_size: torch.Tensor, eps_size: float) -> torch.Tensor:
     return half_size.clamp_min(MIN_HALF_SIZE) + eps_size
 
 
+def _pairs(rotation, translation, half_size, pairs):
+    i, j = pairs[:, 0], pairs[:, 1]
+    return (torch.stack([rotation[i], rotation[j]], 1), torch.stack([translation[i], translation[j]], 1),
+            torch.stack([half_size[i], half_size[j]], 1))  # (P, 2, 4), (P, 2, 3), (P, 2, 3)
+
+
+def pair_ratio_values(rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, pairs: torch.Tensor,
+                      eps_size: float) -> torch.Tensor:
+    """V^ratio of a batch of pairs (see pair_ratios), without the merged boxes. -> (P,)"""
+    r2, t2, s2 = _pairs(rotation, translation, half_size, pairs)
+    big = _enlarged(s2, eps_size)
+    _, _, s_bb_big = cuboids_minimal_box(r2, t2, big)
+    return volume(big).sum(1) / volume(s_bb_big).clamp_min(MIN_VOLUME)
+
+
+def merged_box(rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, i: int, j: int):
+    """BB_ij of the un-enlarged cuboids i and j: rotation (4,), translation (3,), half_size (3,)."""
+    r2, t2, s2 = _pairs(rotation, translation, half_size, torch.tensor([[i, j]]))
+    r, t, s = cuboids_minimal_box(r2, t2, s2)
+    return r[0], t[0], s[0]
+
+
 def pair_ratios(
     rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, pairs: torch.Tensor, eps_size: float
 ):
@@ -112,14 +141,8 @@ def pair_ratios(
     DECISION: the ratio uses cuboids enlarged by ε_size (the paper), but the merged cuboid is the bounding
     box of the cuboids as predicted, so merging never grows the abstraction by ε_size.
     """
-    i, j = pairs[:, 0], pairs[:, 1]
-    r2 = torch.stack([rotation[i], rotation[j]], 1)  # (P, 2, 4)
-    t2 = torch.stack([translation[i], translation[j]], 1)  # (P, 2, 3)
-    s2 = torch.stack([half_size[i], half_size[j]], 1)  # (P, 2, 3)
-    big = _enlarged(s2, eps_size)
-    _, _, s_bb_big = cuboids_bounding_box(r2, t2, big)
-    ratio = volume(big).sum(1) / volume(s_bb_big).clamp_min(MIN_VOLUME)  # (P,)
-    r_bb, t_bb, s_bb = cuboids_bounding_box(r2, t2, s2)
+    ratio = pair_ratio_values(rotation, translation, half_size, pairs, eps_size)
+    r_bb, t_bb, s_bb = cuboids_minimal_box(*_pairs(rotation, translation, half_size, pairs))
     return ratio, r_bb, t_bb, s_bb
 
 
@@ -140,12 +163,7 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
     # Tie-break between equal ratios: the lower (i, j) pair in row-major order wins (argmax takes the first).
     iu = torch.triu_indices(K, K, offset=1).T  # (P, 2), i < j
     ratio = torch.full((K, K), -torch.inf, dtype=torch.float64)
-    bb_r = torch.zeros(K, K, 4, dtype=torch.float64)
-    bb_t = torch.zeros(K, K, 3, dtype=torch.float64)
-    bb_s = torch.zeros(K, K, 3, dtype=torch.float64)
-    rat, br, bt, bs = pair_ratios(r, t, s, iu, eps_size)
-    ratio[iu[:, 0], iu[:, 1]] = rat
-    bb_r[iu[:, 0], iu[:, 1]], bb_t[iu[:, 0], iu[:, 1]], bb_s[iu[:, 0], iu[:, 1]] = br, bt, bs
+    ratio[iu[:, 0], iu[:, 1]] = pair_ratio_values(r, t, s, iu, eps_size)
     alive = torch.ones(K, dtype=torch.bool)
     vol = volume(s)
     while alive.sum() > 1:
@@ -157,7 +175,7 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
         # DECISION: the larger of the two (by volume; ties: the earlier one) plays C_i and keeps its global
         # index, so a merged cuboid carries the index of its dominant part.
         keep, drop = (i, j) if vol[i] >= vol[j] else (j, i)
-        r[keep], t[keep], s[keep] = bb_r[i, j], bb_t[i, j], bb_s[i, j]
+        r[keep], t[keep], s[keep] = merged_box(r, t, s, i, j)
         vol[keep] = volume(s[keep])
         alive[drop] = False
         trace.steps.append(MergeStep(keep, drop, best, r[keep].numpy().copy(), t[keep].numpy().copy(), s[keep].numpy().copy()))
@@ -170,9 +188,7 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
         lo = torch.minimum(others, torch.tensor(keep))
         hi = torch.maximum(others, torch.tensor(keep))
         pairs = torch.stack([lo, hi], 1)
-        rat, br, bt, bs = pair_ratios(r, t, s, pairs, eps_size)
-        ratio[lo, hi] = rat
-        bb_r[lo, hi], bb_t[lo, hi], bb_s[lo, hi] = br, bt, bs
+        ratio[lo, hi] = pair_ratio_values(r, t, s, pairs, eps_size)
     return trace
 
 

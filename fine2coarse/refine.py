@@ -72,15 +72,34 @@ def _samples(kind: str, rotation: Tensor, translation: Tensor, half_size: Tensor
     return torch.cat(out, 0)
 
 
+def _delta_p(prim: Tensor, target: Tensor, trees) -> Tensor:
+    """Delta_j^m = min_x ||x - p_j^m|| (Eq. 2), (B, M, J): the nearest target point of every sample found
+    without autograd (losses.sample_distances, or a KD-tree per shape when given), the distance to it
+    recomputed with autograd (the gradient of a min flows to its argmin only)."""
+    if trees is None:
+        return sample_distances(prim, target, x_to_p=False)[0]
+    B, M, J, _ = prim.shape
+    flat = prim.detach().reshape(B, M * J, 3).cpu().numpy()
+    idx = torch.as_tensor(np.stack([tree.query(flat[b], k=1)[1] for b, tree in enumerate(trees)]),
+                          device=prim.device)  # (B, MJ)
+    nn = torch.gather(target, 1, idx[..., None].expand(-1, -1, 3))  # (B, MJ, 3)
+    d = prim.reshape(B, M * J, 3) - nn
+    sq = (d * d).sum(-1)
+    return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), torch.zeros_like(sq)).view(B, M, J)
+
+
 def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, gamma: Tensor, surface: Tensor,
                      volume: Tensor | None, cfg, J: int = SAMPLES_PER_CUBOID, generators=None,
-                     counts: list[int] | None = None, volume_weight: Tensor | None = None) -> Tensor:
+                     counts: list[int] | None = None, volume_weight: Tensor | None = None,
+                     trees: dict | None = None) -> Tensor:
     """L_refine per shape (see the module docstring). -> (B,)
 
     rotation (B, M, 4), translation (B, M, 3), half_size (B, M, 3); gamma (B, M) held fixed (1 for a kept
     cuboid, 0 for padding); surface X_S (B, N, 3); volume X_V (B, N_V, 3) or None; counts: the real
     cuboids of each shape (the first counts[b]; default all M); volume_weight (B,) 1 where X_V exists.
     generators: one torch.Generator per shape for the samples of Eq. 1 (default: a fresh seed-0 one each).
+    trees: {"surf": [...], "vol": [...]} scipy cKDTrees of each shape's targets, to find the nearest target
+    point of each sample (the same Delta as without them, faster: the chunked argmin was 40 % of a step).
     """
     B, M, _ = half_size.shape
     counts = [M] * B if counts is None else list(counts)
@@ -89,7 +108,7 @@ def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, g
 
     def term(kind: str, target: Tensor) -> Tensor:
         prim = _samples(kind, rotation, translation, half_size, counts, J, generators)
-        delta_p, _ = sample_distances(prim, target, x_to_p=False)
+        delta_p = _delta_p(prim, target, None if trees is None else trees[kind])
         size = geometry.surface_area(half_size) if kind == "surf" else geometry.volume(half_size)
         p_to_x = primitives_to_points(prim, target, gamma, size_weights(size, cfg.primitive_size_weight), delta_p)
         dist = geometry.point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
@@ -187,8 +206,14 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * k / steps)))
     gens = [torch.Generator().manual_seed(int(s)) for s in seeds]
 
+    from scipy.spatial import cKDTree
+
+    trees = {"surf": [cKDTree(x) for x in surf.double().numpy()]}
+    if vol is not None:
+        trees["vol"] = [cKDTree(x) for x in vol.double().numpy()]
+
     def objective(generators):
-        return refine_objective(r, t, u.exp(), gamma, surf, vol, cfg, J, generators, counts, vol_w)
+        return refine_objective(r, t, u.exp(), gamma, surf, vol, cfg, J, generators, counts, vol_w, trees)
 
     def measure() -> list[float]:
         with torch.no_grad():

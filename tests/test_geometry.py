@@ -432,3 +432,56 @@ def test_index_colors_are_stable_and_distinct():
     assert c.shape == (128, 4) and c.dtype == np.uint8 and (c[:, 3] == 255).all()
     np.testing.assert_array_equal(G.index_colors([7, 7]), np.stack([c[7], c[7]]))
     assert len({tuple(x) for x in c[:32]}) == 32
+
+
+# -------------------------------------------------------------------------------------------------
+# Minimal-volume bounding boxes
+def _twisted_pair(deg: float):
+    a = math.radians(deg) / 2
+    q = torch.tensor([[[1.0, 0, 0, 0], [math.cos(a), math.sin(a), 0, 0]]], dtype=D)  # about the shared x axis
+    return q, torch.zeros(1, 2, 3, dtype=D), torch.tensor([[[0.3, 0.05, 0.05]] * 2], dtype=D)
+
+
+def test_minimal_box_of_a_twisted_pair_is_the_octagonal_prisms_box():
+    """Two equal square-section cuboids twisted by 45 degrees about their long axis: the union's cross-section
+    is a regular octagon whose smallest bounding square has side 2 r cos(pi/8), r = 0.05 sqrt(2)."""
+    q, t, s = _twisted_pair(45)
+    _, _, h = G.cuboids_minimal_box(q, t, s)
+    ratio = 2 * G.volume(s[0, 0]) / G.volume(h[0])
+    assert float(ratio) == pytest.approx(1 / math.cos(math.pi / 8) ** 2, rel=1e-9)
+    # the candidate-frame box sees no overlap at all
+    _, _, h_old = G.cuboids_bounding_box(q, t, s)
+    assert float(2 * G.volume(s[0, 0]) / G.volume(h_old[0])) == pytest.approx(1.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_minimal_box_contains_the_points_and_is_no_larger_than_trimesh_or_a_rotation_search(seed):
+    """Unions of two random cuboids: the box holds all 16 corners and its volume is at most trimesh's
+    `oriented_bounds` and at most the best of 4000 random rotations (float64 brute force)."""
+    trimesh = pytest.importorskip("trimesh")
+    from scipy.spatial.transform import Rotation
+
+    r, t, s = random_cuboids(1, 2, seed + 60)
+    pts = G.corners(r, t, s)[0].reshape(-1, 3).numpy()
+    q, c, h = G.minimal_bounding_box(pts)  # numpy in, numpy out, one set
+    assert q.shape == (4,) and c.shape == (3,) and h.shape == (3,)
+    assert G.points_inside(torch.as_tensor(pts)[None], torch.as_tensor(q)[None, None], torch.as_tensor(c)[None, None],
+                           torch.as_tensor(h)[None, None] * (1 + 1e-9)).all()
+    vol = float(np.prod(2 * h))
+    _, extents = trimesh.bounds.oriented_bounds(pts)
+    assert vol <= np.prod(extents) * (1 + 1e-9)
+    brute = min(np.prod(np.ptp(pts @ R, 0)) for R in Rotation.random(4000, random_state=seed).as_matrix())
+    assert vol <= brute * (1 + 1e-9)
+    _, _, h_old = G.cuboids_bounding_box(r, t, s)
+    assert vol <= G.volume(h_old).item() * (1 + 1e-9)
+
+
+def test_minimal_box_keeps_a_shared_frame_on_ties():
+    """Boxes that share a frame merge into a box in that frame (the first candidate wins a tie)."""
+    q = G.normalize_quaternion(torch.tensor([[[0.9, 0.1, -0.3, 0.2]]], dtype=D)).expand(1, 2, 4)
+    R = G.quaternion_to_matrix(q[0, 0])
+    t = torch.stack([torch.zeros(3, dtype=D), R @ torch.tensor([0.3, 0.0, 0.0], dtype=D)])[None]
+    s = torch.tensor([[[0.2, 0.1, 0.05], [0.1, 0.1, 0.05]]], dtype=D)
+    bq, _, bs = G.cuboids_minimal_box(q, t, s)
+    torch.testing.assert_close(G.quaternion_to_matrix(bq)[0], R, atol=1e-9, rtol=0)
+    torch.testing.assert_close(bs[0], torch.tensor([0.3, 0.1, 0.05], dtype=D), atol=1e-9, rtol=0)

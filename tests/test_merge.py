@@ -213,3 +213,14 @@ def test_groups_name_the_merged_cuboid_of_every_predicted_one():
     trace = merge_trace(cs, 1.0, 0.01)
     assert trace.groups(1.0).tolist() == [0, 0, 0, 1]
     assert trace.groups(5.0).tolist() == [0, 1, 2, 3]
+
+
+def test_twisted_pair_merges_at_the_minimal_box_ratio():
+    """The paper's motivating case: two equal cuboids twisted by 45 degrees about a shared long axis overlap
+    along it, V_ratio = 1 / cos^2(pi/8) = 1.17 (the minimal box), so they merge at theta_merge = 1.1, not 1.2."""
+    a = np.radians(45) / 2
+    cs = boxes([[0, 0, 0], [0, 0, 0]], [[0.3, 0.05, 0.05]] * 2, rotations=[IDENTITY, [np.cos(a), np.sin(a), 0, 0]])
+    ratio = merge_trace(cs, 0.0, eps_size=0.0).steps[0].ratio
+    assert ratio == pytest.approx(1 / np.cos(np.pi / 8) ** 2, rel=1e-9)
+    assert len(merge_cuboids(cs, 1.1, eps_size=0.0)) == 1
+    assert len(merge_cuboids(cs, 1.2, eps_size=0.0)) == 2
