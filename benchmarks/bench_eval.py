@@ -1,5 +1,9 @@
 """Evaluation speed: seconds per shape for the 128³ IoU and the 2048↔2048 Chamfer distance, k-means
-boxes, and greedy merging against the number of cuboids M (the first round scores M(M-1)/2 pairs).
+boxes, and greedy merging against the number of cuboids M (the first round scores M(M-1)/2 pairs, each
+with a minimal-volume box of 16 corners): `merge_ms_8` / `merge_ms_32` are one merge at θ_merge = 1.0 of
+8 / 32 cuboids (the live slider replays a merge trace recorded once), `merge_trace_ms_*` the whole sweep
+down to θ = 0.5. Test-time refinement: seconds per shape of `refine_cuboid_sets` (16 shapes of 8 cuboids
+batched, the cpu preset's 1024 + 1024 points, per 100 steps).
 
 Shapes are random rotated cuboid sets in the normalised cube (the cost depends on the cuboids' size and
 number, not on where they come from). Timings are the median of `repeats` runs on this machine's
@@ -26,6 +30,24 @@ def _random_set(M: int, seed: int, size=(0.02, 0.12)):
 
 
 
+def _refine_seconds(quick: bool) -> dict:
+    from fine2coarse.config import preset
+    from fine2coarse.metrics import sample_cuboid_surfaces
+    from fine2coarse.refine import refine_cuboid_sets
+
+    cfg = preset("cpu")
+    B, steps = (4, 20) if quick else (16, 100)
+    sets, surfaces, volumes = [], [], []
+    for b in range(B):
+        gt = _random_set(8, 10 + b, size=(0.05, 0.2))
+        surfaces.append(sample_cuboid_surfaces(gt, cfg.num_points, seed=b))
+        volumes.append(np.random.default_rng(b).uniform(-0.3, 0.3, (cfg.num_volume_points, 3)))
+        start = _random_set(8, 40 + b, size=(0.05, 0.2))
+        sets.append(start)
+    seconds = median_seconds(lambda: refine_cuboid_sets(sets, surfaces, volumes, cfg, steps=steps), 1 if not quick else 1)
+    return {"refine_s_per_shape_100_steps": round(seconds / B * 100 / steps, 3)}
+
+
 def run(quick: bool = False) -> dict:
     from fine2coarse import grid
     from fine2coarse.baselines import kmeans_obb
@@ -48,6 +70,10 @@ def run(quick: bool = False) -> dict:
             median_seconds(lambda: cuboid_chamfer(pred, shape["surface_points"], seed=0), repeats), 4
         )
     out["kmeans_obb_s_per_shape_k7"] = round(median_seconds(lambda: kmeans_obb(shape, 7, seed=0), repeats), 4)
+    for M in (8, 32):
+        cs = _random_set(M, 4, size=(0.05, 0.15))
+        out[f"merge_ms_{M}"] = round(1000 * median_seconds(lambda: merge_cuboids(cs, 1.0, 0.01), repeats), 1)
+    out.update(_refine_seconds(quick))
     for M in (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128):
         cs = _random_set(M, 3, size=(0.05, 0.15))
         # θ = 0.5 merges far down, so the loop runs many rounds as well as the first all-pairs scoring

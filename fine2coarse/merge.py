@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.geometry import cuboids_minimal_box, volume
+from fine2coarse.geometry import corners, cuboids_minimal_box, volume
 
 # Guards for degenerate cuboids: a half size below MIN_HALF_SIZE counts as MIN_HALF_SIZE in the ratio,
 # and a bounding-box volume never drops below MIN_VOLUME, so a flat or collapsed cuboid gives a finite ratio.
@@ -114,12 +114,40 @@ def _pairs(rotation, translation, half_size, pairs):
 
 
 def pair_ratio_values(rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, pairs: torch.Tensor,
-                      eps_size: float) -> torch.Tensor:
-    """V^ratio of a batch of pairs (see pair_ratios), without the merged boxes. -> (P,)"""
+                      eps_size: float, skip_below: float | None = None) -> torch.Tensor:
+    """V^ratio of a batch of pairs (see pair_ratios), without the merged boxes. -> (P,)
+
+    skip_below: pairs that cannot exceed this ratio get an upper bound of their ratio instead (still <= skip_below)
+    and no box search. The bound is (V(C_i) + V(C_j)) / V(hull), as the convex hull of the 16 corners lies in
+    every bounding box. Greedy merging only needs the exact ratio of pairs above its stopping threshold.
+    """
     r2, t2, s2 = _pairs(rotation, translation, half_size, pairs)
     big = _enlarged(s2, eps_size)
-    _, _, s_bb_big = cuboids_minimal_box(r2, t2, big)
-    return volume(big).sum(1) / volume(s_bb_big).clamp_min(MIN_VOLUME)
+    both = volume(big).sum(1)  # (P,)
+    todo = torch.ones(len(pairs), dtype=torch.bool)
+    ratio = torch.empty(len(pairs), dtype=both.dtype)
+    if skip_below is not None and len(pairs):
+        hull = torch.as_tensor(_hull_volumes(corners(r2, t2, big).reshape(-1, 16, 3).numpy()), dtype=both.dtype)
+        upper = both / hull.clamp_min(MIN_VOLUME)
+        todo = upper > skip_below
+        ratio[~todo] = upper[~todo]
+    if bool(todo.any()):
+        _, _, s_bb_big = cuboids_minimal_box(r2[todo], t2[todo], big[todo])
+        ratio[todo] = both[todo] / volume(s_bb_big).clamp_min(MIN_VOLUME)
+    return ratio
+
+
+def _hull_volumes(points: np.ndarray) -> np.ndarray:
+    """Volume of the convex hull of each point set (S, P, 3); 0 where the points span no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    out = np.zeros(len(points))
+    for k, p in enumerate(points):
+        try:
+            out[k] = ConvexHull(p).volume
+        except (QhullError, ValueError):
+            out[k] = 0.0
+    return out
 
 
 def merged_box(rotation: torch.Tensor, translation: torch.Tensor, half_size: torch.Tensor, i: int, j: int):
@@ -163,7 +191,7 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
     # Tie-break between equal ratios: the lower (i, j) pair in row-major order wins (argmax takes the first).
     iu = torch.triu_indices(K, K, offset=1).T  # (P, 2), i < j
     ratio = torch.full((K, K), -torch.inf, dtype=torch.float64)
-    ratio[iu[:, 0], iu[:, 1]] = pair_ratio_values(r, t, s, iu, eps_size)
+    ratio[iu[:, 0], iu[:, 1]] = pair_ratio_values(r, t, s, iu, eps_size, skip_below=stop_below)
     alive = torch.ones(K, dtype=torch.bool)
     vol = volume(s)
     while alive.sum() > 1:
@@ -188,7 +216,7 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
         lo = torch.minimum(others, torch.tensor(keep))
         hi = torch.maximum(others, torch.tensor(keep))
         pairs = torch.stack([lo, hi], 1)
-        ratio[lo, hi] = pair_ratio_values(r, t, s, pairs, eps_size)
+        ratio[lo, hi] = pair_ratio_values(r, t, s, pairs, eps_size, skip_below=stop_below)
     return trace
 
 
