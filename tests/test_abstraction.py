@@ -84,3 +84,30 @@ def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
         slot = {int(i): k for k, i in enumerate(f.unmerged.index)}
         for k, i in enumerate(f.existing.index):
             np.testing.assert_allclose(f.unmerged.translation[slot[int(i)]], f.existing.translation[k])
+
+
+def test_abstract_and_evaluate_commands_refine(tmp_path):
+    import json
+
+    from fine2coarse.cli import main
+    from fine2coarse.evaluate import evaluate
+
+    ckpt, data = str(SAMPLES / "checkpoints" / "chair.pt"), str(SAMPLES / "shapes")
+    out = tmp_path / "abs"
+    common = ["abstract", "--checkpoint", ckpt, data, "--out", str(out), "--split", "test", "--category", "chair",
+              "--no-progress"]
+    assert main(common) == 0
+    files = sorted(out.rglob("*.json"))
+    plain = {f: CuboidSet.load_json(f) for f in files}
+    assert all("surplus_discarded" in json.loads(f.read_text()) for f in files)
+    # a rerun with --refine redoes every shape (other settings), keeping the indices and ancestors
+    assert main(common + ["--refine", "5"]) == 0
+    for f in files:
+        d = json.loads(f.read_text())
+        assert d["refine"]["steps"] == 5 and np.isfinite(d["refine"]["loss_after"])
+        refined = CuboidSet.load_json(f)
+        assert set(refined.index.tolist()) <= set(plain[f].index.tolist()) | set(d["surplus_discarded"])
+    table, rows = evaluate([ckpt], data, categories=["chair"], limit=2, with_baselines=False, refine_steps=5,
+                           progress=False)
+    assert {"f2c", "f2c_unmerged", "f2c_with_surplus", "f2c_refined", "f2c_refined_unmerged"} <= set(table["chair"])
+    assert len(rows) == 2
