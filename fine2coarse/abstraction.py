@@ -24,6 +24,10 @@
 6. merge: greedy merging at theta_merge (merge.py) of `kept`; theta_merge <= 0: no merging.
 
 `Abstraction.existing` holds the cuboids after step 4 (the paper's C, with the surplus), `kept` after step 5.
+
+DECISION: refinement (4) comes before the surplus test (5), so a speck that refinement grows onto a part nobody
+covered stays, and the test judges the cuboids that are written out (refined Num on the bundled test shapes:
+6.75 / 5.88 / 5 / 3.62 against 6.62 / 5.75 / 5.38 / 3.5 unrefined).
 """
 
 from __future__ import annotations
@@ -35,10 +39,12 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.inference import EMPTY_SHARE
 
-# DECISION: the share of a shape's surface points below which a kept cuboid is surplus; the same 1 % that
-# inference.summarize_prediction calls "empty" (EMPTY_SHARE).
-SURPLUS_SHARE = 0.01
+# DECISION: the share of a shape's surface points below which a kept cuboid is surplus: the 1 % that
+# inference.summarize_prediction calls "empty". Measured on the bundled test shapes (README): Num 7 / 8 / 5.75 / 6.62
+# -> 6.62 / 5.75 / 5.38 / 3.5 (airplane / chair / human / table) at the same CD and IoU.
+SURPLUS_SHARE = EMPTY_SHARE
 
 
 @dataclass
