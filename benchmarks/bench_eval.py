@@ -44,8 +44,14 @@ def _refine_seconds(quick: bool) -> dict:
         volumes.append(np.random.default_rng(b).uniform(-0.3, 0.3, (cfg.num_volume_points, 3)))
         start = _random_set(8, 40 + b, size=(0.05, 0.2))
         sets.append(start)
-    seconds = median_seconds(lambda: refine_cuboid_sets(sets, surfaces, volumes, cfg, steps=steps), 1 if not quick else 1)
-    return {"refine_s_per_shape_100_steps": round(seconds / B * 100 / steps, 3)}
+    import time
+
+    cpu = time.process_time()
+    seconds = median_seconds(lambda: refine_cuboid_sets(sets, surfaces, volumes, cfg, steps=steps), 1)
+    cpu = time.process_time() - cpu
+    # wall clock, and this process's CPU time (what one free core would take, on a machine shared with others)
+    return {"refine_s_per_shape_100_steps": round(seconds / B * 100 / steps, 3),
+            "refine_cpu_s_per_shape_100_steps": round(cpu / B * 100 / steps, 3)}
 
 
 def run(quick: bool = False) -> dict:

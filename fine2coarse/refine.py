@@ -59,9 +59,11 @@ from fine2coarse.losses import points_to_primitives, primitives_to_points, sampl
 #     200   0.01   69.1 / 77.1 / 52.2 / 59.5    0.0099 / 0.0136 / 0.0193 / 0.0206
 #     200   0.02   70.4 / 76.9 / 53.9 / 62.8    0.0097 / 0.0136 / 0.0185 / 0.0197
 #     200   0.04   69.4 / 76.2 / 57.5 / 63.2    0.0096 / 0.0136 / 0.0168 / 0.0194
-# 200 steps cost 1.7 s per shape on one thread (benchmarks/bench_eval.py: 0.87 s per 100 steps, 16 shapes of 8
-# cuboids batched), inside the 2 s budget; LR 0.04 gains on humans but loses cuboids elsewhere (plane Num 6.12
-# instead of 6.75: refined cuboids that end covering < 1 % of the surface), so 0.02.
+# 200 steps cost 1.2 s of CPU per shape on one thread (benchmarks/bench_eval.py: 0.60 s per 100 steps, 16 shapes
+# of 8 cuboids batched; 1.17 s per shape on 9 real chairs), inside the 2 s budget; LR 0.04 gains on humans but loses
+# cuboids elsewhere (plane Num 6.12 instead of 6.75: refined cuboids that end covering < 1 % of the surface), so 0.02.
+# A handful of steps can raise the loss (Adam's first steps move every parameter by about LR); from 20 steps on it
+# fell on every bundled chair and plane test shape (to 0.48-0.75 of its start after 200).
 DEFAULT_STEPS = 200
 LR = 0.02  # Adam's initial learning rate (the frame has unit bounding-box diagonal)
 SAMPLES_PER_CUBOID = 128  # J of Eq. 1
