@@ -1,6 +1,6 @@
 """The paper's inference path, once: from a trained network and a shape's surface points to its abstraction.
 
-    fit the point count -> predict -> keep at least one -> [refine] -> discard surplus -> merge
+    fit the point count -> predict -> keep at least one -> discard surplus -> [refine] -> merge
 
     >>> ab = abstract_points(model, cfg, points, category="chair")              # doctest: +SKIP
     >>> ab.merged, ab.kept, ab.unmerged, ab.empty                                # doctest: +SKIP
@@ -11,9 +11,7 @@
 2. predict: every active latent's cuboid with its gamma (inference.predict_cuboid_sets), `unmerged`.
 3. keep at least one: the cuboids with gamma > 0.5 (the paper); when none, the most likely one stands in
    and the abstraction is marked `empty` (keep_at_least_one).
-4. refine (beyond the paper, refine_steps > 0): refine.py fits the kept cuboids to the shape's own surface
-   and volume points; index, ancestors and gamma are kept.
-5. discard surplus (a departure from the paper, keep_surplus=False): a kept cuboid that is the nearest
+4. discard surplus (a departure from the paper, keep_surplus=False): a kept cuboid that is the nearest
    cuboid of fewer than SURPLUS_SHARE of the surface points the network saw covers no part. L_abs keeps
    kappa_min cuboids alive whatever the shape, and Eq. 1 weights a cuboid by its area, so a cuboid the shape
    has no part for shrinks to a speck: on the shipped checkpoints 2-3 of the kappa_min (README). Such a cuboid
@@ -21,13 +19,18 @@
    index and ancestor mask (nothing is renumbered). The nearest-cuboid rule is the one of
    inference.summarize_prediction (distance to the cuboid's surface, also from inside). At least the
    cuboid with the largest share stays.
+5. refine (beyond the paper, refine_steps > 0): refine.py fits the kept cuboids to the shape's own surface
+   and volume points; index, ancestors and gamma are kept.
 6. merge: greedy merging at theta_merge (merge.py) of `kept`; theta_merge <= 0: no merging.
 
-`Abstraction.existing` holds the cuboids after step 4 (the paper's C, with the surplus), `kept` after step 5.
+`Abstraction.existing` holds the cuboids after step 3 (the paper's C, with the surplus), `kept` after step 5.
 
-DECISION: refinement (4) comes before the surplus test (5), so a speck that refinement grows onto a part nobody
-covered stays, and the test judges the cuboids that are written out (refined Num on the bundled test shapes:
-6.75 / 5.88 / 5 / 3.62 against 6.62 / 5.75 / 5.38 / 3.5 unrefined).
+DECISION: the surplus cuboids go before refinement. Measured on the bundled chairs and tables
+(`fine2coarse cosegment ... --refine 200`, mAcc / mIoU; `fine2coarse evaluate ... --refine 200`, refined IoU %):
+surplus discarded after refinement, specks that refinement grows onto a part in some shapes and not in others
+cost consistency: chairs 0.948 / 0.940 (unrefined 0.980 / 0.968), 9 of 64 refined test cuboids changed part,
+IoU 76.9; discarded before: chairs 0.982 / 0.975, 0 of 46 changed, IoU 76.7; tables 0.903 / 0.861 and IoU 62.6
+either way within 0.2.
 """
 
 from __future__ import annotations
@@ -52,13 +55,13 @@ class Abstraction:
     """One shape's abstraction and the steps that made it (normalised frame)."""
 
     unmerged: CuboidSet  # every active latent with its gamma as predicted (the existing ones refined, if refined)
-    existing: CuboidSet  # gamma > 0.5 (at least one), refined when asked: the paper's C
-    kept: CuboidSet  # existing without the surplus cuboids (== existing with keep_surplus)
+    existing: CuboidSet  # gamma > 0.5 (at least one), as predicted: the paper's C
+    kept: CuboidSet  # existing without the surplus cuboids (all of them with keep_surplus), refined when asked
     merged: CuboidSet  # Ĉ: kept, merged at merge_threshold (kept itself when merge_threshold <= 0)
     merge_threshold: float
     empty: bool = False  # no cuboid had gamma > 0.5; the most likely one stands in
     surplus: CuboidSet | None = None  # the discarded cuboids (None with keep_surplus)
-    predicted: CuboidSet | None = None  # existing before refinement (None without refinement)
+    predicted: CuboidSet | None = None  # kept before refinement (None without refinement)
     refine: dict = field(default_factory=dict)  # {"steps", "loss_before", "loss_after"} when refined
 
 
@@ -140,30 +143,30 @@ def abstract_batch(
     )
     kept_empty = [keep_at_least_one(cs) for cs in predicted]
     existing = [cs.existing() for cs, _ in kept_empty]
+    kept, surplus = list(existing), [None] * len(shapes)
+    if not keep_surplus:
+        split = [discard_surplus(e, c) for e, c in zip(existing, clouds)]
+        kept, surplus = [k for k, _ in split], [x for _, x in split]
     infos: list[dict] = [{} for _ in shapes]
     before = [None] * len(shapes)
     if refine_steps > 0:
         from fine2coarse import refine
 
-        before = list(existing)
-        existing, infos = refine.refine_cuboid_sets(
-            existing, [s["surface_points"] for s in shapes], [s.get("volume_points") for s in shapes], cfg,
+        before = list(kept)
+        kept, infos = refine.refine_cuboid_sets(
+            kept, [s["surface_points"] for s in shapes], [s.get("volume_points") for s in shapes], cfg,
             steps=refine_steps, lr=refine.LR if refine_lr is None else refine_lr, seeds=subset_seeds,
             batch_size=batch_size, progress=progress,
         )
         infos = [{"steps": refine_steps, **i} for i in infos]
-        predicted = [_with_refined(p, e) for p, e in zip(predicted, existing)]
+        predicted = [_with_refined(p, k) for p, k in zip(predicted, kept)]
     out = []
     for b, shape in enumerate(shapes):
         cat = category or shape.get("category") or None
         theta = cfg.merge_threshold_for(cat) if merge_threshold is None else float(merge_threshold)
-        surplus = None
-        kept = existing[b]
-        if not keep_surplus:
-            kept, surplus = discard_surplus(existing[b], clouds[b])
-        merged = merge_cuboids(kept, theta, cfg.eps_size) if theta > 0 else kept.existing()
-        out.append(Abstraction(predicted[b], existing[b], kept, merged, theta, kept_empty[b][1], surplus, before[b],
-                               infos[b]))
+        merged = merge_cuboids(kept[b], theta, cfg.eps_size) if theta > 0 else kept[b].existing()
+        out.append(Abstraction(predicted[b], existing[b], kept[b], merged, theta, kept_empty[b][1], surplus[b],
+                               before[b], infos[b]))
     return out
 
 

@@ -259,18 +259,19 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
 
 
 # -------------------------------------------------------------------------------------------------
-def part_changes(before, after, points, labels) -> dict:
+def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict:
     """How often a refined cuboid ends on another part than it started.
 
     before / after: the same cuboids (CuboidSet, same order) before and after refinement; points (N, 3)
     the shape's surface points, labels (N,) their part ids (-1 unknown). Each cuboid's part is the
     majority label of the points nearest to it (nearest cuboid by distance to its surface, as
-    inference.summarize_prediction counts); a cuboid nearest to no labelled point has none.
-    -> {"cuboids": cuboids with a part before, "changed": of those, how many have another (or no) part after}.
+    inference.summarize_prediction counts). Only cuboids that cover a part before refinement count: nearest
+    to at least `min_share` of the points (the surplus rule of abstraction.py).
+    -> {"cuboids": how many counted, "changed": of those, how many have another part (or none) after}.
     """
-    def parts(cs) -> list:
+    def parts(cs) -> tuple[list, np.ndarray]:
         if len(cs) == 0:
-            return []
+            return [], np.zeros(0)
         r, t, s = cs.tensors(torch.float64)
         pts = torch.as_tensor(np.asarray(points, dtype=np.float64))[None]
         nearest = geometry.point_cuboid_distance(pts, r, t, s).argmin(-1)[0].numpy()
@@ -279,10 +280,10 @@ def part_changes(before, after, points, labels) -> dict:
         for m in range(len(cs)):
             mine = lab[(nearest == m) & (lab >= 0)]
             out.append(int(np.bincount(mine).argmax()) if len(mine) else None)
-        return out
+        return out, np.bincount(nearest, minlength=len(cs)) / max(1, len(nearest))
 
-    a, b = parts(before), parts(after)
+    (a, share), (b, _) = parts(before), parts(after)
     if len(a) != len(b):
         raise ValueError(f"part_changes: {len(a)} cuboids before but {len(b)} after refinement")
-    started = [i for i, p in enumerate(a) if p is not None]
+    started = [i for i, p in enumerate(a) if p is not None and share[i] >= min_share]
     return {"cuboids": len(started), "changed": sum(1 for i in started if b[i] != a[i])}

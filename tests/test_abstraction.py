@@ -77,13 +77,14 @@ def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
     for r, c, f in zip(raw, clean, refined):
         assert set(c.kept.index) | set(c.surplus.index) == set(r.kept.index)
         assert len(c.kept) + len(c.surplus) == len(r.kept)
-        assert f.predicted.index.tolist() == f.existing.index.tolist() == r.existing.index.tolist()
-        assert f.existing.ancestors == r.existing.ancestors
+        assert f.predicted.index.tolist() == f.kept.index.tolist() == c.kept.index.tolist()
+        assert f.kept.ancestors == c.kept.ancestors and f.existing.index.tolist() == r.existing.index.tolist()
+        np.testing.assert_array_equal(f.predicted.translation, c.kept.translation)
         assert f.refine["steps"] == 10 and f.refine["loss_after"] < f.refine["loss_before"]
         # the refined cuboids sit in their slots of the unmerged prediction
         slot = {int(i): k for k, i in enumerate(f.unmerged.index)}
-        for k, i in enumerate(f.existing.index):
-            np.testing.assert_allclose(f.unmerged.translation[slot[int(i)]], f.existing.translation[k])
+        for k, i in enumerate(f.kept.index):
+            np.testing.assert_allclose(f.unmerged.translation[slot[int(i)]], f.kept.translation[k])
 
 
 def test_abstract_and_evaluate_commands_refine(tmp_path):
@@ -106,7 +107,7 @@ def test_abstract_and_evaluate_commands_refine(tmp_path):
         d = json.loads(f.read_text())
         assert d["refine"]["steps"] == 5 and np.isfinite(d["refine"]["loss_after"])
         refined = CuboidSet.load_json(f)
-        assert set(refined.index.tolist()) <= set(plain[f].index.tolist()) | set(d["surplus_discarded"])
+        assert refined.index.tolist() == plain[f].index.tolist()
     table, rows = evaluate([ckpt], data, categories=["chair"], limit=2, with_baselines=False, refine_steps=5,
                            progress=False)
     assert {"f2c", "f2c_unmerged", "f2c_with_surplus", "f2c_refined", "f2c_refined_unmerged"} <= set(table["chair"])

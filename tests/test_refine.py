@@ -114,3 +114,11 @@ def test_part_changes_counts_cuboids_that_move_to_another_part():
     assert part_changes(before, before, pts, labels) == {"cuboids": 2, "changed": 0}
     swapped = CuboidSet(before.rotation, before.translation[::-1].copy(), before.half_size, np.ones(2), np.array([0, 1]))
     assert part_changes(before, swapped, pts, labels) == {"cuboids": 2, "changed": 2}
+
+
+def test_part_changes_skips_cuboids_that_covered_no_part():
+    surf_a, _ = box_points([-0.3, 0.0, 0.0], [0.1, 0.1, 0.1], n=512)
+    pts, labels = surf_a, np.zeros(512, int)
+    speck = CuboidSet(np.array([[1.0, 0, 0, 0]] * 2), np.array([[-0.3, 0, 0], [0.5, 0.5, 0.5]]),
+                      np.array([[0.1, 0.1, 0.1], [0.01, 0.01, 0.01]]), np.ones(2), np.array([0, 1]))
+    assert part_changes(speck, speck, pts, labels) == {"cuboids": 1, "changed": 0}

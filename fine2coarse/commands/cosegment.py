@@ -67,7 +67,7 @@ def refined_part_changes(predictions) -> dict:
         ab, a = sh.abstraction, sh.arrays
         if ab is None or ab.predicted is None or "surface_labels" not in a:
             continue
-        c = part_changes(ab.predicted, ab.existing, a["surface_points"], a["surface_labels"])
+        c = part_changes(ab.predicted, ab.kept, a["surface_points"], a["surface_labels"])
         total = {k: total[k] + c[k] for k in total}
     return total
 
