@@ -7,7 +7,7 @@ metrics.shape_metrics and average per category:
     f2c            the network's cuboids (γ > 0.5), merged at the category's θ_merge
     f2c_unmerged   the same cuboids, not merged (the ablation's "w/o" row)
     f2c_with_surplus  f2c with the surplus cuboids (covering < 1 % of the surface) kept, as the paper
-                   counts Num (abstraction.py, step 5); absent with keep_surplus, where f2c keeps them
+                   counts Num (abstraction.py, step 4); absent with keep_surplus, where f2c keeps them
     f2c_refined    with refine_steps > 0: the cuboids refined on each shape (refine.py), merged at θ_merge;
                    f2c_refined_unmerged alongside
     fixed_count    the network trained with a constant target function (if a checkpoint is given), merged
@@ -263,7 +263,7 @@ def evaluate(
     trained with schedule=constant (matched by category; None: look beside each checkpoint when
     with_baselines). rows_path: the per-shape JSON-lines file (resumed when its signature matches).
     refine_steps > 0 adds f2c_refined (refine.py); keep_surplus keeps the cuboids that cover no part
-    (abstraction.py, step 5); without it f2c_with_surplus reports the paper's count beside f2c.
+    (abstraction.py, step 4); without it f2c_with_surplus reports the paper's count beside f2c.
     """
     from tqdm.auto import tqdm
 
