@@ -95,7 +95,7 @@ def coverage_shares(cuboids: CuboidSet, points) -> np.ndarray:
 
 
 def discard_surplus(cuboids: CuboidSet, points, share: float = SURPLUS_SHARE) -> tuple[CuboidSet, CuboidSet]:
-    """(kept, surplus): the cuboids nearest to at least `share` of the points, and the others (step 5 of the
+    """(kept, surplus): the cuboids nearest to at least `share` of the points, and the others (step 4 of the
     module docstring). Both keep the input order, indices and ancestors; the best-covering cuboid is always kept."""
     shares = coverage_shares(cuboids, points)
     keep = shares >= share
