@@ -62,6 +62,8 @@ from fine2coarse.losses import points_to_primitives, primitives_to_points, sampl
 # 200 steps cost 1.2 s of CPU per shape on one thread (benchmarks/bench_eval.py: 0.60 s per 100 steps, 16 shapes
 # of 8 cuboids batched; 1.17 s per shape on 9 real chairs), inside the 2 s budget; LR 0.04 gains on humans but loses
 # cuboids elsewhere (plane Num 6.12 instead of 6.75: refined cuboids that end covering < 1 % of the surface), so 0.02.
+# (The sweep ran with the surplus cuboids discarded after refinement; in the pipeline's order, before it, 200 steps
+# at 0.02 give IoU 70.4 / 76.7 / 54.3 / 62.6 and CD 0.0096 / 0.0137 / 0.0182 / 0.0197.)
 # A handful of steps can raise the loss (Adam's first steps move every parameter by about LR); from 20 steps on it
 # fell on every bundled chair and plane test shape (to 0.48-0.75 of its start after 200).
 DEFAULT_STEPS = 200
