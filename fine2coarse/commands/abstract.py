@@ -43,6 +43,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
     p.add_argument("--seed", type=int, default=0, help="seed of the point sampling (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape for STEPS optimisation steps (fine2coarse.refine; "
+                        "--refine alone: 200 steps; default: the network's cuboids)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -57,7 +62,8 @@ def parse_formats(text: str) -> list[str]:
 
 # -------------------------------------------------------------------------------------------------
 # Inputs: (name, load) pairs; load() -> dict with surface_points, center, scale, source (normalised frame)
-def list_inputs(path: Path, split: str | None = None, category: str | None = None) -> list[tuple[str, object]]:
+def list_inputs(path: Path, split: str | None = None, category: str | None = None,
+                volume_points: int = 0) -> list[tuple[str, object]]:
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such mesh file, folder or prepared dataset")
     if path.is_dir() and (path / "manifest.csv").is_file():
@@ -73,10 +79,10 @@ def list_inputs(path: Path, split: str | None = None, category: str | None = Non
         files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
         if not files:
             raise ValueError(f"{path}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
-        return [(str(f.relative_to(path).with_suffix("")), ShapeInput(f, lambda f=f: _mesh(f))) for f in files]
+        return [(str(f.relative_to(path).with_suffix("")), ShapeInput(f, lambda f=f: _mesh(f, volume_points))) for f in files]
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{path}: expected a mesh file ({', '.join(MESH_SUFFIXES)}), a folder or a prepared dataset")
-    return [(path.stem, ShapeInput(path, lambda: _mesh(path)))]
+    return [(path.stem, ShapeInput(path, lambda: _mesh(path, volume_points)))]
 
 
 class ShapeInput:
@@ -95,17 +101,20 @@ class ShapeInput:
 
 
 def _prepared(ds, rec) -> dict:
+    import numpy as np
+
     d = ds.load(rec)
     return {
         "surface_points": d["surface_points"], "center": d["center"], "scale": float(d["scale"]),
         "source": str(d.get("source", rec.get("source", rec["file"]))), "category": str(d.get("category", "")),
-        "up_rotation": d.get("up_rotation"),
+        "up_rotation": d.get("up_rotation"), "volume_points": d.get("volume_points", np.zeros((0, 3))),
     }
 
 
-def _mesh(path: Path) -> dict:
+def _mesh(path: Path, volume_points: int = 0) -> dict:
     """A raw mesh: read (data.io), normalise to unit bounding-box diagonal (data.normalize, +y up as
-    given), sample its surface uniformly by area (data.sampling), seeded."""
+    given), sample its surface uniformly by area (data.sampling), seeded; and `volume_points` points
+    inside it when asked (refinement's X_V; none when the mesh encloses no volume)."""
     import numpy as np
 
     from fine2coarse.data.io import load_mesh
@@ -117,8 +126,17 @@ def _mesh(path: Path) -> dict:
         raise ValueError(f"{path}: no faces to sample (a point cloud?)")
     center, scale, R = normalization(raw.vertices)
     points, _, _ = sample_surface(raw.vertices, raw.faces, SURFACE_SAMPLES, np.random.default_rng(0))
-    return {"surface_points": apply_normalization(points, center, scale, R), "center": center, "scale": scale,
-            "source": str(path)}
+    out = {"surface_points": apply_normalization(points, center, scale, R), "center": center, "scale": scale,
+           "source": str(path)}
+    if volume_points:
+        from fine2coarse.data.sampling import sample_volume
+
+        Vn = apply_normalization(np.asarray(raw.vertices, dtype=np.float64), center, scale, R)
+        try:
+            out["volume_points"] = sample_volume(Vn, np.asarray(raw.faces), volume_points, np.random.default_rng(1))
+        except ValueError:  # an open surface: refinement uses L_surf alone
+            out["volume_points"] = np.zeros((0, 3), np.float32)
+    return out
 
 
 # -------------------------------------------------------------------------------------------------
@@ -176,11 +194,14 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.inference import load_model
 
+    if args.refine < 0:
+        raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     formats = parse_formats(args.format)
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
     theta = cfg.merge_threshold_for(category) if args.merge_threshold is None else float(args.merge_threshold)
-    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None)
+    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None,
+                        cfg.num_volume_points if args.refine else 0)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "abstract"):
         return _abstract(args, items, out, model, cfg, formats, category, theta)
@@ -189,16 +210,14 @@ def run(args: argparse.Namespace) -> int:
 def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> int:
     from tqdm.auto import tqdm
 
-    from fine2coarse.evaluate import keep_at_least_one
+    from fine2coarse.abstraction import abstract_points
     from fine2coarse.files import file_hash
-    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
 
     # everything that decides a shape's output besides the input file (a new option that changes results adds
     # an entry); the checkpoint by content, not by name
     settings = {"checkpoint_sha256": file_hash(args.checkpoint), "frame": args.frame,
-                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed}
+                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed,
+                "refine": args.refine, "keep_surplus": bool(args.keep_surplus)}
     done = skipped = reused = 0
     for name, load in tqdm(items, desc="abstract", disable=args.no_progress):
         try:
@@ -213,17 +232,21 @@ def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> i
             continue
         try:
             shape = load()
-            pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(args.seed, shape["source"]))
-            (cs,) = predict_cuboid_sets(model, [pts], sources=[shape["source"]], centers=[shape["center"]],
-                                        scales=[shape["scale"]])
             cat = category or shape.get("category") or None
             th = theta if args.merge_threshold is not None or category else cfg.merge_threshold_for(cat)
-            cs, empty = keep_at_least_one(cs)
-            if empty:
+            ab = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th,
+                                 refine_steps=args.refine, volume_points=shape.get("volume_points"),
+                                 keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
+                                 scale=shape["scale"])
+            if ab.empty:
                 print(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
-            merged = merge_cuboids(cs, th, cfg.eps_size) if th > 0 else cs.existing()
+            merged = ab.merged
             extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(args.checkpoint),
                      "settings": wanted}
+            if args.refine:
+                extra["refine"] = ab.refine
+            if ab.surplus is not None:
+                extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
             for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
                 if fmt not in formats:
                     (out / f"{name}.{fmt}").unlink(missing_ok=True)

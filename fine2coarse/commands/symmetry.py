@@ -39,6 +39,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
+    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
+                   help="refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: 200 steps)")
+    p.add_argument("--keep-surplus", action="store_true",
+                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -56,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     is_dataset = source.is_dir() and (source / "manifest.csv").is_file()
     if args.data and not is_dataset:
         raise FileNotFoundError(f"{source}: --data expects a prepared dataset folder with manifest.csv")
-    items = list_inputs(source, args.split, category if is_dataset else None)
+    items = list_inputs(source, args.split, category if is_dataset else None, cfg.num_volume_points if args.refine else 0)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "symmetry"):
         return _symmetry(args, items, out, model, cfg, category)
@@ -67,17 +71,14 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
 
     from fine2coarse.commands.cosegment import write_json
     from fine2coarse.downstream.symmetry import detect_symmetries
-    from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
-    from fine2coarse.merge import merge_cuboids
-    from fine2coarse.metrics import shape_seed
-
+    from fine2coarse.abstraction import abstract_points
     from fine2coarse.commands.abstract import _up_to_date
     from fine2coarse.files import file_hash
 
     # what decides a shape's groups besides its input file (as `abstract`; a rerun redoes a shape when it differs)
     settings = {"checkpoint_sha256": file_hash(args.checkpoint), "threshold": args.threshold,
-                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed}
+                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed,
+                "refine": args.refine, "keep_surplus": bool(args.keep_surplus)}
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
@@ -93,12 +94,11 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
         try:
             shape = load()
             cat = category or shape.get("category") or None
-            pts = fit_point_count(shape["surface_points"], cfg.num_points, shape_seed(args.seed, shape["source"]))
-            (cs,) = predict_cuboid_sets(model, [pts], sources=[shape["source"]], centers=[shape["center"]],
-                                        scales=[shape["scale"]])
-            cs, _ = keep_at_least_one(cs)
             th_merge = cfg.merge_threshold_for(cat) if args.merge_threshold is None else args.merge_threshold
-            merged = merge_cuboids(cs, th_merge, cfg.eps_size) if th_merge > 0 else cs.existing()
+            merged = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th_merge,
+                                     refine_steps=args.refine, volume_points=shape.get("volume_points"),
+                                     keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
+                                     scale=shape["scale"]).merged
             theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
             res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
             (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
