@@ -108,6 +108,13 @@ class Config:
     )
     # --- optimisation ("Hyper-Parameters") ---------------------------------------------------------
     epochs: int = field(default=1000, metadata=_range(1, None, "training epochs (phi = epoch / epochs)"))
+    # DECISION (beyond the paper): a budget of optimisation steps instead of epochs, so that a collection of
+    # 50 or 500 shapes trains in the same time. With steps > 0 the run has round(steps / steps_per_epoch)
+    # epochs (at least 1) and phi, Gamma(phi), pruning and the learning-rate schedule follow those epochs;
+    # `epochs` and `warmup_epochs` are then unused. Setting `epochs` by an override (and not `steps`) switches
+    # back to the epoch budget. See fine2coarse.train.plan_budget.
+    steps: int = field(default=0, metadata=_range(0, None, "optimisation steps of the run (0: the budget is epochs)"))
+    warmup_steps: int = field(default=0, metadata=_range(0, None, "linear warm-up steps when steps > 0"))
     batch_size: int = field(default=16, metadata=_range(1, None, "shapes per batch"))
     lr: float = field(default=1e-3, metadata=_range(0.0, 1.0, "AdamW learning rate"))
     # DECISION: the paper does not give AdamW's weight decay; PyTorch's default 0.01.
@@ -116,6 +123,10 @@ class Config:
     prune_threshold: float = field(
         default=0.01, metadata=_range(0.0, 1.0, "mask latents with gamma below this on every training shape")
     )
+    # --- augmentation (beyond the paper; fine2coarse.data.augment): keeps y up and the front at +z ---------
+    augment_scale: float = field(default=0.0, metadata=_range(0.0, 10.0, "anisotropic scale: s_i in [1/(1+a), 1+a]"))
+    augment_mirror: float = field(default=0.0, metadata=_range(0.0, 1.0, "probability of the mirror x -> -x"))
+    augment_rotate: float = field(default=0.0, metadata=_range(0.0, 180.0, "max rotation about y, degrees"))
     # --- merging and downstream tasks --------------------------------------------------------------
     merge_threshold: dict = field(
         default_factory=lambda: {"airplane": 1.2, "chair": 1.4, "table": 1.0, "human": 1.0},
@@ -220,6 +231,8 @@ class Config:
             if key not in types:
                 raise ValueError(f"override {item!r}: unknown config key '{key}'; known keys are {sorted(types)}")
             changes[key] = _parse_value(key, raw.strip(), getattr(self, key))
+        if "epochs" in changes and "steps" not in changes:
+            changes["steps"] = 0  # naming an epoch count asks for the epoch budget
         return self.replace(**changes)
 
     def save(self, path: str | Path) -> None:
@@ -296,6 +309,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     0.0137 / 54.8%. With the paper's 1e-3 the count does not follow Gamma in a run this short.
     #   x_to_p_distance analytic: exact and ~10x cheaper than the min over samples on CPU (benchmarks/bench_train.py).
     #   batch_size 4: more optimisation steps per epoch for about the same cost per epoch.
+    #   steps 4000 (warm-up 40): the budget is optimisation steps, not epochs, so a collection of any size trains
+    #     in about the same time (51 real chairs took 807 s for 500 epochs; 4000 steps are ~5 min on one core).
+    #     On the 32 training shapes of data_samples this is exactly the 500 epochs x 8 steps (warm-up 5 epochs)
+    #     the shipped checkpoints were trained with; `epochs` and `warmup_epochs` below only serve `epochs=N`
+    #     overrides, which switch back to an epoch budget.
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
     #     shapes, one run each; fine2coarse.inference.summarize_abstraction, fine2coarse evaluate):
@@ -319,6 +337,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         schedule_span=0.5,
         latent_init_std=1.0,
         epochs=500,
+        steps=4000,
+        warmup_steps=40,
         batch_size=4,
         warmup_epochs=5,
         kappa_min_by_category={"chair": 8},

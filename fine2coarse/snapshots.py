@@ -55,7 +55,12 @@ class SnapshotRecorder:
                           seed=cfg.seed, category=category)
         if len(ds) == 0:
             raise ValueError(f"{data}: no test shape{f' of category {category}' if category else ''} to take snapshots of")
-        return cls(path, ds[0]["surface_points"].numpy(), ds.records[0]["source"], snapshot_epochs(cfg.epochs, count),
+        from fine2coarse.train import plan_budget
+
+        n_train = len(ShapeDataset(data, split="train", num_points=cfg.num_points, num_volume_points=16,
+                                   train=False, seed=cfg.seed, category=category))
+        epochs = plan_budget(cfg, n_train).epochs if n_train else cfg.epochs
+        return cls(path, ds[0]["surface_points"].numpy(), ds.records[0]["source"], snapshot_epochs(epochs, count),
                    resume=resume)
 
     def __call__(self, epoch: int, model, record: dict) -> None:

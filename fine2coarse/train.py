@@ -2,7 +2,8 @@
 
     for epoch e = 0 .. epochs-1:
         phi = e / epochs;  count = integer Gamma(min(phi / schedule_span, 1))   (schedules; span 1 = the paper)
-        every batch: L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs(count)   (losses.total_loss)
+        every batch: augment (data.augment: scale, mirror x, rotation about y; off unless configured),
+                     L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs(count)   (losses.total_loss)
                      AdamW step, learning rate: linear warm-up, then cosine annealing (per step)
         end of epoch: prune the active latents whose gamma < prune_threshold on every training shape
                       of the epoch (never below kappa_min), write RUN/checkpoint.pt and a line of RUN/log.jsonl
@@ -31,16 +32,18 @@ import json
 import math
 import os
 import random
+import sys
 import time
 import weakref
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 import torch
 import torch.distributed as dist
 
 from fine2coarse.config import Config
+from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.inference import read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
@@ -68,6 +71,61 @@ def lr_factor(step: int, warmup_steps: int, total_steps: int) -> float:
         return (step + 1) / warmup_steps
     span = max(1, total_steps - warmup_steps)
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - warmup_steps) / span)))
+
+
+class Budget(NamedTuple):
+    """What a run costs: epochs of steps_per_epoch optimisation steps (total_steps), warm-up steps."""
+
+    epochs: int
+    steps_per_epoch: int
+    total_steps: int
+    warmup_steps: int
+    num_shapes: int
+
+
+def plan_budget(cfg: Config, num_shapes: int, world: int = 1) -> Budget:
+    """The run's epochs and steps for `num_shapes` training shapes (cfg.steps > 0: a step budget).
+
+    Step budget: epochs = max(1, round(steps / steps_per_epoch)), so the run takes about `steps` steps
+    whatever the collection's size; warm-up = min(warmup_steps, total_steps). Epoch budget (steps = 0):
+    cfg.epochs epochs, warm-up cfg.warmup_epochs epochs (the paper).
+    """
+    spe = len(_epoch_batches(num_shapes, cfg.batch_size, world, cfg.seed, 0))
+    if spe == 0:
+        raise ValueError(f"train: {num_shapes} training shapes make no batch for {world} processes")
+    if cfg.steps > 0:
+        epochs = max(1, round(cfg.steps / spe))
+        return Budget(epochs, spe, epochs * spe, min(cfg.warmup_steps, epochs * spe), num_shapes)
+    return Budget(cfg.epochs, spe, cfg.epochs * spe, cfg.warmup_epochs * spe, num_shapes)
+
+
+def estimate_step_seconds(model, dataset, cfg: Config, dev: torch.device, repeats: int = 2) -> float:
+    """Seconds of one training step (forward, loss, backward) measured on the first batch; leaves no trace:
+    random state forked, gradients cleared, no optimizer step."""
+    idx = list(range(min(cfg.batch_size, len(dataset))))
+    with torch.random.fork_rng(devices=[dev] if dev.type == "cuda" else []):
+        batch = torch.utils.data.default_collate([dataset[i] for i in idx])
+        xs = batch["surface_points"].to(dev, torch.float32)
+        xv = batch["volume_points"].to(dev, torch.float32)
+        times = []
+        for _ in range(repeats + 1):
+            t0 = time.perf_counter()
+            pred = model(xs)
+            total_loss(pred, xs, xv, cfg, int(model.active.sum()))["loss"].backward()
+            if dev.type == "cuda":
+                torch.cuda.synchronize(dev)
+            times.append(time.perf_counter() - t0)
+    model.zero_grad(set_to_none=True)
+    return float(np.median(times[1:]))  # the first pass pays one-off costs
+
+
+def describe_budget(b: Budget, step_seconds: float | None = None) -> str:
+    """One line: what the run will cost."""
+    text = (f"{b.total_steps} steps = {b.epochs} epochs x {b.steps_per_epoch} steps "
+            f"({b.num_shapes} training shapes)")
+    if step_seconds is not None:
+        text += f", about {b.total_steps * step_seconds / 60:.1f} min at {step_seconds:.3f} s/step (measured here)"
+    return text
 
 
 def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) -> torch.Tensor:
@@ -208,13 +266,15 @@ def train(
     if len(dataset) < world:
         raise ValueError(f"train: {len(dataset)} training shapes for {world} processes")
     kappa_min = cfg.kappa_min_for(category)
+    augmentation = Augmentation.from_config(cfg)
 
     torch.manual_seed(cfg.seed)
     model = Fine2CoarseNet(cfg).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     B = cfg.batch_size
-    steps_per_epoch = len(_epoch_batches(len(dataset), B, world, cfg.seed, 0))
-    warmup, total = cfg.warmup_epochs * steps_per_epoch, cfg.epochs * steps_per_epoch
+    budget = plan_budget(cfg, len(dataset), world)
+    epochs, steps_per_epoch = budget.epochs, budget.steps_per_epoch
+    warmup, total = budget.warmup_steps, budget.total_steps
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(step, warmup, total))
     start_epoch = 0
     if ckpt is not None:
@@ -231,16 +291,23 @@ def train(
         out.mkdir(parents=True, exist_ok=True)
         cfg.save(out / "config.yaml")
         _truncate_log(out / "log.jsonl", start_epoch)
-    meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world}
-    bar = _progress(cfg.epochs * steps_per_epoch, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
+    meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
+            "epochs": epochs, "total_steps": total}
+    if rank == 0:
+        step_s = estimate_step_seconds(model, dataset, cfg, dev) if progress else None
+        plan = {**budget._asdict(), "step_seconds_estimate": step_s, "threads": torch.get_num_threads()}
+        (out / "budget.json").write_text(json.dumps(plan, indent=2) + "\n")
+        if progress:
+            print(f"train: {describe_budget(budget, step_s)}; {torch.get_num_threads()} torch thread(s)", file=sys.stderr)
+    bar = _progress(total, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
     record: dict = {}
     sent: list = []
     try:
-        last = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
+        last = epochs if stop_after is None else min(epochs, start_epoch + stop_after)
         for epoch in range(start_epoch, last):
             t0 = time.perf_counter()
             sent[:] = [ref for ref in sent if ref() is not None]  # tensors of collectives (weak references)
-            phi = epoch / cfg.epochs
+            phi = epoch / epochs
             phi_gamma = schedule_progress(phi, cfg.schedule_span)
             count = integer_count(target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min), kappa_min, cfg.kappa_max)
             if hasattr(dataset, "set_epoch"):
@@ -254,6 +321,7 @@ def train(
                 batch = torch.utils.data.default_collate([dataset[i] for i in mine])
                 xs = batch["surface_points"].to(dev, torch.float32)
                 xv = batch["volume_points"].to(dev, torch.float32)
+                xs, xv = augment_batch(augmentation, xs, xv, cfg.seed, epoch, mine)
                 gens = [torch.Generator(dev).manual_seed(mix_seed(cfg.seed, epoch, i)) for i in mine]
                 start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=dev) for g in gens]).view(-1)
                 pred = net(xs, start=start)

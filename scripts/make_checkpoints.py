@@ -52,6 +52,25 @@ def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
     return s
 
 
+BUDGET_KEYS = ("epochs", "steps", "warmup_epochs", "warmup_steps")
+
+
+def same_recipe(done: dict, cfg, data: Path, category: str) -> bool:
+    """True when the checkpoint `done` was trained with `cfg` to its end: the same config apart from how the
+    budget is written (epochs or steps) and the same epochs and warm-up on this training split."""
+    from fine2coarse.config import Config
+    from fine2coarse.train import plan_budget
+
+    saved = Config.from_dict(done["config"])
+    a, b = saved.to_dict(), cfg.to_dict()
+    if any(a[k] != b[k] for k in a if k not in BUDGET_KEYS):
+        return False
+    n = len(ShapeDataset(data, split="train", num_points=cfg.num_points, num_volume_points=16, train=False,
+                         seed=cfg.seed, category=category))
+    mine, theirs = plan_budget(cfg, n), plan_budget(saved, n)
+    return mine[:4] == theirs[:4] and done.get("epoch") == mine.epochs
+
+
 SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (evenly spread, the last included)
 
 
@@ -93,7 +112,7 @@ def main(argv=None) -> int:
                 continue
             if target.is_file() and not args.force:
                 done = read_checkpoint(target)
-                if done["config"] == cfg.to_dict() and done.get("epoch") == cfg.epochs:
+                if same_recipe(done, cfg, data, category):
                     print(f"{name}: up to date ({target})")
                     continue
             run = runs / name

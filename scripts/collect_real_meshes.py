@@ -1,0 +1,246 @@
+"""Assemble the real development meshes (chairs, tables, airplanes, humans) from package sources.
+
+Every mesh comes from a package of a public registry (Debian) or a public repository snapshot; the
+table in docs/real_meshes.md lists each source, its version and licence. This script turns the
+unpacked sources into one OBJ per shape in the project's canonical frame (y up, front towards +z,
+airplane noses at +z) under OUT/raw/CATEGORY/, with OUT/raw/sources.csv naming where each came
+from. `fine2coarse prepare OUT/raw/CATEGORY --up y --category CATEGORY` then makes the datasets.
+
+Getting the sources (nothing here downloads; run these first)::
+
+    apt-get download gl-117-data ufoai-data minetest-mod-homedecor   # then dpkg -x each into DEBS/
+    # the TOSCA meshes ship in the public repository NafieAmrani/becos-code (data/tosca-off/)
+
+    # Kenney's Furniture Kit and KayKit's Furniture Bits (both CC0) ship as GLB files in the public
+    # repository matteocollina/3D-Room (static/models/kenney-furniture-kit, .../kaykit-furniture-kit)
+
+    python scripts/collect_real_meshes.py --debs DEBS --tosca BECOS_CHECKOUT/data/tosca-off \
+        --room ROOM_CHECKOUT --out /work/realdata
+
+Formats: OFF/OBJ go through trimesh; 3DS through the `assimp` command (Debian `assimp-utils`), which
+applies the node transforms; MD2 (UFO:AI) through the small reader below (first frame; the format:
+a 68-byte header of 17 int32, frames of scale, translate, name and one byte triple per vertex,
+triangles as uint16 vertex indices).
+
+The orientation of each source was set by rendering the converted meshes from the front, side and
+top (docs/real_meshes.md shows the pictures) and is the `rotation` column below: a 3x3 matrix that
+takes the source frame to the canonical one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import struct
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+# Source-frame -> canonical (y up, front +z) rotations, decided from renders of every source.
+I3 = np.eye(3)
+ROT_Y_PLUS_90 = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # nose at -x -> nose at +z
+Z_UP_TO_Y_UP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # (x, y, z) -> (x, z, -y)
+
+
+def read_md2(path: Path, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) of one frame and triangles (F, 3) of a Quake-II MD2 model."""
+    data = path.read_bytes()
+    h = struct.unpack("<17i", data[:68])
+    ident, version = h[0], h[1]
+    if ident != 0x32504449 or version != 8:
+        raise ValueError(f"{path}: not an MD2 model (ident {ident:#x}, version {version})")
+    framesize, num_xyz, num_tris, num_frames = h[4], h[6], h[8], h[10]
+    ofs_tris, ofs_frames = h[13], h[14]
+    if not 0 <= frame < num_frames:
+        raise ValueError(f"{path}: frame {frame} not in [0, {num_frames})")
+    off = ofs_frames + frame * framesize
+    scale = np.array(struct.unpack("<3f", data[off:off + 12]))
+    translate = np.array(struct.unpack("<3f", data[off + 12:off + 24]))
+    raw = np.frombuffer(data, np.uint8, num_xyz * 4, off + 40).reshape(num_xyz, 4)[:, :3]
+    V = raw.astype(np.float64) * scale + translate
+    tris = np.frombuffer(data, np.uint16, num_tris * 6, ofs_tris).reshape(num_tris, 6)[:, :3]
+    # MD2 is z up (Quake); faces are wound clockwise seen from outside.
+    return V, tris[:, ::-1].astype(np.int64)
+
+
+def read_with_assimp(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "mesh.obj"
+        r = subprocess.run(["assimp", "export", str(path), str(out)], capture_output=True, text=True)
+        if r.returncode != 0 or not out.exists():
+            raise ValueError(f"{path}: assimp could not convert it ({r.stdout.strip().splitlines()[-1:]})")
+        m = trimesh.load(out, force="mesh", process=False)
+    return np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+
+
+def read_any(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    suffix = path.suffix.lower()
+    if suffix == ".md2":
+        return read_md2(path)
+    if suffix == ".3ds":
+        return read_with_assimp(path)
+    m = trimesh.load(path, force="mesh", process=False)
+    return np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+
+
+# (category, relative path under its source root, rotation) per source.
+GL117 = "usr/share/games/gl-117/models"
+GL117_PLANES = ["gl-117", "gl-14", "gl-14b", "gl-14c", "gl-14d", "gl-15", "gl-16", "gl-21", "gl-21b",
+                "gl-29", "gl-50", "transp1", "transp2", "transp4"]
+UFO = "models"  # inside ufoai-data's 0models.pk3 (a zip), unpacked into DEBS/ufo_pk3/
+UFO_PLANES = ["aircraft/drop_firebird/firebird_flying", "aircraft/drop_herakles/herakles_1",
+              "aircraft/drop_raptor/drop_raptor", "aircraft/inter_dragon/inter_dragon",
+              "aircraft/inter_saracen/saracen_flying", "aircraft/inter_starchaser/starchaser",
+              "aircraft/inter_stiletto/stiletto", "aircraft/inter_stingray/stingray_flying"]
+UFO_CHAIRS = ["objects/furniture/chairs/" + n for n in ("bank1", "bench", "chair", "chair1", "chair2", "chair3", "stleer")]
+UFO_TABLES = ["objects/furniture/desk/desk", "objects/furniture/comptable/comptable"]
+HD = "usr/share/games/minetest/mods/homedecor"
+HD_CHAIRS = ["homedecor_seating/models/" + n for n in (
+    "homedecor_deckchair", "homedecor_bench_large_1", "homedecor_bench_large_2", "homedecor_office_chair_upscale",
+    "homedecor_office_chair_basic", "lrfurn_sofa_long", "lrfurn_sofa_short", "lrfurn_armchair",
+    "homedecor_kitchen_chair", "forniture_armchair")]
+HD_TABLES = ["homedecor_tables/models/" + n for n in (
+    "homedecor_table_small_square", "homedecor_table_large_square", "homedecor_table_small_round")] + [
+    "homedecor_office/models/homedecor_desk", "homedecor_misc/models/homedecor_pool_table"]
+KENNEY = "static/models/kenney-furniture-kit"  # in the repository matteocollina/3D-Room (f63b53f)
+KENNEY_CHAIRS = ["bench", "benchCushion", "benchCushionLow", "chair", "chairCushion", "chairDesk",
+                 "chairModernCushion", "chairModernFrameCushion", "chairRounded", "loungeChair",
+                 "loungeChairRelax", "loungeDesignChair", "loungeDesignSofa", "loungeSofa", "loungeSofaLong",
+                 "stoolBar", "stoolBarSquare"]
+KENNEY_TABLES = ["table", "tableCloth", "tableCoffee", "tableCoffeeGlass", "tableCoffeeGlassSquare",
+                 "tableCoffeeSquare", "tableCross", "tableCrossCloth", "tableGlass", "tableRound", "sideTable",
+                 "sideTableDrawers", "desk", "deskCorner"]
+KAYKIT = "static/models/kaykit-furniture-kit"
+# the *_wood variants are the same geometry as their plain twins (another material): left out
+KAYKIT_CHAIRS = ["armchair", "armchair_pillows", "chair_a", "chair_b", "chair_c", "chair_desk_a", "chair_desk_b",
+                 "chair_stool", "couch", "couch_pillows"]
+KAYKIT_TABLES = ["desk", "desk_large", "table_low", "table_medium", "table_medium_long", "table_small"]
+TOSCA_HUMANS = [f"david{i}" for i in (0, 1, 6, 10, 11, 12, 13)] + [f"michael{i}" for i in range(20)] + [
+    f"victoria{i}" for i in (0, 1, 2, 4, 7, 10, 12, 17, 21, 23, 24, 25)]
+
+
+def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
+    items = []
+
+    def add(cat, src, path, name, licence, redistribute):
+        items.append(dict(category=cat, source=src, path=path, name=name, licence=licence,
+                          redistribute=redistribute, rotation=rotations.get(src, I3)))
+
+    for n in GL117_PLANES:
+        add("airplane", "gl-117-data 1.3.2-3.1", debs / "x" / GL117 / f"{n}.3ds", f"gl117_{n}", "GPL-2", "yes")
+    for n in UFO_PLANES:
+        add("airplane", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
+            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+    for n in UFO_CHAIRS:
+        add("chair", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
+            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+    for n in UFO_TABLES:
+        add("table", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
+            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+    for n in HD_CHAIRS:
+        add("chair", "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
+            "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
+    for n in HD_TABLES:
+        add("table", "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
+            "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
+    for cat, names in (("chair", KENNEY_CHAIRS), ("table", KENNEY_TABLES)):
+        for n in names:
+            add(cat, "Kenney Furniture Kit 1.0 (matteocollina/3D-Room f63b53f)", room / KENNEY / f"{n}.glb",
+                f"kenney_{n}", "CC0-1.0 (Kenney)", "yes")
+    for cat, names in (("chair", KAYKIT_CHAIRS), ("table", KAYKIT_TABLES)):
+        for n in names:
+            add(cat, "KayKit Furniture Bits (matteocollina/3D-Room f63b53f)", room / KAYKIT / f"{n}.glb",
+                f"kaykit_{n}", "CC0-1.0 (Kay Lousberg)", "yes")
+    for n in TOSCA_HUMANS:
+        add("human", "TOSCA (NafieAmrani/becos-code 4095552)", tosca / f"{n}.off", f"tosca_{n}",
+            "TOSCA: free for research use", "no")
+    return items
+
+
+def _turn(quarter: int) -> np.ndarray:
+    """Rotation about +y by quarter * 90 degrees."""
+    c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][quarter % 4]
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]], float)
+
+
+def _quarter_towards(d: np.ndarray, target: np.ndarray) -> int:
+    """The quarter turn about y that takes the horizontal direction d = (dx, dz) closest to target."""
+    best = max(range(4), key=lambda q: float((_turn(q) @ np.array([d[0], 0, d[1]]))[[0, 2]] @ target))
+    return best
+
+
+def face_front(V: np.ndarray, category: str) -> np.ndarray:
+    """A quarter turn about y that puts the front at +z, from the shape itself:
+
+    - chair: the top quarter (by height) is the back, so its centroid goes to -z;
+    - table: the longer horizontal side along x (tables have no front);
+    - airplane, human: unchanged (set per source: noses at +z; TOSCA's bodies all face -y in their
+      z-up frame: on the standing poses the feet (lowest 4 %) reach 13 units towards -y past the ankles).
+    """
+    lo, hi = V.min(0), V.max(0)
+    h = hi[1] - lo[1]
+    centre = (lo + hi) / 2
+    if category == "chair":
+        top = V[V[:, 1] > hi[1] - 0.25 * h]
+        d = (top.mean(0) - centre)[[0, 2]]
+        return _turn(_quarter_towards(d, np.array([0.0, -1.0])))
+    if category == "table":
+        ext = hi - lo
+        return np.eye(3) if ext[0] >= ext[2] else _turn(1)
+    return np.eye(3)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--debs", type=Path, required=True, help="folder with the unpacked Debian packages")
+    ap.add_argument("--tosca", type=Path, required=True, help="folder with TOSCA's .off files")
+    ap.add_argument("--room", type=Path, required=True, help="checkout of matteocollina/3D-Room (the two kits)")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--identity", action="store_true", help="write the source frames (to decide rotations)")
+    a = ap.parse_args(argv)
+    rotations = {} if a.identity else ROTATIONS
+    rows = []
+    for it in plan(a.debs, a.tosca, a.room, rotations):
+        dst = a.out / "raw" / it["category"] / f"{it['name']}.obj"
+        try:
+            V, F = read_any(it["path"])
+        except (OSError, ValueError) as e:
+            print(f"skip {it['path']}: {e}")
+            continue
+        R = ROTATION_OVERRIDES.get(it["name"], it["rotation"]) if not a.identity else I3
+        V = V @ np.asarray(R).T
+        if np.linalg.det(R) < 0:
+            F = F[:, ::-1]
+        if not a.identity:
+            V = V @ face_front(V, it["category"]).T
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        trimesh.Trimesh(V, F, process=False).export(dst)
+        rows.append({k: it[k] for k in ("category", "name", "source", "licence", "redistribute")} |
+                    {"file": str(dst.relative_to(a.out)), "origin": str(it["path"])})
+    with open(a.out / "raw" / "sources.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    counts = {}
+    for r in rows:
+        counts[r["category"]] = counts.get(r["category"], 0) + 1
+    print("wrote", counts)
+    return 0
+
+
+QUAKE_TO_CANONICAL = np.array([[0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]])  # z up, facing +x -> y up, +z
+ROTATIONS = {
+    "TOSCA (NafieAmrani/becos-code 4095552)": Z_UP_TO_Y_UP,  # z up, facing -y -> y up, facing +z
+    "gl-117-data 1.3.2-3.1": ROT_Y_PLUS_90,  # y up, nose at -x
+    "ufoai-data 2.5-2": QUAKE_TO_CANONICAL,
+    "minetest-mod-homedecor": I3,
+    "Kenney Furniture Kit 1.0 (matteocollina/3D-Room f63b53f)": I3,
+    "KayKit Furniture Bits (matteocollina/3D-Room f63b53f)": I3,
+}
+ROTATION_OVERRIDES: dict = {}
+
+if __name__ == "__main__":
+    raise SystemExit(main())

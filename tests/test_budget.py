@@ -1,0 +1,51 @@
+"""The step budget (config `steps`): collections of any size train for about the same number of steps."""
+
+import json
+
+import pytest
+from synthetic_shapes import SyntheticTables
+
+from fine2coarse.config import preset
+from fine2coarse.train import describe_budget, plan_budget, read_log, train
+
+
+def test_step_budget_gives_the_same_steps_for_any_collection_size():
+    cfg = preset("cpu")  # steps 4000, batch 4
+    for n in (32, 51, 500):
+        b = plan_budget(cfg, n)
+        assert b.steps_per_epoch == -(-n // 4)
+        assert abs(b.total_steps - 4000) <= b.steps_per_epoch / 2
+        assert b.total_steps == b.epochs * b.steps_per_epoch and b.warmup_steps == 40
+    # the 32 training shapes of data_samples: exactly the 500 epochs the shipped checkpoints were trained for
+    assert plan_budget(cfg, 32)[:4] == (500, 8, 4000, 40)
+    # more steps than one epoch of a huge collection: still one epoch
+    assert plan_budget(cfg.replace(steps=3), 100).epochs == 1
+
+
+def test_epoch_budget_is_the_paper_and_naming_epochs_switches_to_it():
+    paper = preset("paper")
+    assert paper.steps == 0
+    b = plan_budget(paper, 160)
+    assert b == (1000, 10, 10000, 50, 160)
+    cpu = preset("cpu").override(["epochs=7"])
+    assert cpu.steps == 0 and plan_budget(cpu, 32).epochs == 7
+    both = preset("cpu").override(["epochs=7", "steps=100"])
+    assert both.steps == 100 and plan_budget(both, 32).epochs == 12  # round(100 / 8)
+
+
+def test_describe_budget_names_steps_epochs_and_minutes():
+    b = plan_budget(preset("cpu"), 51)
+    text = describe_budget(b, 0.075)
+    assert "4004 steps = 308 epochs x 13 steps (51 training shapes)" in text and "5.0 min" in text
+
+
+def test_training_with_a_step_budget_runs_those_steps(tmp_path):
+    cfg = preset("smoke").replace(steps=12, warmup_steps=2, batch_size=4, device="cpu")
+    ds = SyntheticTables(8, cfg.num_points, cfg.num_volume_points)  # 2 steps per epoch
+    train(cfg, tmp_path, dataset=ds, progress=True)
+    log = read_log(tmp_path)
+    assert [r["epoch"] for r in log] == list(range(6))
+    assert [r["phi"] for r in log] == pytest.approx([e / 6 for e in range(6)])
+    assert log[0]["target_count"] == cfg.kappa_max and log[-1]["target_count"] >= cfg.kappa_min
+    plan = json.loads((tmp_path / "budget.json").read_text())
+    assert plan["total_steps"] == 12 and plan["epochs"] == 6 and plan["step_seconds_estimate"] > 0
