@@ -1,5 +1,8 @@
 """Training the fine-to-coarse network (paper, "Hyper-Parameters", "Abstraction loss").
 
+    budget (plan_budget): `epochs`, or with `steps` > 0 round(steps / steps_per_epoch) epochs, so that a
+    collection of any size trains for about `steps` optimisation steps (printed, with the estimated minutes
+    and the torch threads (fine2coarse.threads), and written to RUN/budget.json before the first step)
     for epoch e = 0 .. epochs-1:
         phi = e / epochs;  count = integer Gamma(min(phi / schedule_span, 1))   (schedules; span 1 = the paper)
         every batch: augment (data.augment: scale, mirror x, rotation about y; off unless configured),
@@ -10,7 +13,8 @@
 
 Files in RUN:
     config.yaml     the configuration
-    log.jsonl       one JSON object per epoch: epoch, phi, target_count, active_latents, mean_cuboids, loss,
+    budget.json     epochs, steps_per_epoch, total_steps, warmup_steps, estimated seconds per step, threads
+    log.jsonl       one JSON object per epoch: epoch, steps_done, phi, target_count, active_latents, mean_cuboids, loss,
                     every named loss term, lr, seconds
     checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
                     scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...)
@@ -47,6 +51,7 @@ from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.inference import read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
+from fine2coarse.threads import choose_threads
 from fine2coarse.schedules import integer_count, schedule_progress, target_count
 
 LOSS_TERMS = ("loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p")
@@ -233,13 +238,15 @@ def train(
     progress: bool = True,
     on_epoch_end: Callable[[int, Fine2CoarseNet, dict], None] | None = None,
     stop_after: int | None = None,
+    announce: bool | None = None,
 ) -> dict:
     """Train `cfg` on a prepared dataset folder `data` (or a ready `dataset`) and write RUN = `out`.
 
     category: train on one category (None = all). resume: continue from RUN/checkpoint.pt.
     device: 'cpu', 'cuda' or 'auto' (default cfg.device). on_epoch_end(epoch, model, record) is called on
     rank 0 after each epoch (for live plots). stop_after: stop after this many epochs of this call (to test
-    resuming). Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
+    resuming). announce (default: progress): print what the run will cost (steps, epochs, estimated minutes,
+    threads) before it starts; RUN/budget.json records it either way. Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
     rank, world, created_group = _distributed()
     out = Path(out)
@@ -247,8 +254,12 @@ def train(
     if dev.type == "cuda" and world > 1:
         dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
         torch.cuda.set_device(dev)
-    if cfg.threads > 0:
-        torch.set_num_threads(cfg.threads)
+    threads, thread_note = choose_threads(cfg.threads) if dev.type == "cpu" else (cfg.threads, "")
+    if threads > 0:
+        torch.set_num_threads(threads)
+    announce = progress if announce is None else announce
+    if thread_note and announce and rank == 0:
+        print(f"train: {thread_note}", file=sys.stderr)
     ckpt_path = out / "checkpoint.pt"
     ckpt = None
     if resume:
@@ -294,10 +305,10 @@ def train(
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
             "epochs": epochs, "total_steps": total}
     if rank == 0:
-        step_s = estimate_step_seconds(model, dataset, cfg, dev) if progress else None
+        step_s = estimate_step_seconds(model, dataset, cfg, dev) if announce else None
         plan = {**budget._asdict(), "step_seconds_estimate": step_s, "threads": torch.get_num_threads()}
         (out / "budget.json").write_text(json.dumps(plan, indent=2) + "\n")
-        if progress:
+        if announce:
             print(f"train: {describe_budget(budget, step_s)}; {torch.get_num_threads()} torch thread(s)", file=sys.stderr)
     bar = _progress(total, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
     record: dict = {}
@@ -360,6 +371,7 @@ def train(
             means = (sums[: len(LOSS_TERMS)] / sums[-1]).tolist()
             record = {
                 "epoch": epoch,
+                "steps_done": (epoch + 1) * steps_per_epoch,
                 "phi": phi,
                 "target_count": count,
                 "target_gamma": target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min),

@@ -49,11 +49,11 @@ def run(args: argparse.Namespace) -> int:
                                                   args.category, args.snapshots, resume=args.resume)
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
-                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps)
+                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
     if rec:
-        print(f"trained {rec['epoch'] + 1} epochs: {rec['active_latents']} active latents, "
+        print(f"trained {rec['epoch'] + 1} epochs ({rec['steps_done']} steps): {rec['active_latents']} active latents, "
               f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; wrote {args.out}")
     return 0
