@@ -6,7 +6,10 @@ For the `cpu` and `paper` presets (paper: batch 16, 2048 points):
   * achieved GFLOP/s of the step (FLOPs counted by torch.utils.flop_counter) against a plain matmul of the
     model's dominant shapes measured in the same run;
   * peak resident memory (ru_maxrss) after each preset;
-and X->P distances analytic (geometry.point_cuboid_distance) versus sampled (Eq. 4): time and agreement.
+and X->P distances analytic (geometry.point_cuboid_distance) versus sampled (Eq. 4): time and agreement;
+and, for the cpu preset at 1 thread on data_samples, where a training step goes (bench_step_breakdown:
+data, augmentation, encoder, transformers, losses, optimizer, pruning, checkpoint and log per step).
+`python benchmarks/bench_train.py --breakdown [DATASET CATEGORY]` runs only that part.
 """
 
 from __future__ import annotations
@@ -124,6 +127,110 @@ def bench_preset(name: str, repeat: int) -> dict:
     return out
 
 
+def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dict:
+    """Where one cpu-preset training step goes, at 1 thread, on a prepared dataset (default data_samples):
+    data (4 items + collate), augmentation, encoder / transformers / loss (each forward + backward), the
+    AdamW step, the whole step as train() runs it, and the per-epoch work (pruning decision, checkpoint,
+    log line) divided by the steps of an epoch. Seconds per step, median of `repeat` timings."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from fine2coarse.data.augment import Augmentation, augment_batch
+    from fine2coarse.data.dataset import SAMPLES
+    from fine2coarse.train import _atomic_save, open_dataset, plan_budget, prune_decision
+    from timing import median_seconds
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    cfg = preset("cpu")
+    ds = open_dataset(cfg, data or SAMPLES, category)
+    budget = plan_budget(cfg, len(ds))
+    torch.manual_seed(0)
+    model = build_model(cfg).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr)
+    B = cfg.batch_size
+    idx = list(range(B))
+    count = cfg.kappa_max // 2
+    aug = Augmentation(scale=0.2, mirror=0.5, rotate=10.0)
+
+    def fetch():
+        return torch.utils.data.default_collate([ds[i] for i in idx])
+
+    batch = fetch()
+    xs, xv = batch["surface_points"], batch["volume_points"]
+    out = {"dataset": str(data or SAMPLES), "category": category, "train_shapes": len(ds),
+           "steps_per_epoch": budget.steps_per_epoch, "threads": 1}
+    t = {"data": median_seconds(fetch, repeat * 3),
+         "augmentation": median_seconds(lambda: augment_batch(aug, xs, xv, 0, 0, idx), repeat * 3)}
+
+    def encoder():
+        model.zero_grad()
+        model.encode(xs).sum().backward()
+
+    f_l = model.encode(xs).detach().requires_grad_()
+
+    def transformers():
+        model.zero_grad()
+        pred = model.heads(model.cuboid_features(f_l))
+        (pred["translation"].sum() + pred["half_size"].sum() + pred["rotation"].sum()
+         + pred["existence_logit"].sum()).backward()
+
+    with torch.no_grad():
+        pred0 = model(xs)
+    leaves = {k: v.detach().requires_grad_() for k, v in pred0.items() if k != "index"}
+
+    def loss_part():
+        p = dict(leaves)
+        p["existence"] = torch.sigmoid(p["existence_logit"])
+        losses.total_loss(p, xs, xv, cfg, count)["loss"].backward()
+
+    def optimizer():
+        opt.step()
+
+    for name, fn in (("encoder", encoder), ("transformers", transformers), ("losses", loss_part)):
+        fn()
+        t[name] = median_seconds(fn, repeat)
+    model.zero_grad()
+    model(xs).get("translation").sum().backward()
+    t["optimizer"] = median_seconds(optimizer, repeat * 3)
+
+    def full_step():
+        b = fetch()
+        x, v = b["surface_points"], b["volume_points"]
+        loss = losses.total_loss(model(x), x, v, cfg, count)["loss"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+
+    full_step()
+    t["whole_step"] = median_seconds(full_step, repeat)
+    kept = losses.CPU_NEAREST
+    losses.CPU_NEAREST = "matmul"  # the chunked distance-matrix path, for comparison
+    try:
+        t["whole_step_matmul_nearest"] = median_seconds(full_step, repeat)
+    finally:
+        losses.CPU_NEAREST = kept
+    M = int(model.active.sum())
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "checkpoint.pt"
+        state = lambda: {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
+        per_epoch = {
+            "pruning": median_seconds(lambda: prune_decision(torch.rand(M), cfg.prune_threshold, 8), repeat * 3),
+            "checkpoint": median_seconds(lambda: _atomic_save(state(), path), repeat),
+            "log_line": median_seconds(lambda: open(os.path.join(tmp, "log.jsonl"), "a").write("{}\n"), repeat * 3),
+        }
+    for k, v in per_epoch.items():
+        t[f"{k}_per_step"] = v / budget.steps_per_epoch
+    out["seconds_per_step"] = {k: round(v, 5) for k, v in t.items()}
+    parts = ("data", "encoder", "transformers", "losses", "optimizer")
+    out["parts_sum_vs_whole_step"] = round(sum(t[k] for k in parts) / t["whole_step"], 3)
+    out["share_of_whole_step"] = {k: round(t[k] / t["whole_step"], 3) for k in t if not k.startswith("whole_step")}
+    out["load_average_1min"] = round(os.getloadavg()[0], 2)
+    torch.set_num_threads(threads)
+    return out
+
+
 def bench_distances(quick: bool) -> dict:
     """X->P distances for paper sizes: analytic versus sampled (Eq. 4), time and agreement."""
     B, N, M = (4, 1024, 64) if quick else (16, 2048, 128)
@@ -153,7 +260,8 @@ def bench_distances(quick: bool) -> dict:
 
 def run(quick: bool = False) -> dict:
     repeat = 1 if quick else 3
-    result = {"distances": bench_distances(quick), "cpu": bench_preset("cpu", repeat)}
+    result = {"distances": bench_distances(quick), "cpu": bench_preset("cpu", repeat),
+              "cpu_step_breakdown": bench_step_breakdown(repeat * 3)}
     result["paper"] = bench_preset("smoke" if quick else "paper", repeat)
     if quick:
         result["paper"]["note"] = "quick run: the smoke preset stands in for the paper preset"
@@ -161,4 +269,8 @@ def run(quick: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(run("--quick" in sys.argv), indent=1))
+    if "--breakdown" in sys.argv:
+        rest = sys.argv[sys.argv.index("--breakdown") + 1:]
+        print(json.dumps(bench_step_breakdown(9, *(rest[:1] or [None]), *rest[1:2]), indent=1))
+    else:
+        print(json.dumps(run("--quick" in sys.argv), indent=1))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -31,6 +32,23 @@ from fine2coarse import geometry
 # Elements of one chunk of a squared-distance matrix. DECISION: 1 MiB of float32; measured on 2 cores, chunks of
 # 64 MiB ran twice as slow (every fresh large buffer is page-faulted in), and below 64 KiB the loop overhead shows.
 CHUNK_ELEMENTS = 1 << 18
+
+
+# DECISION: on the CPU the nearest target point of every cuboid sample (Eq. 2) comes from a k-d tree of the
+# targets (scipy's cKDTree, exact) rather than from the chunked distance matrix: cpu preset (B 4, 1024 samples,
+# 1024 points), 1 thread, 15 ms instead of 35 ms per term on a busy 2-core machine, the same indices
+# (benchmarks/bench_train.py, "nearest"). "matmul" restores the matrix path (the one used on GPUs).
+CPU_NEAREST = "kdtree"
+
+
+def _kdtree_nearest(samples: Tensor, points: Tensor) -> Tensor:
+    """Index (B, R) into N of the point of `points` (B, N, 3) nearest to each of `samples` (B, R, 3)."""
+    from scipy.spatial import cKDTree
+
+    s = samples.detach().to(torch.float64).numpy()
+    x = points.detach().to(torch.float64).numpy()
+    idx = [cKDTree(x[b]).query(s[b], k=1, workers=1)[1] for b in range(len(s))]
+    return torch.from_numpy(np.stack(idx).astype(np.int64))
 
 
 def _norm(v: Tensor) -> Tensor:
@@ -64,9 +82,12 @@ def nearest_indices(prim_points: Tensor, points: Tensor, x_to_p: bool = True,
     B, M, J, _ = prim_points.shape
     N = points.shape[1]
     p = prim_points.reshape(B, M * J, 3)
-    pa, xb = _augmented(p, points)  # rows: samples, cols: points
-    c = max(1, min(M * J, chunk_elements // max(1, B * N)))
-    nearest_x = torch.cat([torch.bmm(pa[:, s:s + c], xb.transpose(1, 2)).argmin(-1) for s in range(0, M * J, c)], 1)
+    if CPU_NEAREST == "kdtree" and p.device.type == "cpu":
+        nearest_x = _kdtree_nearest(p, points)
+    else:
+        pa, xb = _augmented(p, points)  # rows: samples, cols: points
+        c = max(1, min(M * J, chunk_elements // max(1, B * N)))
+        nearest_x = torch.cat([torch.bmm(pa[:, s:s + c], xb.transpose(1, 2)).argmin(-1) for s in range(0, M * J, c)], 1)
     if not x_to_p:
         return nearest_x, None
     xa, pb = _augmented(points, p)  # rows: points, cols: samples
