@@ -5,13 +5,15 @@ by default and OpenMP threads spin while they wait, so both slow down far more t
 cpu-preset training step (forward, loss, backward, AdamW; batch 4, 1024 points, 32 cuboids) in K
 processes at once, each for a fixed wall time, under these settings:
 
-  solo_1 / solo_2            one process, 1 or 2 torch threads
+  solo_1 / solo_2            one process, 1 or 2 torch threads (torch's default wait policy)
+  solo_2_passive             one process, 2 threads, OMP_WAIT_POLICY=PASSIVE (what `import fine2coarse` sets)
   pair_2x2_active            two processes, 2 threads each, OMP_WAIT_POLICY=ACTIVE (spinning waits)
   pair_2x2_passive           the same with OMP_WAIT_POLICY=PASSIVE
   pair_2x2_default           the same with the environment as it is (torch's own default policy)
   pair_1x1                   two processes, 1 thread each
   pair_auto                  two processes with threads=0 (fine2coarse.threads.choose_threads decides),
-                             the second started while the first runs
+                             the second started while the first runs, torch's default wait policy
+  pair_auto_passive          the same with OMP_WAIT_POLICY=PASSIVE
 
 Reported: median seconds per step of each process and the machine's load when it started. On a shared
 machine the numbers move with the other load; compare the settings of one run.
@@ -91,11 +93,13 @@ def run(quick: bool = False) -> dict:
     res = {"cores": len(os.sched_getaffinity(0))}
     res["solo_1"] = setting(1, 1, s, None)
     res["solo_2"] = setting(1, 2, s, None)
+    res["solo_2_passive"] = setting(1, 2, s, "PASSIVE")
     res["pair_2x2_default"] = setting(2, 2, s, None)
     res["pair_2x2_active"] = setting(2, 2, s, "ACTIVE")
     res["pair_2x2_passive"] = setting(2, 2, s, "PASSIVE")
     res["pair_1x1"] = setting(2, 1, s, None)
     res["pair_auto"] = setting(2, 0, s, None, stagger=3.0)
+    res["pair_auto_passive"] = setting(2, 0, s, "PASSIVE", stagger=3.0)
     return res
 
 

@@ -13,5 +13,14 @@ Core modules (only torch, numpy, scipy and trimesh are needed to import them):
 
 __version__ = "0.1.0"
 
+# Before torch loads OpenMP: waiting threads sleep instead of spinning. Two trainings side by side on 2 cores
+# (or one beside a busy notebook) ran 9.8 and 13.4 s per cpu-preset step with torch's default and 0.23 and
+# 0.27 s with PASSIVE (benchmarks/bench_threads.py; fine2coarse.threads). A value the user set is kept.
+import os as _os
+import sys as _sys
+
+TORCH_FIRST = "torch" in _sys.modules  # torch came first: its OpenMP has read the environment already
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from fine2coarse.config import Config, preset  # noqa: E402,F401
 from fine2coarse.cuboids import CuboidSet  # noqa: E402,F401

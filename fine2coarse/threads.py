@@ -11,6 +11,12 @@ cores: the CPUs this process may run on (os.sched_getaffinity); busy: the cores'
 everything else, measured from /proc/stat over 0.2 s (the 1-minute load average where /proc/stat is
 missing). When that is fewer than the cores, `choose_threads` says so in a one-line note, which
 `fine2coarse train` prints.
+
+The larger effect is OpenMP's wait policy: with torch's default, threads that wait spin, and on a busy
+machine two processes of 2 threads ran 9.8 and 13.4 s per step, one of 1 thread 0.55 s; with
+OMP_WAIT_POLICY=PASSIVE the same pair ran 0.23 and 0.27 s (benchmarks/bench_threads.py, 2 cores, load ~11).
+`import fine2coarse` sets PASSIVE unless the environment names a policy; the policy is read when torch
+loads OpenMP, so it only takes effect when fine2coarse is imported before torch (`wait_policy_note`).
 """
 
 from __future__ import annotations
@@ -60,6 +66,19 @@ def busy_cores(interval: float = 0.2) -> float:
     ncpu = os.cpu_count() or 1
     machine = (b[0] - a[0]) / total * ncpu  # busy cores of the whole machine
     return max(0.0, machine - (own_b - own_a) / max(wall, 1e-9))
+
+
+def wait_policy_note() -> str:
+    """'' when OpenMP's threads sleep while they wait (OMP_WAIT_POLICY=PASSIVE, which `import fine2coarse` sets
+    unless torch was imported first or the user chose another policy), else one line saying what to do."""
+    import fine2coarse
+
+    policy = os.environ.get("OMP_WAIT_POLICY", "").upper()
+    if policy == "PASSIVE" and not fine2coarse.TORCH_FIRST:
+        return ""
+    why = ("torch was imported before fine2coarse" if policy == "PASSIVE" else f"OMP_WAIT_POLICY={policy or 'unset'}")
+    return (f"{why}: waiting OpenMP threads spin, and a second training or a busy notebook beside this one can slow "
+            "both down tens of times; start Python with OMP_WAIT_POLICY=PASSIVE (or import fine2coarse first)")
 
 
 def choose_threads(requested: int = 0, cores: int | None = None, busy: float | None = None) -> tuple[int, str]:

@@ -51,7 +51,7 @@ from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.inference import read_checkpoint, resolve_device
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
-from fine2coarse.threads import choose_threads
+from fine2coarse.threads import choose_threads, wait_policy_note
 from fine2coarse.schedules import integer_count, schedule_progress, target_count
 
 LOSS_TERMS = ("loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p")
@@ -255,6 +255,8 @@ def train(
         dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
         torch.cuda.set_device(dev)
     threads, thread_note = choose_threads(cfg.threads) if dev.type == "cpu" else (cfg.threads, "")
+    if dev.type == "cpu" and wait_policy_note():
+        thread_note = (thread_note + "; " if thread_note else "") + wait_policy_note()
     if threads > 0:
         torch.set_num_threads(threads)
     announce = progress if announce is None else announce

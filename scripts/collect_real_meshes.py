@@ -8,14 +8,18 @@ from. `fine2coarse prepare OUT/raw/CATEGORY --up y --category CATEGORY` then mak
 
 Getting the sources (nothing here downloads; run these first)::
 
-    apt-get download gl-117-data ufoai-data minetest-mod-homedecor   # then dpkg -x each into DEBS/
-    # the TOSCA meshes ship in the public repository NafieAmrani/becos-code (data/tosca-off/)
+    cd DEBS && apt-get download gl-117-data ufoai-data minetest-mod-homedecor
+    dpkg -x gl-117-data_*.deb x && dpkg -x ufoai-data_*.deb ufo && dpkg -x minetest-mod-homedecor_*.deb hd
+    unzip ufo/usr/share/games/ufoai/base/0models.pk3 'models/aircraft/*' 'models/objects/furniture/*' -d ufo_pk3
+    # TOSCA's meshes: data/tosca-off/ of the public repository NafieAmrani/becos-code (commit 4095552)
+    # Kenney's Furniture Kit and KayKit's Furniture Bits (both CC0): GLB files in the public repository
+    #   matteocollina/3D-Room (commit f63b53f), static/models/kenney-furniture-kit and .../kaykit-furniture-kit
+    apt-get install assimp-utils   # the `assimp` command reads the 3DS files
 
-    # Kenney's Furniture Kit and KayKit's Furniture Bits (both CC0) ship as GLB files in the public
-    # repository matteocollina/3D-Room (static/models/kenney-furniture-kit, .../kaykit-furniture-kit)
-
-    python scripts/collect_real_meshes.py --debs DEBS --tosca BECOS_CHECKOUT/data/tosca-off \
-        --room ROOM_CHECKOUT --out /work/realdata
+    python scripts/collect_real_meshes.py --debs DEBS --tosca BECOS/data/tosca-off --room ROOM \
+        --out /work/realdata --sample /tmp/real_cc0
+    fine2coarse prepare /work/realdata/raw/CATEGORY --out /work/realdata/prepared/CATEGORY --category CATEGORY --up y
+    fine2coarse prepare /tmp/real_cc0 --out data_samples/real --up y      # the shipped CC0 sample
 
 Formats: OFF/OBJ go through trimesh; 3DS through the `assimp` command (Debian `assimp-utils`), which
 applies the node transforms; MD2 (UFO:AI) through the small reader below (first frame; the format:
@@ -23,8 +27,9 @@ a 68-byte header of 17 int32, frames of scale, translate, name and one byte trip
 triangles as uint16 vertex indices).
 
 The orientation of each source was set by rendering the converted meshes from the front, side and
-top (docs/real_meshes.md shows the pictures) and is the `rotation` column below: a 3x3 matrix that
-takes the source frame to the canonical one.
+top (ROTATIONS below: a 3x3 matrix per source that takes its frame to the canonical one); chairs then
+get a quarter turn about y that puts their back (the top quarter of their height) at -z, tables their
+longer side along x (face_front).
 """
 
 from __future__ import annotations
@@ -43,6 +48,32 @@ import trimesh
 I3 = np.eye(3)
 ROT_Y_PLUS_90 = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # nose at -x -> nose at +z
 Z_UP_TO_Y_UP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # (x, y, z) -> (x, z, -y)
+
+
+def debian_licence(copyright_file: Path, relpath: str) -> str:
+    """The licence of `relpath` in a machine-readable Debian copyright file (DEP-5: the last matching
+    Files stanza wins)."""
+    import fnmatch
+
+    found, files = "", []
+    for block in copyright_file.read_text(errors="replace").split("\n\n"):
+        lines = block.splitlines()
+        if not lines or not lines[0].startswith("Files:"):
+            continue
+        files, lic, key = [], "", None
+        for line in lines:
+            if line.startswith("Files:"):
+                key = "files"
+                files += line[6:].split()
+            elif line.startswith("License:"):
+                lic, key = line[8:].strip(), None
+            elif line[:1].isspace() and key == "files":
+                files += line.split()
+            elif not line[:1].isspace():
+                key = None
+        if any(fnmatch.fnmatch(relpath, pat) for pat in files):
+            found = lic
+    return found
 
 
 def read_md2(path: Path, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -133,13 +164,13 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
         add("airplane", "gl-117-data 1.3.2-3.1", debs / "x" / GL117 / f"{n}.3ds", f"gl117_{n}", "GPL-2", "yes")
     for n in UFO_PLANES:
         add("airplane", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+            "GPL-2+", "yes")
     for n in UFO_CHAIRS:
         add("chair", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+            "GPL-2+", "yes")
     for n in UFO_TABLES:
         add("table", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+ / CC-BY-SA (per file, see ufoai LICENSES)", "yes")
+            "GPL-2+", "yes")
     for n in HD_CHAIRS:
         add("chair", "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
             "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
@@ -200,10 +231,20 @@ def main(argv=None) -> int:
     ap.add_argument("--room", type=Path, required=True, help="checkout of matteocollina/3D-Room (the two kits)")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--identity", action="store_true", help="write the source frames (to decide rotations)")
+    ap.add_argument("--sample", type=Path, default=None,
+                    help="also copy the CC0 meshes (free to redistribute) into SAMPLE/CATEGORY/ for data_samples/real")
     a = ap.parse_args(argv)
     rotations = {} if a.identity else ROTATIONS
     rows = []
+    copyrights = {"ufoai-data 2.5-2": (a.debs / "ufo/usr/share/doc/ufoai-data/copyright", "base/"),
+                  "minetest-mod-homedecor": (a.debs / "hd/usr/share/doc/minetest-mod-homedecor/copyright", "")}
     for it in plan(a.debs, a.tosca, a.room, rotations):
+        if it["source"] in copyrights:  # the per-file licence from the package's copyright file
+            cfile, prefix = copyrights[it["source"]]
+            root = a.debs / ("ufo_pk3" if prefix else "hd/usr/share/games/minetest/mods/homedecor")
+            lic = debian_licence(cfile, prefix + str(it["path"].relative_to(root)))
+            if lic:
+                it["licence"] = lic
         dst = a.out / "raw" / it["category"] / f"{it['name']}.obj"
         try:
             V, F = read_any(it["path"])
@@ -224,6 +265,18 @@ def main(argv=None) -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    if a.sample is not None:
+        import shutil
+
+        for r in rows:
+            if r["licence"].startswith("CC0"):
+                dst = a.sample / r["category"] / Path(r["file"]).name
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(a.out / r["file"], dst)
+        with open(a.sample / "sources.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=["category", "name", "source", "licence"], extrasaction="ignore")
+            w.writeheader()
+            w.writerows(r for r in rows if r["licence"].startswith("CC0"))
     counts = {}
     for r in rows:
         counts[r["category"]] = counts.get(r["category"], 0) + 1
