@@ -206,7 +206,9 @@ def _quarter_towards(d: np.ndarray, target: np.ndarray) -> int:
 def face_front(V: np.ndarray, category: str) -> np.ndarray:
     """A quarter turn about y that puts the front at +z, from the shape itself:
 
-    - chair: the top quarter (by height) is the back, so its centroid goes to -z;
+    - chair: the top quarter (by height) is the back, so its centroid goes to -z; a seat without a back
+      (that centroid within 1.5 % of the diagonal from the centre; stools: 0.5 %, chairs 2.4-15 %) is
+      turned like a table;
     - table: the longer horizontal side along x (tables have no front);
     - airplane, human: unchanged (set per source: noses at +z; TOSCA's bodies all face -y in their
       z-up frame: on the standing poses the feet (lowest 4 %) reach 13 units towards -y past the ankles).
@@ -217,7 +219,9 @@ def face_front(V: np.ndarray, category: str) -> np.ndarray:
     if category == "chair":
         top = V[V[:, 1] > hi[1] - 0.25 * h]
         d = (top.mean(0) - centre)[[0, 2]]
-        return _turn(_quarter_towards(d, np.array([0.0, -1.0])))
+        if np.linalg.norm(d) > 0.015 * np.linalg.norm(hi - lo):
+            return _turn(_quarter_towards(d, np.array([0.0, -1.0])))
+        category = "table"  # no back (a stool, a bench): like a table, the longer side along x
     if category == "table":
         ext = hi - lo
         return np.eye(3) if ext[0] >= ext[2] else _turn(1)
