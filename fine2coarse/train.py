@@ -133,6 +133,24 @@ def describe_budget(b: Budget, step_seconds: float | None = None) -> str:
     return text
 
 
+# Keys that shape the network's weights: a checkpoint can initialise a run only when they agree.
+ARCHITECTURE_KEYS = ("num_centres", "num_neighbours", "width", "patch_hidden", "encoder_layers", "decoder_layers",
+                     "heads", "mlp_ratio", "architecture", "kappa_max")
+
+
+def initialize_from(model, cfg: Config, path: str | Path) -> None:
+    """Load the weights and the pruning mask `active` of checkpoint `path` into `model` (fine-tuning: the same
+    latents, so each cuboid index keeps its meaning). Its architecture keys must equal cfg's."""
+    src = read_checkpoint(path, "cpu")
+    theirs = Config.from_dict(src["config"], source=f"{path} (config)")
+    diff = [k for k in ARCHITECTURE_KEYS if getattr(theirs, k) != getattr(cfg, k)]
+    if diff:
+        pairs = ", ".join(f"{k}={getattr(theirs, k)!r} (here {getattr(cfg, k)!r})" for k in diff)
+        raise ValueError(f"{path}: cannot initialise this network from it: its {pairs}; train with the same values")
+    state = {k: (v.float() if v.is_floating_point() else v) for k, v in src["model"].items()}  # shipped: float16
+    model.load_state_dict(state)
+
+
 def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) -> torch.Tensor:
     """Which active latents to keep: max gamma over the training shapes >= threshold, never fewer than kappa_min.
 
@@ -239,13 +257,15 @@ def train(
     on_epoch_end: Callable[[int, Fine2CoarseNet, dict], None] | None = None,
     stop_after: int | None = None,
     announce: bool | None = None,
+    init: str | Path | None = None,
 ) -> dict:
     """Train `cfg` on a prepared dataset folder `data` (or a ready `dataset`) and write RUN = `out`.
 
     category: train on one category (None = all). resume: continue from RUN/checkpoint.pt.
     device: 'cpu', 'cuda' or 'auto' (default cfg.device). on_epoch_end(epoch, model, record) is called on
     rank 0 after each epoch (for live plots). stop_after: stop after this many epochs of this call (to test
-    resuming). announce (default: progress): print what the run will cost (steps, epochs, estimated minutes,
+    resuming). init: start from the weights (and pruning mask, so the same latents) of this checkpoint instead of
+    random ones, to fine-tune it on `data` (initialize_from). announce (default: progress): print what the run will cost (steps, epochs, estimated minutes,
     threads) before it starts; RUN/budget.json records it either way. Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
     rank, world, created_group = _distributed()
@@ -283,6 +303,8 @@ def train(
 
     torch.manual_seed(cfg.seed)
     model = Fine2CoarseNet(cfg).to(dev)
+    if init is not None and ckpt is None:
+        initialize_from(model, cfg, init)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     B = cfg.batch_size
     budget = plan_budget(cfg, len(dataset), world)
@@ -305,7 +327,7 @@ def train(
         cfg.save(out / "config.yaml")
         _truncate_log(out / "log.jsonl", start_epoch)
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
-            "epochs": epochs, "total_steps": total}
+            "epochs": epochs, "total_steps": total, "init": None if init is None else str(init)}
     if rank == 0:
         step_s = estimate_step_seconds(model, dataset, cfg, dev) if announce else None
         plan = {**budget._asdict(), "step_seconds_estimate": step_s, "threads": torch.get_num_threads()}

@@ -49,3 +49,23 @@ def test_training_with_a_step_budget_runs_those_steps(tmp_path):
     assert log[0]["target_count"] == cfg.kappa_max and log[-1]["target_count"] >= cfg.kappa_min
     plan = json.loads((tmp_path / "budget.json").read_text())
     assert plan["total_steps"] == 12 and plan["epochs"] == 6 and plan["step_seconds_estimate"] > 0
+
+
+def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path):
+    import torch
+
+    from fine2coarse.inference import load_model
+
+    cfg = preset("smoke").replace(epochs=2, device="cpu")
+    ds = SyntheticTables(8, cfg.num_points, cfg.num_volume_points)
+    train(cfg, tmp_path / "a", dataset=ds, progress=False)
+    src, _, _ = load_model(tmp_path / "a" / "checkpoint.pt")
+    # lr 0: the fine-tuned network is exactly the one it started from (weights and pruning mask)
+    train(cfg.replace(lr=0.0, schedule="constant"), tmp_path / "b", dataset=ds, progress=False,
+          init=tmp_path / "a" / "checkpoint.pt")
+    got, _, meta = load_model(tmp_path / "b" / "checkpoint.pt")
+    a, b = src.state_dict(), got.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert meta["init"].endswith("checkpoint.pt")
+    with pytest.raises(ValueError, match="width=32 \\(here 48\\)"):
+        train(cfg.replace(width=48), tmp_path / "c", dataset=ds, progress=False, init=tmp_path / "a" / "checkpoint.pt")

@@ -1,7 +1,9 @@
 """`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
 
     fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
-                      [--resume] [--device cpu|cuda|auto] [--snapshots K]
+                      [--resume] [--init CKPT] [--device cpu|cuda|auto] [--snapshots K]
+
+--init CKPT fine-tunes a checkpoint (the same latents): its weights and pruning mask replace the random start.
 
 --snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
 (fine2coarse.snapshots; the course animates them from fine to coarse).
@@ -23,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", default=None, help=f"train on one category (e.g. {', '.join(CATEGORIES)}); default all")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. epochs=50")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
+    p.add_argument("--init", default=None, metavar="CKPT",
+                   help="start from this checkpoint's weights and latents (fine-tuning), e.g. "
+                        "data_samples/checkpoints/chair.pt --set schedule=constant steps=1000")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--snapshots", type=int, default=0, metavar="K",
@@ -49,10 +54,16 @@ def run(args: argparse.Namespace) -> int:
                                                   args.category, args.snapshots, resume=args.resume)
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
-                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True)
+                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True,
+                    init=args.init)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
+    except (FileNotFoundError, ValueError) as e:
+        if args.init is None or str(args.init) not in str(e):
+            raise
+        print(f"fine2coarse train: --init {e}", file=sys.stderr)
+        return 2
     if rec:
         print(f"trained {rec['epoch'] + 1} epochs ({rec['steps_done']} steps): {rec['active_latents']} active latents, "
               f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; wrote {args.out}")
