@@ -314,6 +314,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     On the 32 training shapes of data_samples this is exactly the 500 epochs x 8 steps (warm-up 5 epochs)
     #     the shipped checkpoints were trained with; `epochs` and `warmup_epochs` below only serve `epochs=N`
     #     overrides, which switch back to an epoch budget.
+    #   augmentation off (augment_* = 0): on the real chairs of docs/real_meshes.md (game and CC0 furniture,
+    #     35 train / 9 test, 1000 steps, one run each) scale 0.2 + mirror 0.5 + rotate 10 gave
+    #     CD 0.0341 / IoU 39.4% against 0.0359 / 41.1% without: no clear gain at this size, so it stays opt-in.
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
     #     shapes, one run each; fine2coarse.inference.summarize_abstraction, fine2coarse evaluate):
