@@ -154,7 +154,7 @@ class Config:
     seed: int = field(default=0, metadata=_range(0, None, "seed of every random generator"))
     device: str = field(default="auto", metadata=_choices(("auto", "cpu", "cuda"), "where to train"))
     num_workers: int = field(default=0, metadata=_range(0, None, "DataLoader worker processes"))
-    threads: int = field(default=0, metadata=_range(0, None, "torch CPU threads (0: the free cores, fine2coarse.threads)"))
+    threads: int = field(default=0, metadata=_range(0, None, "torch CPU threads (0: decided by fine2coarse.threads)"))
 
     # ------------------------------------------------------------------------------------------------
     def __post_init__(self) -> None:

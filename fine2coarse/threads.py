@@ -5,16 +5,22 @@ than one (3 s per cpu-preset step instead of 0.05): four threads on two cores, a
 each other at every operation (benchmarks/bench_threads.py measures it). So with threads = 0 a training
 looks at how busy the machine is right now and takes only the cores that are free, at least one:
 
-    threads = clamp(round(cores - busy), 1, cores)
+    threads = cores                                  when waiting threads sleep (OMP_WAIT_POLICY=PASSIVE)
+    threads = clamp(round(cores - busy), 1, cores)   when they spin (torch imported first, or ACTIVE)
 
 cores: the CPUs this process may run on (os.sched_getaffinity); busy: the cores' utilisation by
 everything else, measured from /proc/stat over 0.2 s (the 1-minute load average where /proc/stat is
-missing). When that is fewer than the cores, `choose_threads` says so in a one-line note, which
-`fine2coarse train` prints.
+missing). On a busy machine `choose_threads` says so in a one-line note, which `fine2coarse train` prints.
 
-The larger effect is OpenMP's wait policy: with torch's default, threads that wait spin, and on a busy
-machine two processes of 2 threads ran 9.8 and 13.4 s per step, one of 1 thread 0.55 s; with
-OMP_WAIT_POLICY=PASSIVE the same pair ran 0.23 and 0.27 s (benchmarks/bench_threads.py, 2 cores, load ~11).
+The larger effect is OpenMP's wait policy. benchmarks/bench_threads.py, 2 cores busy with other work
+(load 11-12), seconds per cpu-preset step (two runs of the benchmark):
+
+    one process:    1 thread 0.55 / 0.86;  2 threads 7.6 / 8.8 (torch's policy), 0.30 (PASSIVE)
+    two processes:  1 thread each 0.80, 0.78 / 0.53, 0.51;  2 threads each 9.8, 13.4 / 4.7, 3.8 (torch's
+                    policy), 0.23, 0.27 / 0.31, 0.45 (PASSIVE);  free cores (1 thread each) 0.55, 0.60
+
+So with PASSIVE a training keeps every core (fewer threads were slower here), and without it (spinning
+waits) it takes only the free ones: 2 spinning threads on a busy machine were 10-15x slower than one.
 `import fine2coarse` sets PASSIVE unless the environment names a policy; the policy is read when torch
 loads OpenMP, so it only takes effect when fine2coarse is imported before torch (`wait_policy_note`).
 """
@@ -81,14 +87,21 @@ def wait_policy_note() -> str:
             "both down tens of times; start Python with OMP_WAIT_POLICY=PASSIVE (or import fine2coarse first)")
 
 
-def choose_threads(requested: int = 0, cores: int | None = None, busy: float | None = None) -> tuple[int, str]:
-    """(threads, note): `requested` when > 0, else the free cores (at least 1). note is '' or one line."""
+def choose_threads(requested: int = 0, cores: int | None = None, busy: float | None = None,
+                   passive: bool | None = None) -> tuple[int, str]:
+    """(threads, note): `requested` when > 0; else every core when waiting threads sleep (passive, the
+    default after `import fine2coarse`), and only the free cores (at least 1) when they spin. note is ''
+    or one line, when the machine is busy."""
     if requested > 0:
         return int(requested), ""
     cores = available_cores() if cores is None else int(cores)
     busy = busy_cores() if busy is None else float(busy)
-    threads = max(1, min(cores, int(round(cores - busy))))
-    if threads < cores:
-        return threads, (f"the machine is busy ({busy:.1f} of {cores} cores in use by other processes): "
-                         f"training with {threads} thread(s); set threads=N to choose")
-    return threads, ""
+    passive = (wait_policy_note() == "") if passive is None else passive
+    free = max(1, min(cores, int(round(cores - busy))))
+    if free >= cores:
+        return cores, ""
+    if passive:
+        return cores, (f"the machine is busy ({busy:.1f} of {cores} cores in use by other processes): "
+                       "steps will be slower than the estimate of an idle machine")
+    return free, (f"the machine is busy ({busy:.1f} of {cores} cores in use by other processes) and waiting "
+                  f"threads spin: training with {free} thread(s); set threads=N to choose")
