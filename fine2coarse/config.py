@@ -316,7 +316,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     overrides, which switch back to an epoch budget. On the real chairs of docs/real_meshes.md (35 train /
     #     9 test, one run each, `fine2coarse evaluate --baselines`): 1000 steps CD 0.0359 / IoU 41.1%, 4000 steps
     #     0.0288 / 50.2% (k-means + OBB 0.0311 / 50.1%): the steps pay; 4000 ran 32 min on a machine busy with
-    #     other work (0.49 s/step), ~5 min on an idle core. Fine-tuning the shipped chair checkpoint instead
+    #     other work (0.49 s/step); the shipped checkpoints took 239-302 s for the same 4000 steps on one core
+    #     (data_samples/checkpoints/summary.json). Fine-tuning the shipped chair checkpoint instead
     #     (`train --init`, schedule=constant, 1000 steps) reached 0.0293 / 51.5%.
     #   augmentation off (augment_* = 0): on the real chairs of docs/real_meshes.md (game and CC0 furniture,
     #     35 train / 9 test, 1000 steps, one run each) scale 0.2 + mirror 0.5 + rotate 10 gave
