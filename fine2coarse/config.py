@@ -321,7 +321,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     (`train --init`, schedule=constant, 1000 steps) reached 0.0293 / 51.5%.
     #   augmentation off (augment_* = 0): on the real chairs of docs/real_meshes.md (game and CC0 furniture,
     #     35 train / 9 test, 1000 steps, one run each) scale 0.2 + mirror 0.5 + rotate 10 gave
-    #     CD 0.0341 / IoU 39.4% against 0.0359 / 41.1% without: no clear gain at this size, so it stays opt-in.
+    #     CD 0.0341 / IoU 39.4% against 0.0359 / 41.1% without; at 4000 steps 0.0282 / 52.2% against 0.0288 /
+    #     50.2%. One run each on 9 test chairs, and not measured on the procedural collections the shipped
+    #     checkpoints are trained on, so it stays opt-in (`--set augment_scale=0.2 augment_mirror=0.5
+    #     augment_rotate=10`) until a larger measurement decides.
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
     #     shapes, one run each; fine2coarse.inference.summarize_abstraction, fine2coarse evaluate):
