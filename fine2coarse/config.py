@@ -325,6 +325,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     50.2%. One run each on 9 test chairs, and not measured on the procedural collections the shipped
     #     checkpoints are trained on, so it stays opt-in (`--set augment_scale=0.2 augment_mirror=0.5
     #     augment_rotate=10`) until a larger measurement decides.
+    #   schedule half-cos (fine to coarse) as the paper, although on the real collections (4000 steps, one run each,
+    #     README "Real shapes") fixed-count (schedule=constant) was as good or better: IoU chairs 50.2 vs 49.2%,
+    #     tables 29.5 vs 39.7%, humans 29.1 vs 29.7% (f2c vs fixed-count).
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
     #     shapes, one run each; fine2coarse.inference.summarize_abstraction, fine2coarse evaluate):
