@@ -11,6 +11,8 @@ looks at how busy the machine is right now and takes only the cores that are fre
 cores: the CPUs this process may run on (os.sched_getaffinity); busy: the cores' utilisation by
 everything else, measured from /proc/stat over 0.2 s (the 1-minute load average where /proc/stat is
 missing). On a busy machine `choose_threads` says so in a one-line note, which `fine2coarse train` prints.
+The first decision holds for the rest of the process, so two trainings in one process (a run and its
+resumed continuation, a notebook's runs) use the same thread count and stay bit-for-bit comparable.
 
 The larger effect is OpenMP's wait policy. benchmarks/bench_threads.py, 2 cores busy with other work
 (load 11-12), seconds per cpu-preset step (two runs of the benchmark):
@@ -87,17 +89,27 @@ def wait_policy_note() -> str:
             "both down tens of times; start Python with OMP_WAIT_POLICY=PASSIVE (or import fine2coarse first)")
 
 
+_DECIDED: int | None = None  # the first measured decision of this process
+
+
 def choose_threads(requested: int = 0, cores: int | None = None, busy: float | None = None,
                    passive: bool | None = None) -> tuple[int, str]:
     """(threads, note): `requested` when > 0; else every core when waiting threads sleep (passive, the
     default after `import fine2coarse`), and only the free cores (at least 1) when they spin. note is ''
     or one line, when the machine is busy."""
+    global _DECIDED
     if requested > 0:
         return int(requested), ""
+    measured = cores is None and busy is None and passive is None
+    if measured and _DECIDED is not None:
+        return _DECIDED, ""  # one decision per process: runs in one process stay bit-for-bit comparable
     cores = available_cores() if cores is None else int(cores)
     busy = busy_cores() if busy is None else float(busy)
     passive = (wait_policy_note() == "") if passive is None else passive
     free = max(1, min(cores, int(round(cores - busy))))
+    threads = cores if (passive or free >= cores) else free
+    if measured:
+        _DECIDED = threads
     if free >= cores:
         return cores, ""
     if passive:
