@@ -1,10 +1,11 @@
 """`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
 
     fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
-                      [--resume | --overwrite] [--device cpu|cuda|auto] [--snapshots K]
+                      [--resume | --overwrite] [--init CKPT] [--device cpu|cuda|auto] [--snapshots K]
 
 A RUN that already holds a run (checkpoint.pt or log.jsonl) is refused unless --resume (continue it from
 RUN/checkpoint.pt) or --overwrite (remove its checkpoint, log and snapshots and start again) is given.
+--init CKPT fine-tunes a checkpoint (the same latents): its weights and pruning mask replace the random start.
 
 --snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
 (fine2coarse.snapshots; the course animates them from fine to coarse).
@@ -27,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. epochs=50")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
     p.add_argument("--overwrite", action="store_true", help="replace the run RUN already holds (default: refuse)")
+    p.add_argument("--init", default=None, metavar="CKPT",
+                   help="start from this checkpoint's weights and latents (fine-tuning), e.g. "
+                        "data_samples/checkpoints/chair.pt --set schedule=constant steps=1000")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--snapshots", type=int, default=0, metavar="K",
@@ -69,11 +73,17 @@ def _train(args, cfg) -> int:
                                                   args.category, args.snapshots, resume=args.resume)
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
-                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps)
+                    device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True,
+                    init=args.init)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
+    except (FileNotFoundError, ValueError) as e:
+        if args.init is None or str(args.init) not in str(e):
+            raise
+        print(f"fine2coarse train: --init {e}", file=sys.stderr)
+        return 2
     if rec:
-        print(f"trained {rec['epoch'] + 1} epochs: {rec['active_latents']} active latents, "
+        print(f"trained {rec['epoch'] + 1} epochs ({rec['steps_done']} steps): {rec['active_latents']} active latents, "
               f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; wrote {args.out}")
     return 0
