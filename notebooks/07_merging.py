@@ -52,9 +52,10 @@ import trimesh
 from fine2coarse import course, geometry, viz
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
+from fine2coarse.abstraction import abstract_batch, abstract_points, coverage_shares, discard_surplus, keep_at_least_one
 from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-from fine2coarse.merge import merge_trace, pair_ratios
-from fine2coarse.metrics import shape_metrics
+from fine2coarse.merge import merge_cuboids, merge_trace, pair_ratios
+from fine2coarse.metrics import shape_metrics, shape_seed
 
 DATA = course.resolve(DATA, course.shapes_dir())
 cfg = Config()
@@ -117,38 +118,49 @@ assert np.isclose(ratio_of(pairs["touching"], 0.0), 1.0)
 # $$ V^{ratio} = \frac{2 \cdot 4a^2}{8 a^2 \cos^2(\pi/8)} = \frac{1}{\cos^2(\pi/8)} \approx 1.172 > 1, $$
 #
 # an overlap the merge should catch. A box in the frame of either cuboid (side 2a√2) gives exactly 1: it hides
-# the overlap. We compute the minimal box of the 16 corners with `trimesh.bounds.oriented_bounds` (an exact
-# minimum-volume box of a convex hull) and compare it with what `merge.pair_ratios` of this version reports.
+# the overlap. fine2coarse scores pairs with the minimal box: `geometry.minimal_bounding_box(points)` tries every box
+# with a face flush with a face of the points' convex hull (the method of `trimesh.bounds.oriented_bounds`,
+# vectorised), and `merge.pair_ratios` uses it on the 16 corners (`geometry.cuboids_minimal_box`). We read the ratio
+# from the library, check the box against trimesh's, and contrast it with the box an earlier version used
+# (`geometry.cuboids_bounding_box`: the best of the cuboids' own frames and the PCA frame of the corners).
 
 # %%
 a, h = 0.07, 0.2
 twisted = viz.box_set([[0, 0, 0], [0, 0, 0]], [[a, h, a]] * 2, [viz.axis_angle([0, 1, 0], 0), viz.axis_angle([0, 1, 0], 45)])
-r, t, s_ = twisted.tensors()
+r, t, s_ = twisted.tensors(torch.float64)
 corners16 = geometry.corners(r, t, s_)[0].reshape(-1, 3).numpy()
-to_box, extents = trimesh.bounds.oriented_bounds(corners16)
-minimal_ratio = float(2 * 8 * a * a * h / np.prod(extents))
-heuristic_ratio = ratio_of(twisted, 0.0)
-print(f"minimal box extents {np.sort(extents).round(4)}: V_ratio = {minimal_ratio:.4f}; 1/cos²(π/8) = "
-      f"{1 / np.cos(np.pi / 8) ** 2:.4f}")
-print(f"merge.pair_ratios (this version's box for merging): V_ratio = {heuristic_ratio:.4f}")
-assert np.isclose(minimal_ratio, 1 / np.cos(np.pi / 8) ** 2, rtol=1e-3)
+pair_volume = 2 * 8 * a * a * h
+library_ratio = ratio_of(twisted, 0.0)                                  # merge.pair_ratios: what merging uses
+box_q, box_t, box_s = geometry.minimal_bounding_box(corners16)          # the box itself: rotation, centre, half size
+to_box, extents = trimesh.bounds.oriented_bounds(corners16)             # an independent minimal box
+_, _, old_s = geometry.cuboids_bounding_box(r, t, s_)           # the candidate-frame box
+old_ratio = float(pair_volume / geometry.volume(old_s)[0])
+print(f"merge.pair_ratios (minimal box):        V_ratio = {library_ratio:.4f}   1/cos²(π/8) = {1 / np.cos(np.pi / 8) ** 2:.4f}")
+print(f"geometry.minimal_bounding_box extents {np.sort(2 * box_s).round(4)}")
+print(f"trimesh.bounds.oriented_bounds extents {np.sort(extents).round(4)}: V_ratio = {pair_volume / np.prod(extents):.4f}")
+print(f"geometry.cuboids_bounding_box (own + PCA frames): V_ratio = {old_ratio:.4f}")
+assert np.isclose(library_ratio, 1 / np.cos(np.pi / 8) ** 2, rtol=1e-6)
+assert np.isclose(np.prod(2 * box_s), np.prod(extents), rtol=1e-6), "the library's box is trimesh's minimal box"
+assert np.isclose(old_ratio, 1.0, atol=1e-6), "in either cuboid's frame the box hides the overlap"
 pairs["45° twist, minimal box"] = twisted
 
 # %% [markdown]
-# The minimal box gives 1.17, the paper's overlapping case; a bounding box taken in one cuboid's frame (or the PCA
-# frame of the corners, which for this symmetric star is not unique) gives 1.000. Merging in fine2coarse uses the
-# minimal box, as the paper's "oriented bounding box BB_ij" asks: where `merge.pair_ratios` above still prints 1.000,
-# this version of the package scores pairs with a box in one cuboid's frame or the PCA frame, and the twisted pair sits
-# right at θ_merge = 1.0 instead of above it.
+# The minimal box gives 1.17, the paper's overlapping case: the pair merges at every θ_merge below 1.17, so at the
+# table and human θ_merge = 1.0 (not at the plane's 1.2 or the chair's 1.4). The box in one cuboid's frame (or the PCA frame of the
+# corners, which for this symmetric star is not unique) gives 1.000: with it the pair would sit exactly at θ_merge =
+# 1.0 and never merge. That is why BB_ij must be the minimal box, as the paper's "oriented bounding box" asks.
 
 # %%
 pl = pv.Plotter(shape=(1, 4), window_size=(1200, 300), off_screen=pv.OFF_SCREEN)
 for k, (name, cs) in enumerate(pairs.items()):
     pl.subplot(0, k)
-    ratio = minimal_ratio if cs is twisted else ratio_of(cs, 0.01)
+    ratio = library_ratio if cs is twisted else ratio_of(cs, 0.01)
     viz.cuboid_plotter(cs, plotter=pl, opacity=0.6, title=f"{name}\nV_ratio {ratio:.2f}")
-    if cs is twisted:  # the minimal box as a wire frame
-        box = trimesh.creation.box(extents=extents, transform=np.linalg.inv(to_box))
+    if cs is twisted:  # the library's minimal box as a wire frame
+        frame = np.eye(4)
+        frame[:3, :3] = geometry.quaternion_to_matrix(torch.as_tensor(box_q)).numpy()
+        frame[:3, 3] = box_t
+        box = trimesh.creation.box(extents=2 * box_s, transform=frame)
         pl.add_mesh(pv.wrap(box).extract_feature_edges(), color="black", line_width=2)
     viz.y_up(pl)
 pl.show()
@@ -184,53 +196,106 @@ assert merged.ancestors == [(1 << 3) | (1 << 5) | (1 << 9)]
 print({theta: len(trace.at(theta)) for theta in (1.0, 1.035, 1.04, 1.05)})
 
 # %% [markdown]
-# ## Real predictions: which shipped categories merge, and why chairs do not
+# ## From a network to the cuboids that merging sees
 #
-# For every shipped checkpoint we predict the test shapes and print, for each shape, the **largest pair ratio**
-# (ε_size included) next to the category's θ_merge: a shape merges at all only when its largest ratio is above θ_merge.
+# Merging works on what inference keeps. The steps, once by hand for the first chair test shape, and then the same
+# through the package's one pipeline, `abstraction.abstract_points` (every command and the rest of this notebook
+# call it, or `abstract_batch` for many shapes):
+#
+# 1. fit the point count: a seeded subset of `num_points` surface points (`inference.fit_point_count`);
+# 2. predict every active latent's cuboid and γ (`inference.predict_cuboid_sets`);
+# 3. keep the cuboids with γ > 0.5, at least one (`abstraction.keep_at_least_one`, then `.existing()`): the paper's C;
+# 4. discard the surplus cuboids (`abstraction.discard_surplus`, below; not in the paper);
+# 5. merge at θ_merge (`merge.merge_cuboids`): Ĉ.
 
 # %%
 prepared = PreparedDataset(DATA)
+chair_model, chair_cfg, _ = load_model(course.checkpoint("chair"))
+chair0 = prepared.load(prepared.records(split="test", category="chair")[0])
+cloud = fit_point_count(chair0["surface_points"], chair_cfg.num_points, shape_seed(0, chair0["source"]))  # 1.
+predicted = predict_cuboid_sets(chair_model, [cloud], sources=[chair0["source"]])[0]                     # 2.
+existing = keep_at_least_one(predicted)[0].existing()                                                     # 3.
+kept, surplus = discard_surplus(existing, cloud)                                                          # 4.
+merged_by_hand = merge_cuboids(kept, chair_cfg.merge_threshold_for("chair"), chair_cfg.eps_size)          # 5.
 
-
-def predictions(category, count=None):
-    """[(CuboidSet, prepared shape)] of the category's test shapes, from its shipped checkpoint."""
-    model, mcfg, _ = load_model(course.checkpoint(category))
-    records = prepared.records(split="test", category=category)[:count]
-    shapes = [prepared.load(r) for r in records]
-    sets = predict_cuboid_sets(model, [fit_point_count(x["surface_points"], mcfg.num_points, seed=0) for x in shapes],
-                               sources=[x["source"] for x in shapes])
-    return list(zip(sets, shapes)), mcfg
-
-
-def largest_ratio(cs, eps):
-    e = cs.existing()
-    if len(e) < 2:
-        return float("nan")
-    r, t, s = (torch.as_tensor(x, dtype=torch.float64) for x in (e.rotation, e.translation, e.half_size))
-    return float(pair_ratios(r, t, s, torch.tensor(list(itertools.combinations(range(len(e)), 2))), eps)[0].max())
-
-
-largest, cases_of = {}, {}
-for category in ("chair", "table", "airplane", "human"):
-    cases, mcfg = predictions(category)
-    cases_of[category] = cases
-    theta_c = mcfg.merge_threshold_for(category)
-    largest[category] = [largest_ratio(cs, mcfg.eps_size) for cs, _ in cases]
-    merging = sum(x > theta_c for x in largest[category])
-    print(f"{category:8s} θ_merge {theta_c:.1f}: largest ratio per shape {np.round(largest[category], 3)} → "
-          f"{merging} of {len(cases)} shapes merge")
-assert any(x > Config().merge_threshold_for(CATEGORY) for x in largest[CATEGORY]), f"no {CATEGORY} shape merges"
+ab = abstract_points(chair_model, chair_cfg, chair0["surface_points"], category="chair", source=chair0["source"])
+assert list(ab.existing.index) == list(existing.index) and list(ab.kept.index) == list(kept.index)
+assert list(ab.merged.index) == list(merged_by_hand.index) and np.allclose(ab.merged.half_size, merged_by_hand.half_size)
+print(f"{chair0['source']}: {len(predicted)} active latents, {len(existing)} with γ > 0.5, {len(kept)} kept, "
+      f"{len(merged_by_hand)} after merging (the pipeline gives the same cuboids)")
 
 # %% [markdown]
+# ## Surplus cuboids (a departure from the paper)
+#
+# L_abs keeps κ_min cuboids alive whatever the shape, and Eq. 1 weights a cuboid's surface loss by its area, so a
+# cuboid for which the shape has no part shrinks to a speck somewhere and costs almost nothing (notebook 06). It has
+# γ > 0.5, so the paper's Num counts it. fine2coarse discards, by default, every kept cuboid that is the nearest cuboid
+# of fewer than 1 % of the surface points the network saw (`abstraction.SURPLUS_SHARE`, `coverage_shares`); the
+# others keep their global index and ancestor mask. `--keep-surplus` on the command line (`keep_surplus=True` here)
+# keeps them, and `fine2coarse evaluate` reports both counts (`f2c` and `f2c_with_surplus`). The chair above:
+
+# %%
+shares = coverage_shares(existing, cloud)
+for index, share in zip(existing.index, shares):
+    print(f"latent {int(index):2d}: nearest cuboid of {100 * share:5.1f} % of the points"
+          + ("   → surplus" if int(index) in set(surplus.index.tolist()) else ""))
+assert all(sh < 0.01 for sh, i in zip(shares, existing.index) if int(i) in set(surplus.index.tolist()))
+
+# %% [markdown]
+# Every shipped category through the pipeline, its test shapes with and without the surplus cuboids: the number of
+# kept cuboids (Num before merging, then after merging at the category's θ_merge) and each shape's **largest pair
+# ratio** (ε_size included; the ratio of the first greedy merge). A shape merges at all only when its largest ratio
+# is above θ_merge. (`python scripts/merge_ratios.py` prints the same ratios.)
+
+# %%
+def largest_ratio(cs, eps):
+    if len(cs) < 2:
+        return float("nan")
+    r, t, s = (torch.as_tensor(x, dtype=torch.float64) for x in (cs.rotation, cs.translation, cs.half_size))
+    return float(pair_ratios(r, t, s, torch.tensor(list(itertools.combinations(range(len(cs)), 2))), eps)[0].max())
+
+
+largest, largest_with, cases_of, num = {}, {}, {}, {}
+for category in ("chair", "table", "airplane", "human"):
+    model, mcfg, _ = load_model(course.checkpoint(category))
+    shapes = [prepared.load(r) for r in prepared.records(split="test", category=category)]
+    abstractions = abstract_batch(model, mcfg, shapes, category=category)
+    cases_of[category] = list(zip(abstractions, shapes))
+    theta_c, eps_c = mcfg.merge_threshold_for(category), mcfg.eps_size
+    largest[category] = [largest_ratio(x.kept, eps_c) for x in abstractions]
+    largest_with[category] = [largest_ratio(x.existing, eps_c) for x in abstractions]
+    num[category] = (np.mean([len(x.existing) for x in abstractions]), np.mean([len(x.kept) for x in abstractions]),
+                     np.mean([len(merge_cuboids(x.existing, theta_c, eps_c)) for x in abstractions]),
+                     np.mean([len(x.merged) for x in abstractions]))
+    merging = sum(x > theta_c for x in largest[category])
+    print(f"{category:8s} θ_merge {theta_c:.1f}: Num with surplus {num[category][0]:.2f} → {num[category][2]:.2f} merged, "
+          f"surplus discarded {num[category][1]:.2f} → {num[category][3]:.2f} merged; {merging} of {len(shapes)} shapes merge")
+    print(f"         largest ratio per shape {np.round(largest[category], 3)}"
+          f"\n         with the surplus kept   {np.round(largest_with[category], 3)}")
+assert any(x > Config().merge_threshold_for(CATEGORY) for x in largest[CATEGORY]), f"no {CATEGORY} shape merges"
+assert max(largest["chair"]) < 1 and max(largest_with["chair"]) < 1, "no chair pair even touches"
+assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "discarding never adds cuboids"
+
+# %% [markdown]
+# **What the surplus step changes.** Chairs and tables lose the most: their κ_min (8 and 7) is more than most
+# procedural chairs and tables have parts, so 2–3 of their cuboids are specks (after merging, Num 8 → 5.75 for chairs
+# and 6.62 → 3.5 for tables); planes (7 → 6.62) and humans (5.75 → 5.38) lose less than half a cuboid. CD and IoU do not move (a speck covers almost no
+# surface and no volume; notebook 08's table has both rows). What it does change is consistency: a speck in a training
+# chair carries an index no test chair uses for the same part, and dropping the specks lifts chair co-segmentation
+# (notebook 09) from mAcc / mIoU 0.791 / 0.779 to 0.980 / 0.968 (`fine2coarse cosegment --checkpoint
+# data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without `--keep-surplus`). Num in the
+# paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count without.
+#
 # **Why the cpu-preset chairs merge nothing.** The paper's chair threshold is θ_merge = 1.4: a pair merges only if
 # the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped chair
-# predictions have no such pair: their largest ratios (above) are all below 1 (0.67–0.94), so each chair's best pair
-# leaves empty space in its box. The cpu preset trains with κ_min = 8 for chairs (notebook 06), which leaves about six
-# covering cuboids for a seat, a back, legs and arms: one cuboid per part, nothing redundant to merge. The paper's
-# ShapeNet chairs end with κ_min = 10 cuboids on more complex chairs, and its merge table (below) shows them merge from
-# 10.00 to 8.37 at θ_merge = 1.4. The humans merge most here: their limbs are fitted by pairs of cuboids that touch or
-# overlap slightly, with largest ratios just above their θ_merge = 1.0.
+# abstractions have no such pair: their largest ratios (above) are 0.26–0.43 once the specks are gone (0.61–0.93 with
+# them kept: a speck inside another cuboid's box scores high), so even each chair's best pair leaves most of its box
+# empty. The cpu preset trains with κ_min = 8 for chairs (notebook 06), which leaves about six covering cuboids for a
+# seat, a back, legs and arms: one cuboid per part, tiling the chair rather than overlapping. The paper's ShapeNet
+# chairs end with κ_min = 10 cuboids on more complex chairs, and its merge table (below) shows them merge from 10.00
+# to 8.37 at θ_merge = 1.4. Planes (largest ratios 0.58–0.96 against θ_merge = 1.2) do not merge either. The humans
+# merge most: 7 of their 8 test shapes have a pair of limb cuboids that touch or overlap slightly, with largest ratios
+# 1.003–1.013 just above their θ_merge = 1.0 (1 of 8 tables does, at 1.002).
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 
@@ -238,9 +303,10 @@ assert any(x > Config().merge_threshold_for(CATEGORY) for x in largest[CATEGORY]
 cases = cases_of[CATEGORY]
 theta0, eps = Config().merge_threshold_for(CATEGORY), Config().eps_size
 best = int(np.nanargmax(largest[CATEGORY]))
-prediction, shape = cases[best]
-print(f"{shape['source']}: {len(prediction)} active latents, {int((prediction.existence > 0.5).sum())} with γ > 0.5; "
-      f"largest pair ratio {largest[CATEGORY][best]:.3f}, θ_merge = {theta0}")
+best_ab, shape = cases[best]
+prediction = best_ab.kept  # the cuboids merging starts from
+print(f"{shape['source']}: {len(best_ab.unmerged)} active latents, {len(best_ab.existing)} with γ > 0.5, "
+      f"{len(prediction)} kept; largest pair ratio {largest[CATEGORY][best]:.3f}, θ_merge = {theta0}")
 
 # %% [markdown]
 # ## θ_merge, live
@@ -308,8 +374,8 @@ assert len(shape_trace.at(1.6)) >= len(shape_trace.at(0.8))
 # %%
 thetas = [1.0, 1.1, 1.2, 1.3, 1.4, 1.5]
 rows = {t: [] for t in thetas + ["w/o"]}
-for pred_i, shape_i in cases[:SWEEP_SHAPES]:
-    tr = merge_trace(pred_i, 1.0, eps)
+for ab_i, shape_i in cases[:SWEEP_SHAPES]:
+    tr = merge_trace(ab_i.kept, 1.0, eps)
     for t in thetas:
         rows[t].append(shape_metrics(tr.at(t), shape_i, seed=0))
     rows["w/o"].append(shape_metrics(tr.initial, shape_i, seed=0))
@@ -317,6 +383,13 @@ print(f"{'θ_merge':>8} {'Num':>6} {'CD':>7} {'IoU%':>6}   ({min(len(cases), SWE
 for t, ms in rows.items():
     print(f"{t!s:>8} {np.mean([m['num'] for m in ms]):6.2f} {np.mean([m['cd'] for m in ms]):7.4f}"
           f" {100 * np.mean([m['iou'] for m in ms]):6.1f}")
+assert all(m["num"] == w["num"] for m, w in zip(rows[1.1], rows["w/o"])), "no pair is above 1.1"
+
+# %% [markdown]
+# On all 8 test humans (learner mode): Num 6.50 without merging, 5.38 at θ_merge = 1.0 at the same CD and IoU
+# (0.0214 → 0.0216, 46.9 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the pairs that merge are limb
+# cuboids that touch, with ratios 1.003–1.013, and their bounding box adds almost no empty space. The paper's sweep
+# keeps merging up to 1.5 because its ShapeNet abstractions overlap; ours tile the parts.
 
 # %%
 import matplotlib.pyplot as plt
@@ -335,9 +408,13 @@ fig.tight_layout()
 #
 # - V^ratio = (V(C_i) + V(C_j)) / V(BB_ij) is 1 for face-touching cuboids, above 1 for cuboids overlapping along
 #   an axis and below 1 for cuboids apart; ε_size lifts touching pairs above 1. BB_ij must be the *minimal* box: two
-#   cuboids twisted by 45° about a shared axis score 1/cos²(π/8) ≈ 1.17 with it, 1.000 with a box in one cuboid's frame.
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge: the shipped humans and some
-#   tables merge, the cpu-preset chairs (one cuboid per part, largest ratios below 1) do not.
+#   cuboids twisted by 45° about a shared axis score 1/cos²(π/8) ≈ 1.17 with it (`geometry.minimal_bounding_box`,
+#   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
+# - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
+#   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge: 7 of 8 shipped test humans and
+#   1 of 8 tables merge at θ_merge = 1.0, the cpu-preset chairs (one cuboid per part, largest ratios 0.26–0.43) and
+#   planes (at most 0.96 against 1.2) do not.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what
