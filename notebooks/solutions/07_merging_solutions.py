@@ -79,7 +79,9 @@ for name, cs in (("fat", touching), ("thin", thin)):
 # %% [markdown]
 # ## 2. Num(θ_merge) and its cost in IoU, on the lesson's prediction
 #
-# The lesson's prediction: the shipped human checkpoint on the human test shape with the largest pair ratio.
+# The lesson's prediction: the shipped human checkpoint on the human test shape with the largest pair ratio, through
+# the package's pipeline (`abstraction.abstract_batch`: γ > 0.5, surplus cuboids discarded), so the cuboids that
+# merging starts from are the lesson's.
 # Num(θ) is a step function: merge k happens for θ_merge below its ratio, provided every earlier ratio is above θ
 # too (the greedy loop stops at the first ratio <= θ). So the recorded trace gives every step at once.
 
@@ -89,14 +91,15 @@ import itertools
 from fine2coarse import course
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+from fine2coarse.abstraction import abstract_batch
+from fine2coarse.inference import load_model
 from fine2coarse.metrics import shape_metrics
 
 CATEGORY = "human"
 model, mcfg, _ = load_model(course.checkpoint(CATEGORY))
 prepared = PreparedDataset(course.shapes_dir())
 shapes = [prepared.load(r) for r in prepared.records(split="test", category=CATEGORY)]
-sets = predict_cuboid_sets(model, [fit_point_count(x["surface_points"], mcfg.num_points, seed=0) for x in shapes])
+sets = [ab.kept for ab in abstract_batch(model, mcfg, shapes, category=CATEGORY)]
 
 
 def best_ratio(cs):
@@ -121,15 +124,19 @@ for theta_k in sorted(set(prefix_min.tolist()), reverse=True):  # equal prefix m
     assert len(merged) == K - int(np.sum(prefix_min >= theta_k))
 theta0 = Config().merge_threshold_for(CATEGORY)
 print(f"at the paper's θ_merge = {theta0}: Num {len(trace.at(theta0))}")
+free = [step for step in trace.steps if step.ratio > theta0]
+assert free and len(trace.at(theta0)) == K - len(free), "the merges above θ_merge are the ones done at θ_merge"
+assert base["iou"] - shape_metrics(trace.at(theta0), shape, seed=0)["iou"] < 0.005, "merging touching limbs is free"
 
 # %% [markdown]
-# Expected output: this human already has κ_min = 7 cuboids with γ > 0.5, so *no* merging is needed to reach κ_min:
-# the smallest θ_merge with Num = κ_min is any θ at or above the largest pair ratio (≈ 1.016), and it costs no IoU.
-# Below that ratio the merges come one by one (θ_merge < 1.0157: 6 cuboids, < 1.0113: 5, both free in IoU: the
-# merged boxes of touching limb cuboids fill no empty space; < 0.989: 4, −1.7 IoU points; < 0.82: 3, −6.9; below
-# 0.62 everything becomes one box, −24.9). The first merges below 1.02 cost nothing, which is why the paper merges
-# humans at θ_merge = 1.0; merges of pairs with V^ratio < 1 fill empty space and cost IoU.
-# At the paper's θ_merge = 1.0 for humans the first merges happen (the lesson's sweep: Num 7 → 5.67 on average).
+# Expected output: this human (human_0028) keeps κ_min = 7 cuboids (none of them surplus), so *no* merging is needed
+# to reach κ_min: the smallest θ_merge with Num = κ_min is any θ at or above the largest pair ratio (≈ 1.0135), and it
+# costs no IoU. Below that ratio the merges come one by one (θ_merge < 1.0135: 6 cuboids, < 1.0105: 5, both free in
+# IoU, 47.7 %: the merged boxes of touching limb cuboids fill no empty space; < 0.858: 4, −1.0 IoU points; < 0.815:
+# 3, −2.6; the trace is recorded down to 0.5, and the next merge, at 0.373, starts filling the space between the
+# limbs: with θ_merge = 0 everything becomes one box, IoU 9.4 %). The first merges just above 1 cost nothing, which is
+# why the paper merges humans at θ_merge = 1.0 (here Num 7 → 5); merges of pairs with V^ratio < 1 fill empty space and
+# cost IoU. Over all 8 test humans, the lesson's sweep gives Num 6.50 → 5.38 at θ_merge = 1.0.
 
 # %% [markdown]
 # ## 3. Axis-aligned bounding boxes only
@@ -171,11 +178,13 @@ for i, j in itertools.combinations(range(len(e)), 2):
 rows.sort(key=lambda x: -(x[2] - x[3]))
 for i, j, o, a in rows[:5]:
     print(f"pair ({i}, {j}): OBB ratio {o:.3f}  AABB ratio {a:.3f}  difference {o - a:+.3f}")
-assert all(o >= a - 1e-9 for _, _, o, a in rows), "the AABB is one candidate box, never smaller than the chosen one"
+assert all(o >= a - 1e-9 for _, _, o, a in rows), "the minimal box is never larger than the AABB"
+theta0 = Config().merge_threshold_for(CATEGORY)
+assert any(o > theta0 for _, _, o, _ in rows) and all(a <= theta0 for _, _, _, a in rows), "AABB merging: no merge"
 
 # %% [markdown]
-# Expected output: the AABB ratio is never larger (the AABB is one of the boxes the oriented box is chosen against,
-# so it is never smaller in volume). All the largest differences involve cuboid 3, which the network turned away
-# from the axes: its AABB contains empty corners. The two pairs that merge at the human θ_merge = 1.0, (1, 3) at
-# 1.016 and (3, 5) at 1.011, score only 0.61 with the AABB: an AABB-only merge would merge nothing on this shape.
-# For axis-aligned pairs both agree.
+# Expected output: the AABB ratio is never larger (`merge.pair_ratios` takes the minimal-volume box, so its box is
+# never larger than the AABB). The largest differences involve cuboid 3, which the network turned away from the axes:
+# its AABB contains empty corners. The two pairs that merge at the human θ_merge = 1.0, (1, 3) at 1.013 and (3, 5) at
+# 1.010, score only 0.49 with the AABB: an AABB-only merge would merge nothing on this shape (the check above). For
+# axis-aligned pairs both agree.
