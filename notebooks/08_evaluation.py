@@ -27,7 +27,7 @@
 # **Paper.** Section *Structured Shape Reconstruction* (Table "reconstruction": Num, CD, IoU per category) and the
 # merge ablation (Table "ablation_merge").
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 15 s, fast mode (`F2C_FAST=1`) 13 s.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 18 s, fast mode (`F2C_FAST=1`) 17 s.
 
 # %% tags=["parameters"]
 import os
@@ -149,8 +149,10 @@ print(f"IoU of the single box: {100 * (gt & pred).sum() / (gt | pred).sum():.1f}
 #
 # `fine2coarse.evaluate.evaluate` runs every method on every test shape with the same seeds (the command line
 # `fine2coarse evaluate --checkpoint CKPT --data DATASET --split test --out metrics.json --baselines` does the same).
-# f2c is merged at the category's θ_merge, f2c_unmerged is the network's raw output (γ > 0.5), kmeans_obb uses κ_min
-# clusters, fixed_count is the network trained with a constant Γ = κ_min.
+# Every network row comes from the one inference pipeline of notebook 07 (`abstraction.abstract_batch`: γ > 0.5,
+# surplus cuboids discarded, merged). f2c is merged at the category's θ_merge, f2c_unmerged the same cuboids before
+# merging, f2c_with_surplus the merged abstraction with the surplus cuboids kept (the paper's Num; `--keep-surplus`),
+# kmeans_obb uses κ_min clusters, fixed_count is the network trained with a constant Γ = κ_min.
 
 # %%
 table, rows = evaluate([ckpt], data, split="test", with_baselines=True,
@@ -200,14 +202,19 @@ for metric, k, fmt in (("Num↓", 0, "{:.2f}"), ("CD↓", 1, "{:.3f}"), ("IoU%�
     cells += (f"<tr><td rowspan=2><b>{metric}</b></td><td>paper, Ours</td>"
               + "".join(f"<td>{fmt.format(PAPER_OURS[c][k])}</td>" for c in all_cats) + "</tr>"
               + "<tr><td>fine2coarse f2c (cpu preset)</td>" + "".join(f"<td>{fmt.format(v)}</td>" for v in mine) + "</tr>")
+cells += ("<tr><td><b>Num↓</b></td><td>fine2coarse f2c_with_surplus (the paper's count)</td>"
+          + "".join(f"<td>{ours[c]['f2c_with_surplus']['num']:.2f}</td>" for c in all_cats) + "</tr>")
 display(HTML("<table><tr><th></th><th>method</th>" + "".join(f"<th>{c}</th>" for c in all_cats) + "</tr>" + cells
              + "</table>"))
 assert all(ours[c]["f2c"]["num"] >= 1 for c in all_cats)
+assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in all_cats)
 
 # %% [markdown]
 # Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
 # directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
-# over 8 test shapes after merging at the paper's θ_merge, and our IoU is on procedural shapes whose thin legs and
+# over 8 test shapes after merging at the paper's θ_merge and after discarding the surplus cuboids (notebook 07; the
+# last row counts them as the paper does: 7 / 8 / 6.62 / 5.75 for plane / chair / table / human against 6.62 / 5.75 /
+# 3.5 / 5.38 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes whose thin legs and
 # frames are hard for 7–8 cuboids.
 
 # %% [markdown]
@@ -219,26 +226,24 @@ assert all(ours[c]["f2c"]["num"] >= 1 for c in all_cats)
 # One test shape, each method's cuboids over the ground-truth points.
 
 # %%
-from fine2coarse.evaluate import Predictor, keep_at_least_one
-from fine2coarse.inference import fit_point_count
-from fine2coarse.merge import merge_cuboids
+from fine2coarse.abstraction import abstract_points
+from fine2coarse.evaluate import Predictor
 from fine2coarse.metrics import shape_seed
 
 model = Predictor(ckpt)
 fixed_model = Predictor(fixed_ckpt) if fixed_ckpt else None
-theta = model.cfg.merge_threshold_for(CATEGORY)
 
 
 def methods_of(shape):
-    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
+    """{method: CuboidSet} of one prepared shape; the network's through abstraction.abstract_points."""
     out = {"single_box": single_box(shape),
            "kmeans_obb": kmeans_obb(shape, model.cfg.kappa_min_for(CATEGORY), seed=shape_seed(0, shape["source"]))}
     if fixed_model is not None:
-        fs = keep_at_least_one(fixed_model.cuboid_sets([pts], [shape])[0])[0]
-        out["fixed_count"] = merge_cuboids(fs, theta, model.cfg.eps_size)
-    cs = keep_at_least_one(model.cuboid_sets([pts], [shape])[0])[0]
-    out["f2c_unmerged"] = cs.existing()
-    out["f2c"] = merge_cuboids(cs, theta, model.cfg.eps_size)
+        out["fixed_count"] = abstract_points(fixed_model.model, fixed_model.cfg, shape["surface_points"],
+                                             category=CATEGORY, source=shape["source"]).merged
+    ab = abstract_points(model.model, model.cfg, shape["surface_points"], category=CATEGORY, source=shape["source"])
+    out["f2c_unmerged"] = ab.kept
+    out["f2c"] = ab.merged
     return out
 
 
@@ -295,6 +300,49 @@ side_by_side(ds.load(by_source[best["source"]]), "best: " + Path(best["source"])
 side_by_side(ds.load(by_source[worst["source"]]), "worst: " + Path(worst["source"]).name).show()
 
 # %% [markdown]
+# ## Beyond the paper: test-time refinement
+#
+# The network predicts cuboids for a whole collection at once, so on any one shape they fit loosely. fine2coarse can
+# refine them (`--refine [STEPS]` on every command, `refine_steps=` in `abstraction.abstract_points`; `refine.py`):
+# starting from the kept cuboids, each shape's rotations, translations and sizes are optimised on its own surface and
+# volume points with the training's reconstruction losses, λ_surf L_surf + λ_vol L_vol (Eqs. 1–4 of notebook 04, γ
+# held at 1), 200 Adam steps by default. The network is not changed and nothing is added or removed: every cuboid
+# keeps its position, global index and ancestor mask, so co-segmentation and the other downstream tasks still work.
+# The refined cuboids are merged at θ_merge as usual. The best and the worst test shape of the table, f2c against
+# f2c_refined (about 1–4 s per shape on one thread):
+
+# %%
+for name, r in (("best", best), ("worst", worst)):
+    shape_r = ds.load(by_source[r["source"]])
+    plain = abstract_points(model.model, model.cfg, shape_r["surface_points"], category=CATEGORY, source=shape_r["source"])
+    refined = abstract_points(model.model, model.cfg, shape_r["surface_points"], category=CATEGORY,
+                              source=shape_r["source"], refine_steps=200, volume_points=shape_r["volume_points"])
+    seed_r = shape_seed(0, shape_r["source"])  # the table's seed, so f2c matches its row
+    m0, m1 = shape_metrics(plain.merged, shape_r, seed=seed_r), shape_metrics(refined.merged, shape_r, seed=seed_r)
+    print(f"{name:5s} {Path(r['source']).name}: f2c Num {m0['num']} CD {m0['cd']:.4f} IoU {100 * m0['iou']:.1f}%  →  "
+          f"f2c_refined Num {m1['num']} CD {m1['cd']:.4f} IoU {100 * m1['iou']:.1f}%   "
+          f"(loss {refined.refine['loss_before']:.4f} → {refined.refine['loss_after']:.4f})")
+    assert list(refined.kept.index) == list(plain.kept.index) and refined.kept.ancestors == plain.kept.ancestors
+    assert np.allclose(refined.predicted.half_size, plain.kept.half_size), "refinement starts from the kept cuboids"
+    assert refined.refine["loss_after"] < refined.refine["loss_before"]
+
+pl = pv.Plotter(shape=(1, 2), window_size=(560, 280), off_screen=True)
+for k, (title, cs) in enumerate((("f2c", plain.merged), ("f2c_refined", refined.merged))):
+    pl.subplot(0, k)
+    viz.cuboid_plotter(cs, points=shape_r["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2, title=title)
+pl.link_views()
+pl.show()
+
+# %% [markdown]
+# The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
+# above). On all bundled test shapes it raises IoU from 54.9 / 55.2 / 46.9 / 42.9 % to 70.4 / 76.7 / 54.3 / 62.6 %
+# (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
+# data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`), and
+# chair co-segmentation stays as consistent (mAcc / mIoU 0.980 / 0.968 → 0.982 / 0.975, `fine2coarse cosegment ...
+# --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
+# pass does not.
+
+# %% [markdown]
 # ## Summary
 #
 # - CD: 2048 ↔ 2048 points, unsquared, mean of both directions, on shapes of unit diagonal; the squared and summed
@@ -302,7 +350,11 @@ side_by_side(ds.load(by_source[worst["source"]]), "worst: " + Path(worst["source
 # - IoU: the union of the cuboids against the prepared occupancy at the 128³ cell centres; Num: the kept cuboids.
 # - Every number is seeded per shape (`metrics.shape_seed`), so reruns and subsets give the same values, and
 #   `fine2coarse evaluate` resumes from its per-shape file.
-# - The baselines run through the same code: one box, k-means boxes at κ_min, and the fixed-count network.
+# - The baselines run through the same code: one box, k-means boxes at κ_min, and the fixed-count network; every
+#   network row through the one pipeline (`abstraction.abstract_batch`), surplus cuboids discarded (f2c_with_surplus
+#   keeps them: the paper's Num).
+# - Test-time refinement (beyond the paper) fits each shape's kept cuboids to its points and keeps their indices and
+#   ancestors: much higher IoU at the same Num.
 #
 # ## Exercises
 #
