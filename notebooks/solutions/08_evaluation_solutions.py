@@ -20,7 +20,7 @@
 # samples (`data_samples/`), or the stand-in that `08_evaluation` writes to `outputs/08_evaluation` when those are
 # missing (run it first).
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 7 s.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 8 s.
 
 # %% tags=["parameters"]
 import os
@@ -46,9 +46,8 @@ import numpy as np
 
 from fine2coarse.baselines import kmeans_obb
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.evaluate import Predictor, evaluate, find_checkpoints, keep_at_least_one
-from fine2coarse.inference import fit_point_count
-from fine2coarse.merge import merge_cuboids
+from fine2coarse.abstraction import abstract_points
+from fine2coarse.evaluate import Predictor, evaluate, find_checkpoints
 from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
 
 
@@ -83,9 +82,9 @@ print("data", data, "checkpoint", ckpt, "shapes", len(records))
 
 
 def f2c_of(shape):
-    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
-    cs = keep_at_least_one(model.cuboid_sets([pts], [shape])[0])[0]
-    return merge_cuboids(cs, theta, model.cfg.eps_size)
+    """The f2c abstraction of a prepared shape (the table's: abstraction.abstract_points, merged at θ_merge)."""
+    return abstract_points(model.model, model.cfg, shape["surface_points"], category=CATEGORY,
+                           source=shape["source"]).merged
 
 
 # %% [markdown]
@@ -144,7 +143,8 @@ print(f"per-shape CD std {sd:.4f}: a difference of 0.001 is 2 standard errors wi
 #
 # Turn the input points by an angle about y, predict, turn the predicted cuboids back (rotation R⁻¹·r, translation
 # R⁻¹·t) and score them against the unturned shape, so CD and IoU use the shape's own ground truth. f2c without
-# merging (γ > 0.5) isolates what the network does.
+# merging isolates what the network does: the pipeline's kept cuboids (γ > 0.5, surplus discarded;
+# `merge_threshold=0`), and beside it the count with the surplus kept (γ > 0.5 only, the paper's Num).
 
 # %%
 import torch
@@ -160,28 +160,34 @@ def about_y(deg):
 
 angles = (0, 15, 30, 45, 90)
 scores = {a: [] for a in angles}
+with_surplus = {a: [] for a in angles}
 for rec in records:
     shape = ds.load(rec)
-    pts = fit_point_count(shape["surface_points"], model.cfg.num_points, shape_seed(0, shape["source"]))
     for a in angles:
         R = about_y(a)
-        cs = model.cuboid_sets([(pts @ R.T).astype(np.float32)], [shape])[0].existing()
+        ab = abstract_points(model.model, model.cfg, (shape["surface_points"] @ R.T).astype(np.float32),
+                             category=CATEGORY, source=shape["source"], merge_threshold=0)
+        cs = ab.kept
+        with_surplus[a].append(len(ab.existing))
         Rinv = torch.as_tensor(R.T)
         rot = quaternion_to_matrix(torch.as_tensor(cs.rotation, dtype=torch.float64))
         back = CuboidSet(matrix_to_quaternion(Rinv @ rot).numpy(), cs.translation @ R, cs.half_size, cs.existence,
                          cs.index)
         scores[a].append(shape_metrics(back, shape, seed=0))
-print(f"{'angle':>6} {'Num':>6} {'CD':>7} {'IoU%':>6}   ({len(records)} {CATEGORY} test shapes, unmerged)")
+print(f"{'angle':>6} {'Num':>6} {'CD':>7} {'IoU%':>6} {'Num with surplus':>17}   ({len(records)} {CATEGORY} test shapes, unmerged)")
 for a in angles:
     print(f"{a:>5}° {np.mean([m['num'] for m in scores[a]]):6.2f} {np.mean([m['cd'] for m in scores[a]]):7.4f} "
-          f"{100 * np.mean([m['iou'] for m in scores[a]]):6.1f}")
+          f"{100 * np.mean([m['iou'] for m in scores[a]]):6.1f} {np.mean(with_surplus[a]):17.2f}")
 assert np.mean([m["iou"] for m in scores[90]]) < np.mean([m["iou"] for m in scores[0]])
 
 # %% [markdown]
-# Expected output: the scores are best at 0° and fall fast with the angle (on 3 test chairs: IoU 54 % at 0°, 36 % at
-# 15°, 25 % at 45°; CD from 0.016 to 0.053); 90° is a little better than 45° (a chair turned by 90° still has parts
-# along the axes, so axis-aligned cuboids fit them better, only at the wrong places). Num stays 8: the count is
-# learned, the placement is not invariant. (The assert checks 90° against 0°.)
+# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 55.2 % at 0°,
+# 37.4 % at 15°, 26.1 % at 45°; CD from 0.016 to 0.050; fast mode, 3 chairs: 54.5, 36.4, 25.4 %); 90° is a little
+# better than 45° (29.9 %: a chair turned by 90° still has parts along the axes, so axis-aligned cuboids fit them
+# better, only at the wrong places). The count with the surplus stays 8 (γ is learned per latent and does not
+# care about the heading), but the kept count *rises*, 5.75 at 0° to 6.5–6.62 from 30° on: cuboids that are specks
+# on an upright chair land on some of the turned surface and are no longer surplus. The count is learned, the
+# placement is not invariant. (The assert checks 90° against 0°.)
 # The network has only seen upright, front-facing shapes: each latent l_c^m learned *where* its part usually is
 # (a template of the collection, which the paper names as what the latents give it) and predicts cuboids aligned
 # with the training frame. Turned inputs get cuboids at the usual places and orientations, so CD grows and IoU
