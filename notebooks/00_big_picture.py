@@ -41,8 +41,8 @@ import pyvista as pv
 from fine2coarse import course, viz
 from fine2coarse.config import CATEGORIES
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-from fine2coarse.merge import merge_cuboids
+from fine2coarse.abstraction import abstract_batch
+from fine2coarse.inference import load_model
 from fine2coarse.snapshots import load_snapshots
 
 DATA = course.shapes_dir()
@@ -83,10 +83,8 @@ for category in CATEGORIES:
     model, cfg, _ = load_model(course.checkpoint(category))
     records = prepared.records(split="test", category=category)[:SHAPES_PER_CATEGORY]
     shapes = [prepared.load(r) for r in records]
-    sets = predict_cuboid_sets(model, [fit_point_count(s["surface_points"], cfg.num_points, seed=0) for s in shapes])
-    for shape, cs in zip(shapes, sets):
-        merged = merge_cuboids(cs, cfg.merge_threshold_for(category), cfg.eps_size)
-        tiles.append((shape, merged))
+    for shape, ab in zip(shapes, abstract_batch(model, cfg, shapes, category=category)):  # the pipeline of 07
+        tiles.append((shape, ab.merged))
 
 pl = pv.Plotter(shape=(2, len(tiles)), window_size=(220 * len(tiles), 440), off_screen=pv.OFF_SCREEN, border=False)
 for k, (shape, merged) in enumerate(tiles):
@@ -159,8 +157,9 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 # Where fine2coarse departs from or adds to the paper, the lesson says so: the exact X→P distance and the mean over
 # points in Eq. 3 (04), the cpu preset's choices: a smaller network, λ_abs = 0.03, Γ falling over the first half
 # of training, larger random latents, κ_min = 8 for chairs (06), the fixed-count baseline (06, 08), the minimal
-# box for V^ratio and ε_size added to the half sizes (07), the CD convention (08), reflection-allowing ICP, the
-# scale of θ_sym and the sampling-floor correction (09).
+# box for V^ratio, ε_size added to the half sizes and the surplus cuboids discarded at inference (07), the CD
+# convention and test-time refinement (08), reflection-allowing ICP, the scale of θ_sym and the sampling-floor
+# correction (09).
 
 # %% [markdown]
 # ## Summary

@@ -291,7 +291,8 @@ display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts
 # cuboid that has shrunk costs almost nothing. None is degenerate here; with the paper's κ_min = 10 for chairs (chosen
 # for ShapeNet, whose chairs have more parts) four of the ten ended empty and about one in seven as a sheet spanning
 # two legs (`config.py` lists the runs). Tables end the same way (7 cuboids, about 4 covering); planes and humans keep
-# 6.5 of 7 covering. A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
+# 6.5 of 7 covering. (At inference the package discards such specks by default, notebook 07: the *surplus* cuboids.)
+# A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
 
