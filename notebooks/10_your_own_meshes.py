@@ -214,8 +214,9 @@ if train_now:
 # %% [markdown]
 # ## 3. Abstract and export
 #
-# `fine2coarse abstract` predicts the cuboids of every shape, keeps those with γ > 0.5, merges them with the
-# category's θ_merge (07) and writes per shape `NAME.json` (the abstraction) and `NAME.obj / .ply / .glb`
+# `fine2coarse abstract` predicts the cuboids of every shape, keeps those with γ > 0.5, discards the surplus cuboids
+# that cover < 1 % of the surface (07; `--keep-surplus` keeps them), merges the rest with the category's θ_merge (07)
+# (`--refine` fits them to each shape first, 08) and writes per shape `NAME.json` (the abstraction) and `NAME.obj / .ply / .glb`
 # (the cuboids as one mesh, coloured by their global index m, for any 3D viewer). It skips shapes whose JSON
 # exists (resume); we pass `--overwrite` because the checkpoint may have changed since the last run.
 #
