@@ -345,6 +345,29 @@ print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.
                                                     for c in PAPER_COSEG)
       + "".join(f"{100 * mine[c]['mIoU']:14.1f}" if c in mine else f"{'-':>14s}" for c in PAPER_COSEG))
 
+# %% [markdown]
+# **The surplus cuboids and consistency.** The abstractions above discard, by default, the cuboids that cover < 1 % of
+# a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids but have
+# about 6 parts, so 2–3 of their cuboids are specks, and which latents end as specks varies from chair to chair: a
+# speck in a training chair votes under an index that a test chair uses for a real part. The same chair collection
+# with the surplus kept (`keep_surplus=True`, `--keep-surplus` on the command line):
+
+# %%
+if "chair" in network:
+    ckpt, data = shipped("chair")
+    kept_train = predict_dataset(ckpt, data, split="train", progress=False, keep_surplus=True)[0]
+    kept_test = predict_dataset(ckpt, data, split="test", progress=False, keep_surplus=True)[0]
+    co_kept, _ = cosegmentation.cosegment(as_labelled(kept_train), as_labelled(kept_test), key="ancestors")
+    co_default = network["chair"]["co"]
+    print(f"chair co-segmentation mAcc / mIoU: surplus discarded {co_default['mAcc']:.3f} / {co_default['mIoU']:.3f}, "
+          f"surplus kept {co_kept['mAcc']:.3f} / {co_kept['mIoU']:.3f}")
+    assert co_default["mIoU"] > co_kept["mIoU"], "discarding the specks makes the chairs more consistent"
+
+# %% [markdown]
+# Expected: 0.980 / 0.968 with the surplus discarded against 0.791 / 0.779 with it kept (also `fine2coarse cosegment
+# --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes [--keep-surplus]`). Planes and tables
+# change by less than 0.005, humans not at all: their specks are fewer or land on the same part.
+
 # %%
 for category, net in network.items():
     shape = net["test"].shapes[0]
