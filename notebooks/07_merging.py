@@ -132,7 +132,7 @@ corners16 = geometry.corners(r, t, s_)[0].reshape(-1, 3).numpy()
 pair_volume = 2 * 8 * a * a * h
 library_ratio = ratio_of(twisted, 0.0)                                  # merge.pair_ratios: what merging uses
 box_q, box_t, box_s = geometry.minimal_bounding_box(corners16)          # the box itself: rotation, centre, half size
-to_box, extents = trimesh.bounds.oriented_bounds(corners16)             # an independent minimal box
+_, extents = trimesh.bounds.oriented_bounds(corners16)                  # an independent minimal box
 _, _, old_s = geometry.cuboids_bounding_box(r, t, s_)           # the candidate-frame box
 old_ratio = float(pair_volume / geometry.volume(old_s)[0])
 print(f"merge.pair_ratios (minimal box):        V_ratio = {library_ratio:.4f}   1/cos²(π/8) = {1 / np.cos(np.pi / 8) ** 2:.4f}")
