@@ -278,13 +278,16 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 
 # %% [markdown]
 # **What the surplus step changes.** Chairs and tables lose the most: their κ_min (8 and 7) is more than most
-# procedural chairs and tables have parts, so 2–3 of their cuboids are specks (after merging, Num 8 → 5.75 for chairs
-# and 6.62 → 3.5 for tables); planes (7 → 6.62) and humans (5.75 → 5.38) lose less than half a cuboid. CD and IoU do not move (a speck covers almost no
-# surface and no volume; notebook 08's table has both rows). What it does change is consistency: a speck in a training
-# chair carries an index no test chair uses for the same part, and dropping the specks lifts chair co-segmentation
-# (notebook 09) from mAcc / mIoU 0.791 / 0.779 to 0.980 / 0.968 (`fine2coarse cosegment --checkpoint
-# data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without `--keep-surplus`). Num in the
-# paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count without.
+# procedural chairs and tables have parts, so 2–3 of a chair's and 3–4 of a table's cuboids are specks (kept cuboids
+# 8 → 5.75 and 7 → 3.75; after merging, Num 8 → 5.75 and 6.62 → 3.5); planes (7 → 6.62) and humans (merged 5.75 →
+# 5.38) lose less than half a cuboid. CD and IoU
+# barely move (chairs: CD 0.0167 → 0.0166, IoU 55.1 → 55.2 %; a speck covers almost no surface and no volume; notebook
+# 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
+# chair, so with them kept a training chair carries keys no test chair shares for the same part, and dropping the
+# specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.791 / 0.779 to 0.980 / 0.968 (`fine2coarse
+# cosegment --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without
+# `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
+# without.
 #
 # **Why the cpu-preset chairs merge nothing.** The paper's chair threshold is θ_merge = 1.4: a pair merges only if
 # the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped chair

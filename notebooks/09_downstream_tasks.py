@@ -348,8 +348,9 @@ print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.
 # %% [markdown]
 # **The surplus cuboids and consistency.** The abstractions above discard, by default, the cuboids that cover < 1 % of
 # a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids but have
-# about 6 parts, so 2–3 of their cuboids are specks, and which latents end as specks varies from chair to chair: a
-# speck in a training chair votes under an index that a test chair uses for a real part. The same chair collection
+# about 6 parts, so 2–3 of their cuboids are specks, and which latents end as specks varies from chair to chair (of
+# the 32 training chairs: latents 12 and 13 in 21 of them, 4 and 24 in 10, none in 7); with them kept, a training
+# chair carries keys (ancestor codes) that the test chairs do not share for the same part. The same chair collection
 # with the surplus kept (`keep_surplus=True`, `--keep-surplus` on the command line):
 
 # %%
