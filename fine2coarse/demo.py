@@ -8,6 +8,10 @@ For every category with a checkpoint it
   3. draws input shapes beside their cuboid abstractions (OUT/pictures/<category>.png);
   4. animates a training run from fine to coarse (OUT/training.gif) from the snapshots recorded while the
      checkpoint was trained (`<category>.snapshots.json` beside it);
+  5. on the bundled real furniture (data_samples/real: CC0 chairs and tables, no part labels), evaluates the
+     same checkpoints with and without test-time refinement (fine2coarse.refine) against k-means boxes, into
+     OUT/real_metrics.json, and draws real shapes above their network and refined cuboids
+     (OUT/pictures/real_<category>.png);
 and writes OUT/report.md, which shows all of it. Finished steps are kept: a second run redoes nothing that
 is already written (delete OUT or pass --force to redo).
 """
@@ -64,15 +68,17 @@ def shape_mesh(record: dict, arrays: dict):
 
 
 def side_by_side_png(items: list[tuple[str, dict, object, object]], path: Path, tile=(300, 300)) -> Path:
-    """One row per shape: the input (mesh coloured by part, else its points) and its cuboids.
+    """One column per shape: the input (mesh coloured by part, else its points) above its cuboids.
 
-    items: (title, arrays, mesh or None, CuboidSet)."""
+    items: (title, arrays, mesh or None, cuboids), cuboids a CuboidSet or a list of (label, CuboidSet), one row
+    each (e.g. the network's cuboids, then the refined ones)."""
     import pyvista as pv
 
     from fine2coarse.viz import cuboid_plotter
 
-    rows = len(items)
-    pl = pv.Plotter(shape=(2, rows), off_screen=True, window_size=[tile[0] * rows, tile[1] * 2], border=False)
+    cols = len(items)
+    rows = 1 + max(1 if not isinstance(it[3], list) else len(it[3]) for it in items)
+    pl = pv.Plotter(shape=(rows, cols), off_screen=True, window_size=[tile[0] * cols, tile[1] * rows], border=False)
     camera = [(1.1, 0.8, 1.5), (0, 0, 0), (0, 1, 0)]
     for c, (title, arrays, mesh, cuboids) in enumerate(items):
         pl.subplot(0, c)
@@ -81,15 +87,18 @@ def side_by_side_png(items: list[tuple[str, dict, object, object]], path: Path, 
             poly = pv.PolyData(v.astype(np.float64), np.hstack([np.full((len(f), 1), 3), f]).ravel())
             poly.cell_data["part"] = lab
             pl.add_mesh(poly, scalars="part", cmap="tab10", clim=[0, 9], show_scalar_bar=False)
-        else:
+        elif "surface_labels" in arrays:
             cloud = pv.PolyData(arrays["surface_points"].astype(np.float64))
             cloud.point_data["part"] = arrays["surface_labels"]
             pl.add_mesh(cloud, scalars="part", cmap="tab10", clim=[0, 9], show_scalar_bar=False, point_size=3)
+        else:  # a real shape without part labels
+            pl.add_mesh(pv.PolyData(arrays["surface_points"].astype(np.float64)), color="tan", point_size=3)
         pl.add_text(title, font_size=8)
         pl.camera_position = camera
-        pl.subplot(1, c)
-        cuboid_plotter(cuboids, plotter=pl, title=f"{len(cuboids)} cuboids")
-        pl.camera_position = camera
+        for r, (label, cs) in enumerate(cuboids if isinstance(cuboids, list) else [("", cuboids)], start=1):
+            pl.subplot(r, c)
+            cuboid_plotter(cs, plotter=pl, title=f"{label}{len(cs)} cuboids")
+            pl.camera_position = camera
     path.parent.mkdir(parents=True, exist_ok=True)
     pl.screenshot(str(path))
     pl.close()
@@ -191,7 +200,10 @@ def run_demo(
             _log(f"wrote {gif} from {snap_path}")
         break
 
-    # 5. the report
+    # 5. real furniture: the same checkpoints, with and without test-time refinement
+    real = _real_shapes(out, samples, checkpoints, categories, force, limit, progress, pictures)
+
+    # 6. the report
     report = out / "report.md"
     lines = [
         "# fine2coarse demo report",
@@ -220,6 +232,15 @@ def run_demo(
     ]
     for cat, path in pics.items():
         lines += [f"### {cat}", "", f"![{cat}]({path.relative_to(out).as_posix()})", ""]
+    if real is not None:
+        lines += ["## Real furniture", "",
+                  f"The same checkpoints on the bundled real chairs and tables (`{real['data']}`, CC0 furniture kits, test",
+                  "split), as the network predicts them (`f2c`) and refined on each shape with the training losses",
+                  "(`f2c_refined`, `--refine 200`, fine2coarse/refine.py), against k-means boxes at the same count.",
+                  "", "```", real["text"], "```", ""]
+        for cat, path in real["pictures"].items():
+            lines += [f"### real {cat}: shape, network cuboids, refined cuboids", "",
+                      f"![real {cat}]({path.relative_to(out).as_posix()})", ""]
     if gif is not None:
         lines += ["## A training run from fine to coarse", "",
                   f"The {gif_cat} checkpoint's training run: the cuboids of one test shape every few epochs.", "",
@@ -228,4 +249,51 @@ def run_demo(
     lines += [f"Written in {seconds:.0f} s."]
     report.write_text("\n".join(lines) + "\n")
     _log(f"wrote {report} ({seconds:.0f} s)")
-    return {"table": table, "report": report, "seconds": seconds}
+    return {"table": table, "report": report, "seconds": seconds, "real": None if real is None else real["table"]}
+
+
+REFINE_STEPS = 200  # the refinement default (fine2coarse.refine), as `--refine` alone
+
+
+def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories, force: bool, limit, progress: bool,
+                 pictures: int) -> dict | None:
+    """Step 5: the bundled real furniture (samples/real) through the checkpoints, raw and refined; None when
+    the demo runs on other data or nothing is bundled."""
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.evaluate import evaluate, format_table, write_json
+    from fine2coarse.inference import load_model
+
+    data = None if samples is None else samples / "real"
+    if data is None or not (data / "manifest.csv").is_file():
+        return None
+    ds = PreparedDataset(data)
+    cats = [c for c in (categories or CATEGORIES) if (checkpoints / f"{c}.pt").is_file() and ds.records("test", c)]
+    if not cats:
+        return None
+    metrics = out / "real_metrics.json"
+    if force or not metrics.is_file():
+        _log(f"real furniture {cats}: evaluating with and without refinement ({REFINE_STEPS} steps)")
+        table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
+                            fixed_count=[], categories=cats, limit=limit, rows_path=out / "real_metrics_rows.jsonl",
+                            progress=progress, refine_steps=REFINE_STEPS)
+        write_json(table, metrics)
+    table = json.loads(metrics.read_text())
+    pics = {}
+    for cat in cats:
+        path = out / "pictures" / f"real_{cat}.png"
+        pics[cat] = path
+        if path.is_file() and not force:
+            continue
+        model, cfg, _ = load_model(checkpoints / f"{cat}.pt")
+        items = []
+        for rec in ds.records("test", cat)[:pictures]:
+            arrays = ds.load(rec)
+            kw = dict(category=cat, source=str(arrays.get("source", rec["source"])), center=arrays["center"],
+                      scale=float(arrays["scale"]), volume_points=arrays.get("volume_points"))
+            raw = abstract_points(model, cfg, arrays["surface_points"], **kw).merged
+            refined = abstract_points(model, cfg, arrays["surface_points"], refine_steps=REFINE_STEPS, **kw).merged
+            items.append((Path(rec["source"]).stem, arrays, None, [("network: ", raw), ("refined: ", refined)]))
+        side_by_side_png(items, path)
+        _log(f"wrote {path}")
+    return {"data": data, "table": table, "text": format_table(table), "pictures": pics}

@@ -1,0 +1,31 @@
+"""The demo end to end on the bundled samples (two categories, few shapes): report, pictures, real furniture."""
+
+import json
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+def test_demo_on_two_categories_writes_report_pictures_and_real_shapes(tmp_path, monkeypatch):
+    monkeypatch.setenv("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    monkeypatch.setenv("PYVISTA_OFF_SCREEN", "true")
+    from fine2coarse.demo import run_demo
+
+    out = tmp_path / "demo"
+    result = run_demo(out=out, categories=["chair", "table"], pictures=2, limit=2, progress=False)
+    report = (out / "report.md").read_text()
+    assert "## Real furniture" in report and "real_chair.png" in report
+    for name in ("chair.png", "real_chair.png", "real_table.png"):
+        assert (out / "pictures" / name).stat().st_size > 10_000, name
+    real = json.loads((out / "real_metrics.json").read_text())
+    assert set(real) >= {"chair", "table"}
+    for cat in ("chair", "table"):
+        raw, refined = real[cat]["f2c"], real[cat]["f2c_refined"]
+        assert refined["num"] == pytest.approx(raw["num"])  # refinement keeps the cuboids it was given
+        assert refined["cd"] < raw["cd"]  # and fits them to the shape
+    assert result["real"] == real
+    # a second run redoes nothing: the files keep their times
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
+    run_demo(out=out, categories=["chair", "table"], pictures=2, limit=2, progress=False)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.png")} == stamps
