@@ -34,14 +34,14 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: a few shapes only
 CATEGORY = "chair"                              # category of the checkpoint and the test shapes
-DATA = None                                     # None: the bundled data_samples
+DATA = None                                     # None: the bundled data_samples/shapes
 CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 LIMIT = 4 if FAST else None                     # test shapes per category (None: all)
 
 # %%
 from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
 
-DATA = course.resolve(DATA, course.samples_dir())
+DATA = course.resolve(DATA, course.shapes_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%

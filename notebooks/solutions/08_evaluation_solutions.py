@@ -27,7 +27,7 @@ import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"
 CATEGORY = "chair"
-DATA = None  # None: the bundled data_samples
+DATA = None  # None: the bundled data_samples/shapes
 CHECKPOINTS = None  # None: the shipped data_samples/checkpoints
 STAND_IN = None  # None: outputs/08_evaluation beside data_samples/
 LIMIT = 3 if FAST else 20
@@ -35,7 +35,7 @@ LIMIT = 3 if FAST else 20
 # %%
 from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
 
-DATA = course.resolve(DATA, course.samples_dir())
+DATA = course.resolve(DATA, course.shapes_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 STAND_IN = course.output(STAND_IN, "08_evaluation")
 
