@@ -33,7 +33,7 @@
 # part labels), plus a broken and an empty file to show how bad input is reported. Everything is written under
 # `WORK` (in `outputs/`), never into your folder or into `data_samples/`.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 20 s, fast mode (`F2C_FAST=1`) 9 s.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 26 s, fast mode (`F2C_FAST=1`) 12 s.
 
 # %% tags=["parameters"]
 import os
@@ -360,6 +360,42 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
       f"the JSON has {len(CuboidSet.load_json(cuboids_dir / f'{names[0]}.json'))}")
 
 # %% [markdown]
+# ## 7. Real furniture: the network, then refinement
+#
+# Procedural chairs are what the shipped checkpoint was trained on. Real furniture is thinner, rounder and more
+# varied: `data_samples/real` holds 27 chairs (with benches, stools and couches) and 20 tables from two CC0 furniture
+# kits, prepared like any folder of yours (`data_samples/real/LICENSE.md`). Abstracted as the network predicts
+# them, and then with `--refine`: the kept cuboids are fitted to each shape with the training losses (L_surf + L_vol),
+# keeping each cuboid's index (`fine2coarse/refine.py`, a step beyond the paper). Watch how similar the network's
+# cuboids are from shape to shape, and how much of the fit refinement recovers.
+
+# %%
+real = course.samples_dir() / "real"
+real_cat = CATEGORY if CATEGORY in ("chair", "table") else "chair"
+for steps, folder in ((0, work / "real_network"), (50 if FAST else 200, work / "real_refined")):
+    fine2coarse("abstract", real, "--checkpoint", CHECKPOINTS / f"{real_cat}.pt", "--out", folder, "--split", "test",
+                "--category", real_cat, "--format", "json", "--refine", steps, "--no-progress")
+
+from fine2coarse.data.dataset import PreparedDataset
+from fine2coarse.demo import side_by_side_png
+from fine2coarse.metrics import cuboid_chamfer
+
+real_ds = PreparedDataset(real)
+items, cds = [], []
+for rec in real_ds.records("test", real_cat)[:SHOW]:
+    arrays, name = real_ds.load(rec), str(Path(rec["file"]).with_suffix(""))
+    raw = CuboidSet.load_json(work / "real_network" / f"{name}.json")
+    refined = CuboidSet.load_json(work / "real_refined" / f"{name}.json")
+    assert sorted(refined.index.tolist()) == sorted(raw.index.tolist())  # refinement keeps the cuboids' indices
+    cds.append((cuboid_chamfer(raw, arrays["surface_points"]), cuboid_chamfer(refined, arrays["surface_points"])))
+    items.append((Path(rec["source"]).stem, arrays, None, [("network: ", raw), ("refined: ", refined)]))
+for (title, *_), (a, b) in zip(items, cds):
+    print(f"{title:28s} CD network {a:.4f} -> refined {b:.4f}")
+from IPython.display import Image
+
+display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", tile=(260, 260)))))
+
+# %% [markdown]
 # ## Summary
 #
 # - `fine2coarse prepare FOLDER --out DATASET --category C` turns any folder of meshes into a dataset; bad files
@@ -370,6 +406,8 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 #   abstraction of every shape: the JSON is the abstraction, the meshes are for viewing; `--frame original` puts it
 #   back in the input's own coordinates.
 # - Everything is in `WORK`: `dataset/`, `run/`, `cuboids/` (normalised frame) and `cuboids_original/`.
+# - On real furniture the shipped network's cuboids change little from shape to shape; `--refine` fits them to
+#   each shape and keeps their indices (`data_samples/real`, section 7).
 #
 # ## Exercises
 #
