@@ -211,13 +211,8 @@ def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> i
     from tqdm.auto import tqdm
 
     from fine2coarse.abstraction import abstract_points
-    from fine2coarse.files import file_hash
 
-    # everything that decides a shape's output besides the input file (a new option that changes results adds
-    # an entry); the checkpoint by content, not by name
-    settings = {"checkpoint_sha256": file_hash(args.checkpoint), "frame": args.frame,
-                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed,
-                "refine": args.refine, "keep_surplus": bool(args.keep_surplus)}
+    settings = run_settings(args, frame=args.frame)
     done = skipped = reused = 0
     for name, load in tqdm(items, desc="abstract", disable=args.no_progress):
         try:
@@ -261,6 +256,17 @@ def _abstract(args, items, out: Path, model, cfg, formats, category, theta) -> i
         raise ValueError(f"no shape could be abstracted ({skipped} skipped, reasons above); expected at least one "
                          "readable mesh or prepared shape")
     return 0
+
+
+def run_settings(args, **own) -> dict:
+    """Everything that decides a shape's output besides its input file, as a rerun compares it: the checkpoint by
+    content (not by name), the abstraction's options and the command's `own` ones (a new option that changes
+    results adds an entry). Used by `abstract` and `symmetry`."""
+    from fine2coarse.files import file_hash
+
+    return {"checkpoint_sha256": file_hash(args.checkpoint), **own, "merge_threshold": args.merge_threshold,
+            "category": args.category, "seed": args.seed, "refine": args.refine,
+            "keep_surplus": bool(args.keep_surplus)}
 
 
 def _up_to_date(out: Path, name: str, formats: list[str], wanted: dict) -> bool:

@@ -72,13 +72,10 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
     from fine2coarse.commands.cosegment import write_json
     from fine2coarse.downstream.symmetry import detect_symmetries
     from fine2coarse.abstraction import abstract_points
-    from fine2coarse.commands.abstract import _up_to_date
-    from fine2coarse.files import file_hash
+    from fine2coarse.commands.abstract import _up_to_date, run_settings
 
-    # what decides a shape's groups besides its input file (as `abstract`; a rerun redoes a shape when it differs)
-    settings = {"checkpoint_sha256": file_hash(args.checkpoint), "threshold": args.threshold,
-                "merge_threshold": args.merge_threshold, "category": args.category, "seed": args.seed,
-                "refine": args.refine, "keep_surplus": bool(args.keep_surplus)}
+    # what decides a shape's groups besides its input file (a rerun redoes a shape when it differs)
+    settings = run_settings(args, threshold=args.threshold)
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
