@@ -46,8 +46,9 @@ class SnapshotRecorder:
 
     @classmethod
     def first_test_shape(cls, path: str | Path, data: str | Path, cfg, category: str | None = None,
-                         count: int = 7, resume: bool = False) -> "SnapshotRecorder":
-        """A recorder of the first shape of the test split of the prepared dataset `data`, at `count` epochs."""
+                         count: int = 7, resume: bool = False, train_shapes: int | None = None) -> "SnapshotRecorder":
+        """A recorder of the first shape of the test split of the prepared dataset `data`, at `count` epochs
+        of a run on `train_shapes` training shapes (default: the training split of `data`)."""
         from fine2coarse.data.dataset import ShapeDataset
 
         ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
@@ -56,8 +57,9 @@ class SnapshotRecorder:
             raise ValueError(f"{data}: no test shape{f' of category {category}' if category else ''} to take snapshots of")
         from fine2coarse.train import plan_budget
 
-        n_train = len(ShapeDataset(data, split="train", num_points=cfg.num_points, num_volume_points=16,
-                                   train=False, seed=cfg.seed, category=category))
+        n_train = train_shapes if train_shapes is not None else len(ShapeDataset(
+            data, split="train", num_points=cfg.num_points, num_volume_points=16, train=False, seed=cfg.seed,
+            category=category))
         epochs = plan_budget(cfg, n_train).epochs if n_train else cfg.epochs
         return cls(path, ds[0]["surface_points"].numpy(), ds.records[0]["source"], snapshot_epochs(epochs, count),
                    resume=resume)

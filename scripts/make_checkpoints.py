@@ -55,9 +55,16 @@ def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
 BUDGET_KEYS = ("epochs", "steps", "warmup_epochs", "warmup_steps")
 
 
-def same_recipe(done: dict, cfg, data: Path, category: str) -> bool:
+def training_shapes(train_data, cfg, category: str) -> int:
+    """The number of training shapes behind `train_data` (a prepared folder or a procedural corpus spec)."""
+    from fine2coarse.train import open_dataset
+
+    return len(open_dataset(cfg, train_data, category, split="train", train=False))
+
+
+def same_recipe(done: dict, cfg, train_data, category: str) -> bool:
     """True when the checkpoint `done` was trained with `cfg` to its end: the same config apart from how the
-    budget is written (epochs or steps) and the same epochs and warm-up on this training split."""
+    budget is written (epochs or steps), the same training data and the same epochs and warm-up on it."""
     from fine2coarse.config import Config
     from fine2coarse.train import plan_budget
 
@@ -65,8 +72,9 @@ def same_recipe(done: dict, cfg, data: Path, category: str) -> bool:
     a, b = saved.to_dict(), cfg.to_dict()
     if any(a[k] != b[k] for k in a if k not in BUDGET_KEYS):
         return False
-    n = len(ShapeDataset(data, split="train", num_points=cfg.num_points, num_volume_points=16, train=False,
-                         seed=cfg.seed, category=category))
+    if done.get("meta", {}).get("train_data", None) not in (None, str(train_data)):
+        return False
+    n = training_shapes(train_data, cfg, category)
     mine, theirs = plan_budget(cfg, n), plan_budget(saved, n)
     return mine[:4] == theirs[:4] and done.get("epoch") == mine.epochs
 
@@ -83,6 +91,10 @@ def half_precision(state: dict) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default=str(ROOT / "data_samples" / "shapes"))
+    p.add_argument("--train-data", default=None, metavar="SPEC",
+                   help="what to train on, '{category}' filled in (default: --data, the bundled collections); "
+                        "e.g. 'procedural:{category}:512:0:cached' pre-trains on the variety corpus (data/corpus.py). "
+                        "--data still gives the test split the summaries and snapshots are taken on")
     p.add_argument("--out", default=str(ROOT / "data_samples" / "checkpoints"))
     p.add_argument("--runs", default=str(ROOT / "outputs" / "checkpoint_runs"), help="training run folders")
     p.add_argument("--categories", nargs="*", default=list(CATEGORIES))
@@ -100,6 +112,7 @@ def main(argv=None) -> int:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
             target = out / f"{name}.pt"
+            train_data = args.train_data.format(category=category) if args.train_data else data
             if args.summaries:
                 if not target.is_file():
                     print(f"{name}: no checkpoint {target}; skipped")
@@ -112,7 +125,7 @@ def main(argv=None) -> int:
                 continue
             if target.is_file() and not args.force:
                 done = read_checkpoint(target)
-                if same_recipe(done, cfg, data, category):
+                if same_recipe(done, cfg, train_data, category):
                     print(f"{name}: up to date ({target})")
                     continue
             run = runs / name
@@ -122,19 +135,23 @@ def main(argv=None) -> int:
             print(f"{name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
             t0 = time.perf_counter()
             run.mkdir(parents=True, exist_ok=True)
-            snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume)
+            n_train = training_shapes(train_data, cfg, category)
+            snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume,
+                                                      train_shapes=n_train)
             try:
-                train(cfg, run, data=data, category=category, resume=resume, on_epoch_end=snaps)
+                train(cfg, run, data=train_data, category=category, resume=resume, on_epoch_end=snaps)
             except ValueError as e:
                 if "differs" not in str(e):
                     raise
                 shutil.rmtree(run)
                 run.mkdir(parents=True)
-                snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS)
-                train(cfg, run, data=data, category=category, on_epoch_end=snaps)
+                snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS,
+                                                          train_shapes=n_train)
+                train(cfg, run, data=train_data, category=category, on_epoch_end=snaps)
             seconds = time.perf_counter() - t0
             ckpt = read_checkpoint(run / "checkpoint.pt")
             small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
+            small["meta"] = {**small["meta"], "train_data": str(train_data)}
             small["model"] = half_precision(small["model"])
             atomic_torch_save(small, target)
             shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
