@@ -19,12 +19,18 @@ which leaves the network time to settle on the final count.
     42.4...
     >>> integer_count(42.44, kappa_min=7, kappa_max=128)
     42
+
+Training reads Gamma once per epoch through `target_at` (the schedule span, the real Gamma for the log and
+its integer count for L_abs):
+
+    >>> target_at(0.25, "half-cos", 128, 7, span=0.5)  # Gamma at min(0.25 / 0.5, 1)   # doctest: +ELLIPSIS
+    Target(gamma=42.44..., count=42)
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable, Union
+from typing import Callable, NamedTuple, Union
 
 import numpy as np
 
@@ -79,15 +85,15 @@ def target_count(phi, kind: Kind = "half-cos", kappa_max: float = 128, kappa_min
     return float(out) if scalar else out
 
 
-def integer_count(gamma, kappa_min: int, kappa_max: int | None = None):
-    """The integer number of cuboids the abstraction loss asks for, from Gamma.
+def integer_count(target, kappa_min: int, kappa_max: int | None = None):
+    """The integer number of cuboids the abstraction loss asks for, from the target Gamma (a number or an array).
 
     Rule: round to the nearest integer (halves round up: floor(Gamma + 0.5)), never below kappa_min
     and, when given, never above kappa_max.
     """
-    g = np.asarray(gamma, dtype=np.float64)
+    g = np.asarray(target, dtype=np.float64)
     if not np.isfinite(g).all():
-        raise ValueError(f"integer_count: Gamma must be finite, got {gamma!r}")
+        raise ValueError(f"integer_count: Gamma must be finite, got {target!r}")
     _finite_number(kappa_min, "kappa_min")
     if kappa_max is not None:
         _finite_number(kappa_max, "kappa_max")
@@ -99,12 +105,28 @@ def integer_count(gamma, kappa_min: int, kappa_max: int | None = None):
     return int(g) if g.ndim == 0 else g
 
 
-def count_at_epoch(epoch: int, epochs: int, kind: Kind, kappa_max: int, kappa_min: int) -> int:
-    """Integer Gamma(phi) for `epoch` in [0, epochs], phi = epoch / epochs."""
+def count_at_epoch(epoch: int, epochs: int, kind: Kind, kappa_max: int, kappa_min: int, span: float = 1.0) -> int:
+    """Integer Gamma(phi) for `epoch` in [0, epochs], phi = epoch / epochs (span: see schedule_progress)."""
     if epochs <= 0 or not 0 <= epoch <= epochs:
         raise ValueError(f"epoch must lie in [0, epochs={epochs}], got {epoch}")
-    phi = epoch / epochs
-    return integer_count(target_count(phi, kind, kappa_max, kappa_min), kappa_min, kappa_max)
+    return target_at(epoch / epochs, kind, kappa_max, kappa_min, span).count
+
+
+class Target(NamedTuple):
+    """What the abstraction loss aims for at one moment of training: Gamma (real) and its integer count."""
+
+    gamma: float
+    count: int
+
+
+def target_at(phi: float, kind: Kind, kappa_max: int, kappa_min: int, span: float = 1.0) -> Target:
+    """Gamma read at progress phi = epoch / epochs with the schedule span, and its integer count:
+
+        gamma = Gamma(min(phi / span, 1))   (target_count, schedule_progress; span 1 = the paper)
+        count = integer_count(gamma, kappa_min, kappa_max)
+    """
+    gamma = target_count(schedule_progress(phi, span), kind, kappa_max, kappa_min)
+    return Target(gamma, integer_count(gamma, kappa_min, kappa_max))
 
 
 def schedule_progress(phi: float, span: float = 1.0) -> float:

@@ -3,13 +3,19 @@
     budget (plan_budget): `epochs`, or with `steps` > 0 round(steps / steps_per_epoch) epochs, so that a
     collection of any size trains for about `steps` optimisation steps (printed, with the estimated minutes
     and the torch threads (fine2coarse.threads), and written to RUN/budget.json before the first step)
-    for epoch e = 0 .. epochs-1:
-        phi = e / epochs;  count = integer Gamma(min(phi / schedule_span, 1))   (schedules; span 1 = the paper)
-        every batch: augment (data.augment: scale, mirror x, rotation about y; off unless configured),
+    for epoch e = 0 .. epochs-1:                                                     (train: the loop)
+        phi = e / epochs;  count = integer Gamma(min(phi / schedule_span, 1))    (schedules.target_at; span 1: paper)
+        run_epoch, every batch (train_step):
+                     augment (data.augment: scale, mirror x, rotation about y; off unless configured),
                      L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs(count)   (losses.total_loss)
                      AdamW step, learning rate: linear warm-up, then cosine annealing (per step)
-        end of epoch: prune the active latents whose gamma < prune_threshold on every training shape
-                      of the epoch (never below kappa_min), write RUN/checkpoint.pt and a line of RUN/log.jsonl
+        prune:       mask the active latents whose gamma < prune_threshold on every training shape
+                     of the epoch (never below kappa_min)
+        then write RUN/checkpoint.pt (checkpoints.save_training_checkpoint) and a line of RUN/log.jsonl
+
+Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
+data.dataset.make_loader; with num_workers > 0 worker processes compute the same items (each is a function of
+seed, epoch and shape index), so the run is the same with or without workers.
 
 Files in RUN:
     config.yaml     the configuration
@@ -19,7 +25,7 @@ Files in RUN:
     checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
                     scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...); only
                     tensors, numbers, strings, lists and dicts (the RNG states too), so it loads with
-                    torch.load(weights_only=True)
+                    torch.load(weights_only=True) (fine2coarse.checkpoints: the format, reading, resuming)
     .fine2coarse.lock  while training: the PID of the process writing RUN (fine2coarse.files.FolderLock)
 
 A torn last line of log.jsonl (a killed run) is skipped by read_log and dropped when the run resumes.
@@ -42,10 +48,10 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import sys
 import time
 import weakref
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -53,14 +59,16 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from fine2coarse.checkpoints import (load_weights, read_checkpoint, read_training_checkpoint, resolve_device,
+                                     restore_training_state, save_training_checkpoint)
 from fine2coarse.config import Config
 from fine2coarse.data.augment import Augmentation, augment_batch
-from fine2coarse.files import FolderLock, atomic_torch_save, read_jsonl, write_jsonl
-from fine2coarse.inference import load_weights, read_checkpoint, resolve_device
+from fine2coarse.data.dataset import make_loader
+from fine2coarse.files import FolderLock, read_jsonl, write_jsonl
 from fine2coarse.losses import total_loss
 from fine2coarse.model import Fine2CoarseNet
+from fine2coarse.schedules import Target, target_at
 from fine2coarse.threads import choose_threads, wait_policy_note
-from fine2coarse.schedules import integer_count, schedule_progress, target_count
 
 LOSS_TERMS = ("loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p")
 
@@ -176,31 +184,6 @@ def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) ->
     return keep
 
 
-def _rng_state() -> dict:
-    """The global RNG states as tensors, lists and numbers, so the checkpoint loads with weights_only=True."""
-    kind, keys, pos, has_gauss, gauss = np.random.get_state()
-    version, words, python_gauss = random.getstate()
-    state = {
-        "torch": torch.get_rng_state(),
-        "numpy": {"kind": str(kind), "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)), "pos": int(pos),
-                  "has_gauss": int(has_gauss), "cached_gaussian": float(gauss)},
-        "python": {"version": int(version), "state": [int(w) for w in words], "gauss": python_gauss},
-    }
-    if torch.cuda.is_available():
-        state["cuda"] = torch.cuda.get_rng_state_all()
-    return state
-
-
-def _set_rng_state(state: dict) -> None:
-    torch.set_rng_state(state["torch"])
-    n = state["numpy"]
-    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached_gaussian"]))
-    p = state["python"]
-    random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
-    if "cuda" in state and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-
-
 def _progress(total: int, initial: int, disable: bool):
     from tqdm.auto import tqdm  # the notebook bar inside Jupyter, the terminal bar elsewhere
 
@@ -297,36 +280,72 @@ def train(
     device: 'cpu', 'cuda' or 'auto' (default cfg.device). on_epoch_end(epoch, model, record) is called on
     rank 0 after each epoch (for live plots). stop_after: stop after this many epochs of this call (to test
     resuming). init: start from the weights (and pruning mask, so the same latents) of this checkpoint instead of
-    random ones, to fine-tune it on `data` (initialize_from). announce (default: progress): print what the run will cost (steps, epochs, estimated minutes,
-    threads) before it starts; RUN/budget.json records it either way. Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
+    random ones, to fine-tune it on `data` (initialize_from). announce (default: progress): print what the run will
+    cost (steps, epochs, estimated minutes, threads) before it starts; RUN/budget.json records it either way.
+    Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
-    rank, world, created_group = _distributed()
-    out = Path(out)
-    dev = resolve_device(device or cfg.device)
-    if dev.type == "cuda" and world > 1:
-        dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
-        torch.cuda.set_device(dev)
-    threads, thread_note = choose_threads(cfg.threads) if dev.type == "cpu" else (cfg.threads, "")
-    if dev.type == "cpu" and wait_policy_note():
-        thread_note = (thread_note + "; " if thread_note else "") + wait_policy_note()
-    if threads > 0:
-        torch.set_num_threads(threads)
     announce = progress if announce is None else announce
-    if thread_note and announce and rank == 0:
-        print(f"train: {thread_note}", file=sys.stderr)
-    ckpt_path = out / "checkpoint.pt"
-    ckpt = None
-    if resume:
-        if not ckpt_path.is_file():
-            raise FileNotFoundError(f"{ckpt_path}: nothing to resume (train without --resume first)")
-        ckpt = read_checkpoint(ckpt_path, "cpu")
-        if not all(k in ckpt for k in ("optimizer", "scheduler", "rng", "epoch")):
-            raise ValueError(f"{ckpt_path}: holds no optimiser state: it was exported for inference; train a new "
-                             f"run or resume RUN/checkpoint.pt")
-        saved = Config.from_dict(ckpt["config"], source=str(ckpt_path))
-        diff = sorted(k for k, v in cfg.to_dict().items() if saved.to_dict()[k] != v and k not in ("device", "threads", "num_workers"))
-        if diff:
-            raise ValueError(f"{ckpt_path}: its config differs from the requested one in {diff}; resume with the same config")
+    run = start_run(cfg, Path(out), data, dataset, category, resume, device, init, announce)
+    epochs, record = run.budget.epochs, {}
+    last = epochs if stop_after is None else min(epochs, run.start_epoch + stop_after)
+    bar = _progress(run.budget.total_steps, run.start_epoch * run.budget.steps_per_epoch, not progress or run.rank > 0)
+    try:
+        for epoch in range(run.start_epoch, last):
+            t0 = time.perf_counter()
+            target = target_at(epoch / epochs, cfg.schedule, cfg.kappa_max, run.kappa_min, cfg.schedule_span)
+            stats = run_epoch(run, epoch, target.count, bar)
+            active_after = prune(run, stats.max_gamma)
+            record = epoch_record(run, epoch, target, stats, active_after, time.perf_counter() - t0)
+            if run.rank == 0:
+                save_training_checkpoint(run.checkpoint, run.model, run.optimizer, run.scheduler, cfg, epoch + 1,
+                                         {**run.meta, "epoch": epoch + 1})
+                append_log(run.out, record)
+                if on_epoch_end is not None:
+                    on_epoch_end(epoch, run.model, record)
+    finally:
+        bar.close()
+    if run.world > 1:
+        run.net = stats = None  # drop our references: the DDP wrapper, the reduced tensors (_end_distributed)
+        _end_distributed(run.created_group, run.sent)
+    return record
+
+
+@dataclass
+class Run:
+    """What one call of train() works with: the data, the network and its optimiser, the budget, the processes."""
+
+    cfg: Config
+    out: Path
+    dataset: object
+    kappa_min: int
+    augmentation: Augmentation
+    model: Fine2CoarseNet
+    net: torch.nn.Module  # the model, or its DistributedDataParallel wrapper
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LambdaLR
+    budget: Budget
+    start_epoch: int
+    meta: dict  # goes into every checkpoint (with the epoch)
+    device: torch.device
+    rank: int
+    world: int
+    created_group: bool
+    sent: list = field(default_factory=list)  # weak references to the collectives' tensors (_end_distributed)
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.out / "checkpoint.pt"
+
+
+def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resume: bool, device: str | None,
+              init, announce: bool) -> Run:
+    """Everything before the first step: processes, device and threads, the checkpoint to resume, the data, the
+    network (seeded; from `init` or the checkpoint), AdamW with the warm-up + cosine schedule, and on rank 0 the
+    run folder (config.yaml, budget.json, log.jsonl cut back to the resumed epoch)."""
+    rank, world, created_group = _distributed()
+    dev = _device(device or cfg.device, world)
+    _set_threads(cfg, dev, announce and rank == 0)
+    ckpt = read_training_checkpoint(out / "checkpoint.pt", cfg) if resume else None
     if dataset is None:
         if data is None:
             raise ValueError("train: give a prepared dataset folder (--data) or a dataset")
@@ -341,122 +360,162 @@ def train(
     if init is not None and ckpt is None:
         initialize_from(model, cfg, init)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    B = cfg.batch_size
     budget = plan_budget(cfg, len(dataset), world)
-    epochs, steps_per_epoch = budget.epochs, budget.steps_per_epoch
     warmup, total = budget.warmup_steps, budget.total_steps
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(step, warmup, total))
-    start_epoch = 0
-    if ckpt is not None:
-        load_weights(model, ckpt["model"], ckpt_path)
-        opt.load_state_dict(ckpt["optimizer"])
-        sched.load_state_dict(ckpt["scheduler"])
-        _set_rng_state(ckpt["rng"])
-        start_epoch = int(ckpt["epoch"])
+    start_epoch = 0 if ckpt is None else restore_training_state(ckpt, model, opt, sched, out / "checkpoint.pt")
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[dev.index] if dev.type == "cuda" else None)
-
-    if rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        cfg.save(out / "config.yaml")
-        _truncate_log(out / "log.jsonl", start_epoch)
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
-            "epochs": epochs, "total_steps": total, "init": None if init is None else str(init)}
+            "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init)}
+    run = Run(cfg, out, dataset, kappa_min, augmentation, model, net, opt, sched, budget, start_epoch, meta, dev,
+              rank, world, created_group)
     if rank == 0:
-        step_s = estimate_step_seconds(model, dataset, cfg, dev) if announce else None
-        plan = {**budget._asdict(), "step_seconds_estimate": step_s, "threads": torch.get_num_threads()}
-        (out / "budget.json").write_text(json.dumps(plan, indent=2) + "\n")
-        if announce:
-            print(f"train: {describe_budget(budget, step_s)}; {torch.get_num_threads()} torch thread(s)", file=sys.stderr)
-    bar = _progress(total, start_epoch * steps_per_epoch, disable=not progress or rank > 0)
-    record: dict = {}
-    sent: list = []
-    try:
-        last = epochs if stop_after is None else min(epochs, start_epoch + stop_after)
-        for epoch in range(start_epoch, last):
-            t0 = time.perf_counter()
-            sent[:] = [ref for ref in sent if ref() is not None]  # tensors of collectives (weak references)
-            phi = epoch / epochs
-            phi_gamma = schedule_progress(phi, cfg.schedule_span)
-            count = integer_count(target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min), kappa_min, cfg.kappa_max)
-            if hasattr(dataset, "set_epoch"):
-                dataset.set_epoch(epoch)
-            model.train()
-            M = int(model.active.sum())
-            max_gamma = torch.zeros(M, device=dev)
-            sums = torch.zeros(len(LOSS_TERMS) + 2, dtype=torch.float64, device=dev)  # terms, #gamma>0.5, #shapes
-            for step, idx in enumerate(_epoch_batches(len(dataset), B, world, cfg.seed, epoch)):
-                mine = torch.tensor_split(idx, world)[rank].tolist()
-                batch = torch.utils.data.default_collate([dataset[i] for i in mine])
-                xs = batch["surface_points"].to(dev, torch.float32)
-                xv = batch["volume_points"].to(dev, torch.float32)
-                xs, xv = augment_batch(augmentation, xs, xv, cfg.seed, epoch, mine)
-                gens = [torch.Generator(dev).manual_seed(mix_seed(cfg.seed, epoch, i)) for i in mine]
-                start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=dev) for g in gens]).view(-1)
-                pred = net(xs, start=start)
-                terms = total_loss(pred, xs, xv, cfg, count, generators=gens)
-                loss = terms["loss"]
-                # Scale so that the processes' mean gradient is the gradient of the mean over the whole batch.
-                scaled = loss * (len(mine) * world / len(idx))
-                bad = torch.tensor([0.0 if torch.isfinite(loss) else 1.0], device=dev)
-                if world > 1:
-                    _all_reduce(bad, sent)
-                if bad.item() > 0:
-                    good = (f"the last good checkpoint {ckpt_path} ({epoch} epochs completed)" if ckpt_path.is_file()
-                            else "no checkpoint (none was written yet)")
-                    raise TrainingDiverged(f"loss became {loss.item()} at epoch {epoch} step {step}; stopped, keeping {good}")
-                opt.zero_grad(set_to_none=True)
-                scaled.backward()
-                opt.step()
-                sched.step()
-                with torch.no_grad():
-                    g = pred["existence"].detach()
-                    max_gamma = torch.maximum(max_gamma, g.max(0).values)
-                    n = len(mine)
-                    sums[: len(LOSS_TERMS)] += torch.stack([terms[k].detach().double() for k in LOSS_TERMS]) * n
-                    sums[-2] += (g > 0.5).sum().double()
-                    sums[-1] += n
-                bar.update(1)
-                bar.set_postfix(loss=f"{loss.item():.4f}", L_surf=f"{terms['L_surf'].item():.4f}",
-                                L_vol=f"{terms['L_vol'].item():.4f}", L_abs=f"{terms['L_abs'].item():.3f}",
-                                active=M, target=count)
-            if world > 1:
-                _all_reduce(max_gamma, sent, op=dist.ReduceOp.MAX)
-                _all_reduce(sums, sent)
-            # Pruning (paper, end of "Abstraction loss"): mask l_c^m with gamma < threshold on every shape.
-            keep = prune_decision(max_gamma, cfg.prune_threshold, kappa_min)
-            active_after = model.prune(keep)
-            means = (sums[: len(LOSS_TERMS)] / sums[-1]).tolist()
-            record = {
-                "epoch": epoch,
-                "steps_done": (epoch + 1) * steps_per_epoch,
-                "phi": phi,
-                "target_count": count,
-                "target_gamma": target_count(phi_gamma, cfg.schedule, cfg.kappa_max, kappa_min),
-                "active_latents": M,
-                "active_after_pruning": active_after,
-                "mean_cuboids": float(sums[-2] / sums[-1]),
-                **dict(zip(LOSS_TERMS, means)),
-                "lr": opt.param_groups[0]["lr"],
-                "seconds": time.perf_counter() - t0,
-            }
-            if rank == 0:
-                meta_now = {**meta, "epoch": epoch + 1}
-                atomic_torch_save({
-                    "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "config": cfg.to_dict(), "rng": _rng_state(), "epoch": epoch + 1, "meta": meta_now,
-                }, ckpt_path)
-                with open(out / "log.jsonl", "a") as f:
-                    f.write(json.dumps(record) + "\n")
-                if on_epoch_end is not None:
-                    on_epoch_end(epoch, model, record)
-    finally:
-        bar.close()
+        _write_run_folder(run, announce)
+    return run
+
+
+def _device(device: str, world: int) -> torch.device:
+    """The training device; with several processes on CUDA, this process's GPU (LOCAL_RANK)."""
+    dev = resolve_device(device)
+    if dev.type == "cuda" and world > 1:
+        dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+        torch.cuda.set_device(dev)
+    return dev
+
+
+def _set_threads(cfg: Config, dev: torch.device, say: bool) -> None:
+    """torch's CPU threads (fine2coarse.threads decides when cfg.threads is 0); say: print the note about them."""
+    threads, note = choose_threads(cfg.threads) if dev.type == "cpu" else (cfg.threads, "")
+    if dev.type == "cpu" and wait_policy_note():
+        note = (note + "; " if note else "") + wait_policy_note()
+    if threads > 0:
+        torch.set_num_threads(threads)
+    if note and say:
+        print(f"train: {note}", file=sys.stderr)
+
+
+def _write_run_folder(run: Run, announce: bool) -> None:
+    """RUN/config.yaml, RUN/log.jsonl without the epochs not yet done, RUN/budget.json (and the announcement)."""
+    run.out.mkdir(parents=True, exist_ok=True)
+    run.cfg.save(run.out / "config.yaml")
+    _truncate_log(run.out / "log.jsonl", run.start_epoch)
+    step_s = estimate_step_seconds(run.model, run.dataset, run.cfg, run.device) if announce else None
+    plan = {**run.budget._asdict(), "step_seconds_estimate": step_s, "threads": torch.get_num_threads()}
+    (run.out / "budget.json").write_text(json.dumps(plan, indent=2) + "\n")
+    if announce:
+        threads = torch.get_num_threads()
+        print(f"train: {describe_budget(run.budget, step_s)}; {threads} torch thread(s)", file=sys.stderr)
+
+
+class EpochStats(NamedTuple):
+    """What an epoch measured, summed over every process: active latents during the epoch, max gamma per latent
+    over the training shapes (M,), and sums (len(LOSS_TERMS) + 2,) float64: each loss term x shapes, the number of
+    cuboids with gamma > 0.5, the number of shapes."""
+
+    active: int
+    max_gamma: torch.Tensor
+    sums: torch.Tensor
+
+
+def run_epoch(run: Run, epoch: int, count: int, bar) -> EpochStats:
+    """One pass over the training shapes in the epoch's seeded batches (_epoch_batches; each process takes its
+    share), one optimisation step each with the abstraction loss asking for `count` cuboids."""
+    cfg, dev, world = run.cfg, run.device, run.world
+    run.sent[:] = [ref for ref in run.sent if ref() is not None]  # tensors of collectives (weak references)
+    if hasattr(run.dataset, "set_epoch"):
+        run.dataset.set_epoch(epoch)
+    run.model.train()
+    M = int(run.model.active.sum())
+    max_gamma = torch.zeros(M, device=dev)
+    sums = torch.zeros(len(LOSS_TERMS) + 2, dtype=torch.float64, device=dev)  # terms, #gamma>0.5, #shapes
+    batches = _epoch_batches(len(run.dataset), cfg.batch_size, world, cfg.seed, epoch)
+    shares = [torch.tensor_split(idx, world)[run.rank].tolist() for idx in batches]
+    loader = make_loader(run.dataset, batches=shares, num_workers=cfg.num_workers, seed=cfg.seed)
+    for step, (idx, mine, batch) in enumerate(zip(batches, shares, loader)):
+        pred, terms = train_step(run, batch, mine, len(idx), count, epoch, step)
+        with torch.no_grad():
+            g = pred["existence"].detach()
+            max_gamma = torch.maximum(max_gamma, g.max(0).values)
+            n = len(mine)
+            sums[: len(LOSS_TERMS)] += torch.stack([terms[k].detach().double() for k in LOSS_TERMS]) * n
+            sums[-2] += (g > 0.5).sum().double()
+            sums[-1] += n
+        bar.update(1)
+        bar.set_postfix(loss=f"{terms['loss'].item():.4f}", L_surf=f"{terms['L_surf'].item():.4f}",
+                        L_vol=f"{terms['L_vol'].item():.4f}", L_abs=f"{terms['L_abs'].item():.3f}",
+                        active=M, target=count)
     if world > 1:
-        net = bad = max_gamma = sums = None  # drop our references: the DDP wrapper, the reduced tensors
-        _end_distributed(created_group, sent)
-    return record
+        _all_reduce(max_gamma, run.sent, op=dist.ReduceOp.MAX)
+        _all_reduce(sums, run.sent)
+    return EpochStats(M, max_gamma, sums)
+
+
+def train_step(run: Run, batch: dict, mine: list[int], batch_shapes: int, count: int, epoch: int,
+               step: int) -> tuple[dict, dict]:
+    """One AdamW step on this process's share `mine` (shape indices) of a batch of `batch_shapes` shapes:
+    augment, predict (FPS started at a seeded point per shape), L = lambda_vol L_vol + lambda_surf L_surf +
+    lambda_abs L_abs(count). -> (prediction, loss terms)."""
+    cfg, dev, world = run.cfg, run.device, run.world
+    xs = batch["surface_points"].to(dev, torch.float32)
+    xv = batch["volume_points"].to(dev, torch.float32)
+    xs, xv = augment_batch(run.augmentation, xs, xv, cfg.seed, epoch, mine)
+    gens = [torch.Generator(dev).manual_seed(mix_seed(cfg.seed, epoch, i)) for i in mine]
+    start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=dev) for g in gens]).view(-1)
+    pred = run.net(xs, start=start)
+    terms = total_loss(pred, xs, xv, cfg, count, generators=gens)
+    loss = terms["loss"]
+    # Scale so that the processes' mean gradient is the gradient of the mean over the whole batch.
+    scaled = loss * (len(mine) * world / batch_shapes)
+    _stop_if_diverged(run, loss, epoch, step)
+    run.optimizer.zero_grad(set_to_none=True)
+    scaled.backward()
+    run.optimizer.step()
+    run.scheduler.step()
+    return pred, terms
+
+
+def _stop_if_diverged(run: Run, loss: torch.Tensor, epoch: int, step: int) -> None:
+    """TrainingDiverged when the loss of any process is NaN or infinite (every process stops at the same step)."""
+    bad = torch.tensor([0.0 if torch.isfinite(loss) else 1.0], device=run.device)
+    if run.world > 1:
+        _all_reduce(bad, run.sent)
+    if bad.item() > 0:
+        good = (f"the last good checkpoint {run.checkpoint} ({epoch} epochs completed)" if run.checkpoint.is_file()
+                else "no checkpoint (none was written yet)")
+        raise TrainingDiverged(f"loss became {loss.item()} at epoch {epoch} step {step}; stopped, keeping {good}")
+
+
+def prune(run: Run, max_gamma: torch.Tensor) -> int:
+    """Pruning (paper, end of "Abstraction loss"): mask the latents l_c^m whose gamma stayed below
+    cfg.prune_threshold on every training shape of the epoch (never below kappa_min). -> active latents after."""
+    keep = prune_decision(max_gamma, run.cfg.prune_threshold, run.kappa_min)
+    return run.model.prune(keep)
+
+
+def epoch_record(run: Run, epoch: int, target: Target, stats: EpochStats, active_after: int, seconds: float) -> dict:
+    """The epoch's line of RUN/log.jsonl (the module docstring lists the keys)."""
+    means = (stats.sums[: len(LOSS_TERMS)] / stats.sums[-1]).tolist()
+    return {
+        "epoch": epoch,
+        "steps_done": (epoch + 1) * run.budget.steps_per_epoch,
+        "phi": epoch / run.budget.epochs,
+        "target_count": target.count,
+        "target_gamma": target.gamma,
+        "active_latents": stats.active,
+        "active_after_pruning": active_after,
+        "mean_cuboids": float(stats.sums[-2] / stats.sums[-1]),
+        **dict(zip(LOSS_TERMS, means)),
+        "lr": run.optimizer.param_groups[0]["lr"],
+        "seconds": seconds,
+    }
+
+
+def append_log(out: Path, record: dict) -> None:
+    """Append one record to RUN/log.jsonl (a torn line of a killed run is dropped on resume: _truncate_log)."""
+    with open(out / "log.jsonl", "a") as f:
+        f.write(json.dumps(record) + "\n")
 
 
 def _epoch_batches(n: int, batch_size: int, world: int, seed: int, epoch: int) -> list[torch.Tensor]:

@@ -6,7 +6,7 @@
 The old file is read weights-only too, with numpy's array reconstruction (`_reconstruct`, `ndarray`,
 `dtype`) allowed in addition: those rebuild arrays and run no other code, so a crafted file is refused
 here as well. The weights, optimiser, scheduler, config, epoch and meta are copied unchanged; the numpy
-and Python RNG states become tensors and lists (fine2coarse.train._rng_state's layout), so
+and Python RNG states become tensors and lists (fine2coarse.checkpoints.rng_state's layout), so
 `train --resume` continues bit for bit. The old file is kept as FILE.old.
 """
 

@@ -56,14 +56,14 @@ def test_training_checkpoints_load_weights_only_and_restore_the_rng_states(w):
 
     _, _, ckpts = w
     ckpt = torch.load(ckpts[0], weights_only=True)  # raised on numpy RNG states before
-    from fine2coarse.train import _rng_state, _set_rng_state
+    from fine2coarse.checkpoints import rng_state, set_rng_state
 
     np.random.seed(5)
     random.seed(5)
     torch.manual_seed(5)
-    state = _rng_state()
+    state = rng_state()
     a = (np.random.rand(3), random.random(), torch.rand(2))
-    _set_rng_state(state)
+    set_rng_state(state)
     b = (np.random.rand(3), random.random(), torch.rand(2))
     assert np.array_equal(a[0], b[0]) and a[1] == b[1] and torch.equal(a[2], b[2])
     assert isinstance(ckpt["rng"]["numpy"]["keys"], torch.Tensor) and isinstance(ckpt["rng"]["python"]["state"], list)

@@ -172,9 +172,16 @@ class ShapeDataset(_TorchDataset):
         }
 
 
-def make_loader(dataset: ShapeDataset, batch_size: int = 16, shuffle: bool | None = None, seed: int = 0,
-                num_workers: int = 0, drop_last: bool = False):
-    """A DataLoader over a ShapeDataset: shuffled (with a seeded generator) in training mode by default.
+def make_loader(dataset, batch_size: int = 16, shuffle: bool | None = None, seed: int = 0,
+                num_workers: int = 0, drop_last: bool = False, batches=None):
+    """A DataLoader over a ShapeDataset (or any dataset of such items): shuffled (with a seeded generator)
+    in training mode by default.
+
+    batches: the exact batches of an epoch (a list of index sequences, one per step): the loader yields
+    default_collate([dataset[i] for i in batch]) for each, in order, and batch_size / shuffle / drop_last
+    are not used. Training passes its seeded epoch batches this way (train._epoch_batches), so that
+    num_workers > 0 computes the same items in worker processes: every item is a function of (seed, epoch,
+    index), and the loader's own generator (seeded, never torch's global one) only seeds the workers.
 
     Worker processes get a copy of the dataset when an epoch starts (persistent_workers is off), so
     `set_epoch` before the epoch reaches them.
@@ -182,8 +189,11 @@ def make_loader(dataset: ShapeDataset, batch_size: int = 16, shuffle: bool | Non
     import torch
     from torch.utils.data import DataLoader
 
-    shuffle = dataset.train if shuffle is None else shuffle
     g = torch.Generator()
     g.manual_seed(int(seed))
+    if batches is not None:
+        return DataLoader(dataset, batch_sampler=[list(map(int, b)) for b in batches], generator=g,
+                          num_workers=num_workers, persistent_workers=False)
+    shuffle = dataset.train if shuffle is None else shuffle
     return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=g, num_workers=num_workers,
                       drop_last=drop_last, persistent_workers=False)
