@@ -138,7 +138,8 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
 
     from fine2coarse.data.augment import Augmentation, augment_batch
     from fine2coarse.data.dataset import SAMPLES
-    from fine2coarse.train import _atomic_save, open_dataset, plan_budget, prune_decision
+    from fine2coarse.files import atomic_torch_save
+    from fine2coarse.train import open_dataset, plan_budget, prune_decision
     from timing import median_seconds
 
     threads = torch.get_num_threads()
@@ -217,7 +218,7 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
         state = lambda: {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
         per_epoch = {
             "pruning": median_seconds(lambda: prune_decision(torch.rand(M), cfg.prune_threshold, 8), repeat * 3),
-            "checkpoint": median_seconds(lambda: _atomic_save(state(), path), repeat),
+            "checkpoint": median_seconds(lambda: atomic_torch_save(state(), path), repeat),
             "log_line": median_seconds(lambda: open(os.path.join(tmp, "log.jsonl"), "a").write("{}\n"), repeat * 3),
         }
     for k, v in per_epoch.items():

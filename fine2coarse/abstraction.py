@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.inference import EMPTY_SHARE
+from fine2coarse.diagnostics import EMPTY_SHARE
 
 # DECISION: the share of a shape's surface points below which a kept cuboid is surplus: the 1 % that
 # inference.summarize_prediction calls "empty". Measured on the bundled test shapes (README): Num 7 / 8 / 5.75 / 6.62

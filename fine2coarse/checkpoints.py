@@ -178,7 +178,8 @@ def set_rng_state(state: dict) -> None:
     """Restore the global RNG states that rng_state recorded."""
     torch.set_rng_state(state["torch"])
     n = state["numpy"]
-    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached_gaussian"]))
+    keys = n["keys"].numpy().astype(np.uint32)
+    np.random.set_state((n["kind"], keys, n["pos"], n["has_gauss"], n["cached_gaussian"]))
     p = state["python"]
     random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
     if "cuda" in state and torch.cuda.is_available():
@@ -251,12 +252,20 @@ class CheckpointInfo(NamedTuple):
     epoch: int
 
 
+_INFO: dict = {}  # (resolved path, inode, size, mtime) -> (category, schedule, epoch): a file read once per version
+
+
 def checkpoint_info(path: str | Path) -> CheckpointInfo:
     """The category and schedule of the checkpoint at `path` (read_checkpoint's errors when it is none)."""
-    ckpt = read_checkpoint(path)
-    meta = ckpt.get("meta") or {}
-    return CheckpointInfo(Path(path), meta.get("category") or None, ckpt["config"].get("schedule"),
-                          int(ckpt.get("epoch", meta.get("epoch", 0)) or 0))
+    path = Path(path)
+    st = path.stat() if path.is_file() else None
+    key = None if st is None else (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _INFO:
+        ckpt = read_checkpoint(path)
+        meta = ckpt.get("meta") or {}
+        _INFO[key] = (meta.get("category") or None, ckpt["config"].get("schedule"),
+                      int(ckpt.get("epoch", meta.get("epoch", 0)) or 0))
+    return CheckpointInfo(path, *_INFO[key])
 
 
 def list_checkpoints(folder: str | Path, recursive: bool = True, quiet: bool = False) -> list[CheckpointInfo]:

@@ -6,6 +6,7 @@ starts in, and a missing bundle is an error that says what is missing (never a s
     >>> from fine2coarse import course
     >>> course.shapes_dir()             # data_samples/shapes (the prepared collections)   # doctest: +SKIP
     >>> course.checkpoint("chair")      # data_samples/checkpoints/chair.pt                # doctest: +SKIP
+    >>> course.checkpoint("chair", fixed_count=True)   # .../chair_fixed_count.pt           # doctest: +SKIP
     >>> course.outputs_dir("06")        # outputs/06 beside data_samples/, created          # doctest: +SKIP
 """
 
@@ -39,11 +40,12 @@ def checkpoints_dir() -> Path:
 
 
 def checkpoint(category: str, fixed_count: bool = False) -> Path:
-    """The shipped checkpoint of a category (`<category>.pt`, or `<category>_fixed_count.pt`)."""
-    path = checkpoints_dir() / f"{category}{'_fixed_count' if fixed_count else ''}.pt"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no shipped checkpoint for category {category!r}")
-    return path
+    """The shipped fine-to-coarse checkpoint of a category, or with fixed_count its fixed-count baseline
+    (schedule=constant): checkpoints.find_checkpoint in checkpoints_dir(), which goes by the files' contents
+    (category and schedule) and takes the file name (`chair.pt`, `chair_fixed_count.pt`) only as a hint."""
+    from fine2coarse.checkpoints import FINE_TO_COARSE, FIXED_COUNT, find_checkpoint
+
+    return find_checkpoint(checkpoints_dir(), category, FIXED_COUNT if fixed_count else FINE_TO_COARSE)
 
 
 def outputs_dir(name: str) -> Path:
@@ -74,7 +76,7 @@ def cached_run(name: str, cfg, category: str, cache_dir: str | os.PathLike, data
     """
     import json
 
-    from fine2coarse.inference import load_model
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.train import read_log, train
 
     cache = Path(cache_dir) / f"{name}.json"

@@ -117,6 +117,7 @@ def run_demo(
     progress: bool = True,
 ) -> dict:
     """Run the demo; returns {"table": ..., "report": path, "seconds": ...}. See the module docstring."""
+    from fine2coarse.checkpoints import FIXED_COUNT, find_checkpoint
     from fine2coarse.cli import main as cli
     from fine2coarse.cuboids import CuboidSet
     from fine2coarse.data.dataset import PreparedDataset
@@ -155,7 +156,7 @@ def run_demo(
     metrics = out / "metrics.json"
     if force or not metrics.is_file():
         _log("evaluating against the baselines (single_box, kmeans_obb, fixed_count) with the merge sweep")
-        fixed = [checkpoints / f"{c}_fixed_count.pt" for c in cats if (checkpoints / f"{c}_fixed_count.pt").is_file()]
+        fixed = [p for p in (find_checkpoint(checkpoints, c, FIXED_COUNT, missing_ok=True) for c in cats) if p]
         table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
                             fixed_count=fixed, categories=cats, limit=limit, rows_path=out / "metrics_rows.jsonl",
                             progress=progress)
@@ -260,9 +261,9 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
     """Step 5: the bundled real furniture (samples/real) through the checkpoints, raw and refined; None when
     the demo runs on other data or nothing is bundled."""
     from fine2coarse.abstraction import abstract_points
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.data.dataset import PreparedDataset
     from fine2coarse.evaluate import evaluate, format_table, write_json
-    from fine2coarse.inference import load_model
 
     data = None if samples is None else samples / "real"
     if data is None or not (data / "manifest.csv").is_file():

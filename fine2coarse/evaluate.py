@@ -49,7 +49,7 @@ class Predictor:
     """A loaded checkpoint and what the table needs from it: category, κ_min, θ_merge, ε_size."""
 
     def __init__(self, path: str | Path, device: str = "cpu"):
-        from fine2coarse.inference import load_model
+        from fine2coarse.checkpoints import load_model
 
         self.path = Path(path)
         self.model, self.cfg, self.meta = load_model(self.path, device)
@@ -81,7 +81,7 @@ class Predictor:
 def find_checkpoints(folder: str | Path) -> list[dict]:
     """Every readable checkpoint under `folder` (*.pt, searched recursively), as dicts with `path`,
     `category` (None: several) and `schedule` (the target function it was trained with), sorted by path."""
-    from fine2coarse.inference import read_checkpoint
+    from fine2coarse.checkpoints import read_checkpoint
 
     out = []
     for path in sorted(Path(folder).rglob("*.pt")):
@@ -115,23 +115,12 @@ def expand_checkpoints(paths: list) -> tuple[list[Path], list[Path]]:
 
 
 def find_fixed_count(predictor: Predictor) -> Path | None:
-    """A checkpoint trained with schedule=constant on the same category beside `predictor`'s, if any:
-    a *.pt file in the same folder, or RUN/checkpoint.pt of a sibling run folder."""
-    from fine2coarse.inference import read_checkpoint
+    """The fixed-count baseline of `predictor`'s category beside its checkpoint, if any (checkpoints.find_fixed_count:
+    a schedule=constant *.pt in the same folder or RUN/checkpoint.pt of a sibling run; several: the name decides
+    or ValueError)."""
+    from fine2coarse.checkpoints import find_fixed_count as beside
 
-    here = predictor.path.parent
-    candidates = sorted(here.glob("*.pt")) + sorted(here.parent.glob("*/checkpoint.pt"))
-    for path in candidates:
-        if path.resolve() == predictor.path.resolve():
-            continue
-        try:
-            ckpt = read_checkpoint(path)
-        except (ValueError, FileNotFoundError):
-            continue
-        cat = (ckpt.get("meta") or {}).get("category") or None
-        if ckpt["config"].get("schedule") == "constant" and cat == predictor.category:
-            return path
-    return None
+    return beside(predictor.path, predictor.category)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -309,7 +298,7 @@ def evaluate(
         if missing:
             raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
         cats = [c for c in cats if c in categories]
-    from fine2coarse.inference import resolve_device
+    from fine2coarse.checkpoints import resolve_device
 
     settings = row_settings(predictors, fixed, data, dict(
         split=split, baselines=with_baselines, seed=seed, merge_threshold=merge_threshold,

@@ -1,6 +1,6 @@
 """Using a trained network: predict cuboids for point clouds.
 
-    >>> model, cfg, meta = load_model("data_samples/checkpoints/chair.pt")       # fine2coarse.checkpoints   # doctest: +SKIP
+    >>> model, cfg, meta = load_model("data_samples/checkpoints/chair.pt")  # fine2coarse.checkpoints  # doctest: +SKIP
     >>> out = predict(model, points)             # points (B, N, 3) in the normalised frame   # doctest: +SKIP
     >>> sets = predict_cuboid_sets(model, [pts_a, pts_b], sources=["a", "b"])   # doctest: +SKIP
 
@@ -12,17 +12,14 @@ centroid), so the same points give the same cuboids.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import torch
 
+# load_model, read_checkpoint, ...: kept at their former import path, which the course notebooks use; reading and
+# loading checkpoints live in fine2coarse.checkpoints, the training diagnostics in fine2coarse.diagnostics.
+from fine2coarse.checkpoints import load_model, load_weights, read_checkpoint, resolve_device  # noqa: F401
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.model import Fine2CoarseNet
-
-# Kept at their former import path, which the course notebooks use: reading and loading checkpoints live in
-# fine2coarse.checkpoints, the training diagnostics in fine2coarse.diagnostics; new code imports them there.
-from fine2coarse.checkpoints import load_model, load_weights, read_checkpoint, resolve_device  # noqa: E402,F401
 
 _DIAGNOSTICS = ("summarize_abstraction", "summarize_prediction", "EMPTY_SHARE", "THIN_FACTOR", "DEGENERATE_RATIO")
 

@@ -59,8 +59,14 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-from fine2coarse.checkpoints import (load_weights, read_checkpoint, read_training_checkpoint, resolve_device,
-                                     restore_training_state, save_training_checkpoint)
+from fine2coarse.checkpoints import (
+    load_weights,
+    read_checkpoint,
+    read_training_checkpoint,
+    resolve_device,
+    restore_training_state,
+    save_training_checkpoint,
+)
 from fine2coarse.config import Config
 from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.data.dataset import make_loader

@@ -9,7 +9,7 @@ same data for the same epochs. Runs live in RUNS/<name>/ (default outputs/checkp
 when interrupted. Each shipped file holds the model (with its pruning mask), config, epoch and meta only
 (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
 <name>.summary.json files) records for each
-checkpoint the training time and the abstraction of the test split (fine2coarse.inference.summarize_abstraction:
+checkpoint the training time and the abstraction of the test split (fine2coarse.diagnostics.summarize_abstraction:
 mean number of cuboids with gamma > 0.5, of those covering points, empty / thin / degenerate cuboids, part
 purity); `--summaries` recomputes them for the shipped checkpoints without training. <name>.snapshots.json holds the
 cuboids of the first test shape at a few epochs of the run (from fine to coarse), for the course notebooks.
@@ -29,14 +29,15 @@ sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402
 
+from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX, export_checkpoint, load_model, read_checkpoint  # noqa: E402
 from fine2coarse.config import CATEGORIES, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
-from fine2coarse.files import atomic_torch_save, atomic_write_text  # noqa: E402
-from fine2coarse.inference import load_model, read_checkpoint, summarize_abstraction  # noqa: E402
+from fine2coarse.diagnostics import summarize_abstraction  # noqa: E402
+from fine2coarse.files import atomic_write_text  # noqa: E402
 from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
-VARIANTS = {"": [], "_fixed_count": ["schedule=constant"]}
+VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
 
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
@@ -80,12 +81,6 @@ def same_recipe(done: dict, cfg, train_data, category: str) -> bool:
 
 
 SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (evenly spread, the last included)
-
-
-def half_precision(state: dict) -> dict:
-    """The model's floating-point tensors in float16: the shipped files stay small (data_samples/ holds eight).
-    load_model copies them back into the float32 network."""
-    return {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
 
 
 def main(argv=None) -> int:
@@ -149,11 +144,8 @@ def main(argv=None) -> int:
                                                           train_shapes=n_train)
                 train(cfg, run, data=train_data, category=category, on_epoch_end=snaps)
             seconds = time.perf_counter() - t0
-            ckpt = read_checkpoint(run / "checkpoint.pt")
-            small = {k: ckpt[k] for k in ("model", "config", "epoch", "meta")}
-            small["meta"] = {**small["meta"], "train_data": str(train_data)}
-            small["model"] = half_precision(small["model"])
-            atomic_torch_save(small, target)
+            # float16 weights: the shipped files stay small (data_samples/ holds eight)
+            export_checkpoint(read_checkpoint(run / "checkpoint.pt"), target, {"train_data": str(train_data)})
             shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
             shutil.copyfile(run / "snapshots.json", out / f"{name}.snapshots.json")
             s = test_summary(target, data, category)

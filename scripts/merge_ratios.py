@@ -41,8 +41,8 @@ def main() -> int:
     ap.add_argument("--keep-surplus", action="store_true")
     args = ap.parse_args()
     from fine2coarse.abstraction import abstract_dataset
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.config import CATEGORIES
-    from fine2coarse.inference import load_model
 
     for cat in CATEGORIES:
         path = Path(args.checkpoints) / f"{cat}.pt"

@@ -23,9 +23,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from fine2coarse.checkpoints import read_checkpoint  # noqa: E402
 from fine2coarse.files import atomic_torch_save  # noqa: E402
-from fine2coarse.inference import read_checkpoint  # noqa: E402
-
 
 try:  # numpy >= 2
     from numpy._core.multiarray import _reconstruct

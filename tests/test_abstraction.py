@@ -41,8 +41,8 @@ def test_keep_at_least_one_marks_an_empty_prediction():
 
 @pytest.fixture(scope="module")
 def chair():
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.inference import load_model
 
     model, cfg, meta = load_model(SAMPLES / "checkpoints" / "chair.pt")
     ds = PreparedDataset(SAMPLES / "shapes")

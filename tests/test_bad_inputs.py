@@ -279,7 +279,7 @@ def test_the_table_covers_every_case_of_the_issue():
 
 def test_a_crafted_pickle_would_run_code_but_is_refused(w):
     """The payload is real: an unsafe load creates the marker file; read_checkpoint refuses it first."""
-    from fine2coarse.inference import read_checkpoint
+    from fine2coarse.checkpoints import read_checkpoint
 
     with pytest.raises(ValueError, match="not a fine2coarse checkpoint"):
         read_checkpoint(w.evil)

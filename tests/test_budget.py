@@ -54,7 +54,7 @@ def test_training_with_a_step_budget_runs_those_steps(tmp_path):
 def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path):
     import torch
 
-    from fine2coarse.inference import load_model
+    from fine2coarse.checkpoints import load_model
 
     cfg = preset("smoke").replace(epochs=2, device="cpu")
     ds = SyntheticTables(8, cfg.num_points, cfg.num_volume_points)

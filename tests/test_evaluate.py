@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
 from fine2coarse import grid
 from fine2coarse.baselines import kmeans_obb, single_box
@@ -15,7 +16,6 @@ from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, check_against_kmeans, format_table, score_shape, sweep_key
 from fine2coarse.metrics import grid_occupancy
-from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 
@@ -178,9 +178,10 @@ def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
 def test_abstract_command_json_round_trips_and_writes_meshes(trained):
     import trimesh
 
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.data.dataset import PreparedDataset
     from fine2coarse.evaluate import keep_at_least_one
-    from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+    from fine2coarse.inference import fit_point_count, predict_cuboid_sets
     from fine2coarse.merge import merge_cuboids
     from fine2coarse.metrics import shape_seed
 

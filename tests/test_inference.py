@@ -3,8 +3,8 @@
 import pytest
 import torch
 
+from fine2coarse.diagnostics import EMPTY_SHARE, summarize_prediction
 from fine2coarse.geometry import sample_surface
-from fine2coarse.inference import EMPTY_SHARE, summarize_prediction
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 # Ground truth: a thick slab (part 0) at y = 0 and a thin plate (part 1) beside it.

@@ -5,9 +5,10 @@ import pytest
 import torch
 
 from fine2coarse import losses
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.encoder import FourierEmbedding, furthest_point_sampling, k_nearest_neighbours
-from fine2coarse.inference import load_model, predict, predict_cuboid_sets
+from fine2coarse.inference import predict, predict_cuboid_sets
 from fine2coarse.model import TRANSLATION_RANGE, build_model
 
 

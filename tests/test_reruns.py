@@ -16,10 +16,10 @@ import torch
 from synthetic_shapes import SyntheticTables
 from test_evaluate import write_prepared
 
+from fine2coarse.checkpoints import read_checkpoint
 from fine2coarse.cli import main
 from fine2coarse.config import preset
 from fine2coarse.files import FolderInUse, FolderLock, atomic_write_text, read_jsonl, temporary_path
-from fine2coarse.inference import read_checkpoint
 from fine2coarse.train import read_log, train
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data_samples" / "checkpoints"

@@ -12,8 +12,8 @@ import torch
 from synthetic_shapes import SyntheticTables
 
 from fine2coarse import train as train_mod
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
-from fine2coarse.inference import load_model
 from fine2coarse.train import LOSS_TERMS, TrainingDiverged, lr_factor, prune_decision, read_log, train
 
 HERE = Path(__file__).parent
@@ -136,7 +136,6 @@ DATA = HERE.parent / "data_samples" / "shapes"
 @pytest.mark.skipif(not (DATA / "manifest.csv").is_file(), reason="needs the bundled data_samples/shapes")
 def test_train_command_on_the_bundled_samples(tmp_path, capsys):
     from fine2coarse.cli import main
-
     from fine2coarse.snapshots import load_snapshots
 
     rc = main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category", "table",

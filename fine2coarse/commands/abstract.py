@@ -191,8 +191,8 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
 
 
 def run(args: argparse.Namespace) -> int:
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.files import FolderLock, ensure_output_dir
-    from fine2coarse.inference import load_model
 
     if args.refine < 0:
         raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")

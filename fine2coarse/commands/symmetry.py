@@ -48,9 +48,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.commands.abstract import list_inputs
     from fine2coarse.files import FolderLock, ensure_output_dir
-    from fine2coarse.inference import load_model
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")

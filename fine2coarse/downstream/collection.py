@@ -53,7 +53,7 @@ class Predictions:
 def load_checkpoint(checkpoint, device: str = "cpu"):
     """(model, cfg, meta) from a path, or the triple itself passed through."""
     if isinstance(checkpoint, (str, Path)):
-        from fine2coarse.inference import load_model
+        from fine2coarse.checkpoints import load_model
 
         return load_model(checkpoint, device)
     return checkpoint
