@@ -352,7 +352,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     tables 29.5 vs 39.7%, humans 29.1 vs 29.7% (f2c vs fixed-count).
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
-    #     shapes, one run each; fine2coarse.inference.summarize_abstraction, fine2coarse evaluate):
+    #     shapes, one run each; fine2coarse.diagnostics.summarize_abstraction, fine2coarse evaluate):
     #       kappa_min 10: 6.12 of 10 cuboids cover points, 12 of 80 degenerate, CD 0.0199, IoU 51.9%
     #       kappa_min  8: 5.75 of  8 cover points,           0 of 64 degenerate, CD 0.0167, IoU 55.2%
     #       kappa_min  7: 5.50 of  7 cover points,           5 of 56 degenerate, CD 0.0212, IoU 50.5%

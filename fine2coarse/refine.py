@@ -267,7 +267,7 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
     before / after: the same cuboids (CuboidSet, same order) before and after refinement; points (N, 3)
     the shape's surface points, labels (N,) their part ids (-1 unknown). Each cuboid's part is the
     majority label of the points nearest to it (nearest cuboid by distance to its surface, as
-    inference.summarize_prediction counts). Only cuboids that cover a part before refinement count: nearest
+    diagnostics.summarize_prediction counts). Only cuboids that cover a part before refinement count: nearest
     to at least `min_share` of the points (the surplus rule of abstraction.py).
     -> {"cuboids": how many counted, "changed": of those, how many have another part (or none) after}.
     """

@@ -256,13 +256,13 @@ def _locked(fn):
     import functools
 
     @functools.wraps(fn)
-    def run(cfg, out, *args, **kwargs):
+    def with_lock(cfg, out, *args, **kwargs):
         if int(os.environ.get("RANK", "0")) != 0:
             return fn(cfg, out, *args, **kwargs)
         with FolderLock(out, "train"):
             return fn(cfg, out, *args, **kwargs)
 
-    return run
+    return with_lock
 
 
 @_locked
@@ -379,7 +379,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
               rank, world, created_group)
     if rank == 0:
         _write_run_folder(run, announce)
-    return run
+    return with_lock
 
 
 def _device(device: str, world: int) -> torch.device:

@@ -184,7 +184,8 @@ def make_loader(dataset, batch_size: int = 16, shuffle: bool | None = None, seed
     index), and the loader's own generator (seeded, never torch's global one) only seeds the workers.
 
     Worker processes get a copy of the dataset when an epoch starts (persistent_workers is off), so
-    `set_epoch` before the epoch reaches them.
+    `set_epoch` before the epoch reaches them; what a worker caches (ShapeDataset's arrays) goes with it at the
+    end of the epoch, so workers pay off where making an item costs more than reading it (the procedural corpus).
     """
     import torch
     from torch.utils.data import DataLoader
