@@ -359,6 +359,6 @@ def find_fixed_count(checkpoint: str | Path, category: str | None = None) -> Pat
     if category is None:
         category = checkpoint_info(checkpoint).category
     here = checkpoint.parent
-    paths = [p for p in sorted(here.glob("*.pt")) + sorted(here.parent.glob("*/checkpoint.pt"))
-             if p.resolve() != checkpoint.resolve()]
-    return choose(_readable(paths, quiet=True), category, FIXED_COUNT, f"beside {checkpoint}")
+    paths = {p.resolve(): p for p in sorted(here.glob("*.pt")) + sorted(here.parent.glob("*/checkpoint.pt"))}
+    paths.pop(checkpoint.resolve(), None)  # each file once (here/checkpoint.pt matches both patterns), not itself
+    return choose(_readable(paths.values(), quiet=True), category, FIXED_COUNT, f"beside {checkpoint}")

@@ -379,7 +379,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
               rank, world, created_group)
     if rank == 0:
         _write_run_folder(run, announce)
-    return with_lock
+    return run
 
 
 def _device(device: str, world: int) -> torch.device:

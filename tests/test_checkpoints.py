@@ -72,6 +72,9 @@ def test_the_fixed_count_baseline_beside_a_checkpoint(tmp_path):
     assert find_fixed_count(f2c) is None
     fixed = write(tmp_path / "runs" / "fixed" / "checkpoint.pt", "chair", FIXED_COUNT)
     assert find_fixed_count(f2c) == fixed
+    beside_run = write(tmp_path / "runs" / "chair.pt", "chair")  # here/checkpoint.pt is a sibling run's too: once
+    write(tmp_path / "runs" / "checkpoint.pt", "chair", FIXED_COUNT)
+    assert find_fixed_count(beside_run) == tmp_path / "runs" / "checkpoint.pt"
     write(tmp_path / "runs" / "fixed2" / "checkpoint.pt", "chair", FIXED_COUNT)
     with pytest.raises(ValueError, match="beside .*f2c.*2 fixed-count"):
         find_fixed_count(f2c)
