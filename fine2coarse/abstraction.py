@@ -78,8 +78,7 @@ def keep_at_least_one(cuboids: CuboidSet) -> tuple[CuboidSet, bool]:
         return cuboids, False
     g = cuboids.existence.copy()
     g[int(np.argmax(g))] = 1.0
-    return CuboidSet(cuboids.rotation, cuboids.translation, cuboids.half_size, g, cuboids.index,
-                     list(cuboids.ancestors), cuboids.source, cuboids.center, cuboids.scale), True
+    return dataclasses.replace(cuboids, existence=g, ancestors=list(cuboids.ancestors)), True
 
 
 def coverage_shares(cuboids: CuboidSet, points) -> np.ndarray:
@@ -123,7 +122,8 @@ def abstract_batch(
     """The abstraction of every shape (see the module docstring). -> one Abstraction per shape, in order.
 
     shapes: dicts with `surface_points` (P, 3) in the normalised frame and optionally `volume_points`
-    (Q, 3) (needed for refinement's L_vol), `source`, `center`, `scale`, `category`.
+    (Q, 3) (needed for refinement's L_vol), `source`, `center`, `scale`, `up_rotation` (the frame, carried
+    into every CuboidSet), `category`.
     category: picks theta_merge (default: each shape's `category`); merge_threshold overrides it (<= 0: none).
     subset_seeds: the seed of each shape's point subset (default metrics.shape_seed(seed, source)).
     """
@@ -141,6 +141,9 @@ def abstract_batch(
         model, clouds, sources=sources, centers=[s.get("center", np.zeros(3)) for s in shapes],
         scales=[float(s.get("scale", 1.0)) for s in shapes], batch_size=batch_size,
     )
+    # the frame travels with the cuboids (cuboids.py): R_up of a shape prepared with another up axis
+    predicted = [cs if s.get("up_rotation") is None else dataclasses.replace(cs, up_rotation=s["up_rotation"])
+                 for cs, s in zip(predicted, shapes)]
     kept_empty = [keep_at_least_one(cs) for cs in predicted]
     existing = [cs.existing() for cs, _ in kept_empty]
     kept, surplus = list(existing), [None] * len(shapes)
@@ -173,10 +176,10 @@ def abstract_batch(
 def abstract_points(model, cfg, points, *, category: str | None = None, seed: int = 0,
                     merge_threshold: float | None = None, refine_steps: int = 0, volume_points=None,
                     keep_surplus: bool = False, source: str = "", center=None, scale: float = 1.0,
-                    subset_seed: int | None = None) -> Abstraction:
+                    up_rotation=None, subset_seed: int | None = None) -> Abstraction:
     """The abstraction of one shape's surface points (P, 3) (normalised frame); see abstract_batch."""
     shape = {"surface_points": points, "source": source, "scale": scale,
-             "center": np.zeros(3) if center is None else center}
+             "center": np.zeros(3) if center is None else center, "up_rotation": up_rotation}
     if volume_points is not None:
         shape["volume_points"] = volume_points
     return abstract_batch(model, cfg, [shape], category=category, seed=seed, merge_threshold=merge_threshold,

@@ -51,11 +51,8 @@ def _check(shape: dict, keys: tuple[str, ...]) -> None:
 
 def _set(boxes: list, shape: dict) -> CuboidSet:
     r, t, s = (np.array([b[k] for b in boxes]) for k in range(3))
-    M = len(boxes)
-    return CuboidSet(
-        r, t, s, np.ones(M), np.arange(M), source=str(shape.get("source", "")),
-        center=shape.get("center", np.zeros(3)), scale=float(shape.get("scale", 1.0)),
-    )
+    return CuboidSet.from_boxes(t, s, r, source=str(shape.get("source", "")), center=shape.get("center", np.zeros(3)),
+                                scale=float(shape.get("scale", 1.0)), up_rotation=shape.get("up_rotation"))
 
 
 def single_box(shape: dict) -> CuboidSet:

@@ -12,13 +12,25 @@ JSON (written by `fine2coarse abstract`)::
 
     {"source": "...", "cuboids": [{"rotation": [w, x, y, z], "translation": [x, y, z],
       "half_size": [x, y, z], "existence": g, "index": i, "ancestors": a}, ...],
-     "normalization": {"center": [x, y, z], "scale": s}}
+     "normalization": {"center": [x, y, z], "scale": s[, "up_rotation": [[...], [...], [...]]]}}
 
-Cuboids are in the normalised frame of the input: normalised = (original - center) / scale.
+The set owns its frame. Cuboids are in the normalised frame of the input,
+
+    normalised = R_up (original - center) / scale      (data/normalize.py; R_up turns the input's up axis into +y)
+
+and `center`, `scale` and `up_rotation` (R_up, (3, 3)) travel with the set, so `in_original_frame()` is correct
+on its own. JSON without "up_rotation" (every file written before it existed, and every y-up input) loads with
+R_up = identity.
+
+Arrays: a CuboidSet is numpy (float64) because it is what the library passes around, writes and compares; the
+geometry (geometry.py, merge.py, metrics.py) is torch. DECISION: a consumer converts once at its entry with
+`tensors()` (float64 by default) and back once at its exit, never per step; `from_boxes` builds a set from numpy
+or torch arrays alike.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +49,7 @@ class CuboidSet:
     source: str = ""
     center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     scale: float = 1.0
+    up_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # R_up (3, 3), see the module docstring
 
     def __post_init__(self) -> None:
         self.rotation = np.asarray(self.rotation, dtype=np.float64).reshape(-1, 4)
@@ -52,6 +65,26 @@ class CuboidSet:
             raise ValueError(f"CuboidSet: {len(self.ancestors)} ancestors for {M} cuboids")
         self.center = np.asarray(self.center, dtype=np.float64).reshape(3)
         self.scale = float(self.scale)
+        self.up_rotation = np.eye(3) if self.up_rotation is None else np.asarray(self.up_rotation, dtype=np.float64)
+        if self.up_rotation.shape != (3, 3):
+            raise ValueError(f"CuboidSet: up_rotation of shape {self.up_rotation.shape}, expected (3, 3)")
+
+    @classmethod
+    def from_boxes(cls, centres, half_sizes, rotations=None, existence=None, index=None, **frame) -> "CuboidSet":
+        """A set from box centres (M, 3) and half sizes (M, 3) (numpy or torch); rotations (M, 4) unit quaternions
+        (default: identity), existence (M,) (default 1), index (M,) (default 0..M-1); `frame` takes the other
+        fields (ancestors, source, center, scale, up_rotation)."""
+        centres = _numpy(centres).reshape(-1, 3)
+        M = len(centres)
+        rotations = np.tile([1.0, 0.0, 0.0, 0.0], (M, 1)) if rotations is None else _numpy(rotations)
+        existence = np.ones(M) if existence is None else _numpy(existence)
+        index = np.arange(M) if index is None else _numpy(index)
+        return cls(rotations, centres, _numpy(half_sizes), existence, index, **frame)
+
+    @property
+    def has_up_rotation(self) -> bool:
+        """Whether R_up is other than the identity (the input's up axis was not +y)."""
+        return not np.array_equal(self.up_rotation, np.eye(3))
 
     def __len__(self) -> int:
         return len(self.rotation)
@@ -62,21 +95,46 @@ class CuboidSet:
         keep = np.asarray(keep)
         if keep.dtype == bool:
             keep = np.flatnonzero(keep)
-        return CuboidSet(
-            self.rotation[keep], self.translation[keep], self.half_size[keep], self.existence[keep],
-            self.index[keep], [self.ancestors[i] for i in keep], self.source, self.center, self.scale,
+        return dataclasses.replace(
+            self, rotation=self.rotation[keep], translation=self.translation[keep], half_size=self.half_size[keep],
+            existence=self.existence[keep], index=self.index[keep], ancestors=[self.ancestors[i] for i in keep],
         )
+
+    def reindexed(self, index) -> "CuboidSet":
+        """The same cuboids with new global indices (M,) and the unmerged ancestor masks 1 << index that go with
+        them (e.g. part boxes numbered like a consistent network would, downstream/part_boxes.rank_index)."""
+        index = np.asarray(index, dtype=np.int64).reshape(len(self))
+        return dataclasses.replace(self, index=index, ancestors=[1 << int(i) for i in index])
 
     def existing(self, threshold: float = 0.5) -> "CuboidSet":
         """The cuboids with gamma > threshold (the paper keeps gamma > 0.5)."""
         return self.subset(self.existence > threshold)
 
     def in_original_frame(self) -> "CuboidSet":
-        """The same cuboids in the input mesh's own frame: original = normalised * scale + center."""
-        return CuboidSet(
-            self.rotation.copy(), self.translation * self.scale + self.center, self.half_size * self.scale,
-            self.existence.copy(), self.index.copy(), list(self.ancestors), self.source, np.zeros(3), 1.0,
+        """The same cuboids in the input mesh's own frame: original = R_up^T normalised * scale + center, and
+        each cuboid's axes turn by R_up^T as well. The result's frame is the identity."""
+        rotation, translation = self.rotation.copy(), self.translation
+        if self.has_up_rotation:
+            import torch
+
+            from fine2coarse.geometry import matrix_to_quaternion, quaternion_to_matrix
+
+            Rt = self.up_rotation.T
+            axes = quaternion_to_matrix(torch.as_tensor(self.rotation)).numpy()  # (M, 3, 3)
+            rotation = matrix_to_quaternion(torch.as_tensor(Rt[None] @ axes)).numpy()
+            translation = translation @ Rt.T
+        return dataclasses.replace(
+            self, rotation=rotation, translation=translation * self.scale + self.center,
+            half_size=self.half_size * self.scale, existence=self.existence.copy(), index=self.index.copy(),
+            ancestors=list(self.ancestors), center=np.zeros(3), scale=1.0, up_rotation=np.eye(3),
         )
+
+    def normalization(self) -> dict:
+        """{"center", "scale"[, "up_rotation"]} of the frame, as JSON writes it (up_rotation only when not identity)."""
+        out = {"center": self.center.tolist(), "scale": self.scale}
+        if self.has_up_rotation:
+            out["up_rotation"] = self.up_rotation.tolist()
+        return out
 
     def tensors(self, dtype=None):
         """(rotation (1, M, 4), translation (1, M, 3), half_size (1, M, 3)) as torch tensors."""
@@ -110,7 +168,7 @@ class CuboidSet:
                 }
                 for i in range(len(self))
             ],
-            "normalization": {"center": self.center.tolist(), "scale": self.scale},
+            "normalization": self.normalization(),
         }
 
     @classmethod
@@ -124,16 +182,22 @@ class CuboidSet:
             if missing:
                 raise ValueError(f"{source}: cuboid {i} lacks the key(s) {missing}")
         norm = d.get("normalization", {"center": [0, 0, 0], "scale": 1.0})
+        # R_up: under "normalization"; files of `abstract` before it moved there have it at the top level
+        up = norm.get("up_rotation", d.get("up_rotation"))
 
         def col(k, width):
             return np.array([c[k] for c in cubs], dtype=np.float64).reshape(len(cubs), width)
 
-        return cls(
-            col("rotation", 4), col("translation", 3), col("half_size", 3),
-            np.array([c["existence"] for c in cubs], dtype=np.float64),
-            np.array([c["index"] for c in cubs], dtype=np.int64),
-            [int(c["ancestors"]) for c in cubs], d.get("source", ""), norm["center"], norm["scale"],
-        )
+        try:
+            return cls(
+                col("rotation", 4), col("translation", 3), col("half_size", 3),
+                np.array([c["existence"] for c in cubs], dtype=np.float64),
+                np.array([c["index"] for c in cubs], dtype=np.int64),
+                [int(c["ancestors"]) for c in cubs], source=d.get("source", ""), center=norm["center"],
+                scale=norm["scale"], up_rotation=up,
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"{source}: malformed cuboid JSON ({type(e).__name__}: {e})") from None
 
     def save_json(self, path: str | Path, extra: dict | None = None) -> None:
         """Write atomically (temporary file, then rename). `extra` adds top-level keys."""
@@ -149,3 +213,10 @@ class CuboidSet:
         except (OSError, json.JSONDecodeError) as e:
             raise ValueError(f"{path}: not a readable cuboid JSON file ({e})") from None
         return cls.from_dict(d, source=str(path))
+
+
+def _numpy(a) -> np.ndarray:
+    """numpy of an array-like or a (CPU or GPU, possibly requiring grad) torch tensor."""
+    if hasattr(a, "detach"):
+        a = a.detach().cpu().numpy()
+    return np.asarray(a)

@@ -117,10 +117,11 @@ def run_demo(
     progress: bool = True,
 ) -> dict:
     """Run the demo; returns {"table": ..., "report": path, "seconds": ...}. See the module docstring."""
-    from fine2coarse.cli import main as cli
     from fine2coarse.cuboids import CuboidSet
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+    from fine2coarse.evaluate import evaluate
+    from fine2coarse.files import write_json
+    from fine2coarse.tables import check_against_kmeans, format_table
 
     # Off-screen pictures without an X server (Mesa's EGL), unless the caller chose otherwise.
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -142,14 +143,7 @@ def run_demo(
 
     # 1. abstractions of the test shapes
     for cat in cats:
-        args = ["abstract", str(data), "--checkpoint", str(checkpoints / f"{cat}.pt"), "--out",
-                str(out / "abstractions" / cat), "--split", "test", "--category", cat, "--format", "json,obj"]
-        if force:
-            args.append("--overwrite")
-        if not progress:
-            args.append("--no-progress")
-        if cli(args) != 0:
-            raise RuntimeError(f"demo: abstract failed for {cat}")
+        _abstract_test_shapes(data, checkpoints / f"{cat}.pt", out / "abstractions" / cat, cat, force, progress)
 
     # 2. the paper's table with baselines and the merge sweep
     metrics = out / "metrics.json"
@@ -159,7 +153,7 @@ def run_demo(
         table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
                             fixed_count=fixed, categories=cats, limit=limit, rows_path=out / "metrics_rows.jsonl",
                             progress=progress)
-        write_json(table, metrics)
+        write_json(metrics, table)
     table = json.loads(metrics.read_text())
     text = format_table(table)
     verdicts = check_against_kmeans(table)
@@ -252,6 +246,27 @@ def run_demo(
     return {"table": table, "report": report, "seconds": seconds, "real": None if real is None else real["table"]}
 
 
+def _abstract_test_shapes(data: Path, checkpoint: Path, out: Path, category: str, force: bool, progress: bool) -> None:
+    """Step 1 for one category: what `fine2coarse abstract DATA --checkpoint CKPT --out OUT --split test
+    --category CAT --format json,obj` writes (the same library calls, the same rerun settings)."""
+    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.inference import load_model
+    from fine2coarse.inputs import list_inputs
+    from fine2coarse.outputs import abstract_inputs
+
+    model, cfg, _ = load_model(checkpoint, "cpu")
+    items = list_inputs(data, "test", category)
+    out = ensure_output_dir(out)
+    with FolderLock(out, "abstract"):
+        report = abstract_inputs(model, cfg, items, out, checkpoint=checkpoint, formats=["json", "obj"],
+                                 category=category, overwrite=force, progress=progress, settings_category=category)
+    print(f"abstract: {report.done} shapes in {out}"
+          + (f" ({report.reused} up to date from an earlier run)" if report.reused else "")
+          + (f", {report.skipped} skipped" if report.skipped else ""))
+    if not report.done:
+        raise RuntimeError(f"demo: abstract failed for {category}")
+
+
 REFINE_STEPS = 200  # the refinement default (fine2coarse.refine), as `--refine` alone
 
 
@@ -261,8 +276,10 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
     the demo runs on other data or nothing is bundled."""
     from fine2coarse.abstraction import abstract_points
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import evaluate, format_table, write_json
+    from fine2coarse.evaluate import evaluate
+    from fine2coarse.files import write_json
     from fine2coarse.inference import load_model
+    from fine2coarse.tables import format_table
 
     data = None if samples is None else samples / "real"
     if data is None or not (data / "manifest.csv").is_file():
@@ -277,7 +294,7 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
         table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
                             fixed_count=[], categories=cats, limit=limit, rows_path=out / "real_metrics_rows.jsonl",
                             progress=progress, refine_steps=REFINE_STEPS)
-        write_json(table, metrics)
+        write_json(metrics, table)
     table = json.loads(metrics.read_text())
     pics = {}
     for cat in cats:

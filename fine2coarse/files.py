@@ -83,6 +83,11 @@ def atomic_write_json(path: str | Path, obj, **dump_kwargs) -> None:
     atomic_write_text(path, json.dumps(obj, **dump_kwargs))
 
 
+def write_json(path: str | Path, obj) -> None:
+    """A command's JSON result (table, groups, clusters, ...), atomically, one-space indented."""
+    atomic_write_json(path, obj, indent=1)
+
+
 def atomic_torch_save(obj, path: str | Path) -> None:
     import torch
 

@@ -33,6 +33,7 @@ cuboids is computed only for the pair that merges.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,10 +98,8 @@ class MergeTrace:
             anc[i] = anc[i] | anc[j]
             alive[j] = False
         keep = np.flatnonzero(alive)
-        c = self.initial
-        return CuboidSet(
-            r[keep], t[keep], s[keep], g[keep], c.index[keep], [anc[k] for k in keep], c.source, c.center, c.scale
-        )
+        return dataclasses.replace(self.initial, rotation=r[keep], translation=t[keep], half_size=s[keep],
+                                   existence=g[keep], index=self.initial.index[keep], ancestors=[anc[k] for k in keep])
 
 
 def _enlarged(half_size: torch.Tensor, eps_size: float) -> torch.Tensor:

@@ -13,7 +13,8 @@ from fine2coarse.baselines import kmeans_obb, single_box
 from fine2coarse.cli import main
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.evaluate import SWEEP, aggregate, check_against_kmeans, format_table, score_shape, sweep_key
+from fine2coarse.evaluate import SWEEP, aggregate, score_shape, sweep_key
+from fine2coarse.tables import check_against_kmeans, format_table
 from fine2coarse.metrics import grid_occupancy
 from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
@@ -226,7 +227,7 @@ def test_abstract_and_evaluate_name_bad_inputs(tmp_path, capsys):
     assert "none.pt" in capsys.readouterr().err
     assert main(["evaluate", "--checkpoint", str(tmp_path / "none.pt"), "--data", str(tmp_path)]) == 2
     assert "none.pt" in capsys.readouterr().err
-    from fine2coarse.commands.abstract import parse_formats
+    from fine2coarse.outputs import parse_formats
 
     with pytest.raises(ValueError, match="json,obj,ply,glb"):
         parse_formats("json,stl")
@@ -267,7 +268,6 @@ def test_abstract_command_on_mesh_files_and_folders(trained, tmp_path):
 
 
 def test_cuboids_go_back_to_a_z_up_input_frame():
-    from fine2coarse.commands.abstract import in_input_frame
     from fine2coarse.data.normalize import apply_normalization, invert_normalization, up_rotation
     from fine2coarse.geometry import corners
 
@@ -275,9 +275,19 @@ def test_cuboids_go_back_to_a_z_up_input_frame():
     q = rng.normal(size=(3, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     center, scale, R = np.array([1.0, -2.0, 3.0]), 2.5, up_rotation("z")
-    cs = CuboidSet(q, rng.uniform(-0.3, 0.3, (3, 3)), rng.uniform(0.02, 0.1, (3, 3)), np.ones(3), np.arange(3),
-                   center=center, scale=scale)
-    back = in_input_frame(cs, R)
+    cs = CuboidSet.from_boxes(rng.uniform(-0.3, 0.3, (3, 3)), rng.uniform(0.02, 0.1, (3, 3)), q, center=center,
+                              scale=scale, up_rotation=R)
+    back = cs.in_original_frame()  # the set carries its frame
+    assert back.has_up_rotation is False and back.scale == 1.0 and not back.center.any()
+    # the frame survives JSON (inside "normalization"); a file without it loads with R_up = identity
+    again = CuboidSet.from_dict(cs.to_dict())
+    np.testing.assert_array_equal(again.up_rotation, R)
+    np.testing.assert_array_equal(again.in_original_frame().translation, back.translation)
+    old = cs.to_dict()
+    del old["normalization"]["up_rotation"]
+    assert not CuboidSet.from_dict(old).has_up_rotation
+    old["up_rotation"] = R.tolist()  # where `abstract` used to write it
+    np.testing.assert_array_equal(CuboidSet.from_dict(old).up_rotation, R)
     # the corners in the input frame are the normalised corners mapped back
     c_norm = corners(*cs.tensors())[0].reshape(-1, 3).numpy()
     c_back = corners(*back.tensors())[0].reshape(-1, 3).numpy()

@@ -36,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.commands.cosegment import write_json
+    from fine2coarse.files import write_json
     from fine2coarse.downstream.clustering import cluster_shapes
     from fine2coarse.downstream.collection import predict_dataset
 

@@ -40,47 +40,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def labelled_shapes(predictions) -> tuple[list, list]:
-    """LabelledShape per predicted shape (the merged cuboids, all stored surface points). -> (shapes, skipped)."""
-    from fine2coarse.downstream.cosegmentation import LabelledShape
-
-    shapes, skipped = [], []
-    for sh in predictions.shapes:
-        a = sh.arrays
-        if "surface_labels" not in a or "part_names" not in a or len(a["part_names"]) == 0:
-            skipped.append({"source": sh.source, "reason": "no surface_labels / part_names stored"})
-            continue
-        try:
-            shapes.append(LabelledShape(a["surface_points"], a["surface_labels"], a["part_names"], sh.merged,
-                                        sh.source))
-        except ValueError as e:
-            skipped.append({"source": sh.source, "reason": str(e)})
-    return shapes, skipped
-
-
-def refined_part_changes(predictions) -> dict:
-    """Over the labelled shapes: refine.part_changes of each shape's kept cuboids before vs after refinement."""
-    from fine2coarse.refine import part_changes
-
-    total = {"cuboids": 0, "changed": 0}
-    for sh in predictions.shapes:
-        ab, a = sh.abstraction, sh.arrays
-        if ab is None or ab.predicted is None or "surface_labels" not in a:
-            continue
-        c = part_changes(ab.predicted, ab.kept, a["surface_points"], a["surface_labels"])
-        total = {k: total[k] + c[k] for k in total}
-    return total
-
-
-def write_json(path: Path, data) -> None:
-    from fine2coarse.files import atomic_write_json
-
-    atomic_write_json(path, data, indent=1)
-
-
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.downstream.collection import load_checkpoint, predict_dataset
+    from fine2coarse.downstream.collection import labelled_shapes, load_checkpoint, predict_dataset, refined_part_changes
     from fine2coarse.downstream.cosegmentation import cosegment
+    from fine2coarse.files import write_json
 
     merging = args.merge_threshold is None or args.merge_threshold > 0
     key = args.key or ("ancestors" if merging else "index")

@@ -61,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, out: Path, rows_path: Path) -> int:
-    from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table, write_json
+    from fine2coarse.evaluate import evaluate
+    from fine2coarse.files import write_json
+    from fine2coarse.tables import check_against_kmeans, format_table
 
     table, rows = evaluate(
         args.checkpoint, args.data, split=args.split, with_baselines=args.baselines,
@@ -71,7 +73,7 @@ def _run(args: argparse.Namespace, out: Path, rows_path: Path) -> int:
     )
     if not rows:
         raise ValueError(f"{args.data}: no shape could be scored")
-    write_json(table, out)
+    write_json(out, table)
     print(format_table(table))
     for line in check_against_kmeans(table):
         print(line)

@@ -50,7 +50,7 @@ def find_queries(shapes, wanted: list[str]) -> list[int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.commands.cosegment import write_json
+    from fine2coarse.files import write_json
     from fine2coarse.downstream.collection import predict_dataset
     from fine2coarse.downstream.retrieval import retrieve
 

@@ -7,7 +7,8 @@ Per shape: the merged abstraction (as `fine2coarse abstract` makes it), the surf
 cuboid encloses (enlarged by eps_size), pairwise ICP with reflections, and the connected components of
 the pairs whose Chamfer distance is below theta_sym (fine2coarse/downstream/symmetry.py: squared,
 summed over both directions, read on shapes of bounding-box diagonal `symmetry_frame_scale` = 2).
-X_S: the stored surface points of a prepared dataset, or 16384 points sampled on a mesh.
+X_S: the stored surface points of a prepared dataset, or those `fine2coarse prepare` would store for a mesh
+(4096 points, fine2coarse/inputs.py).
 
 Writes OUT/<name>.json = {"source": .., "cuboids": [... as `abstract` writes them ...], "normalization":
 {..}, "groups": [[i, j, ...], ...], "theta_sym": .., "symmetric_pairs": [[i, j, Delta], ...]} with indices
@@ -48,9 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.commands.abstract import list_inputs
     from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.inference import load_model
+    from fine2coarse.inputs import list_inputs
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -60,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     is_dataset = source.is_dir() and (source / "manifest.csv").is_file()
     if args.data and not is_dataset:
         raise FileNotFoundError(f"{source}: --data expects a prepared dataset folder with manifest.csv")
-    items = list_inputs(source, args.split, category if is_dataset else None, cfg.num_volume_points if args.refine else 0)
+    items = list_inputs(source, args.split, category if is_dataset else None, volume_points=bool(args.refine),
+                        seed=args.seed)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "symmetry"):
         return _symmetry(args, items, out, model, cfg, category)
@@ -69,13 +71,14 @@ def run(args: argparse.Namespace) -> int:
 def _symmetry(args, items, out: Path, model, cfg, category) -> int:
     from tqdm.auto import tqdm
 
-    from fine2coarse.commands.cosegment import write_json
-    from fine2coarse.downstream.symmetry import detect_symmetries
     from fine2coarse.abstraction import abstract_points
-    from fine2coarse.commands.abstract import _up_to_date, run_settings
+    from fine2coarse.downstream.symmetry import detect_symmetries
+    from fine2coarse.files import write_json
+    from fine2coarse.inputs import run_settings, up_to_date
 
     # what decides a shape's groups besides its input file (a rerun redoes a shape when it differs)
-    settings = run_settings(args, threshold=args.threshold)
+    settings = run_settings(args.checkpoint, threshold=args.threshold, merge_threshold=args.merge_threshold,
+                            category=args.category, seed=args.seed, refine=args.refine, keep_surplus=args.keep_surplus)
     done = skipped = 0
     for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
         path = out / f"{name}.json"
@@ -85,7 +88,7 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
             print(f"symmetry: skipped {name}: {e}")
             skipped += 1
             continue
-        if not args.overwrite and _up_to_date(out, name, ["png"] if args.pictures else [], wanted):
+        if not args.overwrite and up_to_date(out, name, ["png"] if args.pictures else [], wanted):
             done += 1
             continue
         try:
@@ -95,7 +98,8 @@ def _symmetry(args, items, out: Path, model, cfg, category) -> int:
             merged = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th_merge,
                                      refine_steps=args.refine, volume_points=shape.get("volume_points"),
                                      keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
-                                     scale=shape["scale"]).merged
+                                     scale=shape["scale"], up_rotation=shape.get("up_rotation"),
+                                     subset_seed=shape.get("subset_seed")).merged
             theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
             res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
             (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups

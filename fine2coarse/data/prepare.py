@@ -117,13 +117,16 @@ def shape_seed(seed: int, key: str) -> np.random.Generator:
 
 
 def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.random.Generator, name: str = "",
-                   kind: str = "mesh", fit_volume_batch: bool = False) -> dict:
+                   kind: str = "mesh", fit_volume_batch: bool = False, open_ok: bool = False) -> dict:
     """The npz arrays of one shape (see the module docstring). Raises ShapeError with the skip reason.
 
     fit_volume_batch: size the first batch of X_V candidates from the shape's volume
     (sampling.expected_batch) instead of the default; for shapes known to be closed (the procedural
     corpus, corpus.py), where it saves most of the inside tests. Off for `prepare`, whose files stay
-    as they were."""
+    as they were.
+    open_ok: a surface that encloses no volume gets an empty X_V (0, 3) instead of the skip reason (for
+    `abstract`, where X_V only serves refinement, which then uses L_surf alone). X_V is drawn after X_S from
+    the same generator, so X_S is the same either way."""
     err = shape_io.ShapeError
     V = np.asarray(raw.vertices, dtype=np.float64)
     F = np.asarray(raw.faces, dtype=np.int64)
@@ -161,7 +164,9 @@ def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.ra
         X_V = (sample_volume(Vn, F, settings.volume_points, rng, cells, first_batch=first) if settings.volume_points
                else np.zeros((0, 3), np.float32))
     except ValueError as e:
-        raise err(f"{name}: {e}") from None
+        if not open_ok:
+            raise err(f"{name}: {e}") from None
+        X_V = np.zeros((0, 3), np.float32)
     out.update(surface_points=_round(P, settings), surface_normals=N, surface_labels=L, volume_points=_round(X_V, settings))
     if occ is not None:
         out["occupancy"] = grid.pack(occ)
@@ -193,17 +198,33 @@ def _category(item: shape_io.Item, raw: shape_io.RawShape, settings: PrepareSett
     return parts[0] if len(parts) > 1 else "unknown"
 
 
+def source_of(item: shape_io.Item, input: Path) -> str:
+    """The shape's `source` (manifest column): its path relative to the input folder (or to the folder of an
+    input file), else the path as given."""
+    base = input if input.is_dir() else input.parent
+    return item.path.relative_to(base).as_posix() if item.path.is_relative_to(base) else str(item.path)
+
+
+def read_and_prepare(item: shape_io.Item, settings: PrepareSettings, open_ok: bool = False):
+    """Read one item and make its arrays: the one mesh -> samples path (`prepare` and `abstract` on a mesh).
+    -> (RawShape, arrays of prepare_arrays, seeded by shape_seed(settings.seed, item.key)). Raises ShapeError,
+    ValueError or OSError with the reason."""
+    if item.kind == "points":
+        raw = shape_io.load_points(item.path, item.seg)
+    else:
+        raw = shape_io.load_mesh(item.path)
+    arrays = prepare_arrays(raw, settings, shape_seed(settings.seed, item.key), str(item.path), item.kind,
+                            open_ok=open_ok)
+    return raw, arrays
+
+
 def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, source: str, file: str) -> dict:
     """Prepare one item and write its npz atomically. -> its manifest row (status ok or skipped)."""
     row = dict.fromkeys(MANIFEST_COLUMNS, "")
     row.update(source=source, kind=item.kind, file=file)
     try:
-        if item.kind == "points":
-            raw = shape_io.load_points(item.path, item.seg)
-        else:
-            raw = shape_io.load_mesh(item.path)
+        raw, arrays = read_and_prepare(item, settings)
         category = _category(item, raw, settings)
-        arrays = prepare_arrays(raw, settings, shape_seed(settings.seed, item.key), str(item.path), item.kind)
     except (ValueError, FileNotFoundError, OSError) as e:
         reason = str(e).splitlines()[0] if str(e) else type(e).__name__
         prefix = f"{item.path}: "
@@ -342,11 +363,10 @@ def _prepare(input: Path, out: Path, items, settings: PrepareSettings, workers: 
         done = {}
     atomic_write_json(settings_path, {**wanted, "input": here}, indent=2)
 
-    base = input if input.is_dir() else input.parent
     jobs, rows, reused = [], [], 0
     seen: set[str] = set()
     for it in items:
-        source = it.path.relative_to(base).as_posix() if it.path.is_relative_to(base) else str(it.path)
+        source = source_of(it, input)
         file = it.key + ".npz"
         seen.add(source)
         prev = done.get(source)

@@ -93,3 +93,35 @@ def predict_dataset(
         out.shapes.append(PredictedShape(name, rec, arrays, ab.unmerged, ab.merged, ab.empty, ab))
         out.empty += int(ab.empty)
     return out, cfg, meta
+
+
+def labelled_shapes(predictions) -> tuple[list, list]:
+    """LabelledShape per predicted shape (the merged cuboids, all stored surface points). -> (shapes, skipped)."""
+    from fine2coarse.downstream.cosegmentation import LabelledShape
+
+    shapes, skipped = [], []
+    for sh in predictions.shapes:
+        a = sh.arrays
+        if "surface_labels" not in a or "part_names" not in a or len(a["part_names"]) == 0:
+            skipped.append({"source": sh.source, "reason": "no surface_labels / part_names stored"})
+            continue
+        try:
+            shapes.append(LabelledShape(a["surface_points"], a["surface_labels"], a["part_names"], sh.merged,
+                                        sh.source))
+        except ValueError as e:
+            skipped.append({"source": sh.source, "reason": str(e)})
+    return shapes, skipped
+
+
+def refined_part_changes(predictions) -> dict:
+    """Over the labelled shapes: refine.part_changes of each shape's kept cuboids before vs after refinement."""
+    from fine2coarse.refine import part_changes
+
+    total = {"cuboids": 0, "changed": 0}
+    for sh in predictions.shapes:
+        ab, a = sh.abstraction, sh.arrays
+        if ab is None or ab.predicted is None or "surface_labels" not in a:
+            continue
+        c = part_changes(ab.predicted, ab.kept, a["surface_points"], a["surface_labels"])
+        total = {k: total[k] + c[k] for k in total}
+    return total

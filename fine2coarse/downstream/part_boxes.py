@@ -7,7 +7,7 @@ bounding box (`geometry.oriented_bounding_box`). The downstream tasks on this se
 part-consistent abstraction would give, and tests use it as a known answer.
 
     >>> points, labels, pieces, cuboids = mesh_part_cuboids(vertices, faces, face_labels)   # doctest: +SKIP
-    >>> cuboids.index = rank_index(cuboids, piece_names, part_names)                         # doctest: +SKIP
+    >>> cuboids = cuboids.reindexed(rank_index(cuboids, piece_names, part_names))            # doctest: +SKIP
 
 `rank_index` gives the boxes a collection-consistent global index, as a consistent abstraction would:
 label * 8 + the rank of the box among the boxes of its label (ordered by centre x, then z).
@@ -22,6 +22,7 @@ from scipy.sparse.csgraph import connected_components
 
 from fine2coarse import geometry
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.normalize import normalize_vertices
 
 
 def label_pieces(faces: np.ndarray, face_labels: np.ndarray) -> np.ndarray:
@@ -61,17 +62,7 @@ def part_cuboids(points: np.ndarray, pieces: np.ndarray, min_points: int = 8, so
         r.append(q[0].numpy())
         t.append(c[0].numpy())
         s.append(np.maximum(h[0].numpy(), 1e-4))
-    return CuboidSet(np.array(r), np.array(t), np.array(s), np.ones(len(ids)), np.array(ids), source=source)
-
-
-def normalize_vertices(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The dataset frame: bounding box centred, unit diagonal. -> (normalised vertices, center, scale)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    lo, hi = v.min(0), v.max(0)
-    center, scale = (lo + hi) / 2, float(np.linalg.norm(hi - lo))
-    if not scale > 0:
-        raise ValueError("normalize_vertices: the mesh has zero extent")
-    return (v - center) / scale, center, scale
+    return CuboidSet.from_boxes(np.array(t), np.array(s), np.array(r), index=np.array(ids), source=source)
 
 
 def mesh_part_cuboids(vertices, faces, face_labels, num_points: int = 8192, seed: int = 0, normalize: bool = True,
@@ -85,7 +76,7 @@ def mesh_part_cuboids(vertices, faces, face_labels, num_points: int = 8192, seed
 
     v = np.asarray(vertices, dtype=np.float64)
     if normalize:
-        v, center, scale = normalize_vertices(v)
+        v, center, scale, _ = normalize_vertices(v)  # the dataset frame (data/normalize.py), +y up as given
     face_labels = np.asarray(face_labels).reshape(-1)
     mesh = trimesh.Trimesh(v, np.asarray(faces), process=False)
     points, face_idx = trimesh.sample.sample_surface(mesh, num_points, seed=seed)

@@ -1,0 +1,121 @@
+"""What `fine2coarse abstract` writes: one shape's abstraction as JSON and meshes, and a batch of inputs abstracted
+into a folder, resumable.
+
+    >>> items = inputs.list_inputs(Path("meshes"))                                           # doctest: +SKIP
+    >>> report = abstract_inputs(model, cfg, items, Path("out"), checkpoint="chair.pt")     # doctest: +SKIP
+
+Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, cuboids.py) in the normalised frame of the
+input, normalised = R_up (original - center) / scale, with that frame under "normalization" (R_up only when the
+input was prepared with another up axis); frame="original" writes them in the input's own frame instead (and an
+identity "normalization"; the input's frame under "input_normalization"). Meshes OUT/<name>.<fmt> show the
+cuboids coloured by their global index.
+
+Reruns: each JSON records under "settings" what made it (inputs.run_settings and the input file's size and time).
+A rerun into the same OUT skips a shape only when its JSON has the same settings and every asked-for format
+exists; otherwise, or with overwrite, the shape is redone (and its meshes of formats not asked for this time are
+removed: they would show the old cuboids). A shape that cannot be read is skipped with a reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+FORMATS = ("json", "obj", "ply", "glb")
+
+
+def parse_formats(text: str) -> list[str]:
+    """'json,obj' -> ["json", "obj"]; the JSON is always written (it is the abstraction)."""
+    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise ValueError(f"--format {text!r}: expected a comma-separated subset of {','.join(FORMATS)}")
+    return list(dict.fromkeys(["json", *fmts]))
+
+
+def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: str, extra: dict) -> list[Path]:
+    """Write OUT/name.json (+ meshes). cuboids: a CuboidSet in the normalised frame (it carries its frame).
+    -> written paths."""
+    from fine2coarse.files import atomic_write_bytes, atomic_write_text
+
+    written = []
+    cs = cuboids.in_original_frame() if frame == "original" else cuboids
+    info = {"frame": frame, **extra}
+    if frame == "original":
+        info["input_normalization"] = cuboids.normalization()
+    for fmt in formats:
+        path = Path(out) / f"{name}.{fmt}"
+        if fmt == "json":
+            cs.save_json(path, extra=info)
+        else:
+            if len(cs) == 0:
+                continue
+            data = cs.to_trimesh().export(file_type=fmt)  # text for obj, bytes for ply and glb
+            (atomic_write_text if isinstance(data, str) else atomic_write_bytes)(path, data)
+        written.append(path)
+    return written
+
+
+@dataclass
+class BatchReport:
+    done: int  # shapes written or up to date
+    reused: int  # of them, up to date from an earlier run
+    skipped: int  # shapes that could not be read or abstracted (reasons printed)
+
+
+def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json", "obj"), frame: str = "normalised",
+                    category: str | None = None, merge_threshold: float | None = None, seed: int = 0,
+                    refine: int = 0, keep_surplus: bool = False, overwrite: bool = False, progress: bool = True,
+                    settings_category: str | None = None, log=print) -> BatchReport:
+    """Abstract every (name, ShapeInput) of inputs.list_inputs into OUT (module docstring); the caller holds OUT's
+    FolderLock. category picks θ_merge (None: each shape's own); merge_threshold overrides it (<= 0: none).
+    settings_category: the category as the rerun settings record it (the command's --category)."""
+    from tqdm.auto import tqdm
+
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.inputs import run_settings, up_to_date
+
+    formats = list(formats)
+    out = Path(out)
+    settings = run_settings(checkpoint, frame=frame, merge_threshold=merge_threshold, category=settings_category,
+                            seed=seed, refine=refine, keep_surplus=keep_surplus)
+    theta = None if merge_threshold is None and not category else (
+        cfg.merge_threshold_for(category) if merge_threshold is None else float(merge_threshold))
+    done = skipped = reused = 0
+    for name, load in tqdm(items, desc="abstract", disable=not progress):
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            log(f"abstract: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not overwrite and up_to_date(out, name, formats, wanted):
+            done += 1
+            reused += 1
+            continue
+        try:
+            shape = load()
+            cat = category or shape.get("category") or None
+            th = theta if theta is not None else cfg.merge_threshold_for(cat)
+            ab = abstract_points(model, cfg, shape["surface_points"], seed=seed, merge_threshold=th,
+                                 refine_steps=refine, volume_points=shape.get("volume_points"),
+                                 keep_surplus=keep_surplus, source=shape["source"], center=shape["center"],
+                                 scale=shape["scale"], up_rotation=shape.get("up_rotation"),
+                                 subset_seed=shape.get("subset_seed"))
+            if ab.empty:
+                log(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
+            extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(checkpoint),
+                     "settings": wanted}
+            if refine:
+                extra["refine"] = ab.refine
+            if ab.surplus is not None:
+                extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
+            for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
+                if fmt not in formats:
+                    (out / f"{name}.{fmt}").unlink(missing_ok=True)
+            write_abstraction(ab.merged, out, name, formats, frame, extra)
+            done += 1
+        except (ValueError, OSError, KeyError) as e:
+            log(f"abstract: skipped {name}: {e}")
+            skipped += 1
+    return BatchReport(done, reused, skipped)
