@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.sampling import subsample
 from fine2coarse.geometry import oriented_bounding_box
 
 NAMES = ("single_box", "kmeans_obb")
@@ -36,11 +37,6 @@ def _obb(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pts = torch.as_tensor(np.asarray(points, dtype=np.float64))[None]  # (1, P, 3)
     r, t, s = oriented_bounding_box(pts, torch.eye(3, dtype=torch.float64)[None, None])
     return r[0].numpy(), t[0].numpy(), s[0].numpy()
-
-
-def _subset(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    points = np.asarray(points, dtype=np.float64)
-    return points if len(points) <= n else points[rng.choice(len(points), n, replace=False)]
 
 
 def _check(shape: dict, keys: tuple[str, ...]) -> None:
@@ -73,9 +69,9 @@ def kmeans_obb(shape: dict, k: int, seed: int = 0) -> CuboidSet:
     if k < 1:
         raise ValueError(f"kmeans_obb: k = {k}, expected at least 1 cluster")
     rng = np.random.default_rng(seed)
-    parts = [_subset(shape["surface_points"], KMEANS_POINTS, rng)]
+    parts = [subsample(np.asarray(shape["surface_points"], dtype=np.float64), KMEANS_POINTS, rng)]
     if "volume_points" in shape and len(shape["volume_points"]):
-        parts.append(_subset(shape["volume_points"], KMEANS_POINTS, rng))
+        parts.append(subsample(np.asarray(shape["volume_points"], dtype=np.float64), KMEANS_POINTS, rng))
     points = np.concatenate(parts)
     k = min(k, len(points))
     labels = KMeans(n_clusters=k, n_init=4, random_state=seed).fit_predict(points)

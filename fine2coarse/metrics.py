@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 
 from fine2coarse import grid
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.sampling import subsample
 from fine2coarse.geometry import _sample_surface, corners, points_inside, surface_area
 
 NUM_CD_POINTS = 2048  # the paper: 2048 points on each side
@@ -79,16 +80,20 @@ def check_cuboid_set(cuboids, fn: str) -> None:
 
 # -------------------------------------------------------------------------------------------------
 # Chamfer distance
-def chamfer_distance(a: np.ndarray, b: np.ndarray, squared: bool = False, reduction: str = "mean") -> float:
-    """Symmetric Chamfer distance between point sets a (N, 3) and b (N', 3), in float64 (see the module docstring)."""
+def chamfer_distance(a: np.ndarray, b: np.ndarray, squared: bool = False, reduction: str = "mean",
+                     tree_a=None, tree_b=None) -> float:
+    """Symmetric Chamfer distance between point sets a (N, 3) and b (N', 3), in float64 (see the module docstring).
+
+    tree_a, tree_b: scipy cKDTrees already built on a / b (ICP registers many sets onto one target; the
+    symmetry detection's Delta, downstream/symmetry.chamfer_squared, is this with squared=True, reduction="sum")."""
     if reduction not in ("mean", "sum"):
         raise ValueError(f"chamfer_distance: reduction={reduction!r}, expected 'mean' or 'sum'")
     a = _points(a, "a", "chamfer_distance")
     b = _points(b, "b", "chamfer_distance")
     if len(a) == 0 or len(b) == 0:
         raise ValueError(f"chamfer_distance: empty point set ({len(a)} and {len(b)} points)")
-    d_ab = cKDTree(b).query(a, k=1)[0]  # (N,)
-    d_ba = cKDTree(a).query(b, k=1)[0]  # (N',)
+    d_ab = (cKDTree(b) if tree_b is None else tree_b).query(a, k=1)[0]  # (N,)
+    d_ba = (cKDTree(a) if tree_a is None else tree_a).query(b, k=1)[0]  # (N',)
     if squared:
         d_ab, d_ba = d_ab**2, d_ba**2
     total = d_ab.mean() + d_ba.mean()
@@ -129,8 +134,9 @@ def sample_ground_truth(surface_points: np.ndarray, n: int = NUM_CD_POINTS, seed
     P = len(surface_points)
     if P < n:
         raise ValueError(f"surface_points: {P} points, but the Chamfer distance needs at least {n}")
-    rng = np.random.default_rng(int(seed))
-    return np.asarray(surface_points, dtype=np.float64)[rng.choice(P, n, replace=False)]
+    # always_draw: a set of exactly n points comes back permuted, as it always has (the tables' last digits)
+    return subsample(np.asarray(surface_points, dtype=np.float64), n, np.random.default_rng(int(seed)),
+                     always_draw=True)
 
 
 def cuboid_chamfer(

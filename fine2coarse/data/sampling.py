@@ -9,6 +9,11 @@ The paper's training samples of a shape (section "CUBOID SHAPE ABSTRACTION"):
 - X_V, points uniform inside the shape: rejection sampling in the bounding box with the robust
   inside test of inside.py (accepted with probability vol / vol(box), so the accepted points are
   uniform in the volume).
+
+`subsample` is the one seeded subset of a point set that the evaluation and the downstream tasks draw (the
+Chamfer distance's ground truth, k-means' points, the symmetry parts). The network's input has its own rule
+(inference.fit_point_count: exactly n points, with replacement when there are fewer, in stored order), as has
+training's batch sampler (data/dataset.py).
 """
 
 from __future__ import annotations
@@ -16,6 +21,15 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.inside import inside
+
+
+def subsample(points, n: int, rng: np.random.Generator, always_draw: bool = False) -> np.ndarray:
+    """At most n of points (P, ...): all of them as they are when P <= n, else n drawn without replacement by
+    `rng.choice(P, n, replace=False)`, in the order drawn. always_draw: draw when P == n too (a permutation)."""
+    P = len(points)
+    if P < n or (P == n and not always_draw):
+        return points
+    return points[rng.choice(P, n, replace=False)]
 
 
 def face_areas_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -71,6 +71,8 @@ from scipy.spatial import cKDTree
 
 from fine2coarse import geometry
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.sampling import subsample
+from fine2coarse.metrics import chamfer_distance
 
 # The 8 axis reflections / sign matrices diag(+-1, +-1, +-1), identity first.
 AXIS_REFLECTIONS = np.array([np.diag(s) for s in itertools.product((1.0, -1.0), repeat=3)])
@@ -112,12 +114,11 @@ def part_point_sets(points: np.ndarray, cuboids: CuboidSet, eps_size: float) -> 
 # -------------------------------------------------------------------------------------------------
 # Step 2: ICP with reflections
 def chamfer_squared(x: np.ndarray, y: np.ndarray, tree_x=None, tree_y=None) -> float:
-    """Delta(X, Y) = mean_x min_y |x-y|^2 + mean_y min_x |x-y|^2 (squared, summed over both directions)."""
-    tree_x = tree_x or cKDTree(x)
-    tree_y = tree_y or cKDTree(y)
-    d_xy, _ = tree_y.query(x)
-    d_yx, _ = tree_x.query(y)
-    return float(np.mean(d_xy**2) + np.mean(d_yx**2))
+    """Delta(X, Y) = mean_x min_y |x-y|^2 + mean_y min_x |x-y|^2 (squared, summed over both directions).
+
+    The evaluation's Chamfer distance (metrics.chamfer_distance) with squared=True, reduction="sum": kept as a
+    name because Delta is the symmetry criterion's own (module docstring), and ICP passes the target's k-d tree."""
+    return chamfer_distance(x, y, squared=True, reduction="sum", tree_a=tree_x, tree_b=tree_y)
 
 
 def best_orthogonal_transform(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -159,10 +160,6 @@ def _icp(source, target, tree_t, A, b, iterations, tol):
     return A, b, it
 
 
-def _subsample(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    return x if len(x) <= n else x[rng.choice(len(x), n, replace=False)]
-
-
 def register(
     source: np.ndarray,
     target: np.ndarray,
@@ -190,7 +187,7 @@ def register(
     if inits is None:
         inits = default_inits()
     rng = np.random.default_rng(0)
-    src_c, tgt_c = _subsample(source, coarse_points, rng), _subsample(target, coarse_points, rng)
+    src_c, tgt_c = subsample(source, coarse_points, rng), subsample(target, coarse_points, rng)
     tree_c = cKDTree(tgt_c)
     cs, ct = source.mean(0), target.mean(0)
     coarse = []
@@ -327,9 +324,7 @@ def detect_symmetries(
     rng = np.random.default_rng(seed)
     parts = []
     for X in part_point_sets(points, cuboids, eps_size):
-        if len(X) > max_points:
-            X = X[rng.choice(len(X), max_points, replace=False)]
-        parts.append(X)
+        parts.append(subsample(X, max_points, rng))
     M = len(cuboids)
     frames = geometry.quaternion_to_matrix(torch.as_tensor(cuboids.rotation)).numpy()  # (M, 3, 3)
     chamfer = np.full((M, M), np.inf)
