@@ -39,7 +39,6 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.inference import EMPTY_SHARE
@@ -83,13 +82,9 @@ def keep_at_least_one(cuboids: CuboidSet) -> tuple[CuboidSet, bool]:
 
 def coverage_shares(cuboids: CuboidSet, points) -> np.ndarray:
     """Share of the points whose nearest cuboid (distance to its surface) is each cuboid. points (N, 3) -> (M,)."""
-    from fine2coarse.geometry import point_cuboid_distance
-
     if len(cuboids) == 0:
         return np.zeros(0)
-    r, t, s = cuboids.tensors(torch.float64)
-    pts = torch.as_tensor(np.asarray(points, dtype=np.float64)).reshape(1, -1, 3)
-    nearest = point_cuboid_distance(pts, r, t, s).argmin(-1)[0].numpy()
+    nearest = cuboids.nearest_cuboid(points)
     return np.bincount(nearest, minlength=len(cuboids)) / max(1, len(nearest))
 
 

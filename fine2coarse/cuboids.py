@@ -22,10 +22,12 @@ and `center`, `scale` and `up_rotation` (R_up, (3, 3)) travel with the set, so `
 on its own. JSON without "up_rotation" (every file written before it existed, and every y-up input) loads with
 R_up = identity.
 
-Arrays: a CuboidSet is numpy (float64) because it is what the library passes around, writes and compares; the
-geometry (geometry.py, merge.py, metrics.py) is torch. DECISION: a consumer converts once at its entry with
-`tensors()` (float64 by default) and back once at its exit, never per step; `from_boxes` builds a set from numpy
-or torch arrays alike.
+Arrays, DECISION: a CuboidSet is numpy (float64), because it is what the library passes around, writes and
+compares; the geometry (geometry.py, merge.py, metrics.py, losses.py) is torch, because it is batched and
+differentiated. The boundary is this class: a consumer that works in torch converts once at its entry with
+`tensors()` (float64 by default) and back once at its exit, never per step; the numpy questions asked of one set
+(`axes()`, `nearest_cuboid(points)`, `in_original_frame()`) are methods here that do the one round trip inside,
+so the downstream tasks stay numpy. `from_boxes` builds a set from numpy or torch arrays alike.
 """
 
 from __future__ import annotations
@@ -117,11 +119,10 @@ class CuboidSet:
         if self.has_up_rotation:
             import torch
 
-            from fine2coarse.geometry import matrix_to_quaternion, quaternion_to_matrix
+            from fine2coarse.geometry import matrix_to_quaternion
 
             Rt = self.up_rotation.T
-            axes = quaternion_to_matrix(torch.as_tensor(self.rotation)).numpy()  # (M, 3, 3)
-            rotation = matrix_to_quaternion(torch.as_tensor(Rt[None] @ axes)).numpy()
+            rotation = matrix_to_quaternion(torch.as_tensor(Rt[None] @ self.axes())).numpy()
             translation = translation @ Rt.T
         return dataclasses.replace(
             self, rotation=rotation, translation=translation * self.scale + self.center,
@@ -135,6 +136,28 @@ class CuboidSet:
         if self.has_up_rotation:
             out["up_rotation"] = self.up_rotation.tolist()
         return out
+
+    def axes(self) -> np.ndarray:
+        """The cuboids' rotation matrices R(q) (M, 3, 3), float64: column k is local axis k in the set's frame."""
+        import torch
+
+        from fine2coarse.geometry import quaternion_to_matrix
+
+        return quaternion_to_matrix(torch.as_tensor(self.rotation, dtype=torch.float64)).numpy()
+
+    def nearest_cuboid(self, points) -> np.ndarray:
+        """For points (N, 3) the position (N,) of the cuboid each is nearest to, by distance to the cuboid's surface
+        (also from inside; geometry.point_cuboid_distance), in float64. The rule of the surplus cuboids
+        (abstraction.py) and of refine.part_changes."""
+        import torch
+
+        from fine2coarse.geometry import point_cuboid_distance
+
+        if len(self) == 0:
+            raise ValueError(f"nearest_cuboid: the cuboid set of {self.source or 'this shape'!r} is empty")
+        r, t, s = self.tensors(torch.float64)
+        pts = torch.as_tensor(np.asarray(points, dtype=np.float64)).reshape(1, -1, 3)
+        return point_cuboid_distance(pts, r, t, s).argmin(-1)[0].numpy()
 
     def tensors(self, dtype=None):
         """(rotation (1, M, 4), translation (1, M, 3), half_size (1, M, 3)) as torch tensors."""

@@ -274,9 +274,7 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
     def parts(cs) -> tuple[list, np.ndarray]:
         if len(cs) == 0:
             return [], np.zeros(0)
-        r, t, s = cs.tensors(torch.float64)
-        pts = torch.as_tensor(np.asarray(points, dtype=np.float64))[None]
-        nearest = geometry.point_cuboid_distance(pts, r, t, s).argmin(-1)[0].numpy()
+        nearest = cs.nearest_cuboid(points)
         lab = np.asarray(labels)
         out = []
         for m in range(len(cs)):

@@ -72,7 +72,7 @@ def canonical_parameters(cuboids: CuboidSet) -> tuple[np.ndarray, np.ndarray]:
 
     from fine2coarse import geometry
 
-    R = geometry.quaternion_to_matrix(torch.as_tensor(cuboids.rotation, dtype=torch.float64)).numpy()  # (M, 3, 3)
+    R = cuboids.axes()  # (M, 3, 3)
     cand = np.einsum("mij,pjk->mpik", R, BOX_SYMMETRIES)  # (M, 24, 3, 3)
     best = np.trace(cand, axis1=2, axis2=3).argmax(1)  # (M,)
     P = BOX_SYMMETRIES[best]  # (M, 3, 3)

@@ -326,7 +326,7 @@ def detect_symmetries(
     for X in part_point_sets(points, cuboids, eps_size):
         parts.append(subsample(X, max_points, rng))
     M = len(cuboids)
-    frames = geometry.quaternion_to_matrix(torch.as_tensor(cuboids.rotation)).numpy()  # (M, 3, 3)
+    frames = cuboids.axes()  # (M, 3, 3)
     chamfer = np.full((M, M), np.inf)
     np.fill_diagonal(chamfer, 0.0)
     registrations = {}
