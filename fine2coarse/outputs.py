@@ -1,5 +1,6 @@
-"""What `fine2coarse abstract` writes: one shape's abstraction as JSON and meshes, and a batch of inputs abstracted
-into a folder, resumable.
+"""What the batch commands write: `fine2coarse abstract` one shape's abstraction as JSON and meshes, a batch of
+inputs abstracted into a folder, resumable (`abstract_inputs`); `fine2coarse symmetry` the partial symmetry groups
+of each input's abstraction (`symmetry_inputs`, same resume rule).
 
     >>> items = inputs.list_inputs(Path("meshes"))                                           # doctest: +SKIP
     >>> report = abstract_inputs(model, cfg, items, Path("out"), checkpoint="chair.pt")     # doctest: +SKIP
@@ -117,5 +118,67 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
             done += 1
         except (ValueError, OSError, KeyError) as e:
             log(f"abstract: skipped {name}: {e}")
+            skipped += 1
+    return BatchReport(done, reused, skipped)
+
+
+def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str | None = None,
+                    threshold: float | None = None, merge_threshold: float | None = None, seed: int = 0,
+                    refine: int = 0, keep_surplus: bool = False, pictures: bool = False, overwrite: bool = False,
+                    progress: bool = True, settings_category: str | None = None, log=print) -> BatchReport:
+    """Per (name, ShapeInput): its merged abstraction (as abstract_inputs makes it), the partial symmetry groups
+    (downstream/symmetry.detect_symmetries at theta_sym = threshold or the category's) into OUT/<name>.json, and with
+    `pictures` OUT/<name>.png. A shape whose JSON has the same settings (and picture, when asked) is kept; the caller
+    holds OUT's FolderLock. settings_category: the category as the rerun settings record it."""
+    from tqdm.auto import tqdm
+
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.downstream.symmetry import detect_symmetries
+    from fine2coarse.files import write_json
+    from fine2coarse.inputs import run_settings, up_to_date
+
+    out = Path(out)
+    # what decides a shape's groups besides its input file (a rerun redoes a shape when it differs)
+    settings = run_settings(checkpoint, threshold=threshold, merge_threshold=merge_threshold,
+                            category=settings_category, seed=seed, refine=refine, keep_surplus=keep_surplus)
+    done = skipped = reused = 0
+    for name, load in tqdm(items, desc="symmetry", disable=not progress):
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            log(f"symmetry: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not overwrite and up_to_date(out, name, ["png"] if pictures else [], wanted):
+            done += 1
+            reused += 1
+            continue
+        try:
+            shape = load()
+            cat = category or shape.get("category") or None
+            th_merge = cfg.merge_threshold_for(cat) if merge_threshold is None else merge_threshold
+            merged = abstract_points(model, cfg, shape["surface_points"], seed=seed, merge_threshold=th_merge,
+                                     refine_steps=refine, volume_points=shape.get("volume_points"),
+                                     keep_surplus=keep_surplus, source=shape["source"], center=shape["center"],
+                                     scale=shape["scale"], up_rotation=shape.get("up_rotation"),
+                                     subset_seed=shape.get("subset_seed")).merged
+            theta = cfg.symmetry_threshold_for(cat) if threshold is None else float(threshold)
+            res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
+            (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
+            write_json(out / f"{name}.json", {**res.to_dict(), "category": cat, "checkpoint": str(checkpoint),
+                                              "settings": wanted})
+            if pictures:
+                from fine2coarse.downstream.pictures import symmetry_view
+                from fine2coarse.viz import save_png
+
+                pl = symmetry_view(res, off_screen=True)
+                save_png(pl, out / f"{name}.png")
+                pl.close()
+            done += 1
+            sizes = [len(g) for g in res.groups if len(g) > 1]
+            if not progress:
+                log(f"symmetry: {name}: {len(merged)} cuboids, symmetric groups of sizes {sizes or 'none'}")
+        except (ValueError, OSError, KeyError) as e:
+            log(f"symmetry: skipped {name}: {e}")
             skipped += 1
     return BatchReport(done, reused, skipped)

@@ -16,7 +16,7 @@ into that "cuboids" list; every cuboid is in exactly one group (a group of one i
 A shape whose JSON records the same settings (checkpoint content hash, --threshold, --merge-threshold,
 --category, --seed, the input file's size and time) and, with --pictures, whose PNG exists is skipped
 (resume); otherwise, or with --overwrite, it is redone. `--pictures` adds OUT/<name>.png. OUT is locked
-while symmetry runs.
+while symmetry runs. The per-shape work and the writing: fine2coarse/outputs.py (symmetry_inputs).
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.inference import load_model
     from fine2coarse.inputs import list_inputs
+    from fine2coarse.outputs import symmetry_inputs
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -65,58 +66,10 @@ def run(args: argparse.Namespace) -> int:
                         seed=args.seed)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "symmetry"):
-        return _symmetry(args, items, out, model, cfg, category)
-
-
-def _symmetry(args, items, out: Path, model, cfg, category) -> int:
-    from tqdm.auto import tqdm
-
-    from fine2coarse.abstraction import abstract_points
-    from fine2coarse.downstream.symmetry import detect_symmetries
-    from fine2coarse.files import write_json
-    from fine2coarse.inputs import run_settings, up_to_date
-
-    # what decides a shape's groups besides its input file (a rerun redoes a shape when it differs)
-    settings = run_settings(args.checkpoint, threshold=args.threshold, merge_threshold=args.merge_threshold,
-                            category=args.category, seed=args.seed, refine=args.refine, keep_surplus=args.keep_surplus)
-    done = skipped = 0
-    for name, load in tqdm(items, desc="symmetry", disable=args.no_progress):
-        path = out / f"{name}.json"
-        try:
-            wanted = {**settings, "input": load.identity()}
-        except OSError as e:
-            print(f"symmetry: skipped {name}: {e}")
-            skipped += 1
-            continue
-        if not args.overwrite and up_to_date(out, name, ["png"] if args.pictures else [], wanted):
-            done += 1
-            continue
-        try:
-            shape = load()
-            cat = category or shape.get("category") or None
-            th_merge = cfg.merge_threshold_for(cat) if args.merge_threshold is None else args.merge_threshold
-            merged = abstract_points(model, cfg, shape["surface_points"], seed=args.seed, merge_threshold=th_merge,
-                                     refine_steps=args.refine, volume_points=shape.get("volume_points"),
-                                     keep_surplus=args.keep_surplus, source=shape["source"], center=shape["center"],
-                                     scale=shape["scale"], up_rotation=shape.get("up_rotation"),
-                                     subset_seed=shape.get("subset_seed")).merged
-            theta = cfg.symmetry_threshold_for(cat) if args.threshold is None else float(args.threshold)
-            res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
-            (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
-            write_json(path, {**res.to_dict(), "category": cat, "checkpoint": str(args.checkpoint), "settings": wanted})
-            if args.pictures:
-                from fine2coarse.downstream.pictures import symmetry_view
-                from fine2coarse.viz import save_png
-
-                pl = symmetry_view(res, off_screen=True)
-                save_png(pl, out / f"{name}.png")
-                pl.close()
-            done += 1
-            sizes = [len(g) for g in res.groups if len(g) > 1]
-            if args.no_progress:
-                print(f"symmetry: {name}: {len(merged)} cuboids, symmetric groups of sizes {sizes or 'none'}")
-        except (ValueError, OSError, KeyError) as e:
-            print(f"symmetry: skipped {name}: {e}")
-            skipped += 1
-    print(f"symmetry: {done} shapes in {out}" + (f", {skipped} skipped" if skipped else ""))
-    return 0 if done else 2
+        report = symmetry_inputs(model, cfg, items, out, checkpoint=args.checkpoint, category=category,
+                                 threshold=args.threshold, merge_threshold=args.merge_threshold, seed=args.seed,
+                                 refine=args.refine, keep_surplus=args.keep_surplus, pictures=args.pictures,
+                                 overwrite=args.overwrite, progress=not args.no_progress,
+                                 settings_category=args.category)
+    print(f"symmetry: {report.done} shapes in {out}" + (f", {report.skipped} skipped" if report.skipped else ""))
+    return 0 if report.done else 2
