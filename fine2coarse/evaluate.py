@@ -65,9 +65,9 @@ class Predictor:
         return [a.unmerged for a in self.abstractions(clouds, shapes, merge_threshold=0)]
 
     def abstractions(self, clouds: list, shapes: list, **options) -> list:
-        """abstraction.abstract_batch of clouds (P_i, 3) with the shapes' source, center, scale and volume
-        points; options go to abstract_batch (clouds of cfg.num_points points are taken as they are)."""
-        inputs = [{**{k: s[k] for k in ("source", "center", "scale", "volume_points") if k in s},
+        """abstraction.abstract_batch of clouds (P_i, 3) with the shapes' source, frame (center, scale, up_rotation)
+        and volume points; options go to abstract_batch (clouds of cfg.num_points points are taken as they are)."""
+        inputs = [{**{k: s[k] for k in ("source", "center", "scale", "up_rotation", "volume_points") if k in s},
                    "surface_points": c} for c, s in zip(clouds, shapes)]
         options.setdefault("subset_seeds", [0] * len(inputs))
         return abstract_batch(self.model, self.cfg, inputs, **options)

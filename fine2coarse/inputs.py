@@ -96,7 +96,14 @@ def mesh_shape(item, input: Path, volume_points: bool = False, seed: int = 0) ->
         settings = dataclasses.replace(settings, volume_points=0)
     from fine2coarse.metrics import shape_seed
 
-    raw, d = read_and_prepare(item, settings, open_ok=True)
+    try:
+        raw, d = read_and_prepare(item, settings, open_ok=True)
+    except (ValueError, OSError):
+        raise
+    except Exception as e:  # noqa: BLE001 - as prepare does: any failure of one mesh is its skip reason
+        from fine2coarse.data.io import ShapeError, _first_line
+
+        raise ShapeError(f"{item.path}: failed ({type(e).__name__}: {_first_line(e)})") from None
     return {
         "surface_points": d["surface_points"], "center": d["center"], "scale": float(d["scale"]),
         "source": str(item.path), "category": raw.category or "", "up_rotation": d["up_rotation"],
