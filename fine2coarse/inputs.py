@@ -11,12 +11,18 @@ manifest.csv). Each shape is a (name, ShapeInput) pair; calling the ShapeInput l
 normalised frame.
 
 One mesh -> samples path: a raw mesh goes through exactly what `fine2coarse prepare` does to it
-(data/prepare.read_and_prepare with the default PrepareSettings: read, clean, normalise, X_S of 4096 points
-drawn with prepare's per-shape seed, rounded as prepare stores them), named as prepare names it (data/io.discover's
-key) and with the network's point subset seeded by prepare's `source` (the path relative to the input folder). So `abstract MESH` and `abstract` on the
-dataset `prepare MESH` made give the same cuboids (tests/test_inputs.py). X_V (refinement) is sampled only when
-asked for, with prepare's occupancy-guided candidates; a mesh that encloses no volume gets none (refinement then
-uses L_surf alone), where prepare would skip it.
+(data/prepare.read_and_prepare with the default PrepareSettings: read, clean, normalise, X_S of 4096 points drawn
+with prepare's per-shape seed, rounded as prepare stores them), named as prepare names it (data/io.discover's key),
+with the network's point subset seeded by prepare's `source` (the path relative to the input folder). So
+`abstract INPUT` and `abstract` on the dataset `prepare INPUT` made give the same cuboids (tests/test_inputs.py),
+for the same INPUT (a sub-folder gives other relative paths, so other subsets). X_V (refinement) is sampled only
+when asked for, with prepare's occupancy-guided candidates; a mesh that encloses no volume gets none (refinement
+then uses L_surf alone) where prepare would skip it.
+
+Measured on the 47 CC0 furniture meshes that data_samples/real was prepared from: every shape's cuboids and
+normalisation are identical through both routes, with the chair and with the table checkpoint. Before this path
+(16384 points sampled on the uncleaned mesh), `abstract` on the meshes gave the 5 test chairs Num 7.40, CD 0.0544,
+IoU 15.2 % against `evaluate`'s 6.80, 0.0553, 14.7 % on the prepared shapes.
 
 Reruns: `run_settings` is everything besides the input file that decides a shape's output, `up_to_date` says
 whether OUT/<name>.json was written with those settings.

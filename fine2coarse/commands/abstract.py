@@ -4,8 +4,9 @@
                          [--frame normalised|original] [--category CAT]
 
 INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
-manifest.csv); a mesh goes through what `fine2coarse prepare` does to it (fine2coarse/inputs.py), so both give
-the same cuboids. Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the
+manifest.csv); a mesh goes through what `fine2coarse prepare` does to it (fine2coarse/inputs.py), so
+`abstract INPUT` and `abstract` on the dataset `prepare INPUT` made give the same cuboids (given the same INPUT:
+the network's point subset is seeded by the path relative to it, as prepare records it). Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the
 normalised frame of the input, normalised = R_up (original - center) / scale, with that frame under
 "normalization" ("up_rotation" R_up only for a dataset prepared with another up axis); `--frame original`
 writes them in the input's own frame instead (and an identity "normalization"). Meshes OUT/<name>.<fmt> show
