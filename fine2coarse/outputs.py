@@ -64,6 +64,48 @@ class BatchReport:
     skipped: int  # shapes that could not be read or abstracted (reasons printed)
 
 
+def run_batch(command: str, items, out: Path, settings: dict, files: list[str], work, *, overwrite: bool = False,
+              progress: bool = True, log=print) -> BatchReport:
+    """The resumable loop of a batch command: per (name, ShapeInput) the settings `wanted` (settings + the input
+    file's identity); a shape whose OUT/name.json has them and whose `files` (suffixes besides json) exist is kept,
+    any other is loaded and given to work(name, shape, wanted). A shape that cannot be read or worked is skipped
+    with a one-line reason."""
+    from tqdm.auto import tqdm
+
+    from fine2coarse.inputs import up_to_date
+
+    done = skipped = reused = 0
+    for name, load in tqdm(items, desc=command, disable=not progress):
+        try:
+            wanted = {**settings, "input": load.identity()}
+        except OSError as e:
+            log(f"{command}: skipped {name}: {e}")
+            skipped += 1
+            continue
+        if not overwrite and up_to_date(out, name, files, wanted):
+            done += 1
+            reused += 1
+            continue
+        try:
+            work(name, load(), wanted)
+            done += 1
+        except (ValueError, OSError, KeyError) as e:
+            log(f"{command}: skipped {name}: {e}")
+            skipped += 1
+    return BatchReport(done, reused, skipped)
+
+
+def shape_abstraction(model, cfg, shape: dict, merge_threshold: float, *, seed: int = 0, refine: int = 0,
+                      keep_surplus: bool = False):
+    """abstraction.abstract_points of a shape as inputs.list_inputs loads it (its points, frame, X_V, subset seed)."""
+    from fine2coarse.abstraction import abstract_points
+
+    return abstract_points(model, cfg, shape["surface_points"], seed=seed, merge_threshold=merge_threshold,
+                           refine_steps=refine, volume_points=shape.get("volume_points"), keep_surplus=keep_surplus,
+                           source=shape["source"], center=shape["center"], scale=shape["scale"],
+                           up_rotation=shape.get("up_rotation"), subset_seed=shape.get("subset_seed"))
+
+
 def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json", "obj"), frame: str = "normalised",
                     category: str | None = None, merge_threshold: float | None = None, seed: int = 0,
                     refine: int = 0, keep_surplus: bool = False, overwrite: bool = False, progress: bool = True,
@@ -71,55 +113,32 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
     """Abstract every (name, ShapeInput) of inputs.list_inputs into OUT (module docstring); the caller holds OUT's
     FolderLock. category picks θ_merge (None: each shape's own); merge_threshold overrides it (<= 0: none).
     settings_category: the category as the rerun settings record it (the command's --category)."""
-    from tqdm.auto import tqdm
+    from fine2coarse.inputs import run_settings
 
-    from fine2coarse.abstraction import abstract_points
-    from fine2coarse.inputs import run_settings, up_to_date
-
-    formats = list(formats)
-    out = Path(out)
+    formats, out = list(formats), Path(out)
     settings = run_settings(checkpoint, frame=frame, merge_threshold=merge_threshold, category=settings_category,
                             seed=seed, refine=refine, keep_surplus=keep_surplus)
     theta = None if merge_threshold is None and not category else (
         cfg.merge_threshold_for(category) if merge_threshold is None else float(merge_threshold))
-    done = skipped = reused = 0
-    for name, load in tqdm(items, desc="abstract", disable=not progress):
-        try:
-            wanted = {**settings, "input": load.identity()}
-        except OSError as e:
-            log(f"abstract: skipped {name}: {e}")
-            skipped += 1
-            continue
-        if not overwrite and up_to_date(out, name, formats, wanted):
-            done += 1
-            reused += 1
-            continue
-        try:
-            shape = load()
-            cat = category or shape.get("category") or None
-            th = theta if theta is not None else cfg.merge_threshold_for(cat)
-            ab = abstract_points(model, cfg, shape["surface_points"], seed=seed, merge_threshold=th,
-                                 refine_steps=refine, volume_points=shape.get("volume_points"),
-                                 keep_surplus=keep_surplus, source=shape["source"], center=shape["center"],
-                                 scale=shape["scale"], up_rotation=shape.get("up_rotation"),
-                                 subset_seed=shape.get("subset_seed"))
-            if ab.empty:
-                log(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
-            extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(checkpoint),
-                     "settings": wanted}
-            if refine:
-                extra["refine"] = ab.refine
-            if ab.surplus is not None:
-                extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
-            for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
-                if fmt not in formats:
-                    (out / f"{name}.{fmt}").unlink(missing_ok=True)
-            write_abstraction(ab.merged, out, name, formats, frame, extra)
-            done += 1
-        except (ValueError, OSError, KeyError) as e:
-            log(f"abstract: skipped {name}: {e}")
-            skipped += 1
-    return BatchReport(done, reused, skipped)
+
+    def work(name: str, shape: dict, wanted: dict) -> None:
+        cat = category or shape.get("category") or None
+        th = theta if theta is not None else cfg.merge_threshold_for(cat)
+        ab = shape_abstraction(model, cfg, shape, th, seed=seed, refine=refine, keep_surplus=keep_surplus)
+        if ab.empty:
+            log(f"abstract: {name}: no cuboid has existence > 0.5; writing the most likely one")
+        extra = {"merge_threshold": th if th > 0 else None, "category": cat, "checkpoint": str(checkpoint),
+                 "settings": wanted}
+        if refine:
+            extra["refine"] = ab.refine
+        if ab.surplus is not None:
+            extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
+        for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
+            if fmt not in formats:
+                (out / f"{name}.{fmt}").unlink(missing_ok=True)
+        write_abstraction(ab.merged, out, name, formats, frame, extra)
+
+    return run_batch("abstract", items, out, settings, formats, work, overwrite=overwrite, progress=progress, log=log)
 
 
 def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str | None = None,
@@ -130,55 +149,35 @@ def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str |
     (downstream/symmetry.detect_symmetries at theta_sym = threshold or the category's) into OUT/<name>.json, and with
     `pictures` OUT/<name>.png. A shape whose JSON has the same settings (and picture, when asked) is kept; the caller
     holds OUT's FolderLock. settings_category: the category as the rerun settings record it."""
-    from tqdm.auto import tqdm
-
-    from fine2coarse.abstraction import abstract_points
     from fine2coarse.downstream.symmetry import detect_symmetries
     from fine2coarse.files import write_json
-    from fine2coarse.inputs import run_settings, up_to_date
+    from fine2coarse.inputs import run_settings
 
     out = Path(out)
     # what decides a shape's groups besides its input file (a rerun redoes a shape when it differs)
     settings = run_settings(checkpoint, threshold=threshold, merge_threshold=merge_threshold,
                             category=settings_category, seed=seed, refine=refine, keep_surplus=keep_surplus)
-    done = skipped = reused = 0
-    for name, load in tqdm(items, desc="symmetry", disable=not progress):
-        try:
-            wanted = {**settings, "input": load.identity()}
-        except OSError as e:
-            log(f"symmetry: skipped {name}: {e}")
-            skipped += 1
-            continue
-        if not overwrite and up_to_date(out, name, ["png"] if pictures else [], wanted):
-            done += 1
-            reused += 1
-            continue
-        try:
-            shape = load()
-            cat = category or shape.get("category") or None
-            th_merge = cfg.merge_threshold_for(cat) if merge_threshold is None else merge_threshold
-            merged = abstract_points(model, cfg, shape["surface_points"], seed=seed, merge_threshold=th_merge,
-                                     refine_steps=refine, volume_points=shape.get("volume_points"),
-                                     keep_surplus=keep_surplus, source=shape["source"], center=shape["center"],
-                                     scale=shape["scale"], up_rotation=shape.get("up_rotation"),
-                                     subset_seed=shape.get("subset_seed")).merged
-            theta = cfg.symmetry_threshold_for(cat) if threshold is None else float(threshold)
-            res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
-            (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
-            write_json(out / f"{name}.json", {**res.to_dict(), "category": cat, "checkpoint": str(checkpoint),
-                                              "settings": wanted})
-            if pictures:
-                from fine2coarse.downstream.pictures import symmetry_view
-                from fine2coarse.viz import save_png
 
-                pl = symmetry_view(res, off_screen=True)
-                save_png(pl, out / f"{name}.png")
-                pl.close()
-            done += 1
+    def work(name: str, shape: dict, wanted: dict) -> None:
+        cat = category or shape.get("category") or None
+        th_merge = cfg.merge_threshold_for(cat) if merge_threshold is None else merge_threshold
+        merged = shape_abstraction(model, cfg, shape, th_merge, seed=seed, refine=refine,
+                                   keep_surplus=keep_surplus).merged
+        theta = cfg.symmetry_threshold_for(cat) if threshold is None else float(threshold)
+        res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
+        (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
+        write_json(out / f"{name}.json", {**res.to_dict(), "category": cat, "checkpoint": str(checkpoint),
+                                          "settings": wanted})
+        if pictures:
+            from fine2coarse.downstream.pictures import symmetry_view
+            from fine2coarse.viz import save_png
+
+            pl = symmetry_view(res, off_screen=True)
+            save_png(pl, out / f"{name}.png")
+            pl.close()
+        if not progress:
             sizes = [len(g) for g in res.groups if len(g) > 1]
-            if not progress:
-                log(f"symmetry: {name}: {len(merged)} cuboids, symmetric groups of sizes {sizes or 'none'}")
-        except (ValueError, OSError, KeyError) as e:
-            log(f"symmetry: skipped {name}: {e}")
-            skipped += 1
-    return BatchReport(done, reused, skipped)
+            log(f"symmetry: {name}: {len(merged)} cuboids, symmetric groups of sizes {sizes or 'none'}")
+
+    return run_batch("symmetry", items, out, settings, ["png"] if pictures else [], work, overwrite=overwrite,
+                     progress=progress, log=log)
