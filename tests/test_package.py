@@ -202,3 +202,15 @@ def test_version_matches_pyproject():
     import fine2coarse
 
     assert fine2coarse.__version__ == PYPROJECT["project"]["version"]
+
+
+def test_no_command_imports_another():
+    """commands/ holds argument parsing and printing; what two commands share lives in the package (inputs.py,
+    outputs.py, files.py), so no command module imports another (commands/__init__'s argparse types are shared)."""
+    found = []
+    for path in sorted((PACKAGE / "commands").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([node.module or ""] if isinstance(node, ast.ImportFrom) else
+                     [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            found += [f"{path.name}: {n}" for n in names if n.startswith("fine2coarse.commands.")]
+    assert not found, found
