@@ -97,6 +97,8 @@ class CuboidSet:
         keep = np.asarray(keep)
         if keep.dtype == bool:
             keep = np.flatnonzero(keep)
+        elif keep.size == 0:  # an empty list of positions (numpy reads it as floats)
+            keep = keep.astype(np.int64)
         return dataclasses.replace(
             self, rotation=self.rotation[keep], translation=self.translation[keep], half_size=self.half_size[keep],
             existence=self.existence[keep], index=self.index[keep], ancestors=[self.ancestors[i] for i in keep],

@@ -58,7 +58,7 @@ def test_axes_and_nearest_cuboid_match_float64_references():
     apart = CuboidSet.from_boxes([[-1, 0, 0], [0, 0, 0], [1, 0, 0]], [[0.1, 0.1, 0.1]] * 3)
     assert apart.nearest_cuboid([[1.0, 0, 0], [-0.95, 0, 0], [0.2, 0, 0]]).tolist() == [2, 0, 1]
     with pytest.raises(ValueError, match="empty"):
-        apart.subset(np.zeros(3, dtype=bool)).nearest_cuboid([[0.0, 0, 0]])
+        apart.subset([]).nearest_cuboid([[0.0, 0, 0]])
 
 
 def test_subsample_rule():

@@ -12,8 +12,9 @@ The paper's training samples of a shape (section "CUBOID SHAPE ABSTRACTION"):
 
 `subsample` is the one seeded subset of a point set that the evaluation and the downstream tasks draw (the
 Chamfer distance's ground truth, k-means' points, the symmetry parts). The network's input has its own rule
-(inference.fit_point_count: exactly n points, with replacement when there are fewer, in stored order), as has
-training's batch sampler (data/dataset.py).
+(inference.fit_point_count: exactly n points, with replacement when there are fewer, in stored order), as have
+training's batch sampler (data/dataset.py) and prepare's subset of a point cloud (indices shared by points, normals
+and labels); those rules are what the shipped checkpoints and data_samples/ were made with.
 """
 
 from __future__ import annotations
