@@ -14,8 +14,8 @@ from fine2coarse.cli import main
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, score_shape, sweep_key
-from fine2coarse.tables import check_against_kmeans, format_table
 from fine2coarse.metrics import grid_occupancy
+from fine2coarse.tables import check_against_kmeans, format_table
 from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]

@@ -36,9 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.files import write_json
     from fine2coarse.downstream.clustering import cluster_shapes
     from fine2coarse.downstream.collection import predict_dataset
+    from fine2coarse.files import write_json
 
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
                                       seed=args.seed, device=args.device, progress=not args.no_progress,
@@ -55,7 +55,6 @@ def run(args: argparse.Namespace) -> int:
               "(against sub-types)")
     if args.picture:
         from fine2coarse.downstream.pictures import cluster_grid
-
         from fine2coarse.viz import save_png
 
         pl = cluster_grid([s.merged for s in pred.shapes], res.clusters, per_cluster=args.per_cluster, off_screen=True)

@@ -50,9 +50,9 @@ def find_queries(shapes, wanted: list[str]) -> list[int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.files import write_json
     from fine2coarse.downstream.collection import predict_dataset
     from fine2coarse.downstream.retrieval import retrieve
+    from fine2coarse.files import write_json
 
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
                                       seed=args.seed, device=args.device, progress=not args.no_progress,
