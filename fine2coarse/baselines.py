@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.sampling import subsample
 from fine2coarse.geometry import oriented_bounding_box
 
 NAMES = ("single_box", "kmeans_obb")
@@ -38,11 +39,6 @@ def _obb(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return r[0].numpy(), t[0].numpy(), s[0].numpy()
 
 
-def _subset(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    points = np.asarray(points, dtype=np.float64)
-    return points if len(points) <= n else points[rng.choice(len(points), n, replace=False)]
-
-
 def _check(shape: dict, keys: tuple[str, ...]) -> None:
     for key in keys:
         if key not in shape or len(shape[key]) == 0:
@@ -51,11 +47,8 @@ def _check(shape: dict, keys: tuple[str, ...]) -> None:
 
 def _set(boxes: list, shape: dict) -> CuboidSet:
     r, t, s = (np.array([b[k] for b in boxes]) for k in range(3))
-    M = len(boxes)
-    return CuboidSet(
-        r, t, s, np.ones(M), np.arange(M), source=str(shape.get("source", "")),
-        center=shape.get("center", np.zeros(3)), scale=float(shape.get("scale", 1.0)),
-    )
+    return CuboidSet.from_boxes(t, s, r, source=str(shape.get("source", "")), center=shape.get("center", np.zeros(3)),
+                                scale=float(shape.get("scale", 1.0)), up_rotation=shape.get("up_rotation"))
 
 
 def single_box(shape: dict) -> CuboidSet:
@@ -76,9 +69,9 @@ def kmeans_obb(shape: dict, k: int, seed: int = 0) -> CuboidSet:
     if k < 1:
         raise ValueError(f"kmeans_obb: k = {k}, expected at least 1 cluster")
     rng = np.random.default_rng(seed)
-    parts = [_subset(shape["surface_points"], KMEANS_POINTS, rng)]
+    parts = [subsample(np.asarray(shape["surface_points"], dtype=np.float64), KMEANS_POINTS, rng)]
     if "volume_points" in shape and len(shape["volume_points"]):
-        parts.append(_subset(shape["volume_points"], KMEANS_POINTS, rng))
+        parts.append(subsample(np.asarray(shape["volume_points"], dtype=np.float64), KMEANS_POINTS, rng))
     points = np.concatenate(parts)
     k = min(k, len(points))
     labels = KMeans(n_clusters=k, n_init=4, random_state=seed).fit_predict(points)
