@@ -112,7 +112,7 @@ def render_gif(path: str | Path, gif: str | Path, points=None, fps: float = 3.0,
     import imageio.v2 as imageio
     import pyvista as pv
 
-    from fine2coarse.viz import cuboid_plotter
+    from fine2coarse.vis import add_points, cuboid_plotter, y_up
 
     _, frames = load_snapshots(path)
     gif = Path(gif)
@@ -123,9 +123,8 @@ def render_gif(path: str | Path, gif: str | Path, points=None, fps: float = 3.0,
         pl = pv.Plotter(off_screen=True, window_size=list(window_size))
         cuboid_plotter(kept, plotter=pl, title=f"epoch {epoch}   Gamma {count}   cuboids {len(kept)}")
         if points is not None:
-            pl.add_mesh(pv.PolyData(np.asarray(points, dtype=np.float64).reshape(-1, 3)), color="black",
-                        point_size=2, render_points_as_spheres=True)
-        pl.camera_position = [(1.1, 0.8, 1.5), (0, 0, 0), (0, 1, 0)]
+            add_points(pl, points, size=2)
+        y_up(pl)
         images.append(pl.screenshot(return_img=True))
         pl.close()
     images += [images[-1]] * int(2 * fps)  # rest on the final abstraction

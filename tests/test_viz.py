@@ -170,3 +170,58 @@ def test_slider_panel_with_a_plotter():
 def test_to_png_rejects_other_objects():
     with pytest.raises(TypeError, match="Figure"):
         viz.to_png(42)
+
+
+# -------------------------------------------------------------------------------------------------
+# The one camera and style
+def _view_direction(pl) -> np.ndarray:
+    pos, focal, _ = pl.camera_position
+    d = np.subtract(pos, focal)
+    return d / np.linalg.norm(d)
+
+
+def test_every_picture_looks_through_the_one_y_up_camera():
+    pytest.importorskip("pyvista")
+    from fine2coarse.data.views import points_plotter
+    from fine2coarse.downstream import pictures
+    from fine2coarse.vis import Y_UP_CAMERA
+
+    want = np.subtract(Y_UP_CAMERA[0], Y_UP_CAMERA[1])
+    want = want / np.linalg.norm(want)
+    cs = _two_cuboids()
+    xyz = np.random.default_rng(0).uniform(-0.3, 0.3, (50, 3))
+    plotters = {
+        "cuboid_plotter": viz.cuboid_plotter(cs, points=xyz, off_screen=True),
+        "points_plotter": points_plotter(xyz, off_screen=True),
+        "segmentation_view": pictures.segmentation_view(xyz, np.arange(50) % 3, off_screen=True),
+        "cluster_grid": pictures.cluster_grid([cs, cs], [0, 1], per_cluster=1, off_screen=True),
+    }
+    for name, pl in plotters.items():
+        np.testing.assert_allclose(pl.camera.up, (0.0, 1.0, 0.0), atol=1e-9, err_msg=name)
+        np.testing.assert_allclose(_view_direction(pl), want, atol=1e-6, err_msg=name)
+        pl.close()
+
+
+def test_the_z_up_camera_is_the_y_up_camera_turned_with_the_shape():
+    from fine2coarse.data.normalize import up_rotation
+    from fine2coarse.vis import Y_UP_CAMERA, Z_UP_CAMERA, camera_for
+
+    # R_up of a z-up input (the rotation `prepare --up z` applies) takes the z-up camera onto the y-up one.
+    for zc, yc in zip(Z_UP_CAMERA, Y_UP_CAMERA):
+        np.testing.assert_allclose(up_rotation("z") @ np.asarray(zc), yc, atol=1e-12)
+    assert camera_for("y") is Y_UP_CAMERA
+    with pytest.raises(ValueError, match="expected 'y' or 'z'"):
+        camera_for("x")
+
+
+def test_vis_and_viz_are_one_namespace_and_import_without_drawing_libraries():
+    import subprocess
+    import sys
+
+    from fine2coarse import vis
+
+    assert all(getattr(viz, name) is getattr(vis, name) for name in vis.__all__)
+    code = ("import sys; import fine2coarse, fine2coarse.vis, fine2coarse.viz; "
+            "print(sorted(m for m in ('pyvista', 'matplotlib', 'ipywidgets', 'imageio') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

@@ -36,7 +36,7 @@ def mesh_polydata(vertices, faces, face_labels=None):
 
 
 def _y_up(plotter) -> None:
-    from fine2coarse.viz import y_up  # the course's one y-up camera
+    from fine2coarse.vis import y_up  # the one y-up camera
 
     y_up(plotter)
 
@@ -53,7 +53,7 @@ def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=No
     for k, s in enumerate(shapes):
         pl.subplot(k // columns, k % columns)
         pl.add_mesh(mesh_polydata(s.vertices, s.faces, s.face_labels), scalars="rgb", rgb=True)
-        from fine2coarse.viz import vtk_text
+        from fine2coarse.vis import vtk_text
 
         pl.add_text(vtk_text(titles[k] if titles else f"{s.category} {s.index}: {s.subtype}"), font_size=8)
         _y_up(pl)
@@ -63,17 +63,15 @@ def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=No
 def points_plotter(points, labels=None, color="steelblue", point_size: float = 5.0, plotter=None,
                    window_size=(520, 420), off_screen=None, title=None):
     """Points (N, 3), coloured by part id when `labels` (N,) is given, y up. -> pyvista.Plotter."""
-    import pyvista as pv
+    from fine2coarse.vis import add_points, new_plotter  # the one point-cloud style
 
-    pl = plotter or pv.Plotter(window_size=list(window_size), off_screen=pv.OFF_SCREEN if off_screen is None else off_screen)
-    cloud = pv.PolyData(np.asarray(points, np.float64).reshape(-1, 3))
+    pl = plotter or new_plotter(window_size=window_size, off_screen=off_screen)
     if labels is not None:
-        cloud.point_data["rgb"] = part_colors(labels)
-        pl.add_mesh(cloud, scalars="rgb", rgb=True, point_size=point_size, render_points_as_spheres=True)
+        add_points(pl, points, scalars=part_colors(labels), rgb=True, size=point_size, name="rgb")
     else:
-        pl.add_mesh(cloud, color=color, point_size=point_size, render_points_as_spheres=True)
+        add_points(pl, points, color=color, size=point_size)
     if title:
-        from fine2coarse.viz import vtk_text
+        from fine2coarse.vis import vtk_text
 
         pl.add_text(vtk_text(title), font_size=10)
     _y_up(pl)

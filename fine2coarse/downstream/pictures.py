@@ -1,7 +1,8 @@
 """Pictures for the downstream tasks (PyVista; imported inside the functions).
 
 Every function returns a `pyvista.Plotter` (off screen where PYVISTA_OFF_SCREEN says so, or as
-`off_screen` asks); call `.show()` in a notebook or `fine2coarse.viz.save_png(plotter, path)` to write a PNG.
+`off_screen` asks); call `.show()` in a notebook or `fine2coarse.vis.save_png(plotter, path)` to write a PNG.
+They draw with the one style and camera of `fine2coarse.vis`.
 
 - `cluster_grid`: one column per cluster, a few of its shapes' cuboids below each other (the paper's
   clustering figure).
@@ -17,50 +18,23 @@ from typing import Sequence
 import numpy as np
 
 from fine2coarse.cuboids import CuboidSet
-
-# A small qualitative palette (RGB 0..1) for groups and part labels; cycled when there are more.
-PALETTE = np.array(
-    [
-        [0.89, 0.10, 0.11], [0.22, 0.49, 0.72], [0.30, 0.69, 0.29], [0.60, 0.31, 0.64], [1.00, 0.50, 0.00],
-        [0.65, 0.34, 0.16], [0.97, 0.51, 0.75], [0.10, 0.75, 0.80], [0.74, 0.74, 0.13], [0.40, 0.40, 0.40],
-    ]
-)
-SINGLE = np.array([0.80, 0.80, 0.80])  # a cuboid that is symmetric to nothing
-
-
-def palette(i: int) -> np.ndarray:
-    return PALETTE[int(i) % len(PALETTE)]
+from fine2coarse.vis.camera import y_up
+from fine2coarse.vis.scene import add_cuboids, add_points, new_plotter
+from fine2coarse.vis.style import PALETTE, SINGLE, palette  # noqa: F401  (re-exported: the downstream colours)
 
 
 def _plotter(shape, window_size, off_screen=None):
-    import pyvista as pv
-
-    off = pv.OFF_SCREEN if off_screen is None else off_screen
-    return pv.Plotter(shape=shape, window_size=list(window_size), border=False, off_screen=off)
+    return new_plotter(shape, window_size, off_screen)
 
 
 def _add_cuboids(pl, cuboids: CuboidSet, color=None, opacity: float = 1.0):
-    """Cuboid faces (coloured by global index, or one colour) and their 12 edges in black."""
-    if len(cuboids) == 0:
-        return
-    poly = cuboids.to_pyvista()
-    if color is None:
-        pl.add_mesh(poly, scalars="rgba", rgba=True, opacity=opacity)
-    else:
-        pl.add_mesh(poly, color=color, opacity=opacity)
-    edges = poly.extract_feature_edges(boundary_edges=False, non_manifold_edges=False, feature_angle=45,
-                                       manifold_edges=False)
-    if edges.n_points:
-        pl.add_mesh(edges, color="black", line_width=1)
+    """Cuboid faces (coloured by global index, or one colour) and their 12 edges (the one edge style)."""
+    add_cuboids(pl, cuboids, color=color, opacity=opacity)
 
 
 def _camera(pl, up: str = "y"):
-    pl.camera_position = "iso"
-    if up == "y":
-        pl.camera.up = (0.0, 1.0, 0.0)
-        pl.camera.position = (1.2, 0.9, 1.6)
-        pl.camera.focal_point = (0.0, 0.0, 0.0)
-    pl.reset_camera()
+    """The one camera (`fine2coarse.vis.camera`): y up for prepared shapes, `up="z"` for z-up scenes."""
+    y_up(pl, up=up)
 
 
 def cluster_grid(
@@ -112,7 +86,6 @@ def symmetry_view(result, points: bool = True, window_size=(480, 480), up: str =
 
     result: a `symmetry.SymmetryResult`.
     """
-    import pyvista as pv
 
     pl = _plotter((1, 1), window_size, off_screen)
     for g, members in enumerate(result.groups):
@@ -120,8 +93,7 @@ def symmetry_view(result, points: bool = True, window_size=(480, 480), up: str =
         for m in members:
             _add_cuboids(pl, result.cuboids.subset([m]), color=color, opacity=0.35)
             if points and len(result.part_points[m]):
-                pl.add_mesh(pv.PolyData(result.part_points[m]), color=color, point_size=5,
-                            render_points_as_spheres=True)
+                add_points(pl, result.part_points[m], color=color, size=5)
     _camera(pl, up)
     return pl
 
@@ -130,15 +102,13 @@ def segmentation_view(points: np.ndarray, labels: np.ndarray, part_names: Sequen
                       window_size=(420, 420), up: str = "y", title: str | None = None,
                       off_screen: bool | None = None):
     """A point cloud coloured by part label (-1 black), with a legend of the part names."""
-    import pyvista as pv
 
     labels = np.asarray(labels)
     pl = _plotter((1, 1), window_size, off_screen)
     legend = []
     for lbl in sorted(set(labels.tolist())):
         color = palette(lbl) if lbl >= 0 else np.zeros(3)
-        pl.add_mesh(pv.PolyData(np.asarray(points)[labels == lbl]), color=color, point_size=5,
-                    render_points_as_spheres=True)
+        add_points(pl, np.asarray(points)[labels == lbl], color=color, size=5)
         name = part_names[lbl] if (part_names is not None and lbl >= 0) else ("unknown" if lbl < 0 else str(lbl))
         legend.append([name, color])
     if legend:
