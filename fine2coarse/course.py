@@ -113,3 +113,59 @@ def output(path: str | os.PathLike | None, name: str) -> Path:
     p = Path(path).expanduser()
     p.mkdir(parents=True, exist_ok=True)
     return p
+
+
+# -------------------------------------------------------------------------------------------------
+# Finding data and checkpoints in a folder the student chose (notebooks 08 and 09)
+def find_test_dataset(data: str | os.PathLike, category: str) -> Path | None:
+    """The first prepared dataset under `data` (a manifest.csv, searched recursively, sorted by path) that has a
+    test split of `category`; None when there is none."""
+    from fine2coarse.data.dataset import PreparedDataset
+
+    data = Path(data)
+    for manifest in sorted(data.rglob("manifest.csv")) if data.is_dir() else []:
+        if PreparedDataset(manifest.parent).records(split="test", category=category):
+            return manifest.parent
+    return None
+
+
+def find_models(checkpoints: str | os.PathLike, category: str) -> tuple[Path | None, Path | None]:
+    """(fine-to-coarse checkpoint, fixed-count checkpoint) of `category` under `checkpoints` (the first of each, by
+    path; the fixed-count baseline is the one trained with schedule=constant); None where there is none."""
+    from fine2coarse.evaluate import find_checkpoints
+
+    found = find_checkpoints(checkpoints) if Path(checkpoints).is_dir() else []
+    f2c = [c["path"] for c in found if c["category"] == category and c["schedule"] != "constant"]
+    fixed = [c["path"] for c in found if c["category"] == category and c["schedule"] == "constant"]
+    return (f2c[0] if f2c else None), (fixed[0] if fixed else None)
+
+
+def shipped(category: str, checkpoints: str | os.PathLike, data: str | os.PathLike) -> tuple[Path, Path] | None:
+    """(fine-to-coarse checkpoint of `category`, `data`) when `data` is a prepared dataset (has a manifest.csv) and
+    `checkpoints` holds such a checkpoint; None otherwise."""
+    if not Path(checkpoints).is_dir() or not (Path(data) / "manifest.csv").is_file():
+        return None
+    ckpt, _ = find_models(checkpoints, category)
+    return (ckpt, data) if ckpt is not None else None
+
+
+# -------------------------------------------------------------------------------------------------
+def methods_of(shape: dict, model, category: str, fixed_model=None) -> dict:
+    """{method: CuboidSet} of one prepared shape, as the evaluation table scores it: the two baselines, the
+    fixed-count network (when `fixed_model` is given, merged), and the fine-to-coarse network's kept cuboids
+    (f2c_unmerged) and merged abstraction (f2c), both through `abstraction.abstract_points`.
+
+    model, fixed_model: `evaluate.Predictor`s (anything with `.model` and `.cfg`)."""
+    from fine2coarse.abstraction import abstract_points
+    from fine2coarse.baselines import kmeans_obb, single_box
+    from fine2coarse.metrics import shape_seed
+
+    out = {"single_box": single_box(shape),
+           "kmeans_obb": kmeans_obb(shape, model.cfg.kappa_min_for(category), seed=shape_seed(0, shape["source"]))}
+    if fixed_model is not None:
+        out["fixed_count"] = abstract_points(fixed_model.model, fixed_model.cfg, shape["surface_points"],
+                                             category=category, source=shape["source"]).merged
+    ab = abstract_points(model.model, model.cfg, shape["surface_points"], category=category, source=shape["source"])
+    out["f2c_unmerged"] = ab.kept
+    out["f2c"] = ab.merged
+    return out

@@ -174,6 +174,27 @@ def pair_ratios(
     return ratio, r_bb, t_bb, s_bb
 
 
+
+def set_pair_ratios(cuboid_set: CuboidSet, eps_size: float, pairs=None) -> np.ndarray:
+    """V^ratio (P,) of pairs of one CuboidSet's cuboids (`pair_ratios`, cuboids enlarged by ε_size).
+
+    pairs: (P, 2) indices into the set; default every pair i < j (in `torch.triu_indices` order)."""
+    r, t, s = (torch.as_tensor(a, dtype=torch.float64) for a in (cuboid_set.rotation, cuboid_set.translation,
+                                                                  cuboid_set.half_size))
+    M = len(cuboid_set)
+    pairs = torch.triu_indices(M, M, 1).T if pairs is None else torch.as_tensor(pairs, dtype=torch.long).reshape(-1, 2)
+    if len(pairs) == 0:
+        return np.zeros(0)
+    return pair_ratios(r, t, s, pairs, eps_size)[0].numpy()
+
+
+def largest_pair_ratio(cuboid_set: CuboidSet, eps_size: float) -> float:
+    """The largest V^ratio over all pairs of the set (the ratio of the first greedy merge); NaN below 2 cuboids.
+
+    A shape merges at θ_merge exactly when this is above θ_merge."""
+    ratios = set_pair_ratios(cuboid_set, eps_size)
+    return float(ratios.max()) if len(ratios) else float("nan")
+
 def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, existence_threshold: float = 0.5) -> MergeTrace:
     """Run the greedy merge on the cuboids with γ > existence_threshold until the best ratio is <= stop_below."""
     if not isinstance(cuboid_set, CuboidSet):

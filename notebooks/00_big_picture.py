@@ -147,7 +147,8 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 # | 02 cuboids and sampling | r, t, s; corners, volume, area; surface / volume samples; exact distances | Cuboid Shape Abstraction (parametrisation) |
 # | 03 shape collections | the part-labelled collections, X_S and X_V, preparing meshes | Experimental Evaluation → Datasets |
 # | 04 loss terms | Eqs. 1–4, S_m, L_surf, L_vol, L_abs, the final loss | Loss Formulation; Ablation (L_surf only / L_vol only) |
-# | 05 architecture | FPS + KNN + PointNet, the two ViTs, the latents l_c, the heads, pruning | Architecture Design; Ablation (architecture) |
+# | 05 architecture | FPS + KNN + PointNet, the two ViTs, the latents l_c, attention, the heads | Architecture Design |
+# | 05b tokens and pruning | tokens and parameters per block, the architecture ablations, pruning latents | Architecture Design; Hyper-Parameters; Ablation (architecture) |
 # | 06 cpu training | one run from fine to coarse: Γ(φ), J ∝ 1/M, pruning; the fixed-count baseline | Loss Formulation; Hyper-Parameters; Ablation (λ_abs) |
 # | 07 merging | V^ratio, ε_size, the greedy merge and ancestors; the θ_merge sweep | Merging primitives; Ablation (Table ablation_merge) |
 # | 08 evaluation | CD, IoU, Num; the paper's reconstruction table beside ours; baselines | Structured Shape Reconstruction (Table reconstruction) |

@@ -20,8 +20,8 @@
 # shape: the N furthest-point-sampled centres, the K-nearest-neighbour patches around them, the local tokens f_l of
 # the patch PointNet, the global tokens f_g of the first ViT, the learnable cuboid latents l_c that join them in the
 # second ViT, the attention from cuboid tokens to shape tokens, and the shared heads that read r, t, s and γ off
-# the cuboid features f_c. You will count the tokens and parameters of every block, switch the architecture to the
-# paper's two ablations, and see how pruning drops cuboid tokens.
+# the cuboid features f_c. (The sizes of the blocks, the paper's architecture ablations and pruning follow in
+# `05b_tokens_and_pruning`.)
 #
 # **What it builds on.** 02 (a cuboid is p = [r, t, s, γ]), 03 (prepared datasets and `ShapeDataset`), 04 (the loss
 # terms that train this network; here we only run it forward).
@@ -29,8 +29,7 @@
 # **Paper.** Section *Cuboid Shape Abstraction → Architecture Design* (Fig. "Architecture overview"; *Local shape
 # features*: FPS to N = 128 centres, K = 32 neighbours, f_l ∈ ℝ^{N×128}; *Global shape features* f_g;
 # *Abstract cuboid features*: [f_g, l_c] through a second ViT, l_c ∈ ℝ^{M×128}; *Predicted cuboid primitives*),
-# the pruning of latents at the end of *Abstraction loss*, *Hyper-Parameters* (two ViTs of 6 layers, width 128) and
-# the architecture ablation of *Ablation Study and Analysis* ([l_c, f_l] in one ViT; no l_c at all).
+# *Hyper-Parameters* (two ViTs of 6 layers, width 128).
 #
 #     X_S (B, P, 3) ──FPS + KNN + PointNet──▶ f_l (B, N, D) ──ViT 1──▶ f_g (B, N, D)
 #     [f_g, l_c] (B, N + M, D) ──ViT 2──▶ keep the last M tokens ──▶ f_c (B, M, D) ──heads──▶ r, t, s, γ
@@ -90,8 +89,6 @@ CATEGORY = "chair"                              # which category's checkpoint an
 DATA = None                                     # None: the bundled data_samples/shapes
 CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints
 SHAPE = 0                                       # which test shape to look at
-PRUNE_SHAPES = 4 if FAST else 8                 # test shapes whose largest γ decide which latents are pruned
-REPEATS = 3 if FAST else 20                     # forward passes timed before and after pruning
 
 # %%
 from fine2coarse import course  # every path through the package, whatever folder the kernel starts in
@@ -100,8 +97,6 @@ DATA = course.resolve(DATA, course.shapes_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
-import copy
-import time
 from pathlib import Path
 
 import numpy as np
@@ -116,8 +111,7 @@ from fine2coarse.data.dataset import ShapeDataset
 from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
 from fine2coarse.geometry import point_cuboid_distance
 from fine2coarse.inference import load_model
-from fine2coarse.model import build_model, count_parameters
-from fine2coarse.train import prune_decision
+from fine2coarse.model import build_model
 
 torch.set_grad_enabled(False)  # this notebook only runs the network forward
 _ = torch.manual_seed(0)
@@ -479,156 +473,6 @@ ax.set_title("existence probability of every active latent on this shape")
 fig
 
 # %% [markdown]
-# ## 7. Tokens and parameters per block
-#
-# The loaded network beside the paper's (preset `paper`: N = 128, K = 32, D = 128, 2 × 6 layers, κ_max = 128).
-
-# %%
-def block_table(cfg, model):
-    N, D, M = cfg.num_centres, cfg.width, int(model.active.sum())
-    P = cfg.num_points
-    rows = [
-        ("input X_S", "", f"(B, {P}, 3)", 0),
-        ("encoder: FPS + KNN + PointNet", f"{N} patches × {cfg.num_neighbours}", f"f_l (B, {N}, {D})",
-         count_parameters(model.encoder)),
-        (f"ViT 1 ({cfg.encoder_layers} layers)", f"{N}", f"f_g (B, {N}, {D})", count_parameters(model.vit1)),
-        ("cuboid latents l_c", f"{M} active of {model.num_latents}", f"(B, {M}, {D})", model.latents.numel()),
-        (f"ViT 2 ({cfg.decoder_layers} layers)", f"{N} + {M} = {N + M}", f"f_c (B, {M}, {D})",
-         count_parameters(model.vit2)),
-        ("heads r, t, s, γ", f"{M}", f"(B, {M}, 4 + 3 + 3 + 1)", count_parameters(model.heads)),
-    ]
-    total = count_parameters(model)
-    cells = "".join(f"<tr><td>{a}</td><td>{b}</td><td>{c}</td><td style='text-align:right'>{p:,}</td></tr>"
-                    for a, b, c, p in rows)
-    return (f"<table><tr><th>block</th><th>tokens in</th><th>output</th><th>parameters</th></tr>{cells}"
-            f"<tr><td><b>total</b></td><td></td><td></td><td style='text-align:right'><b>{total:,}</b></td></tr>"
-            "</table>"), total
-
-
-from IPython.display import HTML, display
-
-paper_cfg = preset("paper")
-paper_model = build_model(paper_cfg)
-for name, (c, m) in {"loaded": (cfg, model), "paper": (paper_cfg, paper_model)}.items():
-    html, total = block_table(c, m)
-    display(HTML(f"<p><b>{name}</b> ({'trained' if name == 'loaded' and TRAINED else 'untrained' if name == 'loaded' else 'preset'}):"
-                 f" {total:,} parameters</p>" + html))
-
-# %% [markdown]
-# Most parameters sit in the two ViTs; the latents are a small table (κ_max × D). Attention costs grow with the
-# square of the token count T, so ViT 2's N + M tokens (256 at the start of a paper run) shrink as latents are pruned.
-#
-# ## 8. The ablation switches: `cfg.architecture`
-#
-# * `two_vits` — the paper's model above.
-# * `single_vit` — the ablation "[l_c, f_l]": one ViT with twice the layers on the latents and the *local* tokens
-#   directly; the first M outputs are the cuboid features.
-# * `no_latents` — no l_c at all: one large ViT on f_l, and *every* output token is a cuboid (so κ_max must equal N,
-#   and cuboid m belongs to the m-th FPS centre; there is no fixed latent per cuboid across shapes).
-#
-# The paper found (planes) that `no_latents` diverges and that 80 % of `single_vit` runs did not converge (the others
-# were similar to `two_vits`). Here we only build each variant on the loaded configuration and run it once.
-
-# %%
-for arch in ("two_vits", "single_vit", "no_latents"):
-    changes = {"architecture": arch}
-    if arch == "no_latents":
-        changes["kappa_max"] = cfg.num_centres
-    c = cfg.replace(**changes)
-    torch.manual_seed(0)
-    m = build_model(c).eval()
-    out = m(X)
-    vits = [v for v in (m.vit1, m.vit2) if v is not None]
-    tokens = {"two_vits": f"ViT 1: {c.num_centres}, ViT 2: {c.num_centres} + {c.kappa_max}",
-              "single_vit": f"{c.kappa_max} + {c.num_centres}", "no_latents": f"{c.num_centres}"}[arch]
-    print(f"{arch:10s} ViTs: {len(vits)} with {[len(v.blocks) for v in vits]} layers; tokens {tokens:26s}"
-          f" cuboids M = {out['existence'].shape[1]:3d}; parameters {count_parameters(m):,}")
-
-# %%
-try:  # no_latents with kappa_max != N is refused with a clear message
-    build_model(cfg.replace(architecture="no_latents"))
-except ValueError as e:
-    print("ValueError:", e)
-
-# %% [markdown]
-# ## 9. Pruning drops cuboid tokens
-#
-# After every training epoch, a latent whose γ stayed below `cfg.prune_threshold` (0.01) on *every* training shape is
-# switched off in `model.active` (never fewer than κ_min stay). A pruned latent is not even read: its token is left
-# out of ViT 2, so it costs nothing and gets no gradient, and the global indices of the others do not change.
-#
-# A trained checkpoint has already been pruned by its training. Here we prune a copy by hand, harder than training
-# ever would (training never goes below κ_min): we keep the half of the latents with the largest γ over a few test
-# shapes, and look at what changes.
-
-# %%
-kappa_min = cfg.kappa_min_for(CATEGORY)
-batch = torch.stack([ds[i]["surface_points"] for i in range(min(PRUNE_SHAPES, len(ds)))])
-max_gamma = model(batch)["existence"].max(0).values           # (M,) largest γ of each latent over the shapes
-print(f"{M} of {model.num_latents} latents are active" + (" (pruned in training)" if M < model.num_latents else "")
-      + f"; the training rule (γ < {cfg.prune_threshold} on every shape, at least κ_min = {kappa_min} stay) would drop"
-      f" {int((~prune_decision(max_gamma, cfg.prune_threshold, kappa_min)).sum())} more on these {len(batch)} shapes")
-keep = torch.zeros(M, dtype=torch.bool)
-keep[torch.argsort(max_gamma, descending=True)[: (M + 1) // 2]] = True  # by hand: the better half stays
-pruned = copy.deepcopy(model)
-pruned.prune(keep)
-after = pruned(X)
-print(f"pruned by hand: {M} → {int(pruned.active.sum())} active latents; ViT 2 tokens {N + M} → "
-      f"{N + int(pruned.active.sum())}")
-print("indices kept are a subset, unchanged:", set(after["index"].tolist()) <= set(active.tolist()))
-
-# %% [markdown]
-# The cuboids that stay are *almost* the same: through self-attention each cuboid token also read the tokens that
-# are now gone. The change is small where the dropped tokens got little attention.
-
-# %%
-kept_pos = torch.nonzero(keep).squeeze(-1)
-dropped_share = torch.stack([w[0, :, N + kept_pos][..., N + torch.nonzero(~keep).squeeze(-1)].sum(-1).mean()
-                             for w in maps]) if bool((~keep).any()) else torch.zeros(len(maps))
-shift = (after["translation"][0] - full["translation"][0, kept_pos]).norm(dim=-1)
-print("attention of kept cuboid tokens on the dropped ones, per layer:", dropped_share.numpy().round(3))
-print(f"change of the kept cuboids' centres: median {float(shift.median()):.4f}, max {float(shift.max()):.4f}"
-      " (unit-diagonal shapes)")
-
-
-def fastest_ms(fn, repeats=REPEATS):
-    """The fastest of `repeats` calls of fn(), in ms (the minimum is the least disturbed by other work)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000 * min(times)
-
-
-M2 = int(pruned.active.sum())
-print(f"fastest of {REPEATS} on this machine, a batch of {len(batch)} shapes:")
-print(f"  whole network: {fastest_ms(lambda: model(batch)):.1f} ms with {M} latents, "
-      f"{fastest_ms(lambda: pruned(batch)):.1f} ms with {M2} (the encoder's FPS and ViT 1 do not change)")
-print(f"  ViT 2 alone:   {fastest_ms(lambda: model.vit2(torch.randn(len(batch), N + M, cfg.width))):.2f} ms on {N + M}"
-      f" tokens, {fastest_ms(lambda: model.vit2(torch.randn(len(batch), N + M2, cfg.width))):.2f} ms on {N + M2}")
-pv2, pn = paper_model.vit2, paper_cfg.num_centres
-print(f"  paper sizes, ViT 2: {fastest_ms(lambda: pv2(torch.randn(len(batch), pn + 128, 128))):.1f} ms on "
-      f"{pn} + 128 tokens (the start), {fastest_ms(lambda: pv2(torch.randn(len(batch), pn + 7, 128))):.1f} ms on "
-      f"{pn} + 7 (the end of a run)")
-
-# %%
-before = CuboidSet(*(full[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
-                   active.numpy())
-kept = CuboidSet(*(after[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
-                 after["index"].numpy())
-pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
-pl.subplot(0, 0)
-viz.cuboid_plotter(before.existing(), plotter=pl, opacity=0.7, title=f"before: {M} latents, gamma > 0.5 shown")
-viz.y_up(pl)
-pl.subplot(0, 1)
-viz.cuboid_plotter(kept.existing(), plotter=pl, opacity=0.7, title=f"after pruning: {len(kept)} latents, gamma > 0.5 shown")
-viz.y_up(pl)
-pl.link_views()
-pl.show()
-
-# %% [markdown]
 # ## Summary
 #
 # - The encoder picks N centres by furthest point sampling (deterministic in evaluation), takes the K nearest
@@ -636,10 +480,12 @@ pl.show()
 #   embedding turns each patch into a local token: f_l (B, N, D).
 # - ViT 1 mixes the N shape tokens into global tokens f_g; ViT 2 runs on [f_g, l_c] (N + M tokens) and keeps the
 #   last M outputs as f_c. The learnt latents l_c give every cuboid a fixed identity m across shapes.
-# - The attention of a cuboid token on the shape tokens can be read with forward hooks; ViT blocks have no
+# - The attention of a cuboid token on the shape tokens is read with `return_weights=True`; ViT blocks have no
 #   positional encoding, so the order of tokens does not matter.
-# - Pruning switches latents off in `model.active`: their tokens leave ViT 2, the other indices stay.
-# - `cfg.architecture` selects the paper's model or its two ablations (`single_vit`, `no_latents`).
+# - Shared heads read r, t, s and γ off each cuboid feature f_c^m.
+#
+# Next: `05b_tokens_and_pruning` counts the tokens and parameters of every block, switches the architecture to the
+# paper's two ablations, and prunes cuboid tokens.
 #
 # ## Exercises
 #
@@ -648,7 +494,5 @@ pl.show()
 #    99 % of the points?
 # 2. **Order does not matter.** Shuffle the order of the input points: are the cuboids the same? Now permute the
 #    cuboid latents (the rows of `model.latents`): how do the outputs change? Explain both with what you saw above.
-# 3. **Parameters by hand.** Write the parameter count of one ViT block as a formula in D, the head count H (head
-#    width D // H) and the MLP ratio, and check it against `count_parameters` for the `cpu` and `paper` presets.
 #
-# Solutions: `notebooks/solutions/05_architecture_solutions.py`.
+# Solutions: `notebooks/solutions/05_architecture_solutions.py` (exercises 1 and 2).

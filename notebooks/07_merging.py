@@ -42,7 +42,6 @@ DATA = None                                     # None: the bundled data_samples
 SWEEP_SHAPES = 3 if FAST else 8                 # test shapes averaged in the θ_merge sweep (8 = the whole test split)
 
 # %%
-import itertools
 
 import numpy as np
 import pyvista as pv
@@ -50,11 +49,11 @@ import torch
 import trimesh
 
 from fine2coarse import course, geometry, viz
+from fine2coarse.abstraction import abstract_batch, abstract_points, coverage_shares, discard_surplus, keep_at_least_one
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.abstraction import abstract_batch, abstract_points, coverage_shares, discard_surplus, keep_at_least_one
 from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
-from fine2coarse.merge import merge_cuboids, merge_trace, pair_ratios
+from fine2coarse.merge import largest_pair_ratio, merge_cuboids, merge_trace, set_pair_ratios
 from fine2coarse.metrics import shape_metrics, shape_seed
 
 DATA = course.resolve(DATA, course.shapes_dir())
@@ -89,8 +88,8 @@ print(f"paper defaults: θ_merge per category {cfg.merge_threshold}, ε_size = {
 
 # %%
 def ratio_of(cs, eps):
-    r, t, s = (torch.as_tensor(a, dtype=torch.float64) for a in (cs.rotation, cs.translation, cs.half_size))
-    return float(pair_ratios(r, t, s, torch.tensor([[0, 1]]), eps)[0])
+    """V^ratio of the pair (0, 1) of `cs` (merge.pair_ratios, cuboids enlarged by eps)."""
+    return float(set_pair_ratios(cs, eps, [[0, 1]])[0])
 
 
 pairs = {
@@ -245,16 +244,9 @@ assert all(sh < 0.01 for sh, i in zip(shares, existing.index) if int(i) in set(s
 # Every shipped category through the pipeline, its test shapes with and without the surplus cuboids: the number of
 # kept cuboids (Num before merging, then after merging at the category's θ_merge) and each shape's **largest pair
 # ratio** (ε_size included; the ratio of the first greedy merge). A shape merges at all only when its largest ratio
-# is above θ_merge. (`python scripts/merge_ratios.py` prints the same ratios.)
+# is above θ_merge (`merge.largest_pair_ratio`; `python scripts/merge_ratios.py` prints the same ratios).
 
 # %%
-def largest_ratio(cs, eps):
-    if len(cs) < 2:
-        return float("nan")
-    r, t, s = (torch.as_tensor(x, dtype=torch.float64) for x in (cs.rotation, cs.translation, cs.half_size))
-    return float(pair_ratios(r, t, s, torch.tensor(list(itertools.combinations(range(len(cs)), 2))), eps)[0].max())
-
-
 largest, largest_with, cases_of, num = {}, {}, {}, {}
 for category in ("chair", "table", "airplane", "human"):
     model, mcfg, _ = load_model(course.checkpoint(category))
@@ -262,8 +254,8 @@ for category in ("chair", "table", "airplane", "human"):
     abstractions = abstract_batch(model, mcfg, shapes, category=category)
     cases_of[category] = list(zip(abstractions, shapes))
     theta_c, eps_c = mcfg.merge_threshold_for(category), mcfg.eps_size
-    largest[category] = [largest_ratio(x.kept, eps_c) for x in abstractions]
-    largest_with[category] = [largest_ratio(x.existing, eps_c) for x in abstractions]
+    largest[category] = [largest_pair_ratio(x.kept, eps_c) for x in abstractions]
+    largest_with[category] = [largest_pair_ratio(x.existing, eps_c) for x in abstractions]
     num[category] = (np.mean([len(x.existing) for x in abstractions]), np.mean([len(x.kept) for x in abstractions]),
                      np.mean([len(merge_cuboids(x.existing, theta_c, eps_c)) for x in abstractions]),
                      np.mean([len(x.merged) for x in abstractions]))

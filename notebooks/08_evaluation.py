@@ -52,10 +52,7 @@ import numpy as np
 import pyvista as pv
 
 from fine2coarse import grid, viz
-from fine2coarse.baselines import kmeans_obb, single_box
-from fine2coarse.evaluate import check_against_kmeans, evaluate, find_checkpoints, format_table
-from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid_surfaces, sample_ground_truth,
-                                 shape_metrics)
+from fine2coarse.baselines import single_box
 
 # %% [markdown]
 # ## The data and the checkpoints
@@ -64,26 +61,18 @@ from fine2coarse.metrics import (chamfer_distance, grid_occupancy, sample_cuboid
 # fine-to-coarse one, and the `schedule=constant` one for the fixed-count baseline). By default both are the bundled
 # samples and the shipped checkpoints; with your own folders, a missing test split or checkpoint is an error that
 # names the folder (no stand-in numbers that would look like results).
-
 # %%
 from fine2coarse.data.dataset import PreparedDataset
+from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table
+from fine2coarse.metrics import (
+    chamfer_distance,
+    grid_occupancy,
+    sample_cuboid_surfaces,
+    sample_ground_truth,
+    shape_metrics,
+)
 
-
-def find_dataset(category):
-    for manifest in sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else []:
-        if PreparedDataset(manifest.parent).records(split="test", category=category):
-            return manifest.parent
-    return None
-
-
-def find_models(category):
-    found = find_checkpoints(CHECKPOINTS) if Path(CHECKPOINTS).is_dir() else []
-    f2c = [c["path"] for c in found if c["category"] == category and c["schedule"] != "constant"]
-    fixed = [c["path"] for c in found if c["category"] == category and c["schedule"] == "constant"]
-    return (f2c[0] if f2c else None), (fixed[0] if fixed else None)
-
-
-data, (ckpt, fixed_ckpt) = find_dataset(CATEGORY), find_models(CATEGORY)
+data, (ckpt, fixed_ckpt) = course.find_test_dataset(DATA, CATEGORY), course.find_models(CHECKPOINTS, CATEGORY)
 if data is None:
     raise FileNotFoundError(f"{DATA}: no prepared dataset with a {CATEGORY} test split (fine2coarse prepare makes one)")
 if ckpt is None:
@@ -235,30 +224,13 @@ fixed_model = Predictor(fixed_ckpt) if fixed_ckpt else None
 
 
 def methods_of(shape):
-    """{method: CuboidSet} of one prepared shape; the network's through abstraction.abstract_points."""
-    out = {"single_box": single_box(shape),
-           "kmeans_obb": kmeans_obb(shape, model.cfg.kappa_min_for(CATEGORY), seed=shape_seed(0, shape["source"]))}
-    if fixed_model is not None:
-        out["fixed_count"] = abstract_points(fixed_model.model, fixed_model.cfg, shape["surface_points"],
-                                             category=CATEGORY, source=shape["source"]).merged
-    ab = abstract_points(model.model, model.cfg, shape["surface_points"], category=CATEGORY, source=shape["source"])
-    out["f2c_unmerged"] = ab.kept
-    out["f2c"] = ab.merged
-    return out
+    """{method: CuboidSet} of one prepared shape; the networks' through abstraction.abstract_points."""
+    return course.methods_of(shape, model, CATEGORY, fixed_model)
 
 
 def side_by_side(shape, title=""):
-    sets = methods_of(shape)
-    pl = pv.Plotter(shape=(1, len(sets)), window_size=(260 * len(sets), 280), off_screen=True)
-    for k, (name, cs) in enumerate(sets.items()):
-        pl.subplot(0, k)
-        m = shape_metrics(cs, shape, seed=0)
-        viz.cuboid_plotter(cs, points=shape["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2,
-                           title=f"{name}\nNum {m['num']} CD {m['cd']:.3f} IoU {100 * m['iou']:.0f}%")
-    if title:
-        pl.subplot(0, 0)
-        pl.add_text(title, position="lower_left", font_size=8)
-    return pl
+    """One column per method: its cuboids over the shape's points, with Num, CD and IoU."""
+    return viz.methods_plotter(methods_of(shape), shape, title)
 
 
 side_by_side(shape, shape["source"]).show()

@@ -52,7 +52,6 @@ DATA = course.resolve(DATA, course.shapes_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
-from pathlib import Path
 
 import numpy as np
 
@@ -291,12 +290,7 @@ from fine2coarse.downstream.collection import predict_dataset
 
 def shipped(category):
     """(checkpoint, dataset) of a category's fine-to-coarse checkpoint, or None."""
-    from fine2coarse.evaluate import find_checkpoints
-
-    if not Path(CHECKPOINTS).is_dir() or not (Path(DATA) / "manifest.csv").is_file():
-        return None
-    found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == category and c["schedule"] != "constant"]
-    return (found[0]["path"], DATA) if found else None
+    return course.shipped(category, CHECKPOINTS, DATA)
 
 
 network = {}

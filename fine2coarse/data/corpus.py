@@ -121,7 +121,7 @@ class ProceduralCorpus(_TorchDataset):
         return category, k
 
     def shape(self, index: int):
-        """The LabelledShape of item `index` (in metres, before normalisation)."""
+        """The LabelledMesh of item `index` (in metres, before normalisation)."""
         category, k = self.shape_key(index)
         return generate_variety_shape(category, self.seed, k)
 

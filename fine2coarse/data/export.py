@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fine2coarse.data.labels import sidecar_path, write_sidecar
-from fine2coarse.data.parts import LabelledShape
+from fine2coarse.data.parts import LabelledMesh
 
 FORMATS = ("ply", "obj", "off", "stl", "glb")
 
@@ -27,7 +27,7 @@ def write_mesh(path: str | Path, vertices, faces) -> None:
     atomic_write_bytes(path, data if isinstance(data, bytes) else data.encode())
 
 
-def write_shape(shape: LabelledShape, path: str | Path) -> Path:
+def write_shape(shape: LabelledMesh, path: str | Path) -> Path:
     """Write `shape` to `path` (mesh) and its ``.parts.json`` sidecar. -> the mesh path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

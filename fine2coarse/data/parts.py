@@ -224,7 +224,7 @@ def elliptic_cylinder(center_bottom, radii, height: float, segments: int = 40):
 
 # -------------------------------------------------------------------------------------------------
 @dataclass
-class LabelledShape:
+class LabelledMesh:
     """One procedural (or imported) shape with a part label per face.
 
     vertices (V, 3) float64, faces (F, 3) int64, face_labels (F,) int16 index into part_names (-1 unknown).
@@ -264,7 +264,7 @@ class Assembly:
             self.solids.append(s)
             self.labels.append(int(label))
 
-    def build(self, **meta) -> LabelledShape:
+    def build(self, **meta) -> LabelledMesh:
         """Union of all solids (manifold3d batch union) with the exact label of every output face."""
         from manifold3d import Manifold, OpType
 
@@ -277,4 +277,4 @@ class Assembly:
         run_index = np.asarray(mesh.run_index, dtype=np.int64) // 3  # vertex-index offsets -> triangles
         for k, oid in enumerate(mesh.run_original_id):
             labels[run_index[k] : run_index[k + 1]] = label_of_id.get(int(oid), -1)
-        return LabelledShape(V, F, labels, self.part_names, parts_used=tuple(sorted(set(self.labels))), **meta)
+        return LabelledMesh(V, F, labels, self.part_names, parts_used=tuple(sorted(set(self.labels))), **meta)

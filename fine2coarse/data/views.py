@@ -42,7 +42,7 @@ def _y_up(plotter) -> None:
 
 
 def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=None, titles=None):
-    """A grid of LabelledShapes (generators.generate_shape) coloured by part, y up. -> pyvista.Plotter."""
+    """A grid of LabelledMeshes (generators.generate_shape) coloured by part, y up. -> pyvista.Plotter."""
     import pyvista as pv
 
     shapes = list(shapes)

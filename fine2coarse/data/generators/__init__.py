@@ -3,7 +3,7 @@
 Procedural part-labelled collections: chair, table, airplane, human.
 
     >>> from fine2coarse.data.generators import generate_shape
-    >>> shape = generate_shape("chair", seed=0, index=3)     # a LabelledShape, y up, front +z
+    >>> shape = generate_shape("chair", seed=0, index=3)     # a LabelledMesh, y up, front +z
     >>> shape.subtype, shape.part_names
     ('four_legs', ('back', 'seat', 'leg', 'arm'))
 
@@ -35,7 +35,7 @@ import numpy as np
 from fine2coarse.data.generators import (
     airplane, airplane_variety, chair, chair_variety, human, human_variety, table, table_variety,
 )
-from fine2coarse.data.parts import LabelledShape
+from fine2coarse.data.parts import LabelledMesh
 
 MODULES = {"chair": chair, "table": table, "airplane": airplane, "human": human}
 CATEGORIES = tuple(MODULES)
@@ -48,7 +48,7 @@ VARIETY_SUBTYPES = {name: MODULES[name].SUBTYPES + m.SUBTYPES for name, m in VAR
 VARIETY_STREAM = 0x7A7E  # the third word of the variety corpus's seed sequence
 
 
-def generate_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledShape:
+def generate_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledMesh:
     """One procedural shape (in metres, before normalisation) with its per-face part labels."""
     if category not in MODULES:
         raise ValueError(f"unknown category {category!r}; the generators know {list(CATEGORIES)}")
@@ -68,7 +68,7 @@ def generate_collection(category: str, count: int, seed: int = 0, start: int = 0
         yield generate_shape(category, seed, i)
 
 
-def generate_variety_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledShape:
+def generate_variety_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledMesh:
     """One shape of the variety corpus (in metres, before normalisation) with its per-face part labels.
 
     DECISION: the shape is checked (watertight, one component, every declared part present) and, in the
@@ -97,7 +97,7 @@ def generate_variety_shape(category: str, seed: int = 0, index: int = 0, subtype
 MAX_ATTEMPTS = 8
 
 
-def is_clean(shape: LabelledShape) -> bool:
+def is_clean(shape: LabelledMesh) -> bool:
     """Watertight after merging coincident vertices, one connected component, every part in
     `parts_used` owning faces: what the corpus promises of every shape."""
     import trimesh
