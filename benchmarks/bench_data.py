@@ -21,10 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from timing import median_seconds
-
-
 
 
 def run(quick: bool = False) -> dict:

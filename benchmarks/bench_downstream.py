@@ -14,8 +14,6 @@ import time
 from timing import median_seconds
 
 
-
-
 def _reference(category, index, points):
     from fine2coarse.data.generators import generate_shape
     from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index

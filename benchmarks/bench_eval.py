@@ -12,10 +12,8 @@ threads (torch.get_num_threads()).
 
 from __future__ import annotations
 
-
 import numpy as np
 import torch
-
 from timing import median_seconds
 
 

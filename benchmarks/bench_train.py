@@ -136,10 +136,11 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     import tempfile
     from pathlib import Path
 
+    from timing import median_seconds
+
     from fine2coarse.data.augment import Augmentation, augment_batch
     from fine2coarse.data.dataset import SAMPLES
     from fine2coarse.train import _atomic_save, open_dataset, plan_budget, prune_decision
-    from timing import median_seconds
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -214,7 +215,10 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     M = int(model.active.sum())
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "checkpoint.pt"
-        state = lambda: {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
+
+        def state():
+            return {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
+
         per_epoch = {
             "pruning": median_seconds(lambda: prune_decision(torch.rand(M), cfg.prune_threshold, 8), repeat * 3),
             "checkpoint": median_seconds(lambda: _atomic_save(state(), path), repeat),

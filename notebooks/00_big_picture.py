@@ -39,9 +39,9 @@ import numpy as np
 import pyvista as pv
 
 from fine2coarse import course, viz
+from fine2coarse.abstraction import abstract_batch
 from fine2coarse.config import CATEGORIES
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.abstraction import abstract_batch
 from fine2coarse.inference import load_model
 from fine2coarse.snapshots import load_snapshots
 

@@ -41,7 +41,7 @@ EPOCHS = 200 if FAST else 1000                 # epoch_max of the plots (the pap
 import numpy as np
 
 from fine2coarse import viz
-from fine2coarse.schedules import KINDS, count_at_epoch, integer_count, target_count
+from fine2coarse.schedules import count_at_epoch, integer_count, target_count
 
 # %% [markdown]
 # ## The four target functions

@@ -302,9 +302,11 @@ for category in ("chair", "airplane", "table"):
     ckpt, data = found
     train_pred, mcfg, _ = predict_dataset(ckpt, data, split="train", progress=False)
     test_pred, _, _ = predict_dataset(ckpt, data, split="test", progress=False)
-    as_labelled = lambda pred: [cosegmentation.LabelledShape(s.arrays["surface_points"], s.arrays["surface_labels"],
-                                                             s.arrays["part_names"], s.merged, s.source)
-                                for s in pred.shapes]
+
+    def as_labelled(pred):
+        return [cosegmentation.LabelledShape(s.arrays["surface_points"], s.arrays["surface_labels"],
+                                             s.arrays["part_names"], s.merged, s.source) for s in pred.shapes]
+
     co, _ = cosegmentation.cosegment(as_labelled(train_pred), as_labelled(test_pred), key="ancestors")
     every = predict_dataset(ckpt, data, progress=False)[0].shapes  # all shapes, in manifest order (as the CLI)
     k = min(5, len(every))

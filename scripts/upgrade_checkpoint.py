@@ -26,7 +26,6 @@ import torch  # noqa: E402
 from fine2coarse.files import atomic_torch_save  # noqa: E402
 from fine2coarse.inference import read_checkpoint  # noqa: E402
 
-
 try:  # numpy >= 2
     from numpy._core.multiarray import _reconstruct
 except ImportError:  # pragma: no cover - numpy 1.x

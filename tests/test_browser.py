@@ -24,7 +24,6 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-
 from test_notebooks import kernel_env  # the same kernel environment as the headless notebook runs
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]

@@ -9,7 +9,13 @@ import trimesh
 
 from fine2coarse.data.corpus import TEST_OFFSET, ProceduralCorpus, is_procedural, open_procedural, parse_spec
 from fine2coarse.data.generators import (
-    CATEGORIES, PART_NAMES, SUBTYPES, VARIETY_MODULES, VARIETY_SUBTYPES, generate_shape, generate_variety_shape,
+    CATEGORIES,
+    PART_NAMES,
+    SUBTYPES,
+    VARIETY_MODULES,
+    VARIETY_SUBTYPES,
+    generate_shape,
+    generate_variety_shape,
 )
 from fine2coarse.data.normalize import normalize_vertices
 

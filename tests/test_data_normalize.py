@@ -6,7 +6,13 @@ import trimesh
 
 from fine2coarse import grid
 from fine2coarse.data.normalize import (
-    apply_normalization, clean_mesh, invert_normalization, normalization, normalize_vertices, up_rotation)
+    apply_normalization,
+    clean_mesh,
+    invert_normalization,
+    normalization,
+    normalize_vertices,
+    up_rotation,
+)
 
 
 def test_unit_diagonal_centred_and_invertible():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import torch
-
 from downstream_helpers import box_shape, four_legged_chair, generated_part_boxes, label_rank_index, pedestal_chair
+
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import clustering as cl
 from fine2coarse.downstream import retrieval as rt

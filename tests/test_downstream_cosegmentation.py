@@ -4,8 +4,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from downstream_helpers import CHAIR_PARTS, box_shape, four_legged_chair, generated_part_boxes, label_rank_index
+
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import cosegmentation as cs
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from downstream_helpers import box_shape, four_legged_chair, pedestal_chair
+
 from fine2coarse.downstream import pictures
 from fine2coarse.downstream.symmetry import detect_symmetries
 

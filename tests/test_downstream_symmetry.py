@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from downstream_helpers import box_shape, four_legged_chair, generated_part_boxes, swept_wing_plane
 from scipy.spatial.transform import Rotation
 
-from downstream_helpers import box_shape, four_legged_chair, generated_part_boxes, swept_wing_plane
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.downstream import symmetry as sym
 

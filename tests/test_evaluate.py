@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
 from fine2coarse import grid
 from fine2coarse.baselines import kmeans_obb, single_box
@@ -15,7 +16,6 @@ from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, check_against_kmeans, format_table, score_shape, sweep_key
 from fine2coarse.metrics import grid_occupancy
-from synthetic_shapes import SyntheticTables, sample_union, table_boxes
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 

@@ -167,7 +167,7 @@ def test_greedy_loop_matches_an_axis_aligned_reference(seed):
         ref = _reference_axis_aligned_merge(lo, hi, theta, 0.01)
         assert len(out) == len(ref)
         got = sorted(zip(out.ancestors, out.translation - np.abs(out.half_size), out.translation + np.abs(out.half_size)), key=lambda x: x[0])
-        ref = sorted(((a, l, h) for l, h, a in ref), key=lambda x: x[0])
+        ref = sorted(((a, lo, hi) for lo, hi, a in ref), key=lambda x: x[0])
         for (ga, gl, gh), (ra, rl, rh) in zip(got, ref):
             assert ga == ra
             # the merged box may come out in a permuted axis order; compare its world-space AABB

@@ -136,7 +136,6 @@ DATA = HERE.parent / "data_samples" / "shapes"
 @pytest.mark.skipif(not (DATA / "manifest.csv").is_file(), reason="needs the bundled data_samples/shapes")
 def test_train_command_on_the_bundled_samples(tmp_path, capsys):
     from fine2coarse.cli import main
-
     from fine2coarse.snapshots import load_snapshots
 
     rc = main(["train", "--config", "smoke", "--data", str(DATA), "--out", str(tmp_path / "run"), "--category", "table",

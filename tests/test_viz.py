@@ -29,7 +29,7 @@ def _two_cuboids() -> CuboidSet:
 # -------------------------------------------------------------------------------------------------
 def test_plot_schedules_draws_gamma_and_counts():
     fig = viz.plot_schedules(128, 7, 100)
-    lines = {l.get_gid(): l for l in fig.axes[0].lines if l.get_gid()}
+    lines = {ln.get_gid(): ln for ln in fig.axes[0].lines if ln.get_gid()}
     for kind in ("linear", "exp", "cosine", "half-cos"):
         x, y = lines[f"gamma:{kind}"].get_data()
         np.testing.assert_array_equal(x, np.arange(101))
@@ -47,7 +47,7 @@ def test_plot_schedules_kinds_and_callables():
         return np.where(phi < 0.5, kappa_max, kappa_min)
 
     fig = viz.plot_schedules(32, 4, 10, kinds=["half-cos", steps], integer=False, highlight="half-cos", epoch=5)
-    gids = sorted(l.get_gid() for l in fig.axes[0].lines if l.get_gid())
+    gids = sorted(ln.get_gid() for ln in fig.axes[0].lines if ln.get_gid())
     assert gids == ["gamma:half-cos", "gamma:steps"]
     with pytest.raises(ValueError, match="kappa_min"):
         viz.plot_schedules(4, 32, 10)

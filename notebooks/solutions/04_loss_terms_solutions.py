@@ -26,14 +26,11 @@ DATA = None  # None: the bundled data_samples/shapes
 CATEGORY = "chair"
 
 # %%
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from fine2coarse import geometry, losses
-
-from fine2coarse import course
+from fine2coarse import course, geometry, losses
 from fine2coarse.data.dataset import ShapeDataset
 
 DATA = course.resolve(DATA, course.shapes_dir())

@@ -29,12 +29,10 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"
 import numpy as np
 import torch
 
+from fine2coarse import viz
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import corners
 from fine2coarse.merge import merge_trace, pair_ratios
-
-
-from fine2coarse import viz
 
 box_set = viz.box_set  # CuboidSet from centres, half sizes (identity rotations, γ = 1, indices 0..M-1)
 
@@ -89,9 +87,9 @@ for name, cs in (("fat", touching), ("thin", thin)):
 import itertools
 
 from fine2coarse import course
+from fine2coarse.abstraction import abstract_batch
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.abstraction import abstract_batch
 from fine2coarse.inference import load_model
 from fine2coarse.metrics import shape_metrics
 

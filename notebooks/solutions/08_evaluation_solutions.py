@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fine2coarse.abstraction import abstract_points
 from fine2coarse.baselines import kmeans_obb
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.abstraction import abstract_points
 from fine2coarse.evaluate import Predictor, evaluate, find_checkpoints
 from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
 
