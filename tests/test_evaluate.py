@@ -1,59 +1,24 @@
 """The reconstruction table, the baselines and the `abstract` / `evaluate` commands, on union-of-boxes
 shapes whose exact abstraction is known, and end to end with a smoke-trained checkpoint."""
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from synthetic_shapes import SyntheticTables, sample_union, table_boxes
+from common import identity_quaternions, table_shape, write_prepared
+from synthetic_shapes import SyntheticTables
 
-from fine2coarse import grid
 from fine2coarse.baselines import kmeans_obb, single_box
 from fine2coarse.cli import main
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, check_against_kmeans, format_table, score_shape, sweep_key
-from fine2coarse.metrics import grid_occupancy
-
-IDENTITY = [1.0, 0.0, 0.0, 0.0]
 
 
 def boxes_set(t, s, gamma=None):
     M = len(t)
-    return CuboidSet(np.tile(IDENTITY, (M, 1)), t, s, np.ones(M) if gamma is None else gamma, np.arange(M))
-
-
-def table_shape(seed: int, n_surface=4096, n_volume=2048) -> tuple[dict, CuboidSet]:
-    t, s = table_boxes(np.random.default_rng(seed))
-    surf, lab, vol = sample_union(t, s, n_surface, n_volume, seed=seed)
-    exact = boxes_set(t, s)
-    shape = {
-        "surface_points": surf.numpy(), "surface_normals": np.zeros_like(surf.numpy()),
-        "surface_labels": lab.numpy().astype(np.int16), "part_names": np.array(["top", "leg", "leg", "leg", "leg"]),
-        "volume_points": vol.numpy(), "occupancy": grid.pack(grid_occupancy(exact)),
-        "center": np.zeros(3), "scale": np.float64(1.0), "category": "table", "source": f"synthetic/table_{seed}",
-        "subtype": "",
-    }
-    return shape, exact
-
-
-def write_prepared(root: Path, n_train=6, n_test=3) -> Path:
-    """A prepared dataset folder following the data contract (manifest.csv + one npz per shape)."""
-    rows = []
-    for i in range(n_train + n_test):
-        shape, _ = table_shape(100 + i)
-        rel = f"table/table_{i}.npz"
-        (root / "table").mkdir(parents=True, exist_ok=True)
-        np.savez(root / rel, **shape)
-        rows.append({"source": shape["source"], "status": "ok", "reason": "", "category": "table",
-                     "split": "train" if i < n_train else "test", "file": rel, "subtype": ""})
-    with open(root / "manifest.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return root
+    return CuboidSet(identity_quaternions(M), t, s, np.ones(M) if gamma is None else gamma, np.arange(M))
 
 
 # -------------------------------------------------------------------------------------------------
@@ -62,7 +27,7 @@ def test_exact_boxes_score_perfectly_and_the_table_has_the_documented_layout():
     cfg = preset("smoke")
     # a 'prediction' = the exact parts plus a non-existing cuboid
     pred = CuboidSet(
-        np.tile(IDENTITY, (6, 1)), np.r_[exact.translation, [[0.4, 0.4, 0.4]]],
+        identity_quaternions(6), np.r_[exact.translation, [[0.4, 0.4, 0.4]]],
         np.r_[exact.half_size, [[0.05, 0.05, 0.05]]], np.r_[np.ones(5), 0.2], np.arange(6),
     )
     methods = score_shape(shape, pred, cfg, "table", seed=0, merge_threshold=9.0)

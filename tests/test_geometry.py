@@ -7,18 +7,11 @@ import math
 import numpy as np
 import pytest
 import torch
+from common import assert_close, random_cuboids
 
 from fine2coarse import geometry as G
 
 D = torch.float64
-
-
-def random_cuboids(B=2, M=3, seed=0, dtype=D):
-    g = torch.Generator().manual_seed(seed)
-    r = G.normalize_quaternion(torch.randn(B, M, 4, generator=g, dtype=dtype))
-    t = (torch.rand(B, M, 3, generator=g, dtype=dtype) - 0.5) * 0.6
-    s = 0.05 + 0.3 * torch.rand(B, M, 3, generator=g, dtype=dtype)
-    return r, t, s
 
 
 # -------------------------------------------------------------------------------------------------
@@ -80,19 +73,19 @@ def world(local: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_distance_matches_exact_face_reference(seed):
+def test_distance_matches_exact_face_reference(seed, device):
     rng = np.random.default_rng(seed)
-    r, t, s = random_cuboids(1, 1, seed)
-    R = G.quaternion_to_matrix(r)[0, 0].numpy()
-    s_np, t_np = s[0, 0].numpy(), t[0, 0].numpy()
+    r, t, s = random_cuboids(1, 1, seed, device=device)
+    R = G.quaternion_to_matrix(r)[0, 0].cpu().numpy()
+    s_np, t_np = s[0, 0].cpu().numpy(), t[0, 0].cpu().numpy()
     for name, local in special_local_points(s_np, rng).items():
-        x = torch.tensor(world(local, R, t_np))[None]
-        surface = G.point_cuboid_distance(x, r, t, s)[0, :, 0].numpy()
-        solid = G.point_cuboid_distance(x, r, t, s, solid=True)[0, :, 0].numpy()
+        x = torch.tensor(world(local, R, t_np), device=device)[None]
+        surface = G.point_cuboid_distance(x, r, t, s)[0, :, 0].cpu().numpy()
+        solid = G.point_cuboid_distance(x, r, t, s, solid=True)[0, :, 0].cpu().numpy()
         ref = face_rectangles_distance(local, s_np)
         inside = np.all(np.abs(local) <= s_np + 1e-12, axis=1)
-        np.testing.assert_allclose(surface, ref, atol=1e-10, err_msg=name)
-        np.testing.assert_allclose(solid, np.where(inside, 0.0, ref), atol=1e-10, err_msg=name)
+        assert_close(surface, ref, atol=1e-10, msg=name)
+        assert_close(solid, np.where(inside, 0.0, ref), atol=1e-10, msg=name)
         if name in ("face", "edge", "corner"):
             assert np.abs(surface).max() < 1e-10 and np.abs(solid).max() < 1e-10
 
@@ -131,9 +124,9 @@ def test_distance_batched_shapes_and_independence():
             torch.testing.assert_close(d[b, :, m], one[0, :, 0])
 
 
-def test_points_inside_matches_solid_distance():
-    r, t, s = random_cuboids(B=2, M=3, seed=6)
-    x = torch.rand(2, 500, 3, dtype=D) - 0.5
+def test_points_inside_matches_solid_distance(device):
+    r, t, s = random_cuboids(B=2, M=3, seed=6, device=device)
+    x = (torch.rand(2, 500, 3, dtype=D) - 0.5).to(device)
     inside = G.points_inside(x, r, t, s)
     solid = G.point_cuboid_distance(x, r, t, s, solid=True)
     assert inside.shape == (2, 500, 3) and inside.any() and (~inside).any()
@@ -485,3 +478,12 @@ def test_minimal_box_keeps_a_shared_frame_on_ties():
     bq, _, bs = G.cuboids_minimal_box(q, t, s)
     torch.testing.assert_close(G.quaternion_to_matrix(bq)[0], R, atol=1e-9, rtol=0)
     torch.testing.assert_close(bs[0], torch.tensor([0.3, 0.1, 0.05], dtype=D), atol=1e-9, rtol=0)
+
+
+def test_assert_close_checks_shapes_before_values():
+    """tests/common.assert_close refuses broadcastable values of another shape (numpy's assert_allclose would not)."""
+    with pytest.raises(AssertionError, match=r"shape \(3,\), expected \(1, 3\)"):
+        assert_close(np.zeros(3), np.zeros((1, 3)))
+    with pytest.raises(AssertionError):
+        assert_close(np.zeros(3), np.full(3, 1e-3), atol=1e-6)
+    assert_close(torch.zeros(2, dtype=D), np.zeros(2))

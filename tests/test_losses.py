@@ -2,6 +2,7 @@
 
 import math
 
+import common
 import pytest
 import torch
 
@@ -11,12 +12,9 @@ from fine2coarse.config import preset
 D = torch.float64
 
 
-def random_cuboids(B, M, seed=0, dtype=D):
-    g = torch.Generator().manual_seed(seed)
-    r = geometry.normalize_quaternion(torch.randn(B, M, 4, generator=g, dtype=dtype))
-    t = (torch.rand(B, M, 3, generator=g, dtype=dtype) - 0.5) * 0.6
-    s = 0.03 + 0.15 * torch.rand(B, M, 3, generator=g, dtype=dtype)
-    return r, t, s
+def random_cuboids(B, M, seed=0, dtype=D, device="cpu"):
+    """Random cuboids (common.random_cuboids) with the smaller half sizes of these tests, 0.03..0.18."""
+    return common.random_cuboids(B, M, seed, dtype, half_size=(0.03, 0.18), device=device)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -64,15 +62,15 @@ def brute_eq3(dist, gamma):
 
 
 # -------------------------------------------------------------------------------------------------
-def test_sample_distances_match_brute_force_and_chunking():
+def test_sample_distances_match_brute_force_and_chunking(device):
     g = torch.Generator().manual_seed(1)
     prim = torch.rand(2, 3, 5, 3, generator=g, dtype=D) - 0.5
     X = torch.rand(2, 7, 3, generator=g, dtype=D) - 0.5
-    dp, dx = losses.sample_distances(prim, X)
-    torch.testing.assert_close(dp, brute_delta_p(prim, X))
-    torch.testing.assert_close(dx, brute_delta_x(prim, X))
+    dp, dx = losses.sample_distances(prim.to(device), X.to(device))
+    common.assert_close(dp, brute_delta_p(prim, X), rtol=1e-10, atol=1e-12)
+    common.assert_close(dx, brute_delta_x(prim, X), rtol=1e-10, atol=1e-12)
     # chunks of a single point row give the same answer
-    dp1, dx1 = losses.sample_distances(prim, X, chunk_elements=1)
+    dp1, dx1 = losses.sample_distances(prim.to(device), X.to(device), chunk_elements=1)
     torch.testing.assert_close(dp1, dp)
     torch.testing.assert_close(dx1, dx)
 
@@ -92,20 +90,22 @@ def test_sample_distances_gradient_equals_gradient_of_the_min():
     torch.testing.assert_close(ga, gb)
 
 
-def test_primitives_to_points_eq1_brute_force():
+def test_primitives_to_points_eq1_brute_force(device):
     g = torch.Generator().manual_seed(3)
     prim = torch.rand(2, 3, 4, 3, generator=g, dtype=D) - 0.5
     X = torch.rand(2, 6, 3, generator=g, dtype=D) - 0.5
     gamma = torch.rand(2, 3, generator=g, dtype=D)
     size = torch.rand(2, 3, generator=g, dtype=D)
-    torch.testing.assert_close(losses.primitives_to_points(prim, X, gamma, size), brute_eq1(prim, X, gamma, size))
+    got = losses.primitives_to_points(*(a.to(device) for a in (prim, X, gamma, size)))
+    common.assert_close(got, brute_eq1(prim, X, gamma, size), rtol=1e-10, atol=1e-12)
 
 
-def test_points_to_primitives_eq3_sort_and_exclusive_cumprod():
+def test_points_to_primitives_eq3_sort_and_exclusive_cumprod(device):
     g = torch.Generator().manual_seed(4)
     dist = torch.rand(2, 9, 5, generator=g, dtype=D)
     gamma = torch.rand(2, 5, generator=g, dtype=D)
-    torch.testing.assert_close(losses.points_to_primitives(dist, gamma), brute_eq3(dist, gamma))
+    common.assert_close(losses.points_to_primitives(dist.to(device), gamma.to(device)), brute_eq3(dist, gamma),
+                        rtol=1e-10, atol=1e-12)
     # a hand-checked case: distances (1, 2), gammas (0.5, 1) -> 0.5*1 + (1-0.5)*1*2 = 1.5
     d = torch.tensor([[[2.0, 1.0]]], dtype=D)
     gm = torch.tensor([[1.0, 0.5]], dtype=D)

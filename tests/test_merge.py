@@ -4,28 +4,11 @@ of the whole greedy loop, and invariants (merged boxes contain their ancestors, 
 import numpy as np
 import pytest
 import torch
+from common import IDENTITY, boxes, quat_z
 
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import corners, matrix_to_quaternion, points_inside
 from fine2coarse.merge import merge_cuboids, merge_trace, pair_ratios
-
-IDENTITY = [1.0, 0.0, 0.0, 0.0]
-
-
-def boxes(centres, halves, rotations=None, existence=None, index=None):
-    M = len(centres)
-    return CuboidSet(
-        np.array(rotations if rotations is not None else [IDENTITY] * M, dtype=float),
-        np.array(centres, dtype=float),
-        np.array(halves, dtype=float),
-        np.ones(M) if existence is None else np.array(existence, dtype=float),
-        np.arange(M) if index is None else np.array(index),
-    )
-
-
-def quat_z(deg):
-    a = np.radians(deg) / 2
-    return [np.cos(a), 0.0, 0.0, np.sin(a)]
 
 
 def random_quats(rng, M):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from common import aabbs
 
 from fine2coarse import grid
 from fine2coarse.cuboids import CuboidSet
@@ -18,14 +19,6 @@ from fine2coarse.metrics import (
     shape_metrics,
     shape_seed,
 )
-
-IDENTITY = [1.0, 0.0, 0.0, 0.0]
-
-
-def aabbs(lo, hi):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    M = len(lo)
-    return CuboidSet(np.tile(IDENTITY, (M, 1)), (lo + hi) / 2, (hi - lo) / 2, np.ones(M), np.arange(M))
 
 
 def random_set(seed, M=6):

@@ -4,6 +4,7 @@ determinism, and that refined cuboids keep their index, ancestors and gamma."""
 import numpy as np
 import pytest
 import torch
+from common import quat_z
 
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
@@ -11,11 +12,6 @@ from fine2coarse.geometry import quaternion_to_matrix, sample_surface, sample_vo
 from fine2coarse.refine import part_changes, refine_cuboid_sets, refine_objective
 
 CFG = preset("cpu")
-
-
-def quat_z(deg):
-    a = np.radians(deg) / 2
-    return [np.cos(a), 0.0, 0.0, np.sin(a)]
 
 
 def box_points(t, s, n=2048, seed=0):

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from common import write_prepared
 from synthetic_shapes import SyntheticTables
-from test_evaluate import write_prepared
 
 from fine2coarse.cli import main
 from fine2coarse.config import preset
