@@ -169,3 +169,21 @@ def methods_of(shape: dict, model, category: str, fixed_model=None) -> dict:
     out["f2c_unmerged"] = ab.kept
     out["f2c"] = ab.merged
     return out
+
+
+def reference_abstraction(category: str, index: int, num_points: int, seed: int = 0) -> dict:
+    """The reference abstraction of one procedural shape: one oriented box per part piece, numbered like a
+    consistent network would (`downstream.part_boxes`: the same part in the same place, the same global index).
+
+    -> {"points" (N, 3), "labels" (N,), "part_names", "names" (one piece name per cuboid), "cuboids" (CuboidSet),
+    "subtype"}; `generate_shape(category, seed, index)`, the points sampled with seed `index`."""
+    from fine2coarse.data.generators import generate_shape
+    from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
+
+    sh = generate_shape(category, seed, index)
+    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index,
+                                                 source=f"{category}_{index}")
+    names = piece_names(labels, pieces, cub, sh.part_names)
+    cub.index = rank_index(cub, names, sh.part_names)
+    return dict(points=pts, labels=labels, part_names=list(sh.part_names), names=names, cuboids=cub,
+                subtype=sh.subtype)

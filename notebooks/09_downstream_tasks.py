@@ -59,7 +59,6 @@ from fine2coarse import viz
 from fine2coarse.config import Config
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
-from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
 
 cfg = Config()
 print(f"θ_sym {cfg.symmetry_threshold_for('chair')} (tables {cfg.symmetry_threshold_for('table')}), "
@@ -76,13 +75,7 @@ print(f"θ_sym {cfg.symmetry_threshold_for('chair')} (tables {cfg.symmetry_thres
 # %%
 def reference(category, index, num_points=POINTS):
     """Surface points, labels, part names, box names and the consistent box set of one procedural shape."""
-    sh = generate_shape(category, 0, index)
-    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index,
-                                                 source=f"{category}_{index}")
-    names = piece_names(labels, pieces, cub, sh.part_names)
-    cub.index = rank_index(cub, names, sh.part_names)
-    return dict(points=pts, labels=labels, part_names=list(sh.part_names), names=names, cuboids=cub,
-                subtype=sh.subtype)
+    return course.reference_abstraction(category, index, num_points)
 
 
 def first(category, want):

@@ -306,17 +306,14 @@ shown = [n for n in names if (original_dir / f"{n}.json").is_file()][:SHOW]
 pl = pv.Plotter(shape=(2, len(shown)), window_size=(330 * len(shown), 600), off_screen=pv.OFF_SCREEN)
 for k, n in enumerate(shown):
     cs = CuboidSet.load_json(original_dir / f"{n}.json")
-    up = (0.0, 0.0, 1.0) if UP == "z" else (0.0, 1.0, 0.0)
     pl.subplot(0, k)
     pl.add_mesh(mesh_of(sources[n]), color="#c8c8c8", show_edges=False)
     pl.add_text(f"{sources[n].name}", font_size=9)
-    pl.view_vector((1.0, 0.8, 1.4) if UP == "y" else (1.0, -1.4, 0.8), viewup=up)
-    pl.reset_camera()
+    viz.y_up(pl, up=UP)  # the one camera, turned with the file's up axis
     pl.subplot(1, k)
     pl.add_mesh(mesh_of(sources[n]), color="#c8c8c8")
     viz.cuboid_plotter(cs, plotter=pl, opacity=0.55, title=f"{len(cs)} cuboids over the mesh")
-    pl.view_vector((1.0, 0.8, 1.4) if UP == "y" else (1.0, -1.4, 0.8), viewup=up)
-    pl.reset_camera()
+    viz.y_up(pl, up=UP)
     pl.link_views([len(shown) + k, k])  # mesh and cuboids of one shape share the camera framing both
 pl.show()
 

@@ -60,3 +60,61 @@ def test_cached_run_reads_a_matching_cache_and_ignores_another_config(tmp_path, 
     with pytest.raises(Exception):
         course.cached_run("run", cfg.override(["epochs=5"]), "chair", tmp_path)
     assert trained, "a different configuration trains again"
+
+
+# -------------------------------------------------------------------------------------------------
+# Finding data and checkpoints, the methods per shape (notebooks 08 and 09)
+def test_finders_pick_the_test_split_and_the_two_checkpoints_of_a_category(tmp_path):
+    import shutil
+
+    from common import write_prepared
+
+    from fine2coarse.evaluate import find_checkpoints
+
+    assert course.find_test_dataset(tmp_path / "none", "table") is None
+    data = write_prepared(tmp_path / "data" / "tables", n_train=2, n_test=1)
+    write_prepared(tmp_path / "data" / "a_train_only", n_train=2, n_test=0)  # sorted first, has no test split
+    assert course.find_test_dataset(tmp_path / "data", "table") == data
+    assert course.find_test_dataset(tmp_path / "data", "chair") is None
+
+    shipped = course.checkpoints_dir()
+    folder = tmp_path / "ckpts"
+    folder.mkdir()
+    assert course.find_models(folder, "chair") == (None, None)
+    for name in ("chair.pt", "chair_fixed_count.pt", "table.pt"):
+        shutil.copy(shipped / name, folder / name)
+    f2c, fixed = course.find_models(folder, "chair")
+    schedules = {c["path"].name: c["schedule"] for c in find_checkpoints(folder)}
+    assert f2c.name == "chair.pt" and schedules["chair.pt"] != "constant"
+    assert fixed.name == "chair_fixed_count.pt" and schedules["chair_fixed_count.pt"] == "constant"
+    assert course.find_models(folder, "table")[1] is None
+    assert course.shipped("chair", folder, data) == (folder / "chair.pt", data)
+    assert course.shipped("chair", folder, tmp_path / "data") is None  # no manifest.csv there
+    assert course.shipped("human", folder, data) is None
+
+
+def test_methods_of_scores_like_the_evaluation_table():
+    """The f2c and baseline cuboids of course.methods_of are the ones `evaluate` scores (same Num, CD, IoU)."""
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.evaluate import Predictor, score_shape
+    from fine2coarse.metrics import shape_metrics, shape_seed
+
+    ds = PreparedDataset(course.shapes_dir())
+    shape = ds.load(ds.records(split="test", category="chair")[0])
+    model = Predictor(course.checkpoint("chair"))
+    sets = course.methods_of(shape, model, "chair")
+    assert list(sets) == ["single_box", "kmeans_obb", "f2c_unmerged", "f2c"]
+    table = score_shape(shape, sets["f2c_unmerged"], model.cfg, "chair", seed=0)
+    seed = shape_seed(0, shape["source"])
+    for method in ("single_box", "kmeans_obb", "f2c"):
+        assert shape_metrics(sets[method], shape, seed=seed) == table[method], method
+
+
+def test_reference_abstraction_numbers_parts_consistently():
+    a = course.reference_abstraction("chair", 0, 2000)
+    b = course.reference_abstraction("chair", 1, 2000)
+    assert len(a["points"]) == len(a["labels"]) == 2000 and len(a["names"]) == len(a["cuboids"])
+    for ref in (a, b):  # one global index per piece name within a shape
+        assert len(set(ref["cuboids"].index.tolist())) == len(ref["cuboids"])
+    seat = [int(i) for i, n in zip(a["cuboids"].index, a["names"]) if n.startswith("seat")]
+    assert seat and seat == [int(i) for i, n in zip(b["cuboids"].index, b["names"]) if n.startswith("seat")]

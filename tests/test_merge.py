@@ -207,3 +207,19 @@ def test_twisted_pair_merges_at_the_minimal_box_ratio():
     assert ratio == pytest.approx(1 / np.cos(np.pi / 8) ** 2, rel=1e-9)
     assert len(merge_cuboids(cs, 1.1, eps_size=0.0)) == 1
     assert len(merge_cuboids(cs, 1.2, eps_size=0.0)) == 2
+
+
+def test_set_pair_ratios_and_largest_pair_ratio_match_the_first_greedy_merge():
+    from fine2coarse.merge import largest_pair_ratio, set_pair_ratios
+
+    rng = np.random.default_rng(3)
+    for M in (2, 3, 6):
+        cs = boxes(rng.uniform(-0.2, 0.2, (M, 3)), rng.uniform(0.03, 0.15, (M, 3)), random_quats(rng, M))
+        ratios = set_pair_ratios(cs, 0.01)
+        assert ratios.shape == (M * (M - 1) // 2,)
+        assert largest_pair_ratio(cs, 0.01) == pytest.approx(merge_trace(cs, 0.0, 0.01).steps[0].ratio, abs=1e-12)
+        assert set_pair_ratios(cs, 0.01, [[0, 1]])[0] == pytest.approx(ratios[0], abs=1e-12)
+    # two face-touching boxes side by side: exactly 1 without ε_size
+    touching = boxes([[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0.05, 0.03]] * 2)
+    assert set_pair_ratios(touching, 0.0)[0] == pytest.approx(1.0, abs=1e-9)
+    assert np.isnan(largest_pair_ratio(boxes([[0, 0, 0]], [[0.1, 0.1, 0.1]]), 0.01))

@@ -29,21 +29,16 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"
 import numpy as np
 import torch
 
-from fine2coarse import geometry
+from fine2coarse import course, geometry
 from fine2coarse.config import Config
-from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, symmetry
-from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
 
 cfg = Config()
 
 
 def reference(category, index, num_points):
-    sh = generate_shape(category, 0, index)
-    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index)
-    names = piece_names(labels, pieces, cub, sh.part_names)
-    cub.index = rank_index(cub, names, sh.part_names)
-    return pts, names, cub, sh.subtype
+    r = course.reference_abstraction(category, index, num_points)  # the lesson's reference boxes
+    return r["points"], r["names"], r["cuboids"], r["subtype"]
 
 
 # %% [markdown]
