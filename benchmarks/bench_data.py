@@ -107,7 +107,8 @@ def diversity(quick: bool = False) -> dict:
 
     for cat in SUBTYPES:
         out[f"diversity_{cat}_bundled_nn_l1"] = round(nn_distance(generate_shape(cat, 0, i) for i in range(n)), 3)
-        out[f"diversity_{cat}_corpus_nn_l1"] = round(nn_distance(generate_variety_shape(cat, 0, i) for i in range(n)), 3)
+        corpus = (generate_variety_shape(cat, 0, i) for i in range(n))
+        out[f"diversity_{cat}_corpus_nn_l1"] = round(nn_distance(corpus), 3)
         out[f"diversity_{cat}_subtypes"] = f"{len(SUBTYPES[cat])} -> {len(VARIETY_SUBTYPES[cat])}"
     return out
 

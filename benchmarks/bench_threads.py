@@ -43,7 +43,8 @@ used, note = choose_threads(threads)
 torch.set_num_threads(used)
 cfg = preset("cpu"); torch.manual_seed(0)
 model = build_model(cfg).train(); opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
-xs = torch.rand(cfg.batch_size, cfg.num_points, 3) - 0.5; xv = torch.rand(cfg.batch_size, cfg.num_volume_points, 3) - 0.5
+xs = torch.rand(cfg.batch_size, cfg.num_points, 3) - 0.5
+xv = torch.rand(cfg.batch_size, cfg.num_volume_points, 3) - 0.5
 times = []; t_end = time.perf_counter() + seconds
 while time.perf_counter() < t_end or len(times) < 3:
     t0 = time.perf_counter()

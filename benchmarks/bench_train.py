@@ -89,7 +89,7 @@ def bench_preset(name: str, repeat: int) -> dict:
     def transformers():
         model.zero_grad()
         pred = model.heads(model.cuboid_features(f_l))
-        (pred["translation"].sum() + pred["half_size"].sum() + pred["rotation"].sum() + pred["existence_logit"].sum()).backward()
+        sum(pred[k].sum() for k in ("translation", "half_size", "rotation", "existence_logit")).backward()
 
     with torch.no_grad():
         pred0 = model(xs)
@@ -115,10 +115,10 @@ def bench_preset(name: str, repeat: int) -> dict:
     # Plain matmuls of the model's dominant shapes, same threads, same run.
     T = cfg.num_centres + cfg.kappa_max
     hidden = int(round(cfg.width * cfg.mlp_ratio))
+    rows, ph = B * cfg.num_centres * cfg.num_neighbours, cfg.patch_hidden
     out["matmul_gflops_per_s"] = {
         f"transformer_mlp ({B * T}x{cfg.width})@({cfg.width}x{hidden})": _matmul_rate(B * T, cfg.width, hidden),
-        f"patch_mlp ({B * cfg.num_centres * cfg.num_neighbours}x{cfg.patch_hidden})@({cfg.patch_hidden}x{cfg.patch_hidden})":
-            _matmul_rate(B * cfg.num_centres * cfg.num_neighbours, cfg.patch_hidden, cfg.patch_hidden),
+        f"patch_mlp ({rows}x{ph})@({ph}x{ph})": _matmul_rate(rows, ph, ph),
         "square 2048^3": _matmul_rate(2048, 2048, 2048, 3),
     }
     best_same_shape = max(v for k, v in out["matmul_gflops_per_s"].items() if not k.startswith("square"))

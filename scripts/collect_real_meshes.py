@@ -126,7 +126,8 @@ UFO_PLANES = ["aircraft/drop_firebird/firebird_flying", "aircraft/drop_herakles/
               "aircraft/drop_raptor/drop_raptor", "aircraft/inter_dragon/inter_dragon",
               "aircraft/inter_saracen/saracen_flying", "aircraft/inter_starchaser/starchaser",
               "aircraft/inter_stiletto/stiletto", "aircraft/inter_stingray/stingray_flying"]
-UFO_CHAIRS = ["objects/furniture/chairs/" + n for n in ("bank1", "bench", "chair", "chair1", "chair2", "chair3", "stleer")]
+UFO_CHAIRS = ["objects/furniture/chairs/" + n
+              for n in ("bank1", "bench", "chair", "chair1", "chair2", "chair3", "stleer")]
 UFO_TABLES = ["objects/furniture/desk/desk", "objects/furniture/comptable/comptable"]
 HD = "usr/share/games/minetest/mods/homedecor"
 HD_CHAIRS = ["homedecor_seating/models/" + n for n in (

@@ -38,7 +38,8 @@ def main(argv=None) -> int:
         shapes = [generate_variety_shape(cat, args.seed, args.start + i) for i in range(args.count)]
         titles = [f"{s.index}: {s.subtype}" for s in shapes]
         pl = collection_plotter(shapes, columns=args.columns, titles=titles, off_screen=True,
-                                window_size=(300 * args.columns, 270 * ((args.count + args.columns - 1) // args.columns)))
+                                window_size=(300 * args.columns,
+                                             270 * ((args.count + args.columns - 1) // args.columns)))
         target = out / f"corpus_{cat}.png"
         pl.screenshot(str(target))
         pl.close()

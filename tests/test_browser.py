@@ -213,7 +213,10 @@ def _open_and_run(page, lab: Lab, relpath: str) -> dict:
     name = Path(relpath).name
     _wait(page, lambda: (s := _state(page)) and (s["path"] or "").endswith(name) and s["kernel"] == "idle"
           and s["cells"] > 0 and s, KERNEL_IDLE_S, f"the kernel of {relpath} to start")
-    done = lambda: (s := _state(page)) and s["kernel"] == "idle" and not s["running"] and s["executed"] == s["cells"] and s  # noqa: E731
+    def done():
+        s = _state(page)
+        return s and s["kernel"] == "idle" and not s["running"] and s["executed"] == s["cells"] and s
+
     started = lambda: (s := _state(page)) and (s["running"] or s["executed"] > 0 or s["kernel"] == "busy") and s  # noqa: E731
     for attempt in range(3):  # run-all can be lost while the notebook panel is still settling: ask again
         page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")

@@ -66,7 +66,8 @@ def test_per_epoch_resampling_in_training_and_fixed_evaluation(small):
     ev.set_epoch(5)
     assert torch.equal(b, ev[1]["surface_points"])
     assert torch.equal(b, ShapeDataset(small, split="test", num_points=64, train=False, seed=0)[1]["surface_points"])
-    assert not torch.equal(b, ShapeDataset(small, split="test", num_points=64, train=False, seed=1)[1]["surface_points"])
+    other_seed = ShapeDataset(small, split="test", num_points=64, train=False, seed=1)
+    assert not torch.equal(b, other_seed[1]["surface_points"])
 
 
 def test_loader_batches(small):

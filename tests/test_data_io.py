@@ -169,7 +169,8 @@ def test_pts_seg_point_clouds(tmp_path):
     np.savetxt(tmp_path / "loose.pts", P[:10])
     np.savetxt(tmp_path / "loose.seg", seg[:10], fmt="%d")
     items = discover(tmp_path)
-    assert [(it.key, it.kind, it.category) for it in items] == [("03001627/abc", "points", "chair"), ("loose", "points", "")]
+    assert [(it.key, it.kind, it.category) for it in items] == [("03001627/abc", "points", "chair"),
+                                                                ("loose", "points", "")]
     raw = load_points(items[0].path, items[0].seg)
     np.testing.assert_allclose(raw.vertices, P)
     np.testing.assert_array_equal(raw.labels, seg - 1)

@@ -89,8 +89,10 @@ def test_split_is_fixed_seed_four_to_one(tmp_path):
 BAD_FILES = {
     "unreadable.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 10\n", "unreadable"),
     "empty.obj": (b"", "empty"),
-    "nan.obj": (b"v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n", "NaN/inf vertex coordinates"),
-    "inf.off": (b"OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 inf\n3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n", "NaN/inf vertex coordinates"),
+    "nan.obj": (b"v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+                "NaN/inf vertex coordinates"),
+    "inf.off": (b"OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 inf\n3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n",
+                "NaN/inf vertex coordinates"),
     "flat.obj": (b"v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\nf 1 2 3\nf 2 3 4\n", "zero area"),
     "point.obj": (b"v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n", "zero area"),
     "nofaces.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
@@ -199,7 +201,8 @@ def test_up_axis_z(tmp_path):
     src.mkdir()
     box = trimesh.creation.box((0.3, 0.5, 2.0))  # tall along z
     box.export(src / "tall.ply")
-    prepare(src, tmp_path / "ds", PrepareSettings(points=256, volume_points=64, occupancy=False, up="z"), progress=False)
+    prepare(src, tmp_path / "ds", PrepareSettings(points=256, volume_points=64, occupancy=False, up="z"),
+            progress=False)
     z = np.load(tmp_path / "ds/tall.npz")
     ext = np.ptp(z["surface_points"], 0)
     assert ext.argmax() == 1  # now tall along y
@@ -302,7 +305,8 @@ def test_messy_mesh_against_analytic_occupancy(tmp_path):
     # volume points lie in the union (up to the stored rounding)
     Xv = z["volume_points"].astype(np.float64) * z["scale"] + z["center"]
     Xv = (Xv - [5000.0, -300.0, 70.0]) / 1000.0
-    inside_union = np.all(np.abs(Xv) < [1.001, 0.501, 0.501], 1) | np.all(np.abs(Xv - [0.5, 0.2, 0.4]) < [0.501, 0.501, 1.001], 1)
+    inside_union = (np.all(np.abs(Xv) < [1.001, 0.501, 0.501], 1)
+                    | np.all(np.abs(Xv - [0.5, 0.2, 0.4]) < [0.501, 0.501, 1.001], 1))
     assert inside_union.mean() > 0.995
     # surface points lie on the boxes' surfaces: on a face plane of a or b
     P = (z["surface_points"].astype(np.float64) * z["scale"] + z["center"] - [5000.0, -300.0, 70.0]) / 1000.0

@@ -65,7 +65,8 @@ def test_cluster_and_retrieve_commands(trained):
     assert main(["cluster", "--checkpoint", str(ckpt), "--data", str(data), "--out", str(out), "--k", "3",
                  "--picture", str(pic), "--no-progress"]) == 0
     c = json.loads(out.read_text())
-    assert c["k"] == 3 and len(c["shapes"]) == 10 and sorted(sum(c["clusters"], [])) == sorted(s["source"] for s in c["shapes"])
+    assert c["k"] == 3 and len(c["shapes"]) == 10
+    assert sorted(sum(c["clusters"], [])) == sorted(s["source"] for s in c["shapes"])
     assert {s["subtype"] for s in c["shapes"]} == {"airliner", "fighter", "light"}
     assert 0 < c["purity"] <= 1 and -1 <= c["adjusted_rand"] <= 1
     assert pic.stat().st_size > 1000

@@ -27,7 +27,8 @@ def test_part_scores_hand_values_and_pointnet_convention():
     gt = np.array([0, 0, 0, 1, 1, -1])
     pred = np.array([0, 0, 1, 1, 2, 0])
     acc, iou = cs.part_scores(pred, gt, 4)
-    assert np.allclose(acc, [2 / 3, 1 / 2, 0.0, 1.0])  # label 2 predicted but absent -> 0; label 3 absent from both -> 1
+    # label 2 predicted but absent -> 0; label 3 absent from both -> 1
+    assert np.allclose(acc, [2 / 3, 1 / 2, 0.0, 1.0])
     assert np.allclose(iou, [2 / 3, 1 / 3, 0.0, 1.0])
 
 
@@ -47,7 +48,8 @@ def test_part_scores_against_brute_force():
 
 def test_nearest_cuboid_prefers_the_face_a_point_lies_on():
     # A seat slab and a leg whose top pokes into it: a point on the seat's bottom face inside the leg.
-    cub = CuboidSet([[1, 0, 0, 0]] * 2, [[0, 0, 0], [0, -0.2, 0]], [[0.3, 0.03, 0.3], [0.02, 0.2, 0.02]], [1, 1], [0, 1])
+    cub = CuboidSet([[1, 0, 0, 0]] * 2, [[0, 0, 0], [0, -0.2, 0]], [[0.3, 0.03, 0.3], [0.02, 0.2, 0.02]], [1, 1],
+                    [0, 1])
     pts = np.array([[0.0, -0.03, 0.0], [0.0, -0.1, 0.019], [0.5, 0, 0]])
     assert cs.nearest_cuboid(pts, cub).tolist() == [0, 1, 0]
 
@@ -100,7 +102,8 @@ def test_labels_are_matched_by_name_across_shapes():
 
 def test_bad_inputs_give_clear_errors():
     train = _collection(2, 0)
-    unlabelled = [cs.LabelledShape(s.points, np.full(len(s.points), -1), s.part_names, s.cuboids, s.source) for s in train]
+    unlabelled = [cs.LabelledShape(s.points, np.full(len(s.points), -1), s.part_names, s.cuboids, s.source)
+                  for s in train]
     with pytest.raises(ValueError, match="none of the 2 training shape.*chair_0_0.*part labels"):
         cs.vote_index_labels(unlabelled)
     empty = CuboidSet(np.zeros((0, 4)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))

@@ -31,7 +31,8 @@ def test_best_orthogonal_transform_recovers_rotations_and_reflections(det):
 def test_icp_registers_a_mirror_image_that_no_rotation_reaches():
     """An asymmetric point set and its moved mirror image: ICP finds the transform, with det -1."""
     rng = np.random.default_rng(4)
-    x = np.concatenate([rng.normal(size=(150, 3)) * [0.2, 0.05, 0.02], rng.normal(size=(60, 3)) * 0.03 + [0.15, 0.08, 0]])
+    x = np.concatenate([rng.normal(size=(150, 3)) * [0.2, 0.05, 0.02],
+                        rng.normal(size=(60, 3)) * 0.03 + [0.15, 0.08, 0]])
     y = x @ np.diag([-1.0, 1, 1]).T + [0.4, 0.0, 0.1]
     reg = sym.register(x, y)
     assert reg.chamfer < 1e-10 and reg.reflection

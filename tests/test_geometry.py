@@ -362,7 +362,8 @@ def test_obb_of_sampled_boxes_against_trimesh(seed):
     g = torch.Generator().manual_seed(seed)
     r = G.normalize_quaternion(torch.randn(1, 1, 4, generator=g, dtype=D))
     t = torch.rand(1, 1, 3, generator=g, dtype=D) - 0.5
-    s = (0.1 + 0.2 * torch.rand(1, generator=g, dtype=D)) * torch.tensor([1.0, 0.6, 0.3], dtype=D)[torch.randperm(3, generator=g)].reshape(1, 1, 3)
+    s = ((0.1 + 0.2 * torch.rand(1, generator=g, dtype=D))
+         * torch.tensor([1.0, 0.6, 0.3], dtype=D)[torch.randperm(3, generator=g)].reshape(1, 1, 3))
     pts = G.sample_surface(r, t, s, 4000, generator=g)[0]
     q, c, h = G.oriented_bounding_box(pts)
     assert G.points_inside(pts, q[:, None], c[:, None], h[:, None] * (1 + 1e-9)).all()

@@ -129,7 +129,8 @@ def test_gradcheck_loss_terms_double():
     prim = (torch.rand(1, 2, 3, 3, generator=g, dtype=D) - 0.5).requires_grad_()
     X = torch.rand(1, 5, 3, generator=g, dtype=D) - 0.5
     size = torch.rand(1, 2, generator=g, dtype=D).requires_grad_()
-    assert torch.autograd.gradcheck(lambda p, gm, s: losses.primitives_to_points(p, X, gm, s), (prim, gamma[:, :2], size))
+    assert torch.autograd.gradcheck(lambda p, gm, s: losses.primitives_to_points(p, X, gm, s),
+                                    (prim, gamma[:, :2], size))
     logits = torch.randn(2, 5, generator=g, dtype=D).requires_grad_()
     assert torch.autograd.gradcheck(lambda z: losses.abstraction_loss(z, 2), (logits,))
 
@@ -202,7 +203,8 @@ def test_total_loss_terms_and_weights():
     cfg = preset("smoke")
     r, t, s = random_cuboids(2, 4, seed=14, dtype=torch.float32)
     logit = torch.randn(2, 4)
-    pred = {"rotation": r, "translation": t, "half_size": s, "existence_logit": logit, "existence": torch.sigmoid(logit)}
+    pred = {"rotation": r, "translation": t, "half_size": s, "existence_logit": logit,
+            "existence": torch.sigmoid(logit)}
     X = torch.rand(2, 32, 3) - 0.5
     out = losses.total_loss(pred, X, X, cfg, count=2)
     assert set(out) >= {"loss", "L_surf", "L_vol", "L_abs", "surf_p_to_x", "surf_x_to_p", "vol_p_to_x", "vol_x_to_p"}

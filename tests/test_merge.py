@@ -149,12 +149,14 @@ def test_greedy_loop_matches_an_axis_aligned_reference(seed):
         out = merge_cuboids(cs, theta, 0.01)
         ref = _reference_axis_aligned_merge(lo, hi, theta, 0.01)
         assert len(out) == len(ref)
-        got = sorted(zip(out.ancestors, out.translation - np.abs(out.half_size), out.translation + np.abs(out.half_size)), key=lambda x: x[0])
+        out_lo, out_hi = out.translation - np.abs(out.half_size), out.translation + np.abs(out.half_size)
+        got = sorted(zip(out.ancestors, out_lo, out_hi), key=lambda x: x[0])
         ref = sorted(((a, lo, hi) for lo, hi, a in ref), key=lambda x: x[0])
         for (ga, gl, gh), (ra, rl, rh) in zip(got, ref):
             assert ga == ra
             # the merged box may come out in a permuted axis order; compare its world-space AABB
-            r, t, s = CuboidSet(out.rotation[[out.ancestors.index(ga)]], out.translation[[out.ancestors.index(ga)]], out.half_size[[out.ancestors.index(ga)]], [1], [0]).tensors()
+            k = [out.ancestors.index(ga)]
+            r, t, s = CuboidSet(out.rotation[k], out.translation[k], out.half_size[k], [1], [0]).tensors()
             c = corners(r, t, s)[0, 0].numpy()
             np.testing.assert_allclose(c.min(0), rl, atol=1e-9)
             np.testing.assert_allclose(c.max(0), rh, atol=1e-9)
@@ -163,7 +165,8 @@ def test_greedy_loop_matches_an_axis_aligned_reference(seed):
 def test_merged_boxes_contain_their_ancestors_and_the_sweep_is_a_prefix():
     rng = np.random.default_rng(3)
     M = 24
-    cs = CuboidSet(random_quats(rng, M), rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(0.02, 0.12, (M, 3)), np.ones(M), np.arange(M))
+    cs = CuboidSet(random_quats(rng, M), rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(0.02, 0.12, (M, 3)), np.ones(M),
+                   np.arange(M))
     trace = merge_trace(cs, 0.3, 0.01)
     counts = []
     for theta in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5):

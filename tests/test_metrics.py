@@ -79,7 +79,8 @@ def test_chamfer_of_identical_sets_is_at_the_sampling_floor():
     dense = sample_cuboid_surfaces(cs, 200_000, seed=7)
     cd = cuboid_chamfer(cs, dense, seed=0)
     # two independent uniform samples of n points on area A: nearest-neighbour distances ~ sqrt(A / n)
-    area = 8 * (cs.half_size[:, 0] * cs.half_size[:, 1] + cs.half_size[:, 1] * cs.half_size[:, 2] + cs.half_size[:, 2] * cs.half_size[:, 0]).sum()
+    a, b, c = cs.half_size.T
+    area = 8 * (a * b + b * c + c * a).sum()
     floor = np.sqrt(area / 2048)
     assert 0.3 * floor < cd < 0.7 * floor
     assert cuboid_chamfer(cs, dense, seed=0) == cd  # seeded

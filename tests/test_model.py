@@ -99,7 +99,8 @@ def test_gradients_reach_every_head_the_latents_and_the_encoder():
     _loss(model, cfg, x).backward()
     for name in ("heads.rotation.weight", "heads.translation.weight", "heads.half_size.weight",
                  "heads.existence.0.weight", "latents", "encoder.local_mlp.0.weight",
-                 "encoder.centre_embedding.weight", "vit1.blocks.0.attn.qkv.weight", "vit1.blocks.0.attn.q_bias", "vit2.blocks.0.mlp.0.weight"):
+                 "encoder.centre_embedding.weight", "vit1.blocks.0.attn.qkv.weight", "vit1.blocks.0.attn.q_bias",
+                 "vit2.blocks.0.mlp.0.weight"):
         p = dict(model.named_parameters())[name]
         assert p.grad is not None and p.grad.abs().sum() > 0, name
     assert (model.latents.grad.abs().sum(-1) > 0).all()  # every latent

@@ -115,7 +115,8 @@ def test_module_level_imports_are_core_dependencies():
             dist = IMPORT_TO_DIST.get(name)
             if dist is None or dist not in core:
                 problems.append(f"{path.relative_to(ROOT)} imports '{name}' at module level")
-    assert not problems, "move these imports into the functions that need them, or add a core dependency:\n" + "\n".join(problems)
+    assert not problems, ("move these imports into the functions that need them, or add a core dependency:\n"
+                          + "\n".join(problems))
 
 
 BLOCKER = textwrap.dedent(

@@ -20,7 +20,8 @@ def box_points(t, s, n=2048, seed=0):
     tt = torch.tensor([[t]], dtype=torch.float64)
     ss = torch.tensor([[s]], dtype=torch.float64)
     g = torch.Generator().manual_seed(seed)
-    return sample_surface(r, tt, ss, n, generator=g)[0, 0].numpy(), sample_volume(r, tt, ss, n, generator=g)[0, 0].numpy()
+    surface = sample_surface(r, tt, ss, n, generator=g)[0, 0].numpy()
+    return surface, sample_volume(r, tt, ss, n, generator=g)[0, 0].numpy()
 
 
 def one(t, s, q=(1.0, 0, 0, 0), index=5, ancestors=None, gamma=0.8):
@@ -108,7 +109,8 @@ def test_part_changes_counts_cuboids_that_move_to_another_part():
     before = CuboidSet(np.array([[1.0, 0, 0, 0]] * 2), np.array([[-0.3, 0, 0], [0.3, 0, 0]]),
                        np.array([[0.1, 0.1, 0.1]] * 2), np.ones(2), np.array([0, 1]))
     assert part_changes(before, before, pts, labels) == {"cuboids": 2, "changed": 0}
-    swapped = CuboidSet(before.rotation, before.translation[::-1].copy(), before.half_size, np.ones(2), np.array([0, 1]))
+    swapped = CuboidSet(before.rotation, before.translation[::-1].copy(), before.half_size, np.ones(2),
+                        np.array([0, 1]))
     assert part_changes(before, swapped, pts, labels) == {"cuboids": 2, "changed": 2}
 
 

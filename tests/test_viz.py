@@ -121,7 +121,8 @@ def test_slider_panel_generic_and_errors():
 def test_cuboid_plotter_from_cuboid_set_and_tensors():
     cs = _two_cuboids()
     pl = viz.cuboid_plotter(cs, points=np.random.rand(50, 3) - 0.5, labels=True, off_screen=True)
-    meshes = [d for a in pl.renderer.actors.values() if (d := getattr(getattr(a, "mapper", None), "dataset", None)) is not None]
+    datasets = (getattr(getattr(a, "mapper", None), "dataset", None) for a in pl.renderer.actors.values())
+    meshes = [d for d in datasets if d is not None]
     cub = next(m for m in meshes if "index" in m.cell_data)
     assert cub.n_cells == 24
     np.testing.assert_array_equal(np.unique(cub.cell_data["index"]), [3, 40])
