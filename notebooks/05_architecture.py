@@ -37,7 +37,8 @@
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 15 s, fast mode (`F2C_FAST=1`) 11 s.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): 9 s (nothing here is heavy: `F2C_FAST=1`
+# changes nothing).
 
 # %% [markdown]
 # ## The paper's architecture in formulas, and the code for each step
@@ -82,9 +83,6 @@
 # every cuboid non-degenerate).
 
 # %% tags=["parameters"]
-import os
-
-FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes and repetitions
 CATEGORY = "chair"                              # which category's checkpoint and test shapes to use
 DATA = None                                     # None: the bundled data_samples/shapes
 CHECKPOINTS = None                              # None: the shipped data_samples/checkpoints

@@ -33,7 +33,7 @@
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): RUNTIME.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 13 s, fast mode (`F2C_FAST=1`) 6 s.
 
 # %% tags=["parameters"]
 import os
