@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fine2coarse.vis import add_points, new_plotter, vtk_text, y_up  # the one style and y-up camera
+
 PART_CMAP = "tab10"  # part id k gets colour k of tab10 (ids 0..9); -1 (unknown) is grey
 
 
@@ -35,44 +37,29 @@ def mesh_polydata(vertices, faces, face_labels=None):
     return poly
 
 
-def _y_up(plotter) -> None:
-    from fine2coarse.vis import y_up  # the one y-up camera
-
-    y_up(plotter)
-
-
 def collection_plotter(shapes, columns: int = 4, window_size=None, off_screen=None, titles=None):
     """A grid of LabelledMeshes (generators.generate_shape) coloured by part, y up. -> pyvista.Plotter."""
-    import pyvista as pv
-
     shapes = list(shapes)
     rows = (len(shapes) + columns - 1) // columns
     window_size = window_size or (260 * columns, 240 * rows)
-    pl = pv.Plotter(shape=(rows, columns), window_size=list(window_size), border=False,
-                    off_screen=pv.OFF_SCREEN if off_screen is None else off_screen)
+    pl = new_plotter((rows, columns), window_size, off_screen)
     for k, s in enumerate(shapes):
         pl.subplot(k // columns, k % columns)
         pl.add_mesh(mesh_polydata(s.vertices, s.faces, s.face_labels), scalars="rgb", rgb=True)
-        from fine2coarse.vis import vtk_text
-
         pl.add_text(vtk_text(titles[k] if titles else f"{s.category} {s.index}: {s.subtype}"), font_size=8)
-        _y_up(pl)
+        y_up(pl)
     return pl
 
 
 def points_plotter(points, labels=None, color="steelblue", point_size: float = 5.0, plotter=None,
                    window_size=(520, 420), off_screen=None, title=None):
     """Points (N, 3), coloured by part id when `labels` (N,) is given, y up. -> pyvista.Plotter."""
-    from fine2coarse.vis import add_points, new_plotter  # the one point-cloud style
-
     pl = plotter or new_plotter(window_size=window_size, off_screen=off_screen)
     if labels is not None:
         add_points(pl, points, scalars=part_colors(labels), rgb=True, size=point_size, name="rgb")
     else:
         add_points(pl, points, color=color, size=point_size)
     if title:
-        from fine2coarse.vis import vtk_text
-
         pl.add_text(vtk_text(title), font_size=10)
-    _y_up(pl)
+    y_up(pl)
     return pl
