@@ -89,7 +89,7 @@ def bench_preset(name: str, repeat: int) -> dict:
     def transformers():
         model.zero_grad()
         pred = model.heads(model.cuboid_features(f_l))
-        (pred["translation"].sum() + pred["half_size"].sum() + pred["rotation"].sum() + pred["existence_logit"].sum()).backward()
+        sum(pred[k].sum() for k in ("translation", "half_size", "rotation", "existence_logit")).backward()
 
     with torch.no_grad():
         pred0 = model(xs)
@@ -115,10 +115,10 @@ def bench_preset(name: str, repeat: int) -> dict:
     # Plain matmuls of the model's dominant shapes, same threads, same run.
     T = cfg.num_centres + cfg.kappa_max
     hidden = int(round(cfg.width * cfg.mlp_ratio))
+    rows, ph = B * cfg.num_centres * cfg.num_neighbours, cfg.patch_hidden
     out["matmul_gflops_per_s"] = {
         f"transformer_mlp ({B * T}x{cfg.width})@({cfg.width}x{hidden})": _matmul_rate(B * T, cfg.width, hidden),
-        f"patch_mlp ({B * cfg.num_centres * cfg.num_neighbours}x{cfg.patch_hidden})@({cfg.patch_hidden}x{cfg.patch_hidden})":
-            _matmul_rate(B * cfg.num_centres * cfg.num_neighbours, cfg.patch_hidden, cfg.patch_hidden),
+        f"patch_mlp ({rows}x{ph})@({ph}x{ph})": _matmul_rate(rows, ph, ph),
         "square 2048^3": _matmul_rate(2048, 2048, 2048, 3),
     }
     best_same_shape = max(v for k, v in out["matmul_gflops_per_s"].items() if not k.startswith("square"))
@@ -135,6 +135,8 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     import os
     import tempfile
     from pathlib import Path
+
+    from timing import median_seconds
 
     from fine2coarse.data.augment import Augmentation, augment_batch
     from fine2coarse.data.dataset import SAMPLES
@@ -215,7 +217,10 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     M = int(model.active.sum())
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "checkpoint.pt"
-        state = lambda: {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
+
+        def state():
+            return {"model": model.state_dict(), "optimizer": opt.state_dict(), "config": cfg.to_dict()}
+
         per_epoch = {
             "pruning": median_seconds(lambda: prune_decision(torch.rand(M), cfg.prune_threshold, 8), repeat * 3),
             "checkpoint": median_seconds(lambda: atomic_torch_save(state(), path), repeat),

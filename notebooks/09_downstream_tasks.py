@@ -52,7 +52,6 @@ DATA = course.resolve(DATA, course.shapes_dir())
 CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 # %%
-from pathlib import Path
 
 import numpy as np
 
@@ -60,7 +59,6 @@ from fine2coarse import viz
 from fine2coarse.config import Config
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
-from fine2coarse.downstream.part_boxes import mesh_part_cuboids, piece_names, rank_index
 
 cfg = Config()
 print(f"θ_sym {cfg.symmetry_threshold_for('chair')} (tables {cfg.symmetry_threshold_for('table')}), "
@@ -77,13 +75,7 @@ print(f"θ_sym {cfg.symmetry_threshold_for('chair')} (tables {cfg.symmetry_thres
 # %%
 def reference(category, index, num_points=POINTS):
     """Surface points, labels, part names, box names and the consistent box set of one procedural shape."""
-    sh = generate_shape(category, 0, index)
-    pts, labels, pieces, cub = mesh_part_cuboids(sh.vertices, sh.faces, sh.face_labels, num_points, seed=index,
-                                                 source=f"{category}_{index}")
-    names = piece_names(labels, pieces, cub, sh.part_names)
-    cub.index = rank_index(cub, names, sh.part_names)
-    return dict(points=pts, labels=labels, part_names=list(sh.part_names), names=names, cuboids=cub,
-                subtype=sh.subtype)
+    return course.reference_abstraction(category, index, num_points)
 
 
 def first(category, want):
@@ -291,12 +283,7 @@ from fine2coarse.downstream.collection import predict_dataset
 
 def shipped(category):
     """(checkpoint, dataset) of a category's fine-to-coarse checkpoint, or None."""
-    from fine2coarse.evaluate import find_checkpoints
-
-    if not Path(CHECKPOINTS).is_dir() or not (Path(DATA) / "manifest.csv").is_file():
-        return None
-    found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == category and c["schedule"] != "constant"]
-    return (found[0]["path"], DATA) if found else None
+    return course.shipped(category, CHECKPOINTS, DATA)
 
 
 network = {}
@@ -308,9 +295,11 @@ for category in ("chair", "airplane", "table"):
     ckpt, data = found
     train_pred, mcfg, _ = predict_dataset(ckpt, data, split="train", progress=False)
     test_pred, _, _ = predict_dataset(ckpt, data, split="test", progress=False)
-    as_labelled = lambda pred: [cosegmentation.LabelledShape(s.arrays["surface_points"], s.arrays["surface_labels"],
-                                                             s.arrays["part_names"], s.merged, s.source)
-                                for s in pred.shapes]
+
+    def as_labelled(pred):
+        return [cosegmentation.LabelledShape(s.arrays["surface_points"], s.arrays["surface_labels"],
+                                             s.arrays["part_names"], s.merged, s.source) for s in pred.shapes]
+
     co, _ = cosegmentation.cosegment(as_labelled(train_pred), as_labelled(test_pred), key="ancestors")
     every = predict_dataset(ckpt, data, progress=False)[0].shapes  # all shapes, in manifest order (as the CLI)
     k = min(5, len(every))

@@ -4,28 +4,11 @@ of the whole greedy loop, and invariants (merged boxes contain their ancestors, 
 import numpy as np
 import pytest
 import torch
+from common import IDENTITY, boxes, quat_z
 
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import corners, matrix_to_quaternion, points_inside
 from fine2coarse.merge import merge_cuboids, merge_trace, pair_ratios
-
-IDENTITY = [1.0, 0.0, 0.0, 0.0]
-
-
-def boxes(centres, halves, rotations=None, existence=None, index=None):
-    M = len(centres)
-    return CuboidSet(
-        np.array(rotations if rotations is not None else [IDENTITY] * M, dtype=float),
-        np.array(centres, dtype=float),
-        np.array(halves, dtype=float),
-        np.ones(M) if existence is None else np.array(existence, dtype=float),
-        np.arange(M) if index is None else np.array(index),
-    )
-
-
-def quat_z(deg):
-    a = np.radians(deg) / 2
-    return [np.cos(a), 0.0, 0.0, np.sin(a)]
 
 
 def random_quats(rng, M):
@@ -166,12 +149,14 @@ def test_greedy_loop_matches_an_axis_aligned_reference(seed):
         out = merge_cuboids(cs, theta, 0.01)
         ref = _reference_axis_aligned_merge(lo, hi, theta, 0.01)
         assert len(out) == len(ref)
-        got = sorted(zip(out.ancestors, out.translation - np.abs(out.half_size), out.translation + np.abs(out.half_size)), key=lambda x: x[0])
-        ref = sorted(((a, l, h) for l, h, a in ref), key=lambda x: x[0])
+        out_lo, out_hi = out.translation - np.abs(out.half_size), out.translation + np.abs(out.half_size)
+        got = sorted(zip(out.ancestors, out_lo, out_hi), key=lambda x: x[0])
+        ref = sorted(((a, lo, hi) for lo, hi, a in ref), key=lambda x: x[0])
         for (ga, gl, gh), (ra, rl, rh) in zip(got, ref):
             assert ga == ra
             # the merged box may come out in a permuted axis order; compare its world-space AABB
-            r, t, s = CuboidSet(out.rotation[[out.ancestors.index(ga)]], out.translation[[out.ancestors.index(ga)]], out.half_size[[out.ancestors.index(ga)]], [1], [0]).tensors()
+            k = [out.ancestors.index(ga)]
+            r, t, s = CuboidSet(out.rotation[k], out.translation[k], out.half_size[k], [1], [0]).tensors()
             c = corners(r, t, s)[0, 0].numpy()
             np.testing.assert_allclose(c.min(0), rl, atol=1e-9)
             np.testing.assert_allclose(c.max(0), rh, atol=1e-9)
@@ -180,7 +165,8 @@ def test_greedy_loop_matches_an_axis_aligned_reference(seed):
 def test_merged_boxes_contain_their_ancestors_and_the_sweep_is_a_prefix():
     rng = np.random.default_rng(3)
     M = 24
-    cs = CuboidSet(random_quats(rng, M), rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(0.02, 0.12, (M, 3)), np.ones(M), np.arange(M))
+    cs = CuboidSet(random_quats(rng, M), rng.uniform(-0.3, 0.3, (M, 3)), rng.uniform(0.02, 0.12, (M, 3)), np.ones(M),
+                   np.arange(M))
     trace = merge_trace(cs, 0.3, 0.01)
     counts = []
     for theta in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5):
@@ -224,3 +210,19 @@ def test_twisted_pair_merges_at_the_minimal_box_ratio():
     assert ratio == pytest.approx(1 / np.cos(np.pi / 8) ** 2, rel=1e-9)
     assert len(merge_cuboids(cs, 1.1, eps_size=0.0)) == 1
     assert len(merge_cuboids(cs, 1.2, eps_size=0.0)) == 2
+
+
+def test_set_pair_ratios_and_largest_pair_ratio_match_the_first_greedy_merge():
+    from fine2coarse.merge import largest_pair_ratio, set_pair_ratios
+
+    rng = np.random.default_rng(3)
+    for M in (2, 3, 6):
+        cs = boxes(rng.uniform(-0.2, 0.2, (M, 3)), rng.uniform(0.03, 0.15, (M, 3)), random_quats(rng, M))
+        ratios = set_pair_ratios(cs, 0.01)
+        assert ratios.shape == (M * (M - 1) // 2,)
+        assert largest_pair_ratio(cs, 0.01) == pytest.approx(merge_trace(cs, 0.0, 0.01).steps[0].ratio, abs=1e-12)
+        assert set_pair_ratios(cs, 0.01, [[0, 1]])[0] == pytest.approx(ratios[0], abs=1e-12)
+    # two face-touching boxes side by side: exactly 1 without ε_size
+    touching = boxes([[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0.05, 0.03]] * 2)
+    assert set_pair_ratios(touching, 0.0)[0] == pytest.approx(1.0, abs=1e-9)
+    assert np.isnan(largest_pair_ratio(boxes([[0, 0, 0]], [[0.1, 0.1, 0.1]]), 0.01))

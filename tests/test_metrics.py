@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from common import aabbs
 
 from fine2coarse import grid
 from fine2coarse.cuboids import CuboidSet
@@ -18,14 +19,6 @@ from fine2coarse.metrics import (
     shape_metrics,
     shape_seed,
 )
-
-IDENTITY = [1.0, 0.0, 0.0, 0.0]
-
-
-def aabbs(lo, hi):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    M = len(lo)
-    return CuboidSet(np.tile(IDENTITY, (M, 1)), (lo + hi) / 2, (hi - lo) / 2, np.ones(M), np.arange(M))
 
 
 def random_set(seed, M=6):
@@ -86,7 +79,8 @@ def test_chamfer_of_identical_sets_is_at_the_sampling_floor():
     dense = sample_cuboid_surfaces(cs, 200_000, seed=7)
     cd = cuboid_chamfer(cs, dense, seed=0)
     # two independent uniform samples of n points on area A: nearest-neighbour distances ~ sqrt(A / n)
-    area = 8 * (cs.half_size[:, 0] * cs.half_size[:, 1] + cs.half_size[:, 1] * cs.half_size[:, 2] + cs.half_size[:, 2] * cs.half_size[:, 0]).sum()
+    a, b, c = cs.half_size.T
+    area = 8 * (a * b + b * c + c * a).sum()
     floor = np.sqrt(area / 2048)
     assert 0.3 * floor < cd < 0.7 * floor
     assert cuboid_chamfer(cs, dense, seed=0) == cd  # seeded
