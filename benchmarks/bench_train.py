@@ -142,7 +142,6 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     from fine2coarse.data.dataset import SAMPLES
     from fine2coarse.files import atomic_torch_save
     from fine2coarse.train import open_dataset, plan_budget, prune_decision
-    from timing import median_seconds
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)

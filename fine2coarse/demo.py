@@ -250,8 +250,8 @@ def run_demo(
 def _abstract_test_shapes(data: Path, checkpoint: Path, out: Path, category: str, force: bool, progress: bool) -> None:
     """Step 1 for one category: what `fine2coarse abstract DATA --checkpoint CKPT --out OUT --split test
     --category CAT --format json,obj` writes (the same library calls, the same rerun settings)."""
-    from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.checkpoints import load_model
+    from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.inputs import list_inputs
     from fine2coarse.outputs import abstract_inputs
 

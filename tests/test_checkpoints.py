@@ -7,9 +7,17 @@ import torch
 from synthetic_shapes import SyntheticTables
 
 from fine2coarse import course
-from fine2coarse.checkpoints import (FIXED_COUNT, checkpoint_info, export_checkpoint, find_checkpoint,
-                                     find_fixed_count, list_checkpoints, load_model, read_checkpoint,
-                                     read_training_checkpoint)
+from fine2coarse.checkpoints import (
+    FIXED_COUNT,
+    checkpoint_info,
+    export_checkpoint,
+    find_checkpoint,
+    find_fixed_count,
+    list_checkpoints,
+    load_model,
+    read_checkpoint,
+    read_training_checkpoint,
+)
 from fine2coarse.config import preset
 from fine2coarse.files import atomic_torch_save
 from fine2coarse.model import Fine2CoarseNet

@@ -14,6 +14,7 @@ from fine2coarse.cli import main
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, score_shape, sweep_key
+from fine2coarse.tables import check_against_kmeans, format_table
 
 
 def boxes_set(t, s, gamma=None):

@@ -41,8 +41,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.downstream.collection import (labelled_shapes, load_checkpoint, predict_dataset,
-                                                   refined_part_changes)
+    from fine2coarse.downstream.collection import (
+        labelled_shapes,
+        load_checkpoint,
+        predict_dataset,
+        refined_part_changes,
+    )
     from fine2coarse.downstream.cosegmentation import cosegment
     from fine2coarse.files import write_json
 

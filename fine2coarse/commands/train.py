@@ -38,9 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
     import os
+    import sys
 
     from fine2coarse.config import resolve
     from fine2coarse.files import FolderLock, ensure_output_dir

@@ -80,11 +80,11 @@ def surface_cells(vertices: np.ndarray, faces: np.ndarray, resolution: int = gri
     cells = cells[np.all(cells <= hi[small][:, None, :], axis=2)]
     mark[cells[:, 0], cells[:, 1], cells[:, 2]] = True
     c = grid.cell_centres(resolution)
-    for tri, l, h in zip(T[~small], lo[~small], hi[~small]):
+    for tri, l0, h0 in zip(T[~small], lo[~small], hi[~small]):
         n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-        X, Y, Z = np.meshgrid(c[l[0] : h[0] + 1], c[l[1] : h[1] + 1], c[l[2] : h[2] + 1], indexing="ij")
+        X, Y, Z = np.meshgrid(c[l0[0] : h0[0] + 1], c[l0[1] : h0[1] + 1], c[l0[2] : h0[2] + 1], indexing="ij")
         dist = np.abs(n[0] * (X - tri[0, 0]) + n[1] * (Y - tri[0, 1]) + n[2] * (Z - tri[0, 2]))
-        mark[l[0] : h[0] + 1, l[1] : h[1] + 1, l[2] : h[2] + 1] |= dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9)
+        mark[l0[0] : h0[0] + 1, l0[1] : h0[1] + 1, l0[2] : h0[2] + 1] |= dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9)
     return mark
 
 

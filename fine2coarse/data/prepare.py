@@ -54,13 +54,25 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import grid
-from fine2coarse.files import (FolderLock, atomic_path, atomic_write_json, atomic_write_text, ensure_output_dir,
-                               read_jsonl, remove_stray_temporaries, write_jsonl)
 from fine2coarse.data import io as shape_io
 from fine2coarse.data.inside import candidate_cells, occupancy_grid
 from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
 from fine2coarse.data.sampling import (
-    estimate_normals, expected_batch, face_areas_normals, sample_surface, sample_volume,
+    estimate_normals,
+    expected_batch,
+    face_areas_normals,
+    sample_surface,
+    sample_volume,
+)
+from fine2coarse.files import (
+    FolderLock,
+    atomic_path,
+    atomic_write_json,
+    atomic_write_text,
+    ensure_output_dir,
+    read_jsonl,
+    remove_stray_temporaries,
+    write_jsonl,
 )
 
 MANIFEST_COLUMNS = (

@@ -33,7 +33,14 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.generators import (
-    airplane, airplane_variety, chair, chair_variety, human, human_variety, table, table_variety,
+    airplane,
+    airplane_variety,
+    chair,
+    chair_variety,
+    human,
+    human_variety,
+    table,
+    table_variety,
 )
 from fine2coarse.data.parts import LabelledMesh
 

@@ -27,8 +27,21 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.parts import (
-    Assembly, arc, beam, box, capsule, cylinder, ellipsoid, extrude_profile, rot_x, rot_y, rounded_box, rounded_path,
-    ring, transform, tube,
+    Assembly,
+    arc,
+    beam,
+    box,
+    capsule,
+    cylinder,
+    ellipsoid,
+    extrude_profile,
+    ring,
+    rot_x,
+    rot_y,
+    rounded_box,
+    rounded_path,
+    transform,
+    tube,
 )
 
 PART_NAMES = ("back", "seat", "leg", "arm")
@@ -349,7 +362,7 @@ def _office(a, rng):
     bt = rng.uniform(0.04, 0.09)
     gap = rng.uniform(0.03, 0.12)
     zb = -sd / 2 - bt / 2 + 0.01
-    bar_w, bar_t = rng.uniform(0.04, 0.07), rng.uniform(0.015, 0.025)
+    _bar_w, bar_t = rng.uniform(0.04, 0.07), rng.uniform(0.015, 0.025)
     y_low = h - mech_h / 2
     z_bar = zb - bt / 2 - bar_t * 0.3  # the bar's axis, 0.7 of its radius inside the backrest
     bar = [(0, y_low, -0.05), (0, y_low, z_bar), (0, h + st + gap + bh * 0.35, z_bar - bh * 0.35 * np.tan(tilt))]

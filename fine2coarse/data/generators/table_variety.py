@@ -25,7 +25,17 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.parts import (
-    Assembly, arc, beam, box, cylinder, elliptic_cylinder, extrude_profile, ring, rounded_box, rounded_path, tube,
+    Assembly,
+    arc,
+    beam,
+    box,
+    cylinder,
+    elliptic_cylinder,
+    extrude_profile,
+    ring,
+    rounded_box,
+    rounded_path,
+    tube,
 )
 
 PART_NAMES = ("top", "support")
