@@ -17,7 +17,7 @@
    has no part for shrinks to a speck: on the shipped checkpoints 2-3 of the kappa_min (README). Such a cuboid
    still counts in the paper's Num. It is dropped from `kept`; the others keep their position order, global
    index and ancestor mask (nothing is renumbered). The nearest-cuboid rule is the one of
-   inference.summarize_prediction (distance to the cuboid's surface, also from inside). At least the
+   diagnostics.summarize_prediction (distance to the cuboid's surface, also from inside). At least the
    cuboid with the largest share stays.
 5. refine (beyond the paper, refine_steps > 0): refine.py fits the kept cuboids to the shape's own surface
    and volume points; index, ancestors and gamma are kept.
@@ -44,7 +44,7 @@ from fine2coarse.cuboids import CuboidSet
 from fine2coarse.diagnostics import EMPTY_SHARE
 
 # DECISION: the share of a shape's surface points below which a kept cuboid is surplus: the 1 % that
-# inference.summarize_prediction calls "empty". Measured on the bundled test shapes (README): Num 7 / 8 / 5.75 / 6.62
+# diagnostics.summarize_prediction calls "empty". Measured on the bundled test shapes (README): Num 7 / 8 / 5.75 / 6.62
 # -> 6.62 / 5.75 / 5.38 / 3.5 (airplane / chair / human / table) at the same CD and IoU.
 SURPLUS_SHARE = EMPTY_SHARE
 

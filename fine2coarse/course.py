@@ -132,14 +132,14 @@ def find_test_dataset(data: str | os.PathLike, category: str) -> Path | None:
 
 
 def find_models(checkpoints: str | os.PathLike, category: str) -> tuple[Path | None, Path | None]:
-    """(fine-to-coarse checkpoint, fixed-count checkpoint) of `category` under `checkpoints` (the first of each, by
-    path; the fixed-count baseline is the one trained with schedule=constant); None where there is none."""
-    from fine2coarse.evaluate import find_checkpoints
+    """(fine-to-coarse checkpoint, fixed-count checkpoint) of `category` under `checkpoints`, found by
+    `checkpoints.find_checkpoint` (its contents decide; the fixed-count baseline is the one trained with
+    schedule=constant); None where there is none."""
+    from fine2coarse.checkpoints import FINE_TO_COARSE, FIXED_COUNT, find_checkpoint
 
-    found = find_checkpoints(checkpoints) if Path(checkpoints).is_dir() else []
-    f2c = [c["path"] for c in found if c["category"] == category and c["schedule"] != "constant"]
-    fixed = [c["path"] for c in found if c["category"] == category and c["schedule"] == "constant"]
-    return (f2c[0] if f2c else None), (fixed[0] if fixed else None)
+    if not Path(checkpoints).is_dir():
+        return None, None
+    return tuple(find_checkpoint(checkpoints, category, s, missing_ok=True) for s in (FINE_TO_COARSE, FIXED_COUNT))
 
 
 def shipped(category: str, checkpoints: str | os.PathLike, data: str | os.PathLike) -> tuple[Path, Path] | None:

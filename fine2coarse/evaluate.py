@@ -32,6 +32,7 @@ import numpy as np
 
 from fine2coarse import baselines
 from fine2coarse.abstraction import abstract_batch, keep_at_least_one  # noqa: F401 (keep_at_least_one: re-exported)
+from fine2coarse.checkpoints import FIXED_COUNT, list_checkpoints
 from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
 from fine2coarse.tables import check_against_kmeans, format_table  # noqa: F401 (re-exported: notebook 08)
@@ -79,23 +80,6 @@ class Predictor:
         return {"sha256": file_hash(self.path)}
 
 
-def find_checkpoints(folder: str | Path) -> list[dict]:
-    """Every readable checkpoint under `folder` (*.pt, searched recursively), as dicts with `path`,
-    `category` (None: several) and `schedule` (the target function it was trained with), sorted by path."""
-    from fine2coarse.checkpoints import read_checkpoint
-
-    out = []
-    for path in sorted(Path(folder).rglob("*.pt")):
-        try:
-            ckpt = read_checkpoint(path)
-        except (ValueError, FileNotFoundError) as e:
-            print(f"evaluate: skipped {e}")
-            continue
-        out.append({"path": path, "category": (ckpt.get("meta") or {}).get("category") or None,
-                    "schedule": ckpt["config"].get("schedule")})
-    return out
-
-
 def expand_checkpoints(paths: list) -> tuple[list[Path], list[Path]]:
     """Checkpoint arguments -> (fine-to-coarse checkpoints, schedule=constant ones found in folders).
 
@@ -105,11 +89,11 @@ def expand_checkpoints(paths: list) -> tuple[list[Path], list[Path]]:
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = find_checkpoints(p)
+            found = list_checkpoints(p)
             if not found:
                 raise FileNotFoundError(f"{p}: no fine2coarse checkpoints (*.pt) in this folder")
-            f2c += [c["path"] for c in found if c["schedule"] != "constant"]
-            fixed += [c["path"] for c in found if c["schedule"] == "constant"]
+            f2c += [c.path for c in found if c.schedule != FIXED_COUNT]
+            fixed += [c.path for c in found if c.schedule == FIXED_COUNT]
         else:
             f2c.append(p)
     return f2c, fixed

@@ -1,6 +1,7 @@
 """Using a trained network: predict cuboids for point clouds.
 
-    >>> model, cfg, meta = load_model("data_samples/checkpoints/chair.pt")  # fine2coarse.checkpoints  # doctest: +SKIP
+    >>> from fine2coarse.checkpoints import load_model
+    >>> model, cfg, meta = load_model("data_samples/checkpoints/chair.pt")   # doctest: +SKIP
     >>> out = predict(model, points)             # points (B, N, 3) in the normalised frame   # doctest: +SKIP
     >>> sets = predict_cuboid_sets(model, [pts_a, pts_b], sources=["a", "b"])   # doctest: +SKIP
 
@@ -15,23 +16,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-# load_model, read_checkpoint, ...: kept at their former import path, which the course notebooks use; reading and
-# loading checkpoints live in fine2coarse.checkpoints, the training diagnostics in fine2coarse.diagnostics.
-from fine2coarse.checkpoints import load_model, load_weights, read_checkpoint, resolve_device  # noqa: F401
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.model import Fine2CoarseNet
-
-_DIAGNOSTICS = ("summarize_abstraction", "summarize_prediction", "EMPTY_SHARE", "THIN_FACTOR", "DEGENERATE_RATIO")
-
-
-def __getattr__(name: str):
-    """fine2coarse.inference.summarize_abstraction etc.: the training diagnostics, now fine2coarse.diagnostics
-    (imported on first use: diagnostics imports this module)."""
-    if name in _DIAGNOSTICS:
-        from fine2coarse import diagnostics
-
-        return getattr(diagnostics, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def model_device(model: torch.nn.Module) -> torch.device:

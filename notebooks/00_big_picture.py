@@ -40,9 +40,9 @@ import pyvista as pv
 
 from fine2coarse import course, viz
 from fine2coarse.abstraction import abstract_batch
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import CATEGORIES
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.inference import load_model
 from fine2coarse.snapshots import load_snapshots
 
 DATA = course.shapes_dir()

@@ -103,12 +103,12 @@ import torch
 import torch.nn.functional as F
 
 from fine2coarse import viz
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.data.dataset import ShapeDataset
 from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
 from fine2coarse.geometry import point_cuboid_distance
-from fine2coarse.inference import load_model
 from fine2coarse.model import build_model
 
 torch.set_grad_enabled(False)  # this notebook only runs the network forward

@@ -61,10 +61,10 @@ import pyvista as pv
 import torch
 
 from fine2coarse import viz
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.data.dataset import ShapeDataset
-from fine2coarse.inference import load_model
 from fine2coarse.model import build_model, count_parameters
 from fine2coarse.train import prune_decision
 

@@ -50,9 +50,10 @@ import trimesh
 
 from fine2coarse import course, geometry, viz
 from fine2coarse.abstraction import abstract_batch, abstract_points, coverage_shares, discard_surplus, keep_at_least_one
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.inference import fit_point_count, load_model, predict_cuboid_sets
+from fine2coarse.inference import fit_point_count, predict_cuboid_sets
 from fine2coarse.merge import largest_pair_ratio, merge_cuboids, merge_trace, set_pair_ratios
 from fine2coarse.metrics import shape_metrics, shape_seed
 

@@ -63,7 +63,7 @@ from fine2coarse.baselines import single_box
 # names the folder (no stand-in numbers that would look like results).
 # %%
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.evaluate import check_against_kmeans, evaluate, format_table
+from fine2coarse.evaluate import evaluate
 from fine2coarse.metrics import (
     chamfer_distance,
     grid_occupancy,
@@ -71,6 +71,7 @@ from fine2coarse.metrics import (
     sample_ground_truth,
     shape_metrics,
 )
+from fine2coarse.tables import check_against_kmeans, format_table
 
 data, (ckpt, fixed_ckpt) = course.find_test_dataset(DATA, CATEGORY), course.find_models(CHECKPOINTS, CATEGORY)
 if data is None:

@@ -169,7 +169,7 @@ print(f"{len(manifest) - len(skipped)} shapes ok "
 # network has learnt nothing yet.
 
 # %%
-from fine2coarse.inference import read_checkpoint
+from fine2coarse.checkpoints import read_checkpoint
 
 shipped = Path(CHECKPOINTS) / f"{CATEGORY}.pt"
 run = out / "run"
@@ -285,8 +285,10 @@ print(f"{len(normalised)} and {len(original)} cuboids; on the {len(common)} late
       f" at most {np.abs(a - b).max():.3g} (in the file's units; the shape's diagonal is {normalised.scale:.0f})")
 
 # %% [markdown]
-# The two routes sample the surface independently (`prepare` stored its own points; `abstract` on a mesh samples
-# it again), so the network sees slightly different points and the cuboids agree only up to that.
+# The two routes see the same points: `abstract` on a mesh runs `prepare`'s cleaning, normalisation and seeded
+# sampling (`fine2coarse/inputs.py`), so the cuboids are the same and only the frame differs (any difference
+# left is float rounding of the frame change). The seed of a shape's samples comes from its name relative to the
+# folder you give, so give both commands the same folder.
 #
 # ## 5. Mesh beside cuboids, in the mesh's own frame
 #

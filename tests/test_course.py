@@ -69,7 +69,7 @@ def test_finders_pick_the_test_split_and_the_two_checkpoints_of_a_category(tmp_p
 
     from common import write_prepared
 
-    from fine2coarse.evaluate import find_checkpoints
+    from fine2coarse.checkpoints import list_checkpoints
 
     assert course.find_test_dataset(tmp_path / "none", "table") is None
     data = write_prepared(tmp_path / "data" / "tables", n_train=2, n_test=1)
@@ -84,7 +84,7 @@ def test_finders_pick_the_test_split_and_the_two_checkpoints_of_a_category(tmp_p
     for name in ("chair.pt", "chair_fixed_count.pt", "table.pt"):
         shutil.copy(shipped / name, folder / name)
     f2c, fixed = course.find_models(folder, "chair")
-    schedules = {c["path"].name: c["schedule"] for c in find_checkpoints(folder)}
+    schedules = {c.path.name: c.schedule for c in list_checkpoints(folder)}
     assert f2c.name == "chair.pt" and schedules["chair.pt"] != "constant"
     assert fixed.name == "chair_fixed_count.pt" and schedules["chair_fixed_count.pt"] == "constant"
     assert course.find_models(folder, "table")[1] is None

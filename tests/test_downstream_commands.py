@@ -142,11 +142,11 @@ SHIPPED = REPO / "data_samples" / "checkpoints"
 
 @pytest.mark.parametrize("category", ["chair", "airplane", "table"])
 def test_shipped_checkpoints(category, tmp_path):
-    from fine2coarse.evaluate import find_checkpoints
+    from fine2coarse.checkpoints import list_checkpoints
 
     data = REPO / "data_samples" / "shapes"
-    found = [c["path"] for c in (find_checkpoints(SHIPPED) if SHIPPED.is_dir() else [])
-             if c["category"] == category and c["schedule"] != "constant"]
+    found = [c.path for c in (list_checkpoints(SHIPPED) if SHIPPED.is_dir() else [])
+             if c.category == category and c.schedule != "constant"]
     if not found or not (data / "manifest.csv").is_file():
         pytest.skip(f"no shipped {category} checkpoint under data_samples/checkpoints with data_samples/shapes")
     ckpt = found[0]

@@ -123,7 +123,7 @@ class Summary:
 
 
 # -------------------------------------------------------------------------------------------------
-def shape_seed(seed: int, key: str) -> np.random.Generator:
+def shape_rng(seed: int, key: str) -> np.random.Generator:
     """The sampling generator of one shape: independent of the order and the worker that prepares it."""
     return np.random.default_rng([int(seed), zlib.crc32(key.encode())])
 
@@ -219,13 +219,13 @@ def source_of(item: shape_io.Item, input: Path) -> str:
 
 def read_and_prepare(item: shape_io.Item, settings: PrepareSettings, open_ok: bool = False):
     """Read one item and make its arrays: the one mesh -> samples path (`prepare` and `abstract` on a mesh).
-    -> (RawShape, arrays of prepare_arrays, seeded by shape_seed(settings.seed, item.key)). Raises ShapeError,
+    -> (RawShape, arrays of prepare_arrays, seeded by shape_rng(settings.seed, item.key)). Raises ShapeError,
     ValueError or OSError with the reason."""
     if item.kind == "points":
         raw = shape_io.load_points(item.path, item.seg)
     else:
         raw = shape_io.load_mesh(item.path)
-    arrays = prepare_arrays(raw, settings, shape_seed(settings.seed, item.key), str(item.path), item.kind,
+    arrays = prepare_arrays(raw, settings, shape_rng(settings.seed, item.key), str(item.path), item.kind,
                             open_ok=open_ok)
     return raw, arrays
 

@@ -42,10 +42,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.data.dataset import ShapeDataset
 from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
-from fine2coarse.inference import load_model
 from fine2coarse.model import build_model, count_parameters
 
 _ = torch.set_grad_enabled(False)

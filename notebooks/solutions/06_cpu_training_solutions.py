@@ -40,9 +40,11 @@ import numpy as np
 import torch
 
 from fine2coarse import course, viz
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
-from fine2coarse.inference import load_model, predict_cuboid_sets, summarize_abstraction
+from fine2coarse.diagnostics import summarize_abstraction
+from fine2coarse.inference import predict_cuboid_sets
 from fine2coarse.losses import samples_per_cuboid
 from fine2coarse.metrics import shape_metrics
 from fine2coarse.train import train

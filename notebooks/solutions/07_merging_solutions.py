@@ -88,9 +88,9 @@ import itertools
 
 from fine2coarse import course
 from fine2coarse.abstraction import abstract_batch
+from fine2coarse.checkpoints import load_model
 from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.inference import load_model
 from fine2coarse.metrics import shape_metrics
 
 CATEGORY = "human"

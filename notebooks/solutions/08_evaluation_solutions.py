@@ -46,8 +46,9 @@ import numpy as np
 
 from fine2coarse.abstraction import abstract_points
 from fine2coarse.baselines import kmeans_obb
+from fine2coarse.checkpoints import find_checkpoint
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.evaluate import Predictor, evaluate, find_checkpoints
+from fine2coarse.evaluate import Predictor, evaluate
 from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
 
 
@@ -58,15 +59,14 @@ def locate():
     work = Path(STAND_IN)
     data = next((m.parent for m in (sorted(Path(DATA).rglob("manifest.csv")) if Path(DATA).is_dir() else [])
                  if PreparedDataset(m.parent).records(split="test", category=CATEGORY)), None)
-    found = [c for c in find_checkpoints(CHECKPOINTS) if c["category"] == CATEGORY
-             and c["schedule"] != "constant"] if Path(CHECKPOINTS).is_dir() else []
+    found = find_checkpoint(CHECKPOINTS, CATEGORY, missing_ok=True) if Path(CHECKPOINTS).is_dir() else None
     if data is None:
         data = work / "data"
         if not (data / "manifest.csv").is_file():
             fine2coarse(["generate", "--category", CATEGORY, "--count", "12", "--out", str(work / "meshes"), "--quiet"])
             fine2coarse(["prepare", str(work / "meshes"), "--out", str(data), "--quiet"])
-    if found:
-        return data, found[0]["path"]
+    if found is not None:
+        return data, found
     if not (work / "f2c" / "checkpoint.pt").is_file():
         fine2coarse(["train", "--config", "cpu", "--data", str(data), "--out", str(work / "f2c"), "--category",
                      CATEGORY, "--no-progress", "--set", "epochs=15", "kappa_max=16"])
