@@ -74,12 +74,11 @@ def side_by_side_png(items: list[tuple[str, dict, object, object]], path: Path, 
     each (e.g. the network's cuboids, then the refined ones)."""
     import pyvista as pv
 
-    from fine2coarse.viz import cuboid_plotter
+    from fine2coarse.vis import cuboid_plotter, y_up
 
     cols = len(items)
     rows = 1 + max(1 if not isinstance(it[3], list) else len(it[3]) for it in items)
     pl = pv.Plotter(shape=(rows, cols), off_screen=True, window_size=[tile[0] * cols, tile[1] * rows], border=False)
-    camera = [(1.1, 0.8, 1.5), (0, 0, 0), (0, 1, 0)]
     for c, (title, arrays, mesh, cuboids) in enumerate(items):
         pl.subplot(0, c)
         if mesh is not None:
@@ -94,11 +93,11 @@ def side_by_side_png(items: list[tuple[str, dict, object, object]], path: Path, 
         else:  # a real shape without part labels
             pl.add_mesh(pv.PolyData(arrays["surface_points"].astype(np.float64)), color="tan", point_size=3)
         pl.add_text(title, font_size=8)
-        pl.camera_position = camera
+        y_up(pl)
         for r, (label, cs) in enumerate(cuboids if isinstance(cuboids, list) else [("", cuboids)], start=1):
             pl.subplot(r, c)
             cuboid_plotter(cs, plotter=pl, title=f"{label}{len(cs)} cuboids")
-            pl.camera_position = camera
+            y_up(pl)
     path.parent.mkdir(parents=True, exist_ok=True)
     pl.screenshot(str(path))
     pl.close()

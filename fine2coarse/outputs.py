@@ -170,7 +170,7 @@ def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str |
                                           "settings": wanted})
         if pictures:
             from fine2coarse.downstream.pictures import symmetry_view
-            from fine2coarse.viz import save_png
+            from fine2coarse.vis import save_png
 
             pl = symmetry_view(res, off_screen=True)
             save_png(pl, out / f"{name}.png")

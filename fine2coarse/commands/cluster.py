@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import positive_int
+from fine2coarse.commands import add_abstraction_options, positive_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,11 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--picture", metavar="PNG", help="also render a grid of shapes per cluster")
     p.add_argument("--per-cluster", type=positive_int, default=4, help="shapes per cluster in the picture (default: 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of k-means and the point subsets (default: 0)")
-    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
-                   help="refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: 200 steps)")
-    p.add_argument("--keep-surplus", action="store_true",
-                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
+    add_abstraction_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -55,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
               "(against sub-types)")
     if args.picture:
         from fine2coarse.downstream.pictures import cluster_grid
-        from fine2coarse.viz import save_png
+        from fine2coarse.vis import save_png
 
         pl = cluster_grid([s.merged for s in pred.shapes], res.clusters, per_cluster=args.per_cluster, off_screen=True)
         save_png(pl, args.picture)

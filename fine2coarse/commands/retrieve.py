@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import positive_int
+from fine2coarse.commands import add_abstraction_options, positive_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,11 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--picture", metavar="PNG", help="also render query rows with their neighbours")
     p.add_argument("--picture-queries", type=positive_int, default=4, help="query rows in the picture (default: 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
-    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
-                   help="refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: 200 steps)")
-    p.add_argument("--keep-surplus", action="store_true",
-                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
+    add_abstraction_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -70,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         from fine2coarse.downstream.pictures import retrieval_rows
 
         n = min(args.picture_queries, len(res.queries))
-        from fine2coarse.viz import save_png
+        from fine2coarse.vis import save_png
 
         pl = retrieval_rows([s.merged for s in pred.shapes], res.queries[:n], res.neighbours[:n],
                             labels=[s.subtype for s in pred.shapes], off_screen=True)

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
         g = target_count(e / args.epochs, args.kind, args.kappa_max, args.kappa_min)
         print(f"{e:>6} {e / args.epochs:>6.3f} {g:>8.2f} {count_at_epoch(e, args.epochs, args.kind, args.kappa_max, args.kappa_min):>6}")
     if args.plot:
-        from fine2coarse.viz import plot_schedules
+        from fine2coarse.vis import plot_schedules
 
         fig = plot_schedules(args.kappa_max, args.kappa_min, args.epochs)
         fig.savefig(args.plot, dpi=120, bbox_inches="tight")

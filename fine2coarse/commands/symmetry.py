@@ -24,7 +24,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import finite_float
+from fine2coarse.commands import add_abstraction_options, finite_float
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,11 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
     p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
-    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
-                   help="refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: 200 steps)")
-    p.add_argument("--keep-surplus", action="store_true",
-                   help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
+    add_abstraction_options(p)
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 

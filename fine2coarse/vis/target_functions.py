@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from fine2coarse.schedules import KINDS, integer_count, schedule_progress, target_count
+from fine2coarse.schedules import KINDS, target_at
 from fine2coarse.vis.images import new_figure
 from fine2coarse.vis.sliders import SliderPanel, dropdown, float_slider, int_slider
 
@@ -29,9 +29,9 @@ def schedule_curves(kappa_max: int, kappa_min: int, epochs: int, kind="half-cos"
     if epochs < 1:
         raise ValueError(f"epochs must be >= 1, got {epochs}")
     epoch = np.arange(epochs + 1)
-    phi = np.array([schedule_progress(e / epochs, span) for e in epoch])
-    gamma = np.asarray(target_count(phi, kind, kappa_max, kappa_min), dtype=np.float64)
-    return epoch, gamma, integer_count(gamma, kappa_min, kappa_max)
+    targets = [target_at(e / epochs, kind, kappa_max, kappa_min, span) for e in epoch]  # what training reads
+    return (epoch, np.array([t.gamma for t in targets], dtype=np.float64),
+            np.array([t.count for t in targets], dtype=np.int64))
 
 
 def plot_schedules(
