@@ -119,8 +119,6 @@ def run_demo(
     from fine2coarse.checkpoints import FIXED_COUNT, find_checkpoint
     from fine2coarse.cuboids import CuboidSet
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import evaluate
-    from fine2coarse.files import write_json
     from fine2coarse.tables import check_against_kmeans, format_table
 
     # Off-screen pictures without an X server (Mesa's EGL), unless the caller chose otherwise.
@@ -136,25 +134,21 @@ def run_demo(
     if not checkpoints.is_dir():
         raise FileNotFoundError(f"{checkpoints}: no checkpoint folder")
     ds = PreparedDataset(data)
-    cats = [c for c in (categories or CATEGORIES) if (checkpoints / f"{c}.pt").is_file() and ds.records("test", c)]
+    ckpts = _checkpoints_of(checkpoints, categories, ds)
+    cats = list(ckpts)
     if not cats:
         raise FileNotFoundError(f"{checkpoints}: no <category>.pt checkpoint for a category with test shapes in {data}")
     _log(f"categories {cats}; data {data}; checkpoints {checkpoints}; writing {out}/")
 
     # 1. abstractions of the test shapes
     for cat in cats:
-        _abstract_test_shapes(data, checkpoints / f"{cat}.pt", out / "abstractions" / cat, cat, force, progress)
+        _abstract_test_shapes(data, ckpts[cat], out / "abstractions" / cat, cat, force, progress)
 
     # 2. the paper's table with baselines and the merge sweep
-    metrics = out / "metrics.json"
-    if force or not metrics.is_file():
-        _log("evaluating against the baselines (single_box, kmeans_obb, fixed_count) with the merge sweep")
-        fixed = [p for p in (find_checkpoint(checkpoints, c, FIXED_COUNT, missing_ok=True) for c in cats) if p]
-        table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
-                            fixed_count=fixed, categories=cats, limit=limit, rows_path=out / "metrics_rows.jsonl",
-                            progress=progress)
-        write_json(metrics, table)
-    table = json.loads(metrics.read_text())
+    _log("the table against the baselines (single_box, kmeans_obb, fixed_count) with the merge sweep")
+    fixed = [p for p in (find_checkpoint(checkpoints, c, FIXED_COUNT, recursive=False, missing_ok=True)
+                         for c in cats) if p]
+    table = _scored(out / "metrics.json", ckpts, fixed, data, limit, progress, force)
     text = format_table(table)
     verdicts = check_against_kmeans(table)
     (out / "table.txt").write_text(text + "\n\n" + "\n".join(verdicts) + "\n")
@@ -267,6 +261,30 @@ def _abstract_test_shapes(data: Path, checkpoint: Path, out: Path, category: str
         raise RuntimeError(f"demo: abstract failed for {category}")
 
 
+def _scored(metrics: Path, checkpoints: dict, fixed: list, data: Path, limit, progress: bool, force: bool,
+            refine_steps: int = 0) -> dict:
+    """The evaluation table of `data`'s test split (with the baselines), from `metrics` when it is there and not
+    `force`; otherwise computed (per-shape rows beside it, so an interrupted demo resumes) and written."""
+    from fine2coarse.evaluate import evaluate
+    from fine2coarse.files import write_json
+
+    if force or not metrics.is_file():
+        table, _ = evaluate(list(checkpoints.values()), data, split="test", with_baselines=True, fixed_count=fixed,
+                            categories=list(checkpoints), limit=limit, progress=progress, refine_steps=refine_steps,
+                            rows_path=metrics.with_name(metrics.stem + "_rows.jsonl"))
+        write_json(metrics, table)
+    return json.loads(metrics.read_text())
+
+
+def _checkpoints_of(checkpoints: Path, categories, ds) -> dict:
+    """{category: its fine-to-coarse checkpoint in the folder `checkpoints`} for the categories with test shapes
+    in `ds` (checkpoints.find_checkpoint: the file's contents decide, the shipped name breaks ties)."""
+    from fine2coarse.checkpoints import find_checkpoint
+
+    found = {c: find_checkpoint(checkpoints, c, recursive=False, missing_ok=True) for c in categories or CATEGORIES}
+    return {c: p for c, p in found.items() if p is not None and ds.records("test", c)}
+
+
 REFINE_STEPS = 200  # the refinement default (fine2coarse.refine), as `--refine` alone
 
 
@@ -277,32 +295,25 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
     from fine2coarse.abstraction import abstract_points
     from fine2coarse.checkpoints import load_model
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import evaluate
-    from fine2coarse.files import write_json
     from fine2coarse.tables import format_table
 
     data = None if samples is None else samples / "real"
     if data is None or not (data / "manifest.csv").is_file():
         return None
     ds = PreparedDataset(data)
-    cats = [c for c in (categories or CATEGORIES) if (checkpoints / f"{c}.pt").is_file() and ds.records("test", c)]
-    if not cats:
+    ckpts = _checkpoints_of(checkpoints, categories, ds)
+    if not ckpts:
         return None
-    metrics = out / "real_metrics.json"
-    if force or not metrics.is_file():
-        _log(f"real furniture {cats}: evaluating with and without refinement ({REFINE_STEPS} steps)")
-        table, _ = evaluate([checkpoints / f"{c}.pt" for c in cats], data, split="test", with_baselines=True,
-                            fixed_count=[], categories=cats, limit=limit, rows_path=out / "real_metrics_rows.jsonl",
-                            progress=progress, refine_steps=REFINE_STEPS)
-        write_json(metrics, table)
-    table = json.loads(metrics.read_text())
+    cats = list(ckpts)
+    _log(f"real furniture {cats}: the table with and without refinement ({REFINE_STEPS} steps)")
+    table = _scored(out / "real_metrics.json", ckpts, [], data, limit, progress, force, REFINE_STEPS)
     pics = {}
     for cat in cats:
         path = out / "pictures" / f"real_{cat}.png"
         pics[cat] = path
         if path.is_file() and not force:
             continue
-        model, cfg, _ = load_model(checkpoints / f"{cat}.pt")
+        model, cfg, _ = load_model(ckpts[cat])
         items = []
         for rec in ds.records("test", cat)[:pictures]:
             arrays = ds.load(rec)
