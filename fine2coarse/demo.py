@@ -229,7 +229,8 @@ def run_demo(
         lines += [f"### {cat}", "", f"![{cat}]({path.relative_to(out).as_posix()})", ""]
     if real is not None:
         lines += ["## Real furniture", "",
-                  f"The same checkpoints on the bundled real chairs and tables (`{real['data']}`, CC0 furniture kits, test",
+                  f"The same checkpoints on the bundled real chairs and tables (`{real['data']}`, "
+                  "CC0 furniture kits, test",
                   "split), as the network predicts them (`f2c`) and refined on each shape with the training losses",
                   "(`f2c_refined`, `--refine 200`, fine2coarse/refine.py), against k-means boxes at the same count.",
                   "", "```", real["text"], "```", ""]

@@ -16,11 +16,11 @@ metrics.shape_metrics and average per category:
     merge_sweep    f2c merged at θ_merge = 1.0, 1.1, ..., 1.5
 
 The result is `{category: {method: {"num", "cd", "iou"}, "merge_sweep": {"1.0": {...}, ...}}}` with IoU
-a fraction in [0, 1] (printed by tables.py). Per-shape rows go to a JSON-lines file beside the table. Its first line records
-the settings that determine every row (`row_settings`: the checkpoints' content hashes, the fixed-count
-checkpoints', the dataset's path and manifest hash, split, seed, θ_merge, baselines, device); a rerun
-with the same settings picks up the shapes already done there (resume), any difference starts the
-file again. A file at that path that is not such a per-shape file is never overwritten.
+a fraction in [0, 1] (printed by tables.py). Per-shape rows go to a JSON-lines file beside the table.
+Its first line records the settings that determine every row (`row_settings`: the checkpoints' content
+hashes, the fixed-count checkpoints', the dataset's path and manifest hash, split, seed, θ_merge,
+baselines, device); a rerun with the same settings picks up the shapes already done there (resume), any
+difference starts the file again. A file at that path that is not such a per-shape file is never overwritten.
 """
 
 from __future__ import annotations
@@ -178,7 +178,8 @@ def score_shape(
     if with_baselines:
         cache.clear()
         out["single_box"] = shape_metrics(baselines.single_box(shape), shape, seed=s)
-        out["kmeans_obb"] = shape_metrics(baselines.kmeans_obb(shape, cfg.kappa_min_for(category), seed=s), shape, seed=s)
+        out["kmeans_obb"] = shape_metrics(baselines.kmeans_obb(shape, cfg.kappa_min_for(category), seed=s), shape,
+                                          seed=s)
     return out
 
 
@@ -268,9 +269,9 @@ def evaluate(
 ) -> tuple[dict, list[dict]]:
     """Score every shape of `split` with every method. -> (table, per-shape rows).
 
-    checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them; fixed_count: checkpoints
-    trained with schedule=constant (matched by category; None: look beside each checkpoint when
-    with_baselines). rows_path: the per-shape JSON-lines file (resumed when its `row_settings` match).
+    checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them;
+    fixed_count: checkpoints trained with schedule=constant (matched by category; None: look beside each
+    checkpoint when with_baselines). rows_path: the per-shape JSON-lines file (resumed when its `row_settings` match).
     refine_steps > 0 adds f2c_refined (refine.py); keep_surplus keeps the cuboids that cover no part
     (abstraction.py, step 4); without it f2c_with_surplus reports the paper's count beside f2c.
     """

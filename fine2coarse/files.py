@@ -143,7 +143,8 @@ def ensure_output_dir(path: str | Path, option: str = "--out") -> Path:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as e:
-        raise ValueError(f"{option} {path}: cannot write there ({e.strerror or e}); expected a writable folder") from None
+        raise ValueError(f"{option} {path}: cannot write there ({e.strerror or e}); "
+                         "expected a writable folder") from None
     return path
 
 

@@ -94,7 +94,8 @@ def _check_shape(x: Tensor, name: str, fn: str, expected: tuple, dims: dict) -> 
                 ok = False
     if not ok:
         bound = ", ".join(f"{k}={v}" for k, v in dims.items() if k in expected)
-        raise ValueError(f"{fn}: {name} has shape {tuple(x.shape)}, expected {want}" + (f" with {bound}" if bound else ""))
+        raise ValueError(f"{fn}: {name} has shape {tuple(x.shape)}, expected {want}"
+                         + (f" with {bound}" if bound else ""))
 
 
 def _check_finite(x: Tensor, name: str, fn: str) -> None:
@@ -106,7 +107,8 @@ def check_cuboids(rotation, translation, half_size, fn: str, dims: dict | None =
     """The cuboid arguments as tensors, checked: rotation (B, M, 4) non-zero, translation (B, M, 3),
     half_size (B, M, 3) > 0, all finite. -> (rotation, translation, half_size)."""
     dims = {} if dims is None else dims
-    r, t, s = (_tensor(v, n, fn) for v, n in ((rotation, "rotation"), (translation, "translation"), (half_size, "half_size")))
+    r, t, s = (_tensor(v, n, fn)
+               for v, n in ((rotation, "rotation"), (translation, "translation"), (half_size, "half_size")))
     _check_shape(r, "rotation", fn, ("B", "M", 4), dims)
     _check_shape(t, "translation", fn, ("B", "M", 3), dims)
     _check_shape(s, "half_size", fn, ("B", "M", 3), dims)
@@ -150,10 +152,14 @@ def matrix_to_quaternion(R: Tensor) -> Tensor:
     trace = m00 + m11 + m22
     cands = torch.stack(
         [
-            torch.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
-            torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-            torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m00 + m11 - m22, m[..., 1, 2] + m[..., 2, 1]], -1),
-            torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m00 - m11 + m22], -1),
+            torch.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2],
+                         m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+            torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m00 - m11 - m22,
+                         m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+            torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0],
+                         1 - m00 + m11 - m22, m[..., 1, 2] + m[..., 2, 1]], -1),
+            torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0],
+                         m[..., 1, 2] + m[..., 2, 1], 1 - m00 - m11 + m22], -1),
         ],
         -2,
     )  # (..., 4 branches, 4)
@@ -248,9 +254,10 @@ def _sample_surface(
 
     Faces are chosen in proportion to their area by stratified inverse-CDF sampling: sample j takes
     u_j = (j + U[0, 1)) / J and the face whose area-CDF interval holds u_j, so each face gets its
-    area share of the J samples to within two samples (one partial stratum at each end of its interval). Within a face, the point is uniform. The point is
-    s * unit_point rotated and translated (reparameterised): gradients reach rotation, translation and
-    half_size. The choice of face is piecewise constant in the sizes and carries no gradient.
+    area share of the J samples to within two samples (one partial stratum at each end of its interval).
+    Within a face, the point is uniform. The point is s * unit_point rotated and translated (reparameterised):
+    gradients reach rotation, translation and half_size. The choice of face is piecewise constant in the sizes
+    and carries no gradient.
     """
     B, M, _ = half_size.shape
     dev, dt = half_size.device, half_size.dtype
@@ -448,7 +455,8 @@ def _face_flush_boxes(points: Tensor) -> tuple[Tensor, Tensor]:
     n = n.to(points)
     e = e.to(points)
     # e1 = e projected onto the plane normal to n, normalised; e2 = n x e1.
-    v = e[:, None, :, :] - (e[:, None, :, :] * n[:, :, None, :]).sum(-1, keepdim=True) * n[:, :, None, :]  # (B, F, E, 3)
+    # v: (B, F, E, 3)
+    v = e[:, None, :, :] - (e[:, None, :, :] * n[:, :, None, :]).sum(-1, keepdim=True) * n[:, :, None, :]
     length = v.norm(dim=-1)
     valid = has_n[:, :, None] & has_e[:, None, :] & (length > 1e-9)
     e1 = v / length.clamp_min(1e-12)[..., None]

@@ -13,9 +13,10 @@ unsquared, as the paper writes them.
             L      = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs
 
 Every term is averaged over the batch. Memory: the nearest neighbours are found in chunks of the (B, M*J, N)
-and (B, N, M*J) squared-distance matrices without autograd, then the distances to the chosen neighbours are recomputed with autograd
-(the same value and the same gradient as differentiating through the min, since the min's gradient flows
-only to its argmin). Nothing of size B*M*J*N*3 is ever built; the largest temporary is one chunk (CHUNK_ELEMENTS).
+and (B, N, M*J) squared-distance matrices without autograd, then the distances to the chosen neighbours are
+recomputed with autograd (the same value and the same gradient as differentiating through the min, since
+the min's gradient flows only to its argmin). Nothing of size B*M*J*N*3 is ever built; the largest temporary
+is one chunk (CHUNK_ELEMENTS).
 """
 
 from __future__ import annotations

@@ -194,7 +194,8 @@ def largest_pair_ratio(cuboid_set: CuboidSet, eps_size: float) -> float:
     ratios = set_pair_ratios(cuboid_set, eps_size)
     return float(ratios.max()) if len(ratios) else float("nan")
 
-def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, existence_threshold: float = 0.5) -> MergeTrace:
+def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float,
+                existence_threshold: float = 0.5) -> MergeTrace:
     """Run the greedy merge on the cuboids with γ > existence_threshold until the best ratio is <= stop_below."""
     if not isinstance(cuboid_set, CuboidSet):
         raise ValueError(f"merge: cuboid_set is a {type(cuboid_set).__name__}, expected a CuboidSet")
@@ -217,9 +218,11 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
         raise ValueError(f"{initial.source or 'cuboid set'}: non-finite cuboid parameters, cannot merge")
     # DECISION: a half size of 0 is merged (MIN_HALF_SIZE above), a negative one or a zero quaternion is refused.
     if bool((s < 0).any()):
-        raise ValueError(f"{initial.source or 'cuboid set'}: negative half_size, cannot merge; expected half extents >= 0")
+        raise ValueError(f"{initial.source or 'cuboid set'}: negative half_size, cannot merge; "
+                         "expected half extents >= 0")
     if bool((r.norm(dim=-1) <= 1e-12).any()):
-        raise ValueError(f"{initial.source or 'cuboid set'}: a zero quaternion, cannot merge; expected non-zero (w, x, y, z)")
+        raise ValueError(f"{initial.source or 'cuboid set'}: a zero quaternion, cannot merge; "
+                         "expected non-zero (w, x, y, z)")
     # Tie-break between equal ratios: the lower (i, j) pair in row-major order wins (argmax takes the first).
     iu = torch.triu_indices(K, K, offset=1).T  # (P, 2), i < j
     ratio = torch.full((K, K), -torch.inf, dtype=torch.float64)
@@ -238,7 +241,8 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float, exist
         r[keep], t[keep], s[keep] = merged_box(r, t, s, i, j)
         vol[keep] = volume(s[keep])
         alive[drop] = False
-        trace.steps.append(MergeStep(keep, drop, best, r[keep].numpy().copy(), t[keep].numpy().copy(), s[keep].numpy().copy()))
+        trace.steps.append(MergeStep(keep, drop, best, r[keep].numpy().copy(), t[keep].numpy().copy(),
+                                     s[keep].numpy().copy()))
         ratio[drop, :] = -torch.inf
         ratio[:, drop] = -torch.inf
         others = torch.nonzero(alive).flatten()

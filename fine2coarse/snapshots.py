@@ -54,7 +54,8 @@ class SnapshotRecorder:
         ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
                           seed=cfg.seed, category=category)
         if len(ds) == 0:
-            raise ValueError(f"{data}: no test shape{f' of category {category}' if category else ''} to take snapshots of")
+            raise ValueError(f"{data}: no test shape{f' of category {category}' if category else ''} "
+                             "to take snapshots of")
         from fine2coarse.train import plan_budget
 
         n_train = train_shapes if train_shapes is not None else len(ShapeDataset(

@@ -113,7 +113,8 @@ def main(argv=None) -> int:
                     print(f"{name}: no checkpoint {target}; skipped")
                     continue
                 old = out / f"{name}.summary.json"
-                kept = {k: v for k, v in json.loads(old.read_text()).items() if k in TRAINING_KEYS} if old.is_file() else {}
+                kept = ({k: v for k, v in json.loads(old.read_text()).items() if k in TRAINING_KEYS}
+                        if old.is_file() else {})
                 s = {**test_summary(target, data, category), **kept}
                 write_summary(out, name, s)
                 report(name, s, target)
@@ -151,7 +152,8 @@ def main(argv=None) -> int:
             s = test_summary(target, data, category)
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
                      file_mb=round(target.stat().st_size / 2**20, 2),
-                     log_train_seconds=round(sum(json.loads(x)["seconds"] for x in (run / "log.jsonl").read_text().splitlines()), 1))
+                     log_train_seconds=round(sum(json.loads(x)["seconds"]
+                                                 for x in (run / "log.jsonl").read_text().splitlines()), 1))
             write_summary(out, name, s)
             report(name, s, target)
     return 0
@@ -169,7 +171,8 @@ def write_summary(out: Path, name: str, s: dict) -> None:
 
 def report(name: str, s: dict, target: Path) -> None:
     print(f"{name}: {s['mean_cuboids']:.2f} cuboids on the test split (kappa_min {s['kappa_min']}), "
-          f"{s['mean_covering']:.2f} covering points, {s['empty']} empty, {s['thin']} thin, {s['degenerate']} degenerate, "
+          f"{s['mean_covering']:.2f} covering points, {s['empty']} empty, {s['thin']} thin, "
+          f"{s['degenerate']} degenerate, "
           f"purity {s.get('purity', float('nan')):.2f}, {s.get('log_train_seconds', float('nan')):.0f} s of training "
           f"-> {target}")
 

@@ -117,7 +117,8 @@ def test_export_keeps_the_network_and_drops_the_optimiser(tmp_path):
 
 
 class MarkedTables(SyntheticTables):
-    """SyntheticTables that leave a file `made_by_worker<id>` in `folder` for each DataLoader worker that made an item."""
+    """SyntheticTables that leave a file `made_by_worker<id>` in `folder` for each DataLoader worker that made
+    an item."""
 
     def __init__(self, folder, *args):
         super().__init__(*args)

@@ -65,8 +65,8 @@ def test_abstract_on_a_mesh_and_on_its_prepared_shape_agree(meshes, tmp_path, ca
             np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=f"{name}: {key}")
         assert a.scale == b.scale
     # --frame original: the cuboids go back onto the mesh in millimetres, corners inside its (slightly enlarged) box
-    assert main(["abstract", str(folder / "sub" / "chair_b.obj"), "--out", str(tmp_path / "orig"), "--frame", "original",
-                 *common]) == 0
+    assert main(["abstract", str(folder / "sub" / "chair_b.obj"), "--out", str(tmp_path / "orig"),
+                 "--frame", "original", *common]) == 0
     d = json.loads((tmp_path / "orig" / "chair_b.json").read_text())
     orig = CuboidSet.from_dict(d)
     assert orig.scale == 1.0 and not orig.center.any()

@@ -6,11 +6,12 @@
 INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
 manifest.csv); a mesh goes through what `fine2coarse prepare` does to it (fine2coarse/inputs.py), so
 `abstract INPUT` and `abstract` on the dataset `prepare INPUT` made give the same cuboids (given the same INPUT:
-the network's point subset is seeded by the path relative to it, as prepare records it). Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the
-normalised frame of the input, normalised = R_up (original - center) / scale, with that frame under
-"normalization" ("up_rotation" R_up only for a dataset prepared with another up axis); `--frame original`
-writes them in the input's own frame instead (and an identity "normalization"). Meshes OUT/<name>.<fmt> show
-the cuboids coloured by their global index. The writing and the reruns: fine2coarse/outputs.py.
+the network's point subset is seeded by the path relative to it, as prepare records it). Per shape OUT/<name>.json
+holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the normalised frame of the input,
+normalised = R_up (original - center) / scale, with that frame under "normalization" ("up_rotation" R_up only
+for a dataset prepared with another up axis); `--frame original` writes them in the input's own frame instead
+(and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index.
+The writing and the reruns: fine2coarse/outputs.py.
 
 Reruns: each JSON records under "settings" what made it (the checkpoint's content hash, --frame,
 --merge-threshold, --category, --seed and the input file's size and time). A rerun into the same OUT
@@ -35,7 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's, see --category; 0 or less: no merging)")
     p.add_argument("--category", help="pick this category's theta_merge (default: the checkpoint's category)")
-    p.add_argument("--format", default="json,obj", help="comma-separated subset of json,obj,ply,glb (default: json,obj)")
+    p.add_argument("--format", default="json,obj",
+                   help="comma-separated subset of json,obj,ply,glb (default: json,obj)")
     p.add_argument("--frame", default="normalised", choices=("normalised", "original"),
                    help="coordinates of the written cuboids (default: normalised)")
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
@@ -61,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     formats = parse_formats(args.format)
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
-    items = list_inputs(Path(args.input), args.split, args.category if (Path(args.input) / "manifest.csv").is_file() else None,
+    items = list_inputs(Path(args.input), args.split,
+                        args.category if (Path(args.input) / "manifest.csv").is_file() else None,
                         volume_points=bool(args.refine), seed=args.seed)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "abstract"):
@@ -73,6 +76,6 @@ def run(args: argparse.Namespace) -> int:
           + (f" ({report.reused} up to date from an earlier run)" if report.reused else "")
           + (f", {report.skipped} skipped" if report.skipped else ""))
     if not report.done:
-        raise ValueError(f"no shape could be abstracted ({report.skipped} skipped, reasons above); expected at least one "
-                         "readable mesh or prepared shape")
+        raise ValueError(f"no shape could be abstracted ({report.skipped} skipped, reasons above); "
+                         "expected at least one readable mesh or prepared shape")
     return 0

@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
         for i in tqdm(range(args.start, args.start + args.count), desc=cat, unit="shape", disable=args.quiet):
             write_shape(make(cat, args.seed, i), folder / f"{cat}_{i:04d}.{args.format}")
             total += 1
-        print(f"{cat}: {args.count} shapes -> {folder} (parts: {', '.join(f'{k} {n}' for k, n in enumerate(PART_NAMES[cat]))}; "
+        print(f"{cat}: {args.count} shapes -> {folder} "
+              f"(parts: {', '.join(f'{k} {n}' for k, n in enumerate(PART_NAMES[cat]))}; "
               f"sub-types: {', '.join(names[cat])})")
     return 0

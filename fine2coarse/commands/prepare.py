@@ -25,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-occupancy", action="store_true",
                    help="do not precompute the 128^3 occupancy (store the normalised mesh instead)")
     p.add_argument("--seed", type=int, default=0, help="sampling and split seed (default: 0)")
-    p.add_argument("--overwrite", action="store_true", help="start again even if DATASET was prepared with other settings")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start again even if DATASET was prepared with other settings")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

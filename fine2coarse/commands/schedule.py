@@ -26,7 +26,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'epoch':>6} {'phi':>6} {'Gamma':>8} {'count':>6}")
     for e in list(range(0, args.epochs, every)) + [args.epochs]:
         g = target_count(e / args.epochs, args.kind, args.kappa_max, args.kappa_min)
-        print(f"{e:>6} {e / args.epochs:>6.3f} {g:>8.2f} {count_at_epoch(e, args.epochs, args.kind, args.kappa_max, args.kappa_min):>6}")
+        print(f"{e:>6} {e / args.epochs:>6.3f} {g:>8.2f} "
+              f"{count_at_epoch(e, args.epochs, args.kind, args.kappa_max, args.kappa_min):>6}")
     if args.plot:
         from fine2coarse.viz import plot_schedules
 

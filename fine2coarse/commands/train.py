@@ -21,10 +21,12 @@ import argparse
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from fine2coarse.config import CATEGORIES, PRESETS
 
-    p.add_argument("--config", default="cpu", help=f"a preset {sorted(PRESETS)} or a saved .yaml/.json config (default: cpu)")
+    p.add_argument("--config", default="cpu",
+                   help=f"a preset {sorted(PRESETS)} or a saved .yaml/.json config (default: cpu)")
     p.add_argument("--data", required=True, help="prepared dataset folder (made by `fine2coarse prepare`)")
     p.add_argument("--out", required=True, help="run folder: config.yaml, log.jsonl, checkpoint.pt")
-    p.add_argument("--category", default=None, help=f"train on one category (e.g. {', '.join(CATEGORIES)}); default all")
+    p.add_argument("--category", default=None,
+                   help=f"train on one category (e.g. {', '.join(CATEGORIES)}); default all")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. epochs=50")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoint.pt")
     p.add_argument("--overwrite", action="store_true", help="replace the run RUN already holds (default: refuse)")
@@ -84,5 +86,6 @@ def _train(args, cfg) -> int:
         return 2
     if rec:
         print(f"trained {rec['epoch'] + 1} epochs ({rec['steps_done']} steps): {rec['active_latents']} active latents, "
-              f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; wrote {args.out}")
+              f"{rec['mean_cuboids']:.2f} cuboids with gamma > 0.5 on average, loss {rec['loss']:.4f}; "
+              f"wrote {args.out}")
     return 0

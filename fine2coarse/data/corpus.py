@@ -74,7 +74,8 @@ class ProceduralCorpus(_TorchDataset):
                  num_surface_points: int = 2048, num_volume_points: int = 2048, train: bool = True,
                  split: str = "train", fresh_shapes: bool = False, cache: bool = False, pool_factor: int = 2):
         if category is not None and category not in CATEGORIES:
-            raise ValueError(f"procedural corpus: unknown category {category!r}; expected one of {list(CATEGORIES)} or None (all)")
+            raise ValueError(f"procedural corpus: unknown category {category!r}; "
+                             f"expected one of {list(CATEGORIES)} or None (all)")
         if split not in ("train", "test"):
             raise ValueError(f"procedural corpus: split {split!r}: expected 'train' or 'test'")
         if int(length) < 1:
@@ -87,7 +88,8 @@ class ProceduralCorpus(_TorchDataset):
         self.train, self.split, self.fresh_shapes = bool(train), split, bool(fresh_shapes)
         self.epoch = 0
         if cache and fresh_shapes:
-            raise ValueError("procedural corpus: cache and fresh_shapes exclude each other (fresh shapes are never reused)")
+            raise ValueError("procedural corpus: cache and fresh_shapes exclude each other "
+                             "(fresh shapes are never reused)")
         self.cache, self.pool_factor = bool(cache), int(pool_factor)
         if self.pool_factor < 1:
             raise ValueError(f"procedural corpus: pool_factor {pool_factor}: expected >= 1")
@@ -156,12 +158,14 @@ class ProceduralCorpus(_TorchDataset):
             _, k = self.shape_key(index)
             rng = np.random.default_rng([self.seed, k, self.epoch if self.train else 0, SAMPLING_STREAM, 1])
             s = rng.choice(len(a["surface_points"]), self.num_points, replace=False)
-            v = rng.choice(len(a["volume_points"]), self.num_volume_points, replace=False) if self.num_volume_points else s[:0]
+            v = (rng.choice(len(a["volume_points"]), self.num_volume_points, replace=False)
+                 if self.num_volume_points else s[:0])
         return {
             "surface_points": torch.from_numpy(np.ascontiguousarray(a["surface_points"][s], dtype=np.float32)),
             "surface_normals": torch.from_numpy(np.ascontiguousarray(a["surface_normals"][s], dtype=np.float32)),
             "surface_labels": torch.from_numpy(np.asarray(a["surface_labels"][s]).astype(np.int64)),
-            "volume_points": torch.from_numpy(np.ascontiguousarray(a["volume_points"][v], dtype=np.float32).reshape(-1, 3)),
+            "volume_points": torch.from_numpy(
+                np.ascontiguousarray(a["volume_points"][v], dtype=np.float32).reshape(-1, 3)),
             "index": index,
         }
 

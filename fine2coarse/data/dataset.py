@@ -167,7 +167,8 @@ class ShapeDataset(_TorchDataset):
             "surface_points": torch.from_numpy(np.ascontiguousarray(a["surface_points"][s], dtype=np.float32)),
             "surface_normals": torch.from_numpy(np.ascontiguousarray(a["surface_normals"][s], dtype=np.float32)),
             "surface_labels": torch.from_numpy(a["surface_labels"][s].astype(np.int64)),
-            "volume_points": torch.from_numpy(np.ascontiguousarray(a["volume_points"][v], dtype=np.float32).reshape(-1, 3)),
+            "volume_points": torch.from_numpy(
+                np.ascontiguousarray(a["volume_points"][v], dtype=np.float32).reshape(-1, 3)),
             "index": int(index),
         }
 

@@ -84,7 +84,8 @@ def surface_cells(vertices: np.ndarray, faces: np.ndarray, resolution: int = gri
         n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
         X, Y, Z = np.meshgrid(c[l0[0] : h0[0] + 1], c[l0[1] : h0[1] + 1], c[l0[2] : h0[2] + 1], indexing="ij")
         dist = np.abs(n[0] * (X - tri[0, 0]) + n[1] * (Y - tri[0, 1]) + n[2] * (Z - tri[0, 2]))
-        mark[l0[0] : h0[0] + 1, l0[1] : h0[1] + 1, l0[2] : h0[2] + 1] |= dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9)
+        mark[l0[0] : h0[0] + 1, l0[1] : h0[1] + 1, l0[2] : h0[2] + 1] |= (
+            dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9))
     return mark
 
 

@@ -129,7 +129,8 @@ def read_off(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     lines = [ln.split("#", 1)[0].strip() for ln in text.splitlines()]
     lines = [ln for ln in lines if ln]
     if not lines or not lines[0].upper().lstrip("CNST4").startswith("OFF"):
-        raise ShapeError(f"{path}: unreadable (an OFF file starts with 'OFF', got {lines[0][:20] if lines else 'nothing'!r})")
+        raise ShapeError(f"{path}: unreadable (an OFF file starts with 'OFF', "
+                         f"got {lines[0][:20] if lines else 'nothing'!r})")
     head = lines[0].split()
     rest = head[1:] if len(head) > 1 else []
     i = 1

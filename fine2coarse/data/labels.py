@@ -64,7 +64,8 @@ def read_sidecar(path: str | Path, num_faces: int | None = None) -> dict:
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not a JSON part-label file ({e})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: key 'format' must be {FORMAT!r}, got {data.get('format') if isinstance(data, dict) else data!r}")
+        raise ValueError(f"{path}: key 'format' must be {FORMAT!r}, "
+                         f"got {data.get('format') if isinstance(data, dict) else data!r}")
     for key in ("part_names", "face_labels"):
         if not isinstance(data.get(key), list):
             raise ValueError(f"{path}: key {key!r} must be a list")

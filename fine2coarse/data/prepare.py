@@ -179,7 +179,8 @@ def prepare_arrays(raw: shape_io.RawShape, settings: PrepareSettings, rng: np.ra
         if not open_ok:
             raise err(f"{name}: {e}") from None
         X_V = np.zeros((0, 3), np.float32)
-    out.update(surface_points=_round(P, settings), surface_normals=N, surface_labels=L, volume_points=_round(X_V, settings))
+    out.update(surface_points=_round(P, settings), surface_normals=N, surface_labels=L,
+               volume_points=_round(X_V, settings))
     if occ is not None:
         out["occupancy"] = grid.pack(occ)
     else:

@@ -172,6 +172,7 @@ def generate(rng: np.random.Generator, subtype: str):
         for sx in (-1, 1):
             tipx = sx * s_span / 2
             tipz = z_s - (s_span / 2) * np.tan(s_sweep)
-            a.add(TAIL, surface((sx * x_s, y_s, z_s), s_c, 0.1 * s_c, (tipx, y_s + 0.02 * s_span, tipz), s_c * 0.5, 0.05 * s_c))
+            a.add(TAIL, surface((sx * x_s, y_s, z_s), s_c, 0.1 * s_c, (tipx, y_s + 0.02 * s_span, tipz),
+                                s_c * 0.5, 0.05 * s_c))
     params.update(tail=str(tail_kind), stabilisers=bool(has_stab))
     return a, params

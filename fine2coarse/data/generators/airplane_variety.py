@@ -121,16 +121,17 @@ def _tail(a, rng, body, L, kind, fin_c, fin_h, sweep, x_offsets=(0.0,)):
     s_span = fin_h * rng.uniform(2.0, 3.2)
     s_sweep = fin_sweep * rng.uniform(0.4, 0.9)
     for sx in (-1, 1):
-        a.add(TAIL, surface((sx * x_s, y_s, z_s), s_c, 0.1 * s_c, (sx * s_span / 2, y_s + 0.02 * s_span,
-                                                                     z_s - s_span / 2 * np.tan(s_sweep)), s_c * 0.5, 0.05 * s_c))
+        a.add(TAIL, surface((sx * x_s, y_s, z_s), s_c, 0.1 * s_c,
+                            (sx * s_span / 2, y_s + 0.02 * s_span, z_s - s_span / 2 * np.tan(s_sweep)),
+                            s_c * 0.5, 0.05 * s_c))
 
 
 def _propeller(a, rng, hub, radius, n_blades, spinner_r, facing=1.0):
     """A spinner and n blades in the plane z = hub z, facing +z (facing=1) or -z (a pusher)."""
     hub = np.asarray(hub, float)
     ls = spinner_r * rng.uniform(1.3, 2.0)
-    a.add(ENGINE, cylinder(hub - [0, 0, facing * spinner_r * 0.3], hub + [0, 0, facing * ls], spinner_r, spinner_r * 0.12,
-                           segments=16))
+    a.add(ENGINE, cylinder(hub - [0, 0, facing * spinner_r * 0.3], hub + [0, 0, facing * ls], spinner_r,
+                           spinner_r * 0.12, segments=16))
     chord, thick = radius * rng.uniform(0.12, 0.2), radius * 0.03
     phase = rng.uniform(0, np.pi)
     for k in range(n_blades):
@@ -163,13 +164,15 @@ def _prop_single(a, rng):
     pos, y_w = _wing_height(rng, R)
     span = L * rng.uniform(1.1, 1.5)
     wing = Wing(0.3 * R, span / 2, L * rng.uniform(0.12, 0.22), y_w, L * rng.uniform(0.12, 0.18),
-                rng.uniform(0.5, 1.0), np.radians(rng.uniform(0, 5)), np.radians(rng.uniform(0, 6) if pos != "high" else rng.uniform(-2, 2)))
+                rng.uniform(0.5, 1.0), np.radians(rng.uniform(0, 5)),
+                np.radians(rng.uniform(0, 6) if pos != "high" else rng.uniform(-2, 2)))
     wing.add(a)
     if pos == "high" and rng.random() < 0.6:  # wing struts from the lower fuselage to mid span
         for sx in (-1, 1):
             xs = sx * span * rng.uniform(0.25, 0.35)
             zl, yl, cl, tl = wing.at(xs)
-            a.add(WING, cylinder((sx * 0.5 * R, -0.5 * R, wing.z_le - 0.3 * wing.c_r), (xs, yl, zl - 0.4 * cl), 0.012 * L))
+            a.add(WING, cylinder((sx * 0.5 * R, -0.5 * R, wing.z_le - 0.3 * wing.c_r), (xs, yl, zl - 0.4 * cl),
+                                 0.012 * L))
     kind = str(rng.choice(["conventional", "t_tail", "v_tail", "cruciform"], p=[0.5, 0.2, 0.15, 0.15]))
     _tail(a, rng, body, L, kind, L * rng.uniform(0.12, 0.18), L * rng.uniform(0.1, 0.15), None)
     _propeller(a, rng, (0, body.at(0.5 * L)[0], 0.5 * L - 0.01 * L), L * rng.uniform(0.12, 0.18),
@@ -206,8 +209,8 @@ def _rear_jet(a, rng):
     body = _body(L, R, "airliner", tail_up=0.6)
     a.add(BODY, body.solid())
     span = L * rng.uniform(0.75, 1.05)
-    wing = Wing(0.3 * R, span / 2, L * rng.uniform(0.02, 0.12), -0.5 * R, L * rng.uniform(0.13, 0.2), rng.uniform(0.25, 0.45),
-                np.radians(rng.uniform(18, 35)), np.radians(rng.uniform(2, 6)))
+    wing = Wing(0.3 * R, span / 2, L * rng.uniform(0.02, 0.12), -0.5 * R, L * rng.uniform(0.13, 0.2),
+                rng.uniform(0.25, 0.45), np.radians(rng.uniform(18, 35)), np.radians(rng.uniform(2, 6)))
     wing.add(a)
     if rng.random() < 0.5:
         wing.winglets(a, rng)
@@ -218,14 +221,17 @@ def _rear_jet(a, rng):
     yc, rc = body.at(ze)
     for sx in (-1, 1):
         x = sx * (rc + re * 1.4)
-        a.add(ENGINE, cylinder((x, yc + 0.3 * rc, ze - le / 2), (x, yc + 0.3 * rc, ze + le / 2), re, re * 0.85, segments=20))
+        a.add(ENGINE, cylinder((x, yc + 0.3 * rc, ze - le / 2), (x, yc + 0.3 * rc, ze + le / 2), re, re * 0.85,
+                               segments=20))
         a.add(ENGINE, hull(np.concatenate([box_points((x * 0.85, yc + 0.3 * rc, ze), (1e-3, re * 0.3, le * 0.5)),
-                                           box_points((sx * rc * 0.3, yc + 0.3 * rc, ze), (1e-3, re * 0.3, le * 0.6))])))
+                                           box_points((sx * rc * 0.3, yc + 0.3 * rc, ze),
+                                                      (1e-3, re * 0.3, le * 0.6))])))
     fin_c, fin_h = L * rng.uniform(0.14, 0.2), L * rng.uniform(0.12, 0.17)
     if n == 3:  # a third engine at the fin's root
         z3 = ze - 0.05 * L
         y3, r3 = body.at(z3)
-        a.add(ENGINE, cylinder((0, y3 + r3 * 0.9, z3 - le / 2), (0, y3 + r3 * 0.9, z3 + le / 2), re, re * 0.85, segments=20))
+        a.add(ENGINE, cylinder((0, y3 + r3 * 0.9, z3 - le / 2), (0, y3 + r3 * 0.9, z3 + le / 2), re, re * 0.85,
+                               segments=20))
     _tail(a, rng, body, L, "t_tail", fin_c, fin_h, None)
     return dict(length=L, span=span, engines=n)
 
@@ -236,8 +242,8 @@ def _widebody(a, rng):
     body = _body(L, R, "airliner", tail_up=0.6)
     a.add(BODY, body.solid())
     span = L * rng.uniform(0.9, 1.15)
-    wing = Wing(0.3 * R, span / 2, L * rng.uniform(0.06, 0.14), -0.5 * R, L * rng.uniform(0.17, 0.24), rng.uniform(0.2, 0.35),
-                np.radians(rng.uniform(28, 38)), np.radians(rng.uniform(4, 8)))
+    wing = Wing(0.3 * R, span / 2, L * rng.uniform(0.06, 0.14), -0.5 * R, L * rng.uniform(0.17, 0.24),
+                rng.uniform(0.2, 0.35), np.radians(rng.uniform(28, 38)), np.radians(rng.uniform(4, 8)))
     wing.add(a)
     if rng.random() < 0.6:
         wing.winglets(a, rng)
@@ -291,8 +297,8 @@ def _twin_boom(a, rng):
     z_fin = z_tail + fin_c * 0.5 + 0.01 * L
     for sx in (-1, 1):
         root = np.array([sx * xb, yb + 0.3 * rb, z_fin])
-        a.add(TAIL, surface(root, fin_c, 0.1 * fin_c, root + [0, fin_h, -fin_h * 0.4], fin_c * taper, 0.1 * fin_c * taper,
-                            vertical=True))
+        a.add(TAIL, surface(root, fin_c, 0.1 * fin_c, root + [0, fin_h, -fin_h * 0.4], fin_c * taper,
+                            0.1 * fin_c * taper, vertical=True))
     y_s = yb + (fin_h if rng.random() < 0.4 else 0.3 * rb)
     s_c = fin_c * 0.8
     z_s = z_fin + (0.0 if y_s < yb + fin_h * 0.5 else -fin_h * 0.4)
@@ -328,5 +334,6 @@ def _delta(a, rng):
     fin_c, fin_h = L * rng.uniform(0.2, 0.3), L * rng.uniform(0.12, 0.18)
     yc, rc = body.at(-0.5 * L + fin_c * 0.5 + 0.02 * L)
     root = np.array([0, yc + 0.35 * rc, -0.5 * L + fin_c * 0.5 + 0.02 * L])
-    a.add(TAIL, surface(root, fin_c, 0.06 * fin_c, root + [0, fin_h, -fin_h * 0.9], fin_c * 0.3, 0.03 * fin_c, vertical=True))
+    a.add(TAIL, surface(root, fin_c, 0.06 * fin_c, root + [0, fin_h, -fin_h * 0.9], fin_c * 0.3, 0.03 * fin_c,
+                        vertical=True))
     return dict(length=L, span=span, engines=n, sweep_deg=float(np.degrees(sweep)))

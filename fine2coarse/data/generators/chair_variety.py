@@ -227,14 +227,16 @@ def _bench(a, rng):
         lt = rng.uniform(0.035, 0.06)
         for x in np.linspace(-W / 2 + lt / 2 + 0.04, W / 2 - lt / 2 - 0.04, n_pairs):
             for sz in (-1, 1):
-                a.add(LEG, beam((x, 0.0005, sz * (D / 2 - lt / 2 - 0.02)), (x, under + OV * 0.7, sz * (D / 2 - lt / 2 - 0.02)), lt))
+                a.add(LEG, beam((x, 0.0005, sz * (D / 2 - lt / 2 - 0.02)),
+                                (x, under + OV * 0.7, sz * (D / 2 - lt / 2 - 0.02)), lt))
             if rng.random() < 0.6:
                 a.add(LEG, box((x, rng.uniform(0.08, 0.2), 0), (lt * 0.7, lt * 0.7, D - 2 * 0.02 - lt * 0.5)))
         legs = "legs"
     has_back = rng.random() < 0.5
     if has_back:
         _framed_back(a, rng, W * rng.uniform(0.9, 1.0), h + t, rng.uniform(0.3, 0.5), rng.uniform(0.025, 0.04),
-                     -D / 2 + 0.025, np.radians(rng.uniform(5, 15)), style=str(rng.choice(["ladder", "slatted", "solid"])))
+                     -D / 2 + 0.025, np.radians(rng.uniform(5, 15)),
+                     style=str(rng.choice(["ladder", "slatted", "solid"])))
     return dict(width=W, depth=D, seat_height=h, slatted=bool(slatted), supports=legs, back=bool(has_back))
 
 
@@ -350,7 +352,8 @@ def _office(a, rng):
         tip = d * (L - sw * 0.4)
         a.add(LEG, cylinder((tip[0], y_spoke + sh / 2, tip[2]), (tip[0], rw, tip[2]), sw * 0.3))  # caster stem
         wheel = tip + d * rw * 0.3 + [0, rw, 0]
-        a.add(LEG, transform(cylinder((0, 0, -rw * 0.45), (0, 0, rw * 0.45), rw, segments=14), rot_y(ang + np.pi / 2), wheel))
+        a.add(LEG, transform(cylinder((0, 0, -rw * 0.45), (0, 0, rw * 0.45), rw, segments=14), rot_y(ang + np.pi / 2),
+                             wheel))
     # mechanism and seat
     sw_, sd = rng.uniform(0.45, 0.55), rng.uniform(0.42, 0.52)
     st = rng.uniform(0.06, 0.1)
@@ -374,7 +377,8 @@ def _office(a, rng):
     if rng.random() < 0.3:  # a headrest on a short stem
         hz = zb - (bh + 0.06) * np.sin(tilt)
         hy = y0 + (bh + 0.06) * np.cos(tilt)
-        a.add(BACK, cylinder((0, y0 + bh * 0.8 * np.cos(tilt), zb - bh * 0.8 * np.sin(tilt)), (0, hy + 0.03, hz), 0.012))
+        a.add(BACK, cylinder((0, y0 + bh * 0.8 * np.cos(tilt), zb - bh * 0.8 * np.sin(tilt)), (0, hy + 0.03, hz),
+                             0.012))
         a.add(BACK, transform(rounded_box((0, 0.06, 0), (bw * 0.55, 0.12, bt), 0.03), rot_x(-tilt), (0, hy, hz)))
     has_arms = rng.random() < 0.6
     if has_arms:  # T-arms: a post from the seat's side and a pad
@@ -447,9 +451,11 @@ def _cantilever(a, rng):
         path = [(x, r, run_b), (x, r, run_f), (x, h - r, zf + rng.uniform(-0.02, 0.03)), (x, h - r, zb)]
         a.add(LEG, tube(rounded_path(path, bend), r))
         top = (x, h + bh, zb - bh * np.tan(tilt))
-        a.add(BACK, tube(rounded_path([(x, h - r, zb + 0.005), (x, h + 0.05, zb - 0.05 * np.tan(tilt)), top], bend), r * 0.97))
+        a.add(BACK, tube(rounded_path([(x, h - r, zb + 0.005), (x, h + 0.05, zb - 0.05 * np.tan(tilt)), top], bend),
+                         r * 0.97))
     a.add(LEG, cylinder((-xs, r, run_b), (xs, r, run_b), r * 0.9))  # the rear floor bar
-    a.add(SEAT, rounded_box((0, h + t / 2 - r * 0.4, (zf + zb) / 2 + 0.02), (w + 2 * r * 0.6, t, zf - zb + 0.06), t * 0.45))
+    a.add(SEAT, rounded_box((0, h + t / 2 - r * 0.4, (zf + zb) / 2 + 0.02), (w + 2 * r * 0.6, t, zf - zb + 0.06),
+                            t * 0.45))
     ph = rng.uniform(0.15, min(0.35, bh - 0.05))
     yp = h + bh - ph / 2 - 0.01
     zp = zb - (yp - h) * np.tan(tilt) - r * 0.3
@@ -520,7 +526,8 @@ def _rocking(a, rng):
             y_rock = Rr - np.sqrt(Rr**2 - (z - zoff) ** 2) + hb * 0.5
             a.add(LEG, cylinder((sx * xs, y_rock, z), (sx * xs, h + OV, z), lt / 2 * 0.8, lt / 2))
     _framed_back(a, rng, w * rng.uniform(0.85, 0.97), h + t, rng.uniform(0.45, 0.7), rng.uniform(0.025, 0.04),
-                 -d / 2 + 0.02, np.radians(rng.uniform(8, 20)), style=str(rng.choice(["spindle", "slatted", "ladder", "solid"])))
+                 -d / 2 + 0.02, np.radians(rng.uniform(8, 20)),
+                 style=str(rng.choice(["spindle", "slatted", "ladder", "solid"])))
     has_arms = rng.random() < 0.6
     if has_arms:
         _arms_on_posts(a, rng, w, d, h + t, rng.uniform(0.18, 0.25), -d / 2 + 0.03)

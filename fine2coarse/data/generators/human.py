@@ -45,14 +45,16 @@ def pose_angles(rng: np.random.Generator, subtype: str) -> dict:
                  hip_abd=(u(3, 12), u(3, 12)), hip_flex=(u(-5, 5), u(-5, 5)), knee=(u(0, 8), u(0, 8)), spine=u(-3, 5))
     elif subtype == "arms_up":
         p = dict(sh_abd=(u(140, 170), u(140, 170)), sh_flex=(u(-10, 10), u(-10, 10)), elbow=(u(0, 25), u(0, 25)),
-                 hip_abd=(u(15, 28), u(15, 28)), hip_flex=(u(-5, 5), u(-5, 5)), knee=(u(0, 15), u(0, 15)), spine=u(-5, 5))
+                 hip_abd=(u(15, 28), u(15, 28)), hip_flex=(u(-5, 5), u(-5, 5)), knee=(u(0, 15), u(0, 15)),
+                 spine=u(-5, 5))
     elif subtype == "walking":
         s = u(20, 35)
         p = dict(sh_abd=(u(5, 12), u(5, 12)), sh_flex=(-s * u(0.6, 1), s * u(0.6, 1)), elbow=(u(10, 40), u(10, 40)),
                  hip_abd=(u(2, 6), u(2, 6)), hip_flex=(s, -s * u(0.6, 1)), knee=(u(5, 20), u(20, 45)), spine=u(0, 10))
     elif subtype == "sitting":
         p = dict(sh_abd=(u(5, 15), u(5, 15)), sh_flex=(u(20, 50), u(20, 50)), elbow=(u(40, 80), u(40, 80)),
-                 hip_abd=(u(5, 15), u(5, 15)), hip_flex=(u(80, 95), u(80, 95)), knee=(u(80, 100), u(80, 100)), spine=u(-5, 10))
+                 hip_abd=(u(5, 15), u(5, 15)), hip_flex=(u(80, 95), u(80, 95)), knee=(u(80, 100), u(80, 100)),
+                 spine=u(-5, 10))
     else:
         raise ValueError(f"human: unknown subtype {subtype!r}; expected one of {SUBTYPES}")
     return p

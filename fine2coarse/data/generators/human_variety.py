@@ -43,12 +43,14 @@ def pose_angles(rng: np.random.Generator, subtype: str) -> dict:
 
     if subtype == "running":
         s = u(35, 60)
-        p = dict(sh_abd=(u(5, 20), u(5, 20)), sh_flex=pair(-s * u(0.5, 0.9), s * u(0.6, 1.1)), elbow=(u(70, 110), u(70, 110)),
-                 hip_abd=(u(2, 8), u(2, 8)), hip_flex=pair(s * u(0.9, 1.3), -s * u(0.4, 0.8)), knee=pair(u(40, 90), u(60, 110)),
+        p = dict(sh_abd=(u(5, 20), u(5, 20)), sh_flex=pair(-s * u(0.5, 0.9), s * u(0.6, 1.1)),
+                 elbow=(u(70, 110), u(70, 110)), hip_abd=(u(2, 8), u(2, 8)),
+                 hip_flex=pair(s * u(0.9, 1.3), -s * u(0.4, 0.8)), knee=pair(u(40, 90), u(60, 110)),
                  spine=u(5, 20))
     elif subtype == "reaching":
         p = dict(sh_abd=pair(u(0, 30), u(10, 60)), sh_flex=pair(u(70, 160), u(-20, 40)), elbow=pair(u(0, 30), u(0, 60)),
-                 hip_abd=(u(3, 15), u(3, 15)), hip_flex=pair(u(-10, 20), u(-20, 10)), knee=(u(0, 25), u(0, 25)), spine=u(5, 35))
+                 hip_abd=(u(3, 15), u(3, 15)), hip_flex=pair(u(-10, 20), u(-20, 10)), knee=(u(0, 25), u(0, 25)),
+                 spine=u(5, 35))
     elif subtype == "kneeling":
         p = dict(sh_abd=(u(5, 40), u(5, 40)), sh_flex=(u(-20, 60), u(-20, 60)), elbow=(u(0, 80), u(0, 80)),
                  hip_abd=(u(3, 12), u(3, 12)), hip_flex=pair(u(70, 100), u(-20, 5)), knee=pair(u(75, 100), u(85, 110)),
@@ -58,15 +60,17 @@ def pose_angles(rng: np.random.Generator, subtype: str) -> dict:
                  hip_abd=(u(10, 30), u(10, 30)), hip_flex=(u(90, 125), u(90, 125)), knee=(u(100, 140), u(100, 140)),
                  spine=u(20, 45))
     elif subtype == "waving":
-        p = dict(sh_abd=pair(u(100, 150), u(5, 30)), sh_flex=pair(u(-10, 20), u(-10, 20)), elbow=pair(u(40, 100), u(0, 30)),
-                 hip_abd=(u(5, 18), u(5, 18)), hip_flex=(u(-5, 10), u(-5, 10)), knee=(u(0, 15), u(0, 15)), spine=u(-5, 5))
+        p = dict(sh_abd=pair(u(100, 150), u(5, 30)), sh_flex=pair(u(-10, 20), u(-10, 20)),
+                 elbow=pair(u(40, 100), u(0, 30)), hip_abd=(u(5, 18), u(5, 18)), hip_flex=(u(-5, 10), u(-5, 10)),
+                 knee=(u(0, 15), u(0, 15)), spine=u(-5, 5))
     elif subtype == "lunge":
         p = dict(sh_abd=(u(30, 90), u(30, 90)), sh_flex=(u(-20, 40), u(-20, 40)), elbow=(u(0, 40), u(0, 40)),
                  hip_abd=(u(3, 12), u(3, 12)), hip_flex=pair(u(60, 90), u(-40, -20)), knee=pair(u(60, 95), u(0, 15)),
                  spine=u(-5, 15))
     elif subtype == "free":
         p = dict(sh_abd=(u(0, 160), u(0, 160)), sh_flex=(u(-40, 150), u(-40, 150)), elbow=(u(0, 120), u(0, 120)),
-                 hip_abd=(u(0, 35), u(0, 35)), hip_flex=(u(-30, 100), u(-30, 100)), knee=(u(0, 120), u(0, 120)), spine=u(-10, 40))
+                 hip_abd=(u(0, 35), u(0, 35)), hip_flex=(u(-30, 100), u(-30, 100)), knee=(u(0, 120), u(0, 120)),
+                 spine=u(-10, 40))
     else:
         raise ValueError(f"human: unknown variety subtype {subtype!r}; expected one of {SUBTYPES}")
     p["twist"] = u(-25, 25)
@@ -114,7 +118,8 @@ def generate(rng: np.random.Generator, subtype: str):
     a.add(TORSO, Manifold.batch_hull(pieces))
 
     head_c = neck + Rs @ np.array([0.0, r_head * 1.35, r_head * 0.1])
-    a.add(HEAD, capsule(neck - Rs @ np.array([0, 0.04 * H / 1.75, 0]), head_c, H * 0.028 * limb ** 0.5, H * 0.03 * limb ** 0.5))
+    a.add(HEAD, capsule(neck - Rs @ np.array([0, 0.04 * H / 1.75, 0]), head_c, H * 0.028 * limb ** 0.5,
+                        H * 0.03 * limb ** 0.5))
     a.add(HEAD, ellipsoid(head_c, (r_head * 0.85, r_head * 1.05, r_head * 0.95), R=Rs, segments=20))
 
     for k, side in enumerate((-1.0, 1.0)):

@@ -86,7 +86,8 @@ def _shelf(a, rng, ends, y, t, lt):
     """A lower shelf through four legs at height y (legs interpolate from foot to top)."""
     pts = np.array([foot + (top - foot) * (y / top[1]) for foot, top in ends])
     lo, hi = pts.min(0), pts.max(0)
-    a.add(SUPPORT, box(((lo[0] + hi[0]) / 2, y, (lo[2] + hi[2]) / 2), (hi[0] - lo[0] + lt * 0.6, t, hi[2] - lo[2] + lt * 0.6)))
+    a.add(SUPPORT, box(((lo[0] + hi[0]) / 2, y, (lo[2] + hi[2]) / 2),
+                       (hi[0] - lo[0] + lt * 0.6, t, hi[2] - lo[2] + lt * 0.6)))
 
 
 # ---- sub-types ------------------------------------------------------------------------------------
@@ -187,7 +188,8 @@ def _desk(a, rng):
     for sx in blocks:
         x1 = sx * (W / 2 - 0.02)
         x0 = x1 - sx * bw
-        _drawers(a, rng, min(x0, x1), max(x0, x1), y0, h + OV, -D / 2 + 0.02, D / 2 - 0.02 - fb, int(rng.integers(1, 5)))
+        _drawers(a, rng, min(x0, x1), max(x0, x1), y0, h + OV, -D / 2 + 0.02, D / 2 - 0.02 - fb,
+                 int(rng.integers(1, 5)))
         if y0 > 0.03:  # the block stands on four short feet
             for fx in (min(x0, x1) + 0.03, max(x0, x1) - 0.03):
                 for fz in (-D / 2 + 0.05, D / 2 - 0.05 - fb):
