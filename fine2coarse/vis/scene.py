@@ -143,13 +143,9 @@ def axis_angle(axis, degrees: float) -> np.ndarray:
 
 
 def box_set(centres, halves, quats=None, existence=None, index=None):
-    """A CuboidSet from centres (M, 3), half sizes (M, 3) and optional quaternions (M, 4) (default: identity),
-    existence (M,) (default 1) and global indices (M,) (default 0..M-1): hand-made cuboids for the lessons."""
+    """Hand-made cuboids for the lessons: `CuboidSet.from_boxes` under the lessons' short names (centres (M, 3),
+    half sizes (M, 3), quaternions (M, 4), default identity; existence default 1; indices default 0..M-1)."""
     from fine2coarse.cuboids import CuboidSet
 
-    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-    M = len(centres)
-    q = np.tile([1.0, 0, 0, 0], (M, 1)) if quats is None else np.asarray(quats, dtype=float).reshape(M, 4)
-    g = np.ones(M) if existence is None else np.asarray(existence, dtype=float)
-    idx = np.arange(M) if index is None else np.asarray(index)
-    return CuboidSet(q, centres, np.asarray(halves, dtype=float).reshape(M, 3), g, idx)
+    return CuboidSet.from_boxes(np.asarray(centres, dtype=float).reshape(-1, 3), np.asarray(halves, dtype=float),
+                                quats, existence, index)
