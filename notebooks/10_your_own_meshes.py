@@ -395,6 +395,30 @@ from IPython.display import Image
 display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", tile=(260, 260)))))
 
 # %% [markdown]
+# ## 8. Adapting the checkpoint to your collection: fine-tuning
+#
+# Refinement fits each shape on its own; fine-tuning teaches the *network* your collection.
+# `fine2coarse train --init CKPT` starts from a checkpoint's weights and latents (so each cuboid index keeps its
+# meaning and the co-segmentation of notebook 09 still lines up) and trains on your prepared folder. The checkpoint has
+# already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`) and a short run does:
+# 1000 steps, about a minute on 2 cores. Measured on real development chairs (README, "Real shapes"), this beat
+# 4000 steps from scratch. Here: the real training chairs (or tables) of `data_samples/real`, then its test shapes
+# scored before and after (notebook 08's table, no baselines).
+
+# %%
+from fine2coarse.evaluate import evaluate
+
+FT_STEPS = 20 if FAST else 1000  # 20 steps in the tests' fast mode: the mechanics only
+ft_run = work / "fine_tuned"
+fine2coarse("train", "--config", "cpu", "--init", CHECKPOINTS / f"{real_cat}.pt", "--data", real, "--out", ft_run,
+            "--category", real_cat, "--overwrite", "--set", "schedule=constant", f"steps={FT_STEPS}", "warmup_steps=10",
+            *(["--no-progress"] if FAST else []))
+for label, ckpt in (("shipped", CHECKPOINTS / f"{real_cat}.pt"), (f"fine-tuned {FT_STEPS} steps", ft_run / "checkpoint.pt")):
+    scored, _ = evaluate([ckpt], real, split="test", with_baselines=False, categories=[real_cat], progress=False)
+    row = scored[real_cat]["f2c"]
+    print(f"{label:24s} {real_cat} test: Num {row['num']:.2f}  CD {row['cd']:.4f}  IoU {100 * row['iou']:.1f} %")
+
+# %% [markdown]
 # ## Summary
 #
 # - `fine2coarse prepare FOLDER --out DATASET --category C` turns any folder of meshes into a dataset; bad files
@@ -405,8 +429,9 @@ display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", 
 #   abstraction of every shape: the JSON is the abstraction, the meshes are for viewing; `--frame original` puts it
 #   back in the input's own coordinates.
 # - Everything is in `WORK`: `dataset/`, `run/`, `cuboids/` (normalised frame) and `cuboids_original/`.
-# - On real furniture the shipped network's cuboids change little from shape to shape; `--refine` fits them to
-#   each shape and keeps their indices (`data_samples/real`, section 7).
+# - On real furniture `--refine` fits the network's cuboids to each shape and keeps their indices (section 7);
+#   `train --init CKPT --set schedule=constant steps=1000` adapts the network itself to your collection in about a
+#   minute (section 8).
 #
 # ## Exercises
 #
