@@ -189,3 +189,48 @@ def reference_abstraction(category: str, index: int, num_points: int, seed: int 
     cub.index = rank_index(cub, names, sh.part_names)
     return dict(points=pts, labels=labels, part_names=list(sh.part_names), names=names, cuboids=cub,
                 subtype=sh.subtype)
+
+
+# -------------------------------------------------------------------------------------------------
+# The network and the shape of the architecture lessons (notebooks 05 and 05b)
+def lesson_network(checkpoints: str | os.PathLike, category: str):
+    """-> (model, cfg, meta, trained): the shipped checkpoint of `category` under `checkpoints` when it is there;
+    otherwise an untrained network of the `cpu` preset (seeded), whose token counts, tensor shapes and parameter
+    counts are those of the trained one (meta then {}). Prints which of the two it is."""
+    import torch
+
+    from fine2coarse.checkpoints import load_model
+    from fine2coarse.config import preset
+    from fine2coarse.model import build_model
+
+    path = Path(checkpoints) / f"{category}.pt"
+    if path.is_file():
+        model, cfg, meta = load_model(path)
+        print(f"trained checkpoint {path}: {meta['epoch']} epochs on {meta.get('num_train_shapes', '?')} shapes")
+        trained = True
+    else:
+        cfg, meta, trained = preset("cpu"), {}, False
+        torch.manual_seed(cfg.seed)
+        model = build_model(cfg).eval()
+        print(f"NOTE: no checkpoint {path}. This is an UNTRAINED network (cpu preset, random weights): the shapes "
+              "and counts are real, the attention patterns and cuboids are not those of a trained model.")
+    print(f"architecture {cfg.architecture}: N = {cfg.num_centres} centres, K = {cfg.num_neighbours} neighbours, "
+          f"D = {cfg.width}, ViT layers {cfg.encoder_layers} + {cfg.decoder_layers}, {cfg.heads} heads, "
+          f"κ_max = {cfg.kappa_max} latents")
+    return model, cfg, meta, trained
+
+
+def lesson_shape(data: str | os.PathLike, category: str, index: int, cfg):
+    """-> (item, record, X (B=1, N, 3), part labels (N,), part names, the test split's ShapeDataset) of test shape
+    `index` of `category` in the prepared dataset `data`, with cfg's point count (X_S, the network's only input).
+    Prints what it is."""
+    from fine2coarse.data.dataset import ShapeDataset
+
+    ds = ShapeDataset(data, split="test", category=category, num_points=cfg.num_points, num_volume_points=16,
+                      train=False, seed=cfg.seed)
+    item, record = ds[index], ds.records[index]
+    X = item["surface_points"][None]
+    part_names = record["part_names"].split("|")
+    print(f"shape {record['source']} ({record['subtype']}): X_S {tuple(X.shape)}, parts {part_names}")
+    return item, record, X, item["surface_labels"].numpy(), part_names, ds
+

@@ -55,16 +55,13 @@ CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 # %%
 import copy
 import time
-from pathlib import Path
 
 import pyvista as pv
 import torch
 
 from fine2coarse import viz
-from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.data.dataset import ShapeDataset
 from fine2coarse.model import build_model, count_parameters
 from fine2coarse.train import prune_decision
 
@@ -79,29 +76,8 @@ _ = torch.manual_seed(0)
 # exactly that of the trained network, but the features, the attention and the cuboids come from random weights.
 
 # %%
-ckpt_path = Path(CHECKPOINTS) / f"{CATEGORY}.pt"
-if ckpt_path.is_file():
-    model, cfg, meta = load_model(ckpt_path)
-    TRAINED = True
-    print(f"trained checkpoint {ckpt_path}: {meta['epoch']} epochs on {meta.get('num_train_shapes', '?')} shapes")
-else:
-    cfg = preset("cpu")
-    torch.manual_seed(cfg.seed)
-    model = build_model(cfg).eval()
-    TRAINED = False
-    print(f"NOTE: no checkpoint {ckpt_path}. This is an UNTRAINED network (cpu preset, random weights): the shapes "
-          "and counts are real, the attention patterns and cuboids are not those of a trained model.")
-print(f"architecture {cfg.architecture}: N = {cfg.num_centres} centres, K = {cfg.num_neighbours} neighbours, "
-      f"D = {cfg.width}, ViT layers {cfg.encoder_layers} + {cfg.decoder_layers}, {cfg.heads} heads, "
-      f"κ_max = {cfg.kappa_max} latents")
-
-ds = ShapeDataset(DATA, split="test", category=CATEGORY, num_points=cfg.num_points, num_volume_points=16,
-                  train=False, seed=cfg.seed)
-item, record = ds[SHAPE], ds.records[SHAPE]
-X = item["surface_points"][None]  # (B=1, P, 3): X_S, the only input of the network
-labels = item["surface_labels"].numpy()
-part_names = record["part_names"].split("|")
-print(f"shape {record['source']} ({record['subtype']}): X_S {tuple(X.shape)}, parts {part_names}")
+model, cfg, meta, TRAINED = course.lesson_network(CHECKPOINTS, CATEGORY)
+item, record, X, labels, part_names, ds = course.lesson_shape(DATA, CATEGORY, SHAPE, cfg)  # X: (1, N, 3) X_S
 
 # %% [markdown]
 # ## The forward pass, as in 05

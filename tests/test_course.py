@@ -118,3 +118,21 @@ def test_reference_abstraction_numbers_parts_consistently():
         assert len(set(ref["cuboids"].index.tolist())) == len(ref["cuboids"])
     seat = [int(i) for i, n in zip(a["cuboids"].index, a["names"]) if n.startswith("seat")]
     assert seat and seat == [int(i) for i, n in zip(b["cuboids"].index, b["names"]) if n.startswith("seat")]
+
+
+def test_lesson_network_is_the_shipped_checkpoint_or_an_untrained_cpu_network(tmp_path, capsys):
+    import torch
+
+    from fine2coarse.checkpoints import load_model
+    from fine2coarse.config import preset
+
+    model, cfg, meta, trained = course.lesson_network(course.checkpoints_dir(), "chair")
+    shipped, _, _ = load_model(course.checkpoint("chair"))
+    assert trained and meta["category"] == "chair"
+    assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), shipped.state_dict().values()))
+    model, cfg, meta, trained = course.lesson_network(tmp_path, "chair")
+    assert not trained and meta == {} and cfg.to_dict() == preset("cpu").to_dict()
+    assert "UNTRAINED" in capsys.readouterr().out
+    item, record, X, labels, names, ds = course.lesson_shape(course.shapes_dir(), "chair", 0, cfg)
+    assert X.shape == (1, cfg.num_points, 3) and labels.shape == (cfg.num_points,) and record["split"] == "test"
+    assert len(names) == len(record["part_names"].split("|")) and len(ds) == len(ds.records)
