@@ -1,11 +1,20 @@
 """Train the shipped CPU checkpoints: data_samples/checkpoints/<category>.pt and <category>_fixed_count.pt.
 
-    python scripts/make_checkpoints.py [--data data_samples/shapes] [--out data_samples/checkpoints]
-                                       [--categories chair table airplane human] [--set key=value ...] [--force]
+    python scripts/make_checkpoints.py [--train-data SPEC] [--data data_samples/shapes]
+                                       [--out data_samples/checkpoints] [--categories chair table airplane human]
+                                       [--set key=value ...] [--force]
 
 For every category: the `cpu` preset (fine to coarse, Gamma(phi) from kappa_max to kappa_min) and the
 `fixed_count` baseline (the same config with schedule=constant: Gamma = kappa_min from epoch 0), on the
-same data for the same epochs. Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume
+same data for the same steps.
+
+The shipped checkpoints are pre-trained on the procedural variety corpus (TRAIN_DATA: 512 shapes per category
+built once and re-sampled every epoch, fine2coarse/data/corpus.py) for 10000 steps (TRAIN_SET, one torch
+thread), not on the bundled 32 training shapes: the corpus has the variety of real collections, and a
+checkpoint trained on it transfers to real meshes (README, "Real shapes"). Measured, one thread on 2 shared
+cores: 21-25 min per checkpoint; on the bundled procedural test shapes they score at least as well as
+checkpoints trained on the bundled training split. The summaries, snapshots and the picture of the training run
+are taken on the bundled collection (--data). Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume
 when interrupted. Each shipped file holds the model (with its pruning mask), config, epoch and meta only
 (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
 <name>.summary.json files) records for each
@@ -37,6 +46,8 @@ from fine2coarse.files import atomic_write_text  # noqa: E402
 from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
+TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
+TRAIN_SET = ["threads=1", "steps=10000"]
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
 
@@ -86,16 +97,17 @@ SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (ev
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default=str(ROOT / "data_samples" / "shapes"))
-    p.add_argument("--train-data", default=None, metavar="SPEC",
-                   help="what to train on, '{category}' filled in (default: --data, the bundled collections); "
-                        "e.g. 'procedural:{category}:512:0:cached' pre-trains on the variety corpus (data/corpus.py). "
-                        "--data still gives the test split the summaries and snapshots are taken on")
+    p.add_argument("--train-data", default=TRAIN_DATA, metavar="SPEC",
+                   help="what to train on, '{category}' filled in (default: %(default)s, the variety corpus of "
+                        "data/corpus.py; 'bundled' = --data's training split). --data gives the test split the "
+                        "summaries and snapshots are taken on")
     p.add_argument("--out", default=str(ROOT / "data_samples" / "checkpoints"))
     p.add_argument("--runs", default=str(ROOT / "outputs" / "checkpoint_runs"), help="training run folders")
     p.add_argument("--categories", nargs="*", default=list(CATEGORIES))
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
                    help="'' (fine to coarse) and/or '_fixed_count'")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="overrides of the cpu preset")
+    p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
+                   help="overrides of the cpu preset (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
     p.add_argument("--summaries", action="store_true",
                    help="only recompute the test-split summaries of the shipped checkpoints (no training)")
@@ -107,7 +119,7 @@ def main(argv=None) -> int:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
             target = out / f"{name}.pt"
-            train_data = args.train_data.format(category=category) if args.train_data else data
+            train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
             if args.summaries:
                 if not target.is_file():
                     print(f"{name}: no checkpoint {target}; skipped")
