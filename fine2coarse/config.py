@@ -334,17 +334,17 @@ PRESETS: dict[str, dict[str, Any]] = {
     #   steps 4000 (warm-up 40): the budget is optimisation steps, not epochs, so a collection of any size trains
     #     in about the same time (51 real chairs took 807 s for 500 epochs; 4000 steps are ~5 min on one core).
     #     On the 32 training shapes of data_samples this is exactly the 500 epochs x 8 steps (warm-up 5 epochs)
-    #     the shipped checkpoints were trained with; `epochs` and `warmup_epochs` below only serve `epochs=N`
+    #     the checkpoints trained on them had; `epochs` and `warmup_epochs` below only serve `epochs=N`
     #     overrides, which switch back to an epoch budget. On the real chairs of docs/real_meshes.md (35 train /
     #     9 test, one run each, `fine2coarse evaluate --baselines`): 1000 steps CD 0.0359 / IoU 41.1%, 4000 steps
     #     0.0288 / 50.2% (k-means + OBB 0.0311 / 50.1%): the steps pay; 4000 ran 32 min on a machine busy with
-    #     other work (0.49 s/step); the shipped checkpoints took 239-302 s for the same 4000 steps on one core
-    #     (data_samples/checkpoints/summary.json). Fine-tuning the shipped chair checkpoint instead
+    #     other work (0.49 s/step); the checkpoints trained on data_samples took 239-302 s for the same 4000 steps on
+    #     one core. Fine-tuning that chair checkpoint instead
     #     (`train --init`, schedule=constant, 1000 steps) reached 0.0293 / 51.5%.
     #   augmentation off (augment_* = 0): on the real chairs of docs/real_meshes.md (game and CC0 furniture,
     #     35 train / 9 test, 1000 steps, one run each) scale 0.2 + mirror 0.5 + rotate 10 gave
     #     CD 0.0341 / IoU 39.4% against 0.0359 / 41.1% without; at 4000 steps 0.0282 / 52.2% against 0.0288 /
-    #     50.2%. One run each on 9 test chairs, and not measured on the procedural collections the shipped
+    #     50.2%. One run each on 9 test chairs, and not measured on the procedural collections the
     #     checkpoints are trained on, so it stays opt-in (`--set augment_scale=0.2 augment_mirror=0.5
     #     augment_rotate=10`) until a larger measurement decides.
     #   schedule half-cos (fine to coarse) as the paper, although on the real collections (4000 steps, one run each,
