@@ -48,7 +48,8 @@ from fine2coarse import geometry
 from fine2coarse.losses import points_to_primitives, primitives_to_points, sample_distances, size_weights
 
 # DECISION: 200 steps at LR 0.02. Measured on the bundled procedural test shapes (8 per category, with the cpu
-# checkpoints then shipped, trained on the bundled collections; `fine2coarse evaluate ... --refine STEPS`, IoU % of f2c_refined for airplane / chair / human / table;
+# checkpoints then shipped, trained on the bundled collections; `fine2coarse evaluate ... --refine STEPS`, IoU % of
+# f2c_refined for airplane / chair / human / table;
 # unrefined f2c: 54.9 / 55.2 / 46.9 / 42.9):
 #     steps  LR     IoU %                        CD
 #      50   0.01   63.7 / 74.4 / 51.1 / 57.4    0.0106 / 0.0136 / 0.0199 / 0.0216
