@@ -58,7 +58,8 @@ print("bundled shapes:", DATA, "\nshipped checkpoints:", course.checkpoints_dir(
 # colour) covers the same part in every shape of a collection.
 #
 # First row below: one test shape of the chair collection during training, from the snapshots recorded while the
-# shipped checkpoint trained (fine → coarse). Second row: the final abstraction of test shapes of all four
+# shipped checkpoint trained (fine → coarse; it was pre-trained on the procedural variety corpus, 10000 steps =
+# 78 epochs of 512 shapes, notebook 06). Second row: the final abstraction of test shapes of all four
 # collections, from the shipped checkpoints (cpu preset), merged at the paper's θ_merge (the demo's result;
 # `fine2coarse demo` writes the same pictures and the table of notebook 08).
 
@@ -177,6 +178,7 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 #    notebook 06 explains the gap.)
 # 2. Which colours (latents) appear in both chairs of the second row, and on which parts?
 #
-# (Short answers: at epoch 0 far fewer cuboids exist than Γ allows, 10 of 32, because the freshly initialised γ are
-# near 0.5; from then on the count follows Γ down to κ_min = 8. The same latents cover the seat, the back and the
-# legs in both chairs. Notebooks 06 and 09 measure both.)
+# (Short answers: at every snapshot the count equals Γ: 32 at epoch 0, 11 at epoch 26, then κ_min = 8 from epoch 51
+# on. The snapshot of epoch 0 is taken at its end, after 128 steps on the 512 shapes of the variety corpus; averaged
+# over that first epoch's batches only 28.6 of 32 existed, because the freshly initialised γ start near 0.5. The same
+# latents cover the seat, the back and the legs in both chairs. Notebooks 06 and 09 measure both.)

@@ -29,12 +29,16 @@
 #
 # The `cpu` preset is a smaller network and shorter run than the paper's (see the table below) so that one category
 # of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
-# training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`); set `TRAIN = True` to train
-# it live here instead.
+# training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`). The shipped checkpoints were
+# pre-trained on the procedural *variety corpus* (`procedural:{category}:512:0:cached`: 512 shapes per category, built
+# once and re-sampled every epoch) for 10000 steps, that is 78 epochs of 512 shapes (about 23 min for the chair on one
+# torch thread); so the shipped log below has 78 epochs, each of 128 steps. Set `TRAIN = True` to train live here
+# instead: that is the plain cpu preset on the 32 bundled training shapes (4000 steps = 500 epochs of 8 steps, about
+# 5 min on one thread in the log of an earlier run on them), not the shipped recipe.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 37 s (loading the
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 23 s (loading the
 # shipped run; the live section trains 20 epochs), fast mode (`F2C_FAST=1`) 13 s; `TRAIN = True` trains the full preset
-# (500 epochs, about 5 min of training in the shipped log).
+# on the bundled shapes (about 5 min more).
 
 # %% tags=["parameters"]
 import os
@@ -240,7 +244,7 @@ assert probe.pngs[0] != first, "the first and the last snapshot differ"
 # A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
 # with `viz.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
 # while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
-# down; the shipped run above is the same preset for 500 epochs.)
+# down; the shipped run above is the same preset for 10000 steps, 78 epochs of the 512-shape variety corpus.)
 
 # %%
 live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
@@ -288,12 +292,14 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
-# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only about 6 of them cover
-# points; the others are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid by its area, so a surplus
-# cuboid that has shrunk costs almost nothing. None is degenerate here; with the paper's κ_min = 10 for chairs (chosen
-# for ShapeNet, whose chairs have more parts) four of the ten ended empty and about one in seven as a sheet spanning
-# two legs (`config.py` lists the runs). Tables end the same way (7 cuboids, about 4 covering); planes and humans keep
-# 6.5 of 7 covering. (At inference the package discards such specks by default, notebook 07: the *surplus* cuboids.)
+# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 6.75 of them cover
+# points on average; the others (10 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
+# by its area, so a surplus cuboid that has shrunk costs almost nothing. 10 of the 64 are degenerate: flat plates
+# standing in for thicker parts, such as the sheet spanning a front and a back leg of `chair_0012` below (with the
+# paper's κ_min = 10 for chairs, chosen for ShapeNet, whose chairs have more parts, earlier runs on the bundled shapes
+# ended with four of the ten empty and about one in seven as such a sheet; `config.py` lists them). Tables end with
+# 7 cuboids, 5.25 covering; planes keep 6.6 of 7 covering and humans all 7. (At inference the package discards the
+# empty specks by default, notebook 07: the *surplus* cuboids.)
 # A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.

@@ -266,32 +266,35 @@ for category in ("chair", "table", "airplane", "human"):
     print(f"         largest ratio per shape {np.round(largest[category], 3)}"
           f"\n         with the surplus kept   {np.round(largest_with[category], 3)}")
 assert any(x > Config().merge_threshold_for(CATEGORY) for x in largest[CATEGORY]), f"no {CATEGORY} shape merges"
-assert max(largest["chair"]) < 1 and max(largest_with["chair"]) < 1, "no chair pair even touches"
+assert max(largest["chair"]) < 1, "no chair pair even touches once the surplus is discarded"
+assert max(largest_with["chair"]) < Config().merge_threshold_for("chair"), "no chair merges, even with the surplus"
 assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "discarding never adds cuboids"
 
 # %% [markdown]
-# **What the surplus step changes.** Chairs and tables lose the most: their κ_min (8 and 7) is more than most
-# procedural chairs and tables have parts, so 2–3 of a chair's and 3–4 of a table's cuboids are specks (kept cuboids
-# 8 → 5.75 and 7 → 3.75; after merging, Num 8 → 5.75 and 6.62 → 3.5); planes (7 → 6.62) and humans (merged 5.75 →
-# 5.38) lose less than half a cuboid. CD and IoU
-# barely move (chairs: CD 0.0167 → 0.0166, IoU 55.1 → 55.2 %; a speck covers almost no surface and no volume; notebook
-# 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
-# chair, so with them kept a training chair carries keys no test chair shares for the same part, and dropping the
-# specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.791 / 0.779 to 0.980 / 0.968 (`fine2coarse
+# **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
+# parts, so 1–2 of a table's cuboids are specks (kept cuboids 7 → 5.38; after merging, Num 6.88 → 5.38); a chair
+# loses one of its 8 (8 → 7.00), a plane half a cuboid (7 → 6.50), and the humans none (7 → 7, merged 6.25 either
+# way). CD and IoU barely move (chairs: CD 0.0157 → 0.0157, IoU 58.8 → 58.9 %; a speck covers almost no surface and
+# no volume; notebook 08's table has both rows). What it does change is consistency: which latents end as specks
+# varies from chair to chair, so with them kept a training chair carries keys no test chair shares for the same
+# part, and dropping the specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.820 / 0.795 to
+# 0.914 / 0.889 (`fine2coarse
 # cosegment --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without
 # `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #
 # **Why the cpu-preset chairs merge nothing.** The paper's chair threshold is θ_merge = 1.4: a pair merges only if
 # the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped chair
-# abstractions have no such pair: their largest ratios (above) are 0.26–0.43 once the specks are gone (0.61–0.93 with
-# them kept: a speck inside another cuboid's box scores high), so even each chair's best pair leaves most of its box
-# empty. The cpu preset trains with κ_min = 8 for chairs (notebook 06), which leaves about six covering cuboids for a
-# seat, a back, legs and arms: one cuboid per part, tiling the chair rather than overlapping. The paper's ShapeNet
-# chairs end with κ_min = 10 cuboids on more complex chairs, and its merge table (below) shows them merge from 10.00
-# to 8.37 at θ_merge = 1.4. Planes (largest ratios 0.58–0.96 against θ_merge = 1.2) do not merge either. The humans
-# merge most: 7 of their 8 test shapes have a pair of limb cuboids that touch or overlap slightly, with largest ratios
-# 1.003–1.013 just above their θ_merge = 1.0 (1 of 8 tables does, at 1.002).
+# abstractions have no such pair: their largest ratios (above) are 0.22–0.73 once the specks are gone (0.64–1.02 with
+# them kept: a speck inside or against another cuboid's box scores high, and three chairs then have a pair just
+# above 1, still far below 1.4), so even each chair's best pair leaves much of its box empty. The cpu preset trains
+# with κ_min = 8 for chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and
+# arms: one cuboid per part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10
+# cuboids on more complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4.
+# Planes (largest ratios 0.62–0.73 against θ_merge = 1.2; at most 0.98 with the surplus kept) do not merge either, nor
+# do the tables once their specks are gone (at most 0.96 against 1.0; with them kept one table merges, at 1.003). The
+# humans merge most: in 6 of their 8 test shapes the head cuboid (latent 21) sits in the top of the big torso box
+# (latent 12), with largest ratios 1.007–1.028 just above their θ_merge = 1.0, and the two become one box.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 
@@ -382,10 +385,11 @@ for t, ms in rows.items():
 assert all(m["num"] == w["num"] for m, w in zip(rows[1.1], rows["w/o"])), "no pair is above 1.1"
 
 # %% [markdown]
-# On all 8 test humans (learner mode): Num 6.50 without merging, 5.38 at θ_merge = 1.0 at the same CD and IoU
-# (0.0214 → 0.0216, 46.9 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the pairs that merge are limb
-# cuboids that touch, with ratios 1.003–1.013, and their bounding box adds almost no empty space. The paper's sweep
-# keeps merging up to 1.5 because its ShapeNet abstractions overlap; ours tile the parts.
+# On all 8 test humans (learner mode): Num 7.00 without merging, 6.25 at θ_merge = 1.0 at almost the same CD and
+# the same IoU (0.0175 → 0.0180, 52.9 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the pairs that
+# merge are the head cuboid and the torso box around it, with ratios 1.007–1.028, and their bounding box is hardly
+# larger than the torso's. The paper's sweep keeps merging up to 1.5 because its ShapeNet abstractions overlap; ours
+# tile the parts.
 
 # %%
 import matplotlib.pyplot as plt
@@ -408,9 +412,9 @@ fig.tight_layout()
 #   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
 # - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge: 7 of 8 shipped test humans and
-#   1 of 8 tables merge at θ_merge = 1.0, the cpu-preset chairs (one cuboid per part, largest ratios 0.26–0.43) and
-#   planes (at most 0.96 against 1.2) do not.
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge: 6 of 8 shipped test humans
+#   merge at θ_merge = 1.0; the tables (at most 0.96 against 1.0), the cpu-preset chairs (one cuboid per part,
+#   largest ratios 0.22–0.73) and the planes (at most 0.73 against 1.2) do not.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

@@ -174,8 +174,9 @@ print("\n".join(check_against_kmeans(table)))
 #
 # fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
 # computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
-# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size trained 500 epochs on 32
-# shapes, and κ_min = 8 for chairs instead of 10. The comparison shows the scale, not a ranking.
+# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained for 10000
+# steps (78 epochs) on the 512 procedural shapes of the variety corpus, and κ_min = 8 for chairs instead of 10. The
+# comparison shows the scale, not a ranking.
 
 # %%
 from IPython.display import HTML, display
@@ -203,9 +204,11 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
 # directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
 # over 8 test shapes after merging at the paper's θ_merge and after discarding the surplus cuboids (notebook 07; the
-# last row counts them as the paper does: 7 / 8 / 6.62 / 5.75 for plane / chair / table / human against 6.62 / 5.75 /
-# 3.5 / 5.38 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes whose thin legs and
-# frames are hard for 7–8 cuboids.
+# last row counts them as the paper does: 7.00 / 8.00 / 6.88 / 6.25 for plane / chair / table / human against
+# 6.50 / 7.00 / 5.38 / 6.25 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
+# whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is about half the paper's in every
+# category and our IoU is above the paper's for planes, chairs and tables (62.7 / 58.9 / 59.0 % against 56.0 / 54.9 /
+# 45.1 %) and below it for humans (52.9 % against 58.8 %).
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
@@ -308,10 +311,10 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 54.9 / 55.2 / 46.9 / 42.9 % to 70.4 / 76.7 / 54.3 / 62.6 %
+# above). On all bundled test shapes it raises IoU from 62.7 / 58.9 / 52.9 / 59.0 % to 71.5 / 79.8 / 55.2 / 75.6 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`), and
-# chair co-segmentation stays as consistent (mAcc / mIoU 0.980 / 0.968 → 0.982 / 0.975, `fine2coarse cosegment ...
+# chair co-segmentation stays as consistent (mAcc / mIoU 0.914 / 0.889 → 0.921 / 0.899, `fine2coarse cosegment ...
 # --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
 # pass does not.
 

@@ -321,8 +321,9 @@ for category in ("chair", "airplane", "table"):
 # | DPF_PPM | 78.9 | 83.4 | 86.6 | 62.9 | 74.7 | 76.5 |
 # | Ours | 85.5 | 82.0 | 93.6 | 66.3 | 73.7 | 87.1 |
 #
-# Ours, computed above from the shipped cpu-preset checkpoints on the bundled procedural collections (32 training
-# shapes vote, 8 test shapes are scored; the procedural parts are the generators' labels, not ShapeNet's annotations):
+# Ours, computed above from the shipped cpu-preset checkpoints (pre-trained on the procedural variety corpus) on the
+# bundled procedural collections (32 training shapes vote, 8 test shapes are scored; the procedural parts are the
+# generators' labels, not ShapeNet's annotations):
 
 # %%
 PAPER_COSEG = {"airplane": (85.5, 66.3), "chair": (82.0, 73.7), "table": (93.6, 87.1)}
@@ -336,11 +337,12 @@ print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.
 
 # %% [markdown]
 # **The surplus cuboids and consistency.** The abstractions above discard, by default, the cuboids that cover < 1 % of
-# a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids but have
-# about 6 parts, so 2–3 of their cuboids are specks, and which latents end as specks varies from chair to chair (of
-# the 32 training chairs: latents 12 and 13 in 21 of them, 4 and 24 in 10, none in 7); with them kept, a training
-# chair carries keys (ancestor codes) that the test chairs do not share for the same part. The same chair collection
-# with the surplus kept (`keep_surplus=True`, `--keep-surplus` on the command line):
+# a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids, and on
+# most chairs one or two of them are specks (one per chair on average), and which latents end as specks varies from
+# chair to chair (of the 32 training chairs: none in 11 of them, latent 15 in 15 (alone in 8, with latent 29 in 6),
+# latents 3 and 8 in 6); with them kept, a training chair carries keys (ancestor codes) that the test chairs do not
+# share for the same part. The same chair collection with the surplus kept (`keep_surplus=True`, `--keep-surplus` on
+# the command line):
 
 # %%
 if "chair" in network:
@@ -354,9 +356,10 @@ if "chair" in network:
     assert co_default["mIoU"] > co_kept["mIoU"], "discarding the specks makes the chairs more consistent"
 
 # %% [markdown]
-# Expected: 0.980 / 0.968 with the surplus discarded against 0.791 / 0.779 with it kept (also `fine2coarse cosegment
-# --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes [--keep-surplus]`). Planes and tables
-# change by less than 0.005, humans not at all: their specks are fewer or land on the same part.
+# Expected: 0.914 / 0.889 with the surplus discarded against 0.820 / 0.795 with it kept (also `fine2coarse cosegment
+# --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes [--keep-surplus]`); the whole difference
+# is in the arms (accuracy 0.74 → 0.36), the part fewest chairs have. Planes, tables and humans do not change at all
+# (to three decimals): their specks are fewer (none on the humans) or land on the same part.
 
 # %%
 for category, net in network.items():

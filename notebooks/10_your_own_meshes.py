@@ -33,7 +33,8 @@
 # part labels), plus a broken and an empty file to show how bad input is reported. Everything is written under
 # `WORK` (in `outputs/`), never into your folder or into `data_samples/`.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 26 s, fast mode (`F2C_FAST=1`) 12 s.
+# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 115 s (88 s of it the 1000-step
+# fine-tuning of section 8), fast mode (`F2C_FAST=1`) 12 s.
 
 # %% tags=["parameters"]
 import os
@@ -162,10 +163,12 @@ print(f"{len(manifest) - len(skipped)} shapes ok "
 #
 # ## 2. A network: the shipped checkpoint, or a short training run
 #
-# The course ships one checkpoint per category, trained on the bundled procedural collection with the `cpu` preset.
-# It knows chairs like the bundled chairs; your chairs may differ, and then a network trained on *your* folder does
-# better. `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 500 epochs, about five minutes
-# on a couple of dozen shapes). In the fast mode of the tests it runs 3 epochs, which only shows the mechanics: such a
+# The course ships one checkpoint per category, pre-trained with the `cpu` preset on the procedural variety corpus
+# (512 generated shapes per category, 10000 steps = 78 epochs; `scripts/make_checkpoints.py`), not on your meshes.
+# It knows chairs like the generated chairs, which vary more than the bundled ones; your chairs may still differ, and
+# then a network trained on *your* folder (or the checkpoint fine-tuned on it, section 8) does better.
+# `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 4000 steps, about five minutes on one
+# core, whatever the number of shapes). In the fast mode of the tests it runs 3 epochs, which only shows the mechanics: such a
 # network has learnt nothing yet.
 
 # %%
@@ -361,12 +364,14 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 # %% [markdown]
 # ## 7. Real furniture: the network, then refinement
 #
-# Procedural chairs are what the shipped checkpoint was trained on. Real furniture is thinner, rounder and more
-# varied: `data_samples/real` holds 27 chairs (with benches, stools and couches) and 20 tables from two CC0 furniture
-# kits, prepared like any folder of yours (`data_samples/real/LICENSE.md`). Abstracted as the network predicts
+# Procedural chairs (the variety corpus) are what the shipped checkpoint was trained on. Real furniture is thinner,
+# rounder and more varied: `data_samples/real` holds 27 chairs (with benches, stools and couches) and 20 tables
+# from two CC0 furniture kits, prepared like any folder of yours (`data_samples/real/LICENSE.md`). Abstracted as the network predicts
 # them, and then with `--refine`: the kept cuboids are fitted to each shape with the training losses (L_surf + L_vol),
-# keeping each cuboid's index (`fine2coarse/refine.py`, a step beyond the paper). Watch how similar the network's
-# cuboids are from shape to shape, and how much of the fit refinement recovers.
+# keeping each cuboid's index (`fine2coarse/refine.py`, a step beyond the paper). The network's cuboids do follow
+# each shape's big parts (a long seat box and a long back for the couch and the bench, a seat, a back and arm posts
+# for the desk chair), but its leg cuboids are short bars and specks that float under or beside the seat, away from
+# the real legs. Watch how much of the fit refinement recovers (CD about halves on the chair and the bench).
 
 # %%
 real = course.samples_dir() / "real"

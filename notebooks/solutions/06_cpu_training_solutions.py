@@ -89,12 +89,15 @@ for name, fixed in (("fine to coarse", False), ("fixed count", True)):
               f"its {sum(counts)} points)")
 
 # %% [markdown]
-# Expected output (shipped checkpoints, 8 test chairs): both end with κ_min = 8 cuboids per chair. Fine to coarse:
-# 5.75 of them cover points, 0 degenerate, part purity 0.98, one latent per part (seat, back, legs). Fixed count:
-# 6.50 covering but 16 of 64 cuboids degenerate (sheets standing in for thicker parts) and purity 0.91, with the back
-# split over two latents, one of them mixing back and other parts (78 %). Starting fine and ending coarse gives
-# cleaner parts, which is the paper's point ("This fine-to-coarse approach allows us to overcome local minima
-# introduced through suboptimal initialization"). Notebook 08 compares both on Chamfer distance and IoU.
+# Expected output (shipped checkpoints, pre-trained on the variety corpus; 8 test chairs): both end with κ_min = 8
+# cuboids per chair. Fine to coarse: 6.75 of them cover points (10 of 64 empty), 10 of 64 degenerate (sheets standing
+# in for thicker parts), part purity 0.96, one latent per part among the largest (seat 95 %, back 98 %, two leg
+# latents 100 %). Fixed count: only 5.12 covering (23 of 64 empty), 11 degenerate, purity 0.94, its largest latents
+# also one per part (seat 92 %, back 97 %, legs 100 % and 98 %). Starting fine and ending coarse puts more of the
+# cuboids to use and gives slightly purer parts, the paper's point ("This fine-to-coarse approach allows us to
+# overcome local minima introduced through suboptimal initialization"), but with these checkpoints the gap is small
+# and both leave about as many degenerate cuboids. Notebook 08 compares both on Chamfer distance and IoU (chairs: CD
+# 0.0157 against 0.0181 for fixed count, but IoU 58.9 % against 60.4 %).
 
 # %% [markdown]
 # ## 2. Stop and resume

@@ -124,17 +124,17 @@ theta0 = Config().merge_threshold_for(CATEGORY)
 print(f"at the paper's θ_merge = {theta0}: Num {len(trace.at(theta0))}")
 free = [step for step in trace.steps if step.ratio > theta0]
 assert free and len(trace.at(theta0)) == K - len(free), "the merges above θ_merge are the ones done at θ_merge"
-assert base["iou"] - shape_metrics(trace.at(theta0), shape, seed=0)["iou"] < 0.005, "merging touching limbs is free"
+assert base["iou"] - shape_metrics(trace.at(theta0), shape, seed=0)["iou"] < 0.005, "the merges above 1 are free"
 
 # %% [markdown]
-# Expected output: this human (human_0028) keeps κ_min = 7 cuboids (none of them surplus), so *no* merging is needed
-# to reach κ_min: the smallest θ_merge with Num = κ_min is any θ at or above the largest pair ratio (≈ 1.0135), and it
-# costs no IoU. Below that ratio the merges come one by one (θ_merge < 1.0135: 6 cuboids, < 1.0105: 5, both free in
-# IoU, 47.7 %: the merged boxes of touching limb cuboids fill no empty space; < 0.858: 4, −1.0 IoU points; < 0.815:
-# 3, −2.6; the trace is recorded down to 0.5, and the next merge, at 0.373, starts filling the space between the
-# limbs: with θ_merge = 0 everything becomes one box, IoU 9.4 %). The first merges just above 1 cost nothing, which is
-# why the paper merges humans at θ_merge = 1.0 (here Num 7 → 5); merges of pairs with V^ratio < 1 fill empty space and
-# cost IoU. Over all 8 test humans, the lesson's sweep gives Num 6.50 → 5.38 at θ_merge = 1.0.
+# Expected output: this human (human_0024) keeps κ_min = 7 cuboids (none of them surplus), so *no* merging is needed
+# to reach κ_min: the smallest θ_merge with Num = κ_min is any θ at or above its largest pair ratio (≈ 1.028), and it
+# costs no IoU. Below that ratio the merges come one by one (θ_merge < 1.028: 6 cuboids, free in IoU, 48.9 %: the
+# head cuboid sits in the top of the torso box, so their bounding box fills no empty space; < 0.674: 5 cuboids,
+# −9.9 IoU points; the trace is recorded down to 0.5 and holds no other merge above it). The first merge just above 1
+# costs nothing, which is why the paper merges humans at θ_merge = 1.0 (here Num 7 → 6); merges of pairs with
+# V^ratio < 1 fill empty space and cost IoU. Over all 8 test humans, the lesson's sweep gives Num 7.00 → 6.25 at
+# θ_merge = 1.0.
 
 # %% [markdown]
 # ## 3. Axis-aligned bounding boxes only
@@ -182,7 +182,7 @@ assert any(o > theta0 for _, _, o, _ in rows) and all(a <= theta0 for _, _, _, a
 
 # %% [markdown]
 # Expected output: the AABB ratio is never larger (`merge.pair_ratios` takes the minimal-volume box, so its box is
-# never larger than the AABB). The largest differences involve cuboid 3, which the network turned away from the axes:
-# its AABB contains empty corners. The two pairs that merge at the human θ_merge = 1.0, (1, 3) at 1.013 and (3, 5) at
-# 1.010, score only 0.49 with the AABB: an AABB-only merge would merge nothing on this shape (the check above). For
+# never larger than the AABB). The largest difference is the one pair that merges at the human θ_merge = 1.0,
+# (0, 2), head and torso, at 1.028: both are turned away from the axes, so their AABB contains empty corners and the
+# pair scores only 0.567 with it; an AABB-only merge would merge nothing on this shape (the check above). For
 # axis-aligned pairs both agree.

@@ -80,10 +80,10 @@ print(f"table top (A = {top:.2f}): n > {8 * top / (np.pi * 1e-3):.0f} points ins
 #
 # The reference boxes are oriented bounding boxes in principal-axis frames, already ordered by extent (thinnest
 # axis first): a consistent description for most parts. Rewriting them with the rotation closest to the identity
-# makes chair and table parts (nearly axis-aligned) agree better across shapes, but a part turned by about 45°
+# could make chair and table parts (nearly axis-aligned) agree better across shapes, but a part turned by about 45°
 # (a swept wing) flips between two descriptions from shape to shape, and its quaternion entries, which are large
-# next to t and s, then dominate the Euclidean distance. Measured on 24 shapes per category (k = 3): chairs 0.42 ->
-# 0.50 purity, airplanes 0.96 -> 0.58 (the fast mode below uses 9 shapes, where the chairs do not change).
+# next to t and s, then dominate the Euclidean distance. Measured on 24 shapes per category (k = 3): chairs 0.67 ->
+# 0.62 purity (no gain on these reference chairs), airplanes 0.96 -> 0.58: the airplanes lose most.
 
 # %%
 n = 9 if FAST else 24
