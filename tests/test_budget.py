@@ -16,8 +16,11 @@ def test_step_budget_gives_the_same_steps_for_any_collection_size():
         assert b.steps_per_epoch == -(-n // 4)
         assert abs(b.total_steps - 4000) <= b.steps_per_epoch / 2
         assert b.total_steps == b.epochs * b.steps_per_epoch and b.warmup_steps == 40
-    # the 32 training shapes of data_samples: exactly the 500 epochs the shipped checkpoints were trained for
+    # the 32 training shapes of data_samples: exactly 500 epochs of 8 steps
     assert plan_budget(cfg, 32)[:4] == (500, 8, 4000, 40)
+    # the shipped checkpoints' recipe (scripts/make_checkpoints.py): 10000 steps on the 512 shapes of the variety
+    # corpus are 78 epochs of 128 steps, the 9984 steps their meta records
+    assert plan_budget(cfg.replace(steps=10000), 512)[:3] == (78, 128, 9984)
     # more steps than one epoch of a huge collection: still one epoch
     assert plan_budget(cfg.replace(steps=3), 100).epochs == 1
 

@@ -181,13 +181,13 @@ for a in angles:
 assert np.mean([m["iou"] for m in scores[90]]) < np.mean([m["iou"] for m in scores[0]])
 
 # %% [markdown]
-# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 55.2 % at 0°,
-# 37.4 % at 15°, 26.1 % at 45°; CD from 0.016 to 0.050; fast mode, 3 chairs: 54.5, 36.4, 25.4 %); 90° is a little
-# better than 45° (29.9 %: a chair turned by 90° still has parts along the axes, so axis-aligned cuboids fit them
-# better, only at the wrong places). The count with the surplus stays 8 (γ is learned per latent and does not
-# care about the heading), but the kept count *rises*, 5.75 at 0° to 6.5–6.62 from 30° on: cuboids that are specks
-# on an upright chair land on some of the turned surface and are no longer surplus. The count is learned, the
-# placement is not invariant. (The assert checks 90° against 0°.)
+# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 58.9 % at 0°,
+# 37.0 % at 15°, 21.9 % at 30°, 15.0 % at 45°; CD from 0.016 to 0.048 at 45° and 0.054 at 90°; fast mode, 3 chairs:
+# 61.1, 36.4, 23.9, 22.2 %); on IoU 90° is a little better than 45° (16.8 %: a chair turned by 90° still has parts
+# along the axes, so axis-aligned cuboids fit them better, only at the wrong places). The count with the surplus
+# stays 8 (γ is learned per latent and does not care about the heading), but the kept count moves with the angle
+# (7.00 at 0°, 7.25 at 15°, 6.50 at 30°, 5.88 at 45°, 7.62 at 90°): which cuboids end as specks depends on where the
+# turned surface lies. The count is learned, the placement is not invariant. (The assert checks 90° against 0°.)
 # The network has only seen upright, front-facing shapes: each latent l_c^m learned *where* its part usually is
 # (a template of the collection, which the paper names as what the latents give it) and predicts cuboids aligned
 # with the training frame. Turned inputs get cuboids at the usual places and orientations, so CD grows and IoU
