@@ -21,9 +21,11 @@ def test_demo_on_two_categories_writes_report_pictures_and_real_shapes(tmp_path,
     real = json.loads((out / "real_metrics.json").read_text())
     assert set(real) >= {"chair", "table"}
     for cat in ("chair", "table"):
-        raw, refined = real[cat]["f2c"], real[cat]["f2c_refined"]
+        raw, refined = real[cat]["f2c_unmerged"], real[cat]["f2c_refined_unmerged"]
         assert refined["num"] == pytest.approx(raw["num"])  # refinement keeps the cuboids it was given
         assert refined["cd"] < raw["cd"]  # and fits them to the shape
+        # merged at theta_merge, a refined set can merge more than the network's (touching cuboids)
+        assert real[cat]["f2c_refined"]["num"] <= refined["num"] + 1e-9
     assert result["real"] == real
     # a second run redoes nothing: the files keep their times
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
