@@ -209,6 +209,11 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is about half the paper's in every
 # category and our IoU is above the paper's for planes, chairs and tables (62.7 / 58.9 / 59.0 % against 56.0 / 54.9 /
 # 45.1 %) and below it for humans (52.9 % against 58.8 %).
+#
+# The paper's own claim, that fine to coarse beats a fixed count, does **not** hold at this scale in every category:
+# the fixed-count twin, pre-trained the same way, scores a higher IoU on planes, chairs and humans (64.3 / 60.4 / 64.9
+# against 62.7 / 58.9 / 52.9 %) and fine to coarse wins the tables (59.0 against 54.1 %); the README's "Real shapes"
+# finds the same pattern on real meshes. With κ_max = 32 latents and 10000 CPU steps the schedule pays on tables only.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
