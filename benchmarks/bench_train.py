@@ -54,6 +54,33 @@ def _matmul_rate(m: int, k: int, n: int, repeat: int = 5) -> float:
     return 2 * m * k * n / sec / 1e9
 
 
+def _step_parts(model, xs, xv, cfg, count):
+    """The parts of a training step, each as a function that runs its forward and backward on its own:
+    (encoder: points -> f_l; transformers and heads: fixed f_l -> cuboid parameters; losses: fixed predictions
+    -> L). xs, xv: (B, N, 3) surface and volume points; count: the target number of cuboids."""
+    f_l = model.encode(xs).detach().requires_grad_()
+
+    def encoder():
+        model.zero_grad()
+        model.encode(xs).sum().backward()
+
+    def transformers():
+        model.zero_grad()
+        pred = model.heads(model.cuboid_features(f_l))
+        sum(pred[k].sum() for k in ("translation", "half_size", "rotation", "existence_logit")).backward()
+
+    with torch.no_grad():
+        pred0 = model(xs)
+    leaves = {k: v.detach().requires_grad_() for k, v in pred0.items() if k != "index"}
+
+    def loss_part():
+        p = dict(leaves)
+        p["existence"] = torch.sigmoid(p["existence_logit"])
+        losses.total_loss(p, xs, xv, cfg, count)["loss"].backward()
+
+    return encoder, transformers, loss_part
+
+
 def bench_preset(name: str, repeat: int) -> dict:
     cfg = preset(name)
     torch.manual_seed(0)
@@ -79,27 +106,7 @@ def bench_preset(name: str, repeat: int) -> dict:
     out["threads_default"] = default_threads
 
     # The split, each part forward + backward on its own.
-    f_l = model.encode(xs).detach().requires_grad_()
-    g_l = torch.randn_like(f_l)
-
-    def encoder():
-        model.zero_grad()
-        (model.encode(xs) * g_l).sum().backward()
-
-    def transformers():
-        model.zero_grad()
-        pred = model.heads(model.cuboid_features(f_l))
-        sum(pred[k].sum() for k in ("translation", "half_size", "rotation", "existence_logit")).backward()
-
-    with torch.no_grad():
-        pred0 = model(xs)
-    leaves = {k: v.detach().requires_grad_() for k, v in pred0.items() if k != "index"}
-
-    def loss_part():
-        p = dict(leaves)
-        p["existence"] = torch.sigmoid(p["existence_logit"])
-        losses.total_loss(p, xs, xv, cfg, count)["loss"].backward()
-
+    encoder, transformers, loss_part = _step_parts(model, xs, xv, cfg, count)
     out["encoder_seconds"] = _timeit(encoder, repeat)
     out["transformers_seconds"] = _timeit(transformers, repeat)
     out["loss_seconds"] = _timeit(loss_part, repeat)
@@ -166,26 +173,7 @@ def bench_step_breakdown(repeat: int, data=None, category: str = "chair") -> dic
     t = {"data": median_seconds(fetch, repeat * 3),
          "augmentation": median_seconds(lambda: augment_batch(aug, xs, xv, 0, 0, idx), repeat * 3)}
 
-    def encoder():
-        model.zero_grad()
-        model.encode(xs).sum().backward()
-
-    f_l = model.encode(xs).detach().requires_grad_()
-
-    def transformers():
-        model.zero_grad()
-        pred = model.heads(model.cuboid_features(f_l))
-        (pred["translation"].sum() + pred["half_size"].sum() + pred["rotation"].sum()
-         + pred["existence_logit"].sum()).backward()
-
-    with torch.no_grad():
-        pred0 = model(xs)
-    leaves = {k: v.detach().requires_grad_() for k, v in pred0.items() if k != "index"}
-
-    def loss_part():
-        p = dict(leaves)
-        p["existence"] = torch.sigmoid(p["existence_logit"])
-        losses.total_loss(p, xs, xv, cfg, count)["loss"].backward()
+    encoder, transformers, loss_part = _step_parts(model, xs, xv, cfg, count)
 
     def optimizer():
         opt.step()
