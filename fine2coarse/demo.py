@@ -156,20 +156,16 @@ def run_demo(
     print("\n".join(verdicts))
 
     # 3. pictures: input beside abstraction
-    pics = {}
-    for cat in cats:
-        path = out / "pictures" / f"{cat}.png"
-        pics[cat] = path
-        if path.is_file() and not force:
-            continue
+    def bundled_items(cat):
         items = []
         for rec in ds.records("test", cat)[:pictures]:
             name = str(Path(rec["file"]).with_suffix(""))
             arrays = ds.load(rec)
             cs = CuboidSet.load_json(out / "abstractions" / cat / f"{name}.json")
             items.append((f"{Path(name).name} ({rec.get('subtype', '')})", arrays, shape_mesh(rec, arrays), cs))
-        side_by_side_png(items, path)
-        _log(f"wrote {path}")
+        return items
+
+    pics = _pictures(out, {cat: f"{cat}.png" for cat in cats}, force, bundled_items)
 
     # 4. the training animation, from the snapshots recorded while the checkpoint was trained
     gif = gif_cat = None
@@ -286,6 +282,19 @@ def _checkpoints_of(checkpoints: Path, categories, ds) -> dict:
     return {c: p for c, p in found.items() if p is not None and ds.records("test", c)}
 
 
+def _pictures(out: Path, files: dict, force: bool, items_of) -> dict:
+    """{category: OUT/pictures/<file>}: each drawn by side_by_side_png(items_of(category)) unless it is there
+    (and not `force`)."""
+    pics = {}
+    for cat, name in files.items():
+        path = pics[cat] = out / "pictures" / name
+        if path.is_file() and not force:
+            continue
+        side_by_side_png(items_of(cat), path)
+        _log(f"wrote {path}")
+    return pics
+
+
 REFINE_STEPS = 200  # the refinement default (fine2coarse.refine), as `--refine` alone
 
 
@@ -308,12 +317,7 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
     cats = list(ckpts)
     _log(f"real furniture {cats}: the table with and without refinement ({REFINE_STEPS} steps)")
     table = _scored(out / "real_metrics.json", ckpts, [], data, limit, progress, force, REFINE_STEPS)
-    pics = {}
-    for cat in cats:
-        path = out / "pictures" / f"real_{cat}.png"
-        pics[cat] = path
-        if path.is_file() and not force:
-            continue
+    def real_items(cat):
         model, cfg, _ = load_model(ckpts[cat])
         items = []
         for rec in ds.records("test", cat)[:pictures]:
@@ -323,6 +327,7 @@ def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories,
             raw = abstract_points(model, cfg, arrays["surface_points"], **kw).merged
             refined = abstract_points(model, cfg, arrays["surface_points"], refine_steps=REFINE_STEPS, **kw).merged
             items.append((Path(rec["source"]).stem, arrays, None, [("network: ", raw), ("refined: ", refined)]))
-        side_by_side_png(items, path)
-        _log(f"wrote {path}")
+        return items
+
+    pics = _pictures(out, {cat: f"real_{cat}.png" for cat in cats}, force, real_items)
     return {"data": data, "table": table, "text": format_table(table), "pictures": pics}
