@@ -163,21 +163,14 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
 
     for n in GL117_PLANES:
         add("airplane", "gl-117-data 1.3.2-3.1", debs / "x" / GL117 / f"{n}.3ds", f"gl117_{n}", "GPL-2", "yes")
-    for n in UFO_PLANES:
-        add("airplane", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+", "yes")
-    for n in UFO_CHAIRS:
-        add("chair", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+", "yes")
-    for n in UFO_TABLES:
-        add("table", "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
-            "GPL-2+", "yes")
-    for n in HD_CHAIRS:
-        add("chair", "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
-            "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
-    for n in HD_TABLES:
-        add("table", "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
-            "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
+    for cat, names in (("airplane", UFO_PLANES), ("chair", UFO_CHAIRS), ("table", UFO_TABLES)):
+        for n in names:
+            add(cat, "ufoai-data 2.5-2", debs / "ufo_pk3" / UFO / f"{n}.md2", "ufo_" + n.split("/")[-1],
+                "GPL-2+", "yes")
+    for cat, names in (("chair", HD_CHAIRS), ("table", HD_TABLES)):
+        for n in names:
+            add(cat, "minetest-mod-homedecor", debs / "hd" / HD / f"{n}.obj", "hd_" + n.split("/")[-1],
+                "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)")
     for cat, names in (("chair", KENNEY_CHAIRS), ("table", KENNEY_TABLES)):
         for n in names:
             add(cat, "Kenney Furniture Kit 1.0 (matteocollina/3D-Room f63b53f)", room / KENNEY / f"{n}.glb",

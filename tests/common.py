@@ -75,6 +75,13 @@ def assert_close(actual, expected, rtol: float = 1e-7, atol: float = 0.0, msg: s
 
 # -------------------------------------------------------------------------------------------------
 # A prepared dataset (the data contract: manifest.csv + one npz per shape) of synthetic tables
+def assert_same_mesh(a, b) -> None:
+    """Two generated labelled meshes are identical: vertices, faces and face labels, exactly."""
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_array_equal(a.face_labels, b.face_labels)
+
+
 def table_shape(seed: int, n_surface: int = 4096, n_volume: int = 2048) -> tuple[dict, CuboidSet]:
     """The npz arrays of one synthetic table (a top and four legs, exact occupancy) and its exact boxes."""
     from synthetic_shapes import sample_union, table_boxes

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from common import assert_same_mesh
 
 from fine2coarse.data.corpus import TEST_OFFSET, ProceduralCorpus, is_procedural, open_procedural, parse_spec
 from fine2coarse.data.generators import (
@@ -94,9 +95,7 @@ def test_upright_with_the_front_at_plus_z(corpus_shapes, category):
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_variety_shapes_deterministic_and_apart_from_the_bundled_stream(category):
     a, b = generate_variety_shape(category, 5, 3), generate_variety_shape(category, 5, 3)
-    np.testing.assert_array_equal(a.vertices, b.vertices)
-    np.testing.assert_array_equal(a.faces, b.faces)
-    np.testing.assert_array_equal(a.face_labels, b.face_labels)
+    assert_same_mesh(a, b)
     c = generate_variety_shape(category, 6, 3)
     assert a.subtype == c.subtype and (a.vertices.shape != c.vertices.shape or not np.allclose(a.vertices, c.vertices))
     # the same original sub-type and index as the bundled collection, drawn from another stream

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
+from common import assert_same_mesh
 
 from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES, generate_shape
 
@@ -54,9 +55,7 @@ def test_each_category_has_its_core_parts(shapes):
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_deterministic_per_seed_and_index(category):
     a, b = generate_shape(category, 7, 4), generate_shape(category, 7, 4)
-    np.testing.assert_array_equal(a.vertices, b.vertices)
-    np.testing.assert_array_equal(a.faces, b.faces)
-    np.testing.assert_array_equal(a.face_labels, b.face_labels)
+    assert_same_mesh(a, b)
     c = generate_shape(category, 8, 4)
     assert a.subtype == c.subtype  # the sub-type follows the index
     assert a.vertices.shape != c.vertices.shape or not np.allclose(a.vertices, c.vertices)
