@@ -31,11 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse import baselines
-from fine2coarse.abstraction import abstract_batch, keep_at_least_one  # noqa: F401 (keep_at_least_one: re-exported)
+from fine2coarse.abstraction import abstract_batch, keep_at_least_one
 from fine2coarse.checkpoints import FIXED_COUNT, list_checkpoints
 from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
-from fine2coarse.tables import check_against_kmeans, format_table  # noqa: F401 (re-exported: notebook 08)
 
 SWEEP = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5)
 METRICS = ("num", "cd", "iou")

@@ -144,9 +144,9 @@ def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
 def test_abstract_command_json_round_trips_and_writes_meshes(trained):
     import trimesh
 
+    from fine2coarse.abstraction import keep_at_least_one
     from fine2coarse.checkpoints import load_model
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import keep_at_least_one
     from fine2coarse.inference import fit_point_count, predict_cuboid_sets
     from fine2coarse.merge import merge_cuboids
     from fine2coarse.metrics import shape_seed
