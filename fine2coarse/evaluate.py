@@ -13,6 +13,7 @@ metrics.shape_metrics and average per category:
     fixed_count    the network trained with a constant target function (if a checkpoint is given), merged
                    like f2c; fixed_count_unmerged alongside
     single_box, kmeans_obb   baselines.py (kmeans_obb with κ_min clusters of the f2c checkpoint)
+    kmeans_obb_same_num      kmeans_obb with as many clusters as f2c has cuboids on that shape (the same Num)
     merge_sweep    f2c merged at θ_merge = 1.0, 1.1, ..., 1.5
 
 The result is `{category: {method: {"num", "cd", "iou"}, "merge_sweep": {"1.0": {...}, ...}}}` with IoU
@@ -163,6 +164,10 @@ def score_shape(
         out["single_box"] = shape_metrics(baselines.single_box(shape), shape, seed=s)
         out["kmeans_obb"] = shape_metrics(baselines.kmeans_obb(shape, cfg.kappa_min_for(category), seed=s), shape,
                                           seed=s)
+        # k-means at the count f2c gave this shape (the same count, per shape): kmeans_obb above keeps κ_min boxes,
+        # more than f2c keeps once the surplus cuboids are discarded.
+        out["kmeans_obb_same_num"] = shape_metrics(baselines.kmeans_obb(shape, round(out["f2c"]["num"]), seed=s),
+                                                   shape, seed=s)
     return out
 
 
@@ -189,7 +194,7 @@ def aggregate(rows: list[dict]) -> dict:
     return table
 
 
-ROWS_FORMAT = 2  # the per-shape file's layout; a change of the metrics' definitions bumps it
+ROWS_FORMAT = 3  # the per-shape file's layout; a change of the metrics' definitions bumps it
 
 
 def row_settings(predictors, fixed, data, options: dict) -> dict:

@@ -36,10 +36,13 @@ def test_exact_boxes_score_perfectly_and_the_table_has_the_documented_layout():
     assert methods["f2c_unmerged"]["iou"] == 1.0
     assert methods["f2c_unmerged"]["cd"] < 0.02  # 2048 vs 2048 points: the sampling floor
     assert set(methods["merge_sweep"]) == {sweep_key(t) for t in SWEEP} == {"1.0", "1.1", "1.2", "1.3", "1.4", "1.5"}
+    # the same-count k-means baseline has as many boxes as f2c kept on this shape (5), kmeans_obb κ_min (3)
+    assert methods["kmeans_obb_same_num"]["num"] == methods["f2c"]["num"] == 5 != methods["kmeans_obb"]["num"]
     table = aggregate([{"category": "table", "source": "a", "methods": methods}])
     assert set(table) == {"table"}
-    assert set(table["table"]) == {"f2c", "f2c_unmerged", "single_box", "kmeans_obb", "merge_sweep"}
-    for m in ("f2c", "f2c_unmerged", "single_box", "kmeans_obb"):
+    assert set(table["table"]) == {"f2c", "f2c_unmerged", "single_box", "kmeans_obb", "kmeans_obb_same_num",
+                                   "merge_sweep"}
+    for m in ("f2c", "f2c_unmerged", "single_box", "kmeans_obb", "kmeans_obb_same_num"):
         assert set(table["table"][m]) == {"num", "cd", "iou"} and 0 <= table["table"][m]["iou"] <= 1
     text = format_table(table)
     assert "Num" in text and "IoU%" in text and "w/o" in text and "1.5" in text
