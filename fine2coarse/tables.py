@@ -8,7 +8,8 @@
 
 from __future__ import annotations
 
-ORDER = ("single_box", "kmeans_obb", "kmeans_obb_same_num", "fixed_count_unmerged", "fixed_count", "f2c_unmerged", "f2c", "f2c_with_surplus",
+ORDER = ("single_box", "kmeans_obb", "kmeans_obb_same_num", "fixed_count_unmerged", "fixed_count", "f2c_unmerged",
+         "f2c", "f2c_with_surplus",
          "f2c_refined_unmerged", "f2c_refined")
 
 

@@ -48,6 +48,11 @@ from fine2coarse.train import train  # noqa: E402
 
 TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
 TRAIN_SET = ["threads=1", "steps=10000"]
+# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (module docstring); 0 = one stage. Stage 2
+# was measured on chairs and humans only; airplanes and tables keep the one-stage recipe (`--hold-steps 20000` runs
+# it for every category).
+HOLD_STEPS = {"chair": 20000, "human": 20000, "airplane": 0, "table": 0}
+HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
 
@@ -74,9 +79,15 @@ def training_shapes(train_data, cfg, category: str) -> int:
     return len(open_dataset(cfg, train_data, category, split="train", train=False))
 
 
-def same_recipe(done: dict, cfg, train_data, category: str) -> bool:
+def hold_config(cfg, hold_steps: int):
+    """Stage 2's config: `cfg` with Gamma held at kappa_min for `hold_steps` steps (a fine-tuning run, --init)."""
+    return cfg.override(HOLD_SET + [f"steps={hold_steps}"])
+
+
+def same_recipe(done: dict, cfg, train_data, category: str, hold_steps: int = 0) -> bool:
     """True when the checkpoint `done` was trained with `cfg` to its end: the same config apart from how the
-    budget is written (epochs or steps), the same training data and the same epochs and warm-up on it."""
+    budget is written (epochs or steps), the same training data, the same epochs and warm-up on it, and the same
+    stage 2 (`hold_steps`; a file without the entry had none)."""
     from fine2coarse.config import Config
     from fine2coarse.train import plan_budget
 
@@ -84,11 +95,45 @@ def same_recipe(done: dict, cfg, train_data, category: str) -> bool:
     a, b = saved.to_dict(), cfg.to_dict()
     if any(a[k] != b[k] for k in a if k not in BUDGET_KEYS):
         return False
-    if done.get("meta", {}).get("train_data", None) not in (None, str(train_data)):
+    meta = done.get("meta", {})
+    if meta.get("train_data", None) not in (None, str(train_data)) or meta.get("hold_steps", 0) != hold_steps:
         return False
     n = training_shapes(train_data, cfg, category)
     mine, theirs = plan_budget(cfg, n), plan_budget(saved, n)
-    return mine[:4] == theirs[:4] and done.get("epoch") == mine.epochs
+    epochs = mine.epochs + (plan_budget(hold_config(cfg, hold_steps), n).epochs if hold_steps else 0)
+    return mine[:4] == theirs[:4] and done.get("epoch") == epochs
+
+
+def hold_stage(cfg, run: Path, stage1: Path, train_data, category: str, hold_steps: int, force: bool) -> dict:
+    """Stage 2: fine-tune the exported stage-1 checkpoint `stage1` with Gamma held at kappa_min for `hold_steps`
+    steps in RUN = `run` (resumes). -> the checkpoint to ship: stage 2's weights under stage 1's config (the
+    schedule that made the abstraction; its tail at kappa_min is only longer), epochs of both stages added,
+    meta["hold_steps"]; the stage-2 log records are appended to stage 1's log with their epochs shifted."""
+    from fine2coarse.files import read_jsonl
+
+    if force and run.exists():
+        shutil.rmtree(run)
+    resume = (run / "checkpoint.pt").is_file()
+    print(f"  stage 2: {hold_steps} steps with Gamma held at kappa_min in {run}")
+    try:
+        train(hold_config(cfg, hold_steps), run, data=train_data, category=category, resume=resume, init=stage1)
+    except ValueError as e:  # a stage 2 of another budget: start it again
+        if "differs" not in str(e):
+            raise
+        shutil.rmtree(run)
+        train(hold_config(cfg, hold_steps), run, data=train_data, category=category, init=stage1)
+    first, second = read_checkpoint(stage1), read_checkpoint(run / "checkpoint.pt")
+    epochs = first["epoch"] + second["epoch"]
+    m1, m2 = first.get("meta", {}), second.get("meta", {})
+    meta = {**m1, "epoch": epochs, "epochs": epochs, "hold_steps": hold_steps, "hold_epochs": second["epoch"],
+            "total_steps": m1.get("total_steps", 0) + m2.get("total_steps", 0)}
+    shipped = {**second, "config": first["config"], "epoch": epochs, "meta": meta}
+    # phi = 1 in stage 2: Gamma(phi) has reached kappa_min and stays there
+    records = [*read_jsonl(stage1.with_suffix(".log.jsonl")),
+               *({**r, "epoch": r["epoch"] + first["epoch"], "phi": 1.0, "stage": "hold"}
+                 for r in read_jsonl(run / "log.jsonl"))]
+    atomic_write_text(run / "shipped.log.jsonl", "".join(json.dumps(r) + "\n" for r in records))
+    return shipped
 
 
 SNAPSHOTS = 7  # epochs at which the first test shape's cuboids are recorded (evenly spread, the last included)
@@ -108,6 +153,9 @@ def main(argv=None) -> int:
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
                    help="overrides of the cpu preset (default: %(default)s)")
+    p.add_argument("--hold-steps", type=int, default=None, metavar="N",
+                   help=f"stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
+                        f"(default per category: {HOLD_STEPS}; 0: none)")
     p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
     p.add_argument("--summaries", action="store_true",
                    help="only recompute the test-split summaries of the shipped checkpoints (no training)")
@@ -118,6 +166,7 @@ def main(argv=None) -> int:
         for suffix in args.variants:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
+            hold_steps = HOLD_STEPS.get(category, 0) if args.hold_steps is None else args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
             if args.summaries:
@@ -133,42 +182,63 @@ def main(argv=None) -> int:
                 continue
             if target.is_file() and not args.force:
                 done = read_checkpoint(target)
-                if same_recipe(done, cfg, train_data, category):
+                if same_recipe(done, cfg, train_data, category, hold_steps):
                     print(f"{name}: up to date ({target})")
                     continue
             run = runs / name
-            resume = (run / "checkpoint.pt").is_file() and not args.force
-            if args.force and run.exists():
-                shutil.rmtree(run)
-            print(f"{name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
+            stage1 = run / "stage1.pt"  # with --hold-steps: stage 1's export (kept, so stage 2 alone can rerun)
             t0 = time.perf_counter()
-            run.mkdir(parents=True, exist_ok=True)
-            n_train = training_shapes(train_data, cfg, category)
-            snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume,
-                                                      train_shapes=n_train)
-            try:
-                train(cfg, run, data=train_data, category=category, resume=resume, on_epoch_end=snaps)
-            except ValueError as e:
-                if "differs" not in str(e):
-                    raise
-                shutil.rmtree(run)
-                run.mkdir(parents=True)
-                snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS,
-                                                          train_shapes=n_train)
-                train(cfg, run, data=train_data, category=category, on_epoch_end=snaps)
-            seconds = time.perf_counter() - t0
+            if hold_steps and stage1.is_file() and not args.force and same_recipe(
+                    read_checkpoint(stage1), cfg, train_data, category):
+                print(f"{name}: stage 1 done ({stage1})")
+            else:
+                train_stage1(cfg, run, data, train_data, category, suffix, args.force)
             # float16 weights: the shipped files stay small (data_samples/ holds eight)
-            export_checkpoint(read_checkpoint(run / "checkpoint.pt"), target, {"train_data": str(train_data)})
-            shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
+            meta = {"train_data": str(train_data)}
+            if hold_steps:
+                if not stage1.is_file() or (run / "checkpoint.pt").is_file():
+                    export_checkpoint(read_checkpoint(run / "checkpoint.pt"), stage1, meta)
+                    shutil.copyfile(run / "log.jsonl", stage1.with_suffix(".log.jsonl"))
+                hold = runs / f"{name}_hold"
+                export_checkpoint(hold_stage(cfg, hold, stage1, train_data, category, hold_steps, args.force),
+                                  target, meta)
+                shutil.copyfile(hold / "shipped.log.jsonl", out / f"{name}.log.jsonl")
+            else:
+                export_checkpoint(read_checkpoint(run / "checkpoint.pt"), target, meta)
+                shutil.copyfile(run / "log.jsonl", out / f"{name}.log.jsonl")
+            seconds = time.perf_counter() - t0
             shutil.copyfile(run / "snapshots.json", out / f"{name}.snapshots.json")
             s = test_summary(target, data, category)
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
                      file_mb=round(target.stat().st_size / 2**20, 2),
                      log_train_seconds=round(sum(json.loads(x)["seconds"]
-                                                 for x in (run / "log.jsonl").read_text().splitlines()), 1))
+                                                 for x in (out / f"{name}.log.jsonl").read_text().splitlines()), 1))
             write_summary(out, name, s)
             report(name, s, target)
     return 0
+
+
+def train_stage1(cfg, run: Path, data: Path, train_data, category: str, suffix: str, force: bool) -> None:
+    """The cpu preset's run in RUN = `run` (resumes; a run of another config starts again), recording the
+    snapshots of the first test shape of `data`."""
+    resume = (run / "checkpoint.pt").is_file() and not force
+    if force and run.exists():
+        shutil.rmtree(run)
+    print(f"{run.name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
+    run.mkdir(parents=True, exist_ok=True)
+    n_train = training_shapes(train_data, cfg, category)
+    snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume,
+                                              train_shapes=n_train)
+    try:
+        train(cfg, run, data=train_data, category=category, resume=resume, on_epoch_end=snaps)
+    except ValueError as e:
+        if "differs" not in str(e):
+            raise
+        shutil.rmtree(run)
+        run.mkdir(parents=True)
+        snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS,
+                                                  train_shapes=n_train)
+        train(cfg, run, data=train_data, category=category, on_epoch_end=snaps)
 
 
 TRAINING_KEYS = ("train_seconds_this_call", "threads", "file_mb", "log_train_seconds")

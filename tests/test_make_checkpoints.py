@@ -1,0 +1,57 @@
+"""scripts/make_checkpoints.py: the two-stage recipe (the cpu preset's run, then Gamma held at kappa_min) on a tiny
+budget, its shipped file, its log, and the rerun that finds it up to date."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from fine2coarse.checkpoints import FIXED_COUNT, find_checkpoint, read_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("make_checkpoints", ROOT / "scripts" / "make_checkpoints.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_two_stages_ship_one_fine_to_coarse_checkpoint(tmp_path, capsys):
+    mk = _script()
+    out, runs = tmp_path / "ck", tmp_path / "runs"
+    args = ["--train-data", "bundled", "--categories", "table", "--out", str(out), "--runs", str(runs),
+            "--set", "threads=1", "steps=16", "warmup_steps=2", "--hold-steps", "8"]
+    assert mk.main(args) == 0
+    f2c, fixed = read_checkpoint(out / "table.pt"), read_checkpoint(out / "table_fixed_count.pt")
+    stage1 = read_checkpoint(runs / "table" / "stage1.pt")
+    # the shipped file keeps the schedule that made it (so the finders tell the two apart) and counts both stages
+    assert f2c["config"]["schedule"] == stage1["config"]["schedule"] != FIXED_COUNT
+    assert fixed["config"]["schedule"] == FIXED_COUNT
+    assert find_checkpoint(out, "table") == out / "table.pt"
+    assert find_checkpoint(out, "table", FIXED_COUNT) == out / "table_fixed_count.pt"
+    hold = read_checkpoint(runs / "table_hold" / "checkpoint.pt")
+    assert f2c["epoch"] == stage1["epoch"] + hold["epoch"] == f2c["meta"]["epochs"]
+    assert f2c["meta"]["hold_steps"] == 8 and f2c["meta"]["hold_epochs"] == hold["epoch"]
+    # stage 2 starts from stage 1's weights and ends elsewhere; the shipped weights are stage 2's (float16)
+    key = next(k for k in hold["model"] if hold["model"][k].is_floating_point() and hold["model"][k].numel() > 8)
+    assert not (stage1["model"][key] == hold["model"][key].half()).all()
+    assert (f2c["model"][key] == hold["model"][key].half()).all()
+    # the log: stage 1's records, then stage 2's with their epochs shifted, phi = 1 and stage "hold"
+    log = [json.loads(x) for x in (out / "table.log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in log] == list(range(f2c["epoch"]))
+    assert [r.get("stage") for r in log] == [None] * stage1["epoch"] + ["hold"] * hold["epoch"]
+    assert all(r["phi"] == 1.0 and r["target_count"] == f2c["meta"]["kappa_min"] for r in log[stage1["epoch"]:])
+    capsys.readouterr()
+    # a rerun trains nothing
+    assert mk.main(args) == 0
+    said = capsys.readouterr().out
+    assert said.count("up to date") == 2 and "stage 2" not in said
+    # another stage-2 budget is another recipe: stage 1 is kept, stage 2 runs again
+    assert mk.main(args[:-1] + ["4"]) == 0
+    said = capsys.readouterr().out
+    assert "stage 1 done" in said and said.count("stage 2: 4 steps") == 2
+    assert read_checkpoint(out / "table.pt")["meta"]["hold_steps"] == 4
