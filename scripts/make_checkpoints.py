@@ -15,19 +15,19 @@ transfers to real meshes (README, "Real shapes"). Measured, one thread on 2 shar
 (15-20 steps per second on a free core once the corpus is built); on the bundled procedural test shapes they score
 at least as well as checkpoints trained on the bundled training split.
 
-Stage 2 (HOLD_STEPS): the exported stage-1 checkpoint is fine-tuned on the same corpus for 20000 more steps with
-Gamma held at kappa_min (`fine2coarse train --init STAGE1 --set schedule=constant steps=20000 warmup_steps=10`; 21
-min on a free core for the chairs), and the shipped file carries stage 2's weights under stage 1's config (its
-schedule is what made the abstraction; Gamma(phi) of the cpu preset already stays at kappa_min for the second half
-of stage 1, stage 2 makes that tail longer). The fixed-count twin gets the same stage 2. Why: with schedule_span
-0.5 the fine-to-coarse network has 5000 steps at its final count, its twin 10000, and at 10000 steps the twin led
-on real chairs; given 20000 more steps each (one run each, IoU % on the 44 real development chairs of
-docs/real_meshes.md, none trained on / on their 9-chair test split / on the bundled procedural test chairs):
-fine-to-coarse 45.9 / 47.1 / 58.9 -> 53.0 / 54.4 / 69.1, fixed-count 49.9 / 51.5 / 60.4 -> 53.6 / 52.3 / 64.6
-(k-means boxes at kappa_min: 46.8 / 50.1 / 16.4). Half-way (about 10000 steps of stage 2) fine-to-coarse was at
-50.4 on the 44 chairs and the twin at 50.1: the schedule's network gains most from the longer tail. `--hold-steps
-N` sets stage 2's steps (0: none); runs live in RUNS/<name>_hold/ and the shipped log holds both stages (stage 2's
-records marked "stage": "hold", epochs continued, phi = 1).
+Stage 2 (HOLD_STEPS: chairs, humans and airplanes; tables keep one stage): the exported stage-1 checkpoint is
+fine-tuned on the same corpus for 20000 more steps with Gamma held at kappa_min (`fine2coarse train --init STAGE1
+--set schedule=constant steps=20000 warmup_steps=10`; 21 min on a free core for the chairs), and the shipped file
+carries stage 2's weights under stage 1's config (its schedule is what made the abstraction; Gamma(phi) of the cpu
+preset already stays at kappa_min for the second half of stage 1, stage 2 makes that tail longer). The fixed-count
+twin gets the same stage 2. Why: with schedule_span 0.5 the fine-to-coarse network has 5000 steps at its final
+count, its twin 10000, and at 10000 steps the twin led on real chairs; given 20000 more steps each (one run each,
+IoU % on the 44 real development chairs of docs/real_meshes.md, none trained on / on their 9-chair test split / on
+the bundled procedural test chairs): fine-to-coarse 45.9 / 47.1 / 58.9 -> 53.0 / 54.4 / 69.1, fixed-count 49.9 /
+51.5 / 60.4 -> 53.6 / 52.3 / 64.6 (k-means boxes at kappa_min: 46.8 / 50.1 / 16.4). Half-way (about 10000 steps of
+stage 2) fine-to-coarse was at 50.4 on the 44 chairs and the twin at 50.1: the schedule's network gains most from
+the longer tail. `--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/
+and the shipped log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
 
 The summaries, snapshots and the picture of the training run are taken on the bundled collection (--data). Runs
 live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume when interrupted. Each shipped file holds the
@@ -64,7 +64,9 @@ from fine2coarse.train import train  # noqa: E402
 
 TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
 TRAIN_SET = ["threads=1", "steps=10000"]
-HOLD_STEPS = 20000  # stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring); 0: none
+# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring); 0: none. Tables keep one stage:
+# their fine-to-coarse network already led the k-means boxes on the real tables by 11 IoU points without it.
+HOLD_STEPS = {"chair": 20000, "human": 20000, "airplane": 20000, "table": 0}
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
@@ -167,8 +169,8 @@ def main(argv=None) -> int:
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
                    help="overrides of the cpu preset (default: %(default)s)")
     p.add_argument("--hold-steps", type=int, default=None, metavar="N",
-                   help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run (default: "
-                        f"{HOLD_STEPS}; 0: none)")
+                   help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
+                        f"(default per category: {HOLD_STEPS}; 0: none)")
     p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
     p.add_argument("--summaries", action="store_true",
                    help="only recompute the test-split summaries of the shipped checkpoints (no training)")
@@ -179,7 +181,7 @@ def main(argv=None) -> int:
         for suffix in args.variants:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
-            hold_steps = HOLD_STEPS if args.hold_steps is None else args.hold_steps
+            hold_steps = HOLD_STEPS.get(category, 0) if args.hold_steps is None else args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
             if args.summaries:
