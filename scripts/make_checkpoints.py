@@ -17,17 +17,18 @@ at least as well as checkpoints trained on the bundled training split.
 
 Stage 2 (HOLD_STEPS: chairs, humans and airplanes; tables keep one stage): the exported stage-1 checkpoint is
 fine-tuned on the same corpus for 20000 more steps with Gamma held at kappa_min (`fine2coarse train --init STAGE1
---set schedule=constant steps=20000 warmup_steps=10`; 21 min on a free core for the chairs), and the shipped file
-carries stage 2's weights under stage 1's config (its schedule is what made the abstraction; Gamma(phi) of the cpu
-preset already stays at kappa_min for the second half of stage 1, stage 2 makes that tail longer). The fixed-count
-twin gets the same stage 2. Why: with schedule_span 0.5 the fine-to-coarse network has 5000 steps at its final
-count, its twin 10000, and at 10000 steps the twin led on real chairs; given 20000 more steps each (one run each,
-IoU % on the 44 real development chairs of docs/real_meshes.md, none trained on / on their 9-chair test split / on
-the bundled procedural test chairs): fine-to-coarse 45.9 / 47.1 / 58.9 -> 53.0 / 54.4 / 69.1, fixed-count 49.9 /
-51.5 / 60.4 -> 53.6 / 52.3 / 64.6 (k-means boxes at kappa_min: 46.8 / 50.1 / 16.4). Half-way (about 10000 steps of
-stage 2) fine-to-coarse was at 50.4 on the 44 chairs and the twin at 50.1: the schedule's network gains most from
-the longer tail. `--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/
-and the shipped log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
+--set schedule=constant steps=20000 warmup_steps=10`; 21 min on a free core), and the shipped file carries stage
+2's weights under stage 1's config (its schedule is what made the abstraction; Gamma(phi) of the cpu preset already
+stays at kappa_min for the second half of stage 1, stage 2 makes that tail longer). The fixed-count twin gets the
+same stage 2. Why: with schedule_span 0.5 the fine-to-coarse network has 5000 steps at its final count, its twin
+10000, and after stage 1 the twin led on the real chairs, airplanes and humans. IoU % on the real development test
+splits of docs/real_meshes.md (none trained on; one run each), stage 1 -> stage 1 + 2, chair / airplane / human:
+fine-to-coarse 47.1 / 35.3 / 33.0 -> 54.4 / 37.7 / 39.9, fixed-count 51.5 / 37.7 / 39.5 -> 52.3 / 41.8 / 43.1
+(k-means boxes at kappa_min: 50.1 / 26.4 / 31.9); on the bundled procedural test shapes fine-to-coarse 58.9 / 62.7
+/ 52.9 -> 69.1 / 70.2 / 61.5, fixed-count 60.4 / 64.3 / 64.9 -> 64.6 / 68.0 / 67.8. On all 44 real chairs the
+fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1).
+`--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/ and the shipped
+log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
 
 The summaries, snapshots and the picture of the training run are taken on the bundled collection (--data). Runs
 live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume when interrupted. Each shipped file holds the
