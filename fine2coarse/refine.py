@@ -166,7 +166,8 @@ def refine_cuboid_sets(
     surfaces: (N_b, 3) surface points X_S per shape; volumes: (N_V, 3) volume points X_V per shape (or
     None / an empty array: L_surf only). Point clouds are brought to cfg.num_points / cfg.num_volume_points
     by a seeded subset (seeds[b], default 0), as the network's input is. info: {"loss_before",
-    "loss_after"} per shape, both evaluated with the same samples (the generator re-seeded), so they compare.
+    "loss_after", "kept_start"} per shape, both losses evaluated with the same samples (the generator re-seeded), so
+    they compare. A shape whose loss did not fall keeps its start (kept_start True, loss_after = loss_before).
     The refined sets keep every cuboid's position, index, ancestors, gamma, source and normalisation.
     """
     from tqdm.auto import tqdm
@@ -178,7 +179,7 @@ def refine_cuboid_sets(
                          f"{len(volumes) if volumes is not None else 0} volumes")
     seeds = [0] * len(sets) if seeds is None else [int(s) for s in seeds]
     out: list = list(sets)
-    info: list[dict] = [{"loss_before": float("nan"), "loss_after": float("nan")} for _ in sets]
+    info: list[dict] = [{"loss_before": float("nan"), "loss_after": float("nan"), "kept_start": True} for _ in sets]
     todo = [i for i, cs in enumerate(sets) if len(cs) > 0]
     if steps == 0 or not todo:
         return out, info
@@ -252,13 +253,21 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
     rot = geometry.normalize_quaternion(r.detach()).double().numpy()
     trans = t.detach().double().numpy()
     half = u.detach().exp().double().numpy()
-    out = []
+    # DECISION: refinement never hands back a shape it made worse on its own objective. With a budget of a few steps
+    # the first Adam steps (about lr in every parameter) can move a prediction that already fits well off its parts:
+    # on the shipped chair network 10 steps raised one test chair's loss from 0.0327 to 0.0351.
+    out, info = [], []
     for b, cs in enumerate(sets):
         k = counts[b]
+        if not after[b] < before[b]:
+            out.append(cs)
+            info.append({"loss_before": before[b], "loss_after": before[b], "kept_start": True})
+            continue
         out.append(dataclasses.replace(cs, rotation=rot[b, :k], translation=trans[b, :k], half_size=half[b, :k],
                                        existence=cs.existence.copy(), index=cs.index.copy(),
                                        ancestors=list(cs.ancestors)))
-    return out, [{"loss_before": x, "loss_after": y} for x, y in zip(before, after)]
+        info.append({"loss_before": before[b], "loss_after": after[b], "kept_start": False})
+    return out, info
 
 
 # -------------------------------------------------------------------------------------------------

@@ -80,7 +80,10 @@ def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
         assert f.predicted.index.tolist() == f.kept.index.tolist() == c.kept.index.tolist()
         assert f.kept.ancestors == c.kept.ancestors and f.existing.index.tolist() == r.existing.index.tolist()
         np.testing.assert_array_equal(f.predicted.translation, c.kept.translation)
-        assert f.refine["steps"] == 10 and f.refine["loss_after"] < f.refine["loss_before"]
+        # never worse than the network's cuboids on the refinement's objective (a shape made worse keeps its start)
+        assert f.refine["steps"] == 10 and f.refine["loss_after"] <= f.refine["loss_before"]
+        if f.refine["kept_start"]:
+            np.testing.assert_array_equal(f.kept.translation, c.kept.translation)
         # the refined cuboids sit in their slots of the unmerged prediction
         slot = {int(i): k for k, i in enumerate(f.unmerged.index)}
         for k, i in enumerate(f.kept.index):

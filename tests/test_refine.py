@@ -75,6 +75,21 @@ def test_refinement_keeps_index_ancestors_gamma_and_order_and_lowers_the_loss():
     assert not np.allclose(out.translation, cs.translation)
 
 
+def test_a_shape_refinement_made_worse_keeps_its_start():
+    # the exact box, one step of a far too large rate: the loss rises, so the shape comes back as it went in
+    t, size = [0.05, 0.0, -0.02], [0.2, 0.1, 0.05]
+    surf, vol = box_points(t, size)
+    exact, shifted = one(t, size), one([0.09, -0.03, 0.0], [0.24, 0.08, 0.06])
+    outs, infos = refine_cuboid_sets([exact, shifted], [surf, surf], [vol, vol], CFG, steps=1, lr=0.5)
+    assert infos[0]["kept_start"] and infos[0]["loss_after"] == infos[0]["loss_before"]
+    assert outs[0] is exact
+    # the same steps from a poor start can only be judged by the loss: whichever way, never worse than the start
+    assert infos[1]["loss_after"] <= infos[1]["loss_before"]
+    assert infos[1]["kept_start"] == (outs[1] is shifted)
+    (good,), (info,) = refine_cuboid_sets([shifted], [surf], [vol], CFG, steps=40)
+    assert not info["kept_start"] and info["loss_after"] < info["loss_before"]
+
+
 def test_refinement_is_deterministic_and_independent_of_the_batch():
     surf_a, vol_a = box_points([0.0, 0.0, 0.0], [0.2, 0.1, 0.1], seed=1)
     surf_b, vol_b = box_points([0.1, 0.0, 0.0], [0.1, 0.2, 0.1], seed=2)
