@@ -58,10 +58,11 @@ print("bundled shapes:", DATA, "\nshipped checkpoints:", course.checkpoints_dir(
 # colour) covers the same part in every shape of a collection.
 #
 # First row below: one test shape of the chair collection during training, from the snapshots recorded while the
-# shipped checkpoint trained (fine → coarse; it was pre-trained on the procedural variety corpus, 10000 steps =
-# 78 epochs of 512 shapes, notebook 06). Second row: the final abstraction of test shapes of all four
-# collections, from the shipped checkpoints (cpu preset), merged at the paper's θ_merge (the demo's result;
-# `fine2coarse demo` writes the same pictures and the table of notebook 08).
+# shipped checkpoint trained from fine to coarse (its first stage: the cpu preset on the procedural variety corpus,
+# 10000 steps = 78 epochs of 512 shapes; a second stage then held Γ at κ_min for 20000 more steps, 156 epochs,
+# notebook 06). Second row: the final abstraction of test shapes of all four collections, from the shipped
+# checkpoints (cpu preset), merged at the paper's θ_merge (the demo's result; `fine2coarse demo` writes the same
+# pictures and the table of notebook 08).
 
 # %%
 source, frames = load_snapshots(course.checkpoints_dir() / "chair.snapshots.json")

@@ -29,10 +29,19 @@
 #
 # The `cpu` preset is a smaller network and shorter run than the paper's (see the table below) so that one category
 # of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
-# training log** (`data_samples/checkpoints/`, made by `scripts/make_checkpoints.py`). The shipped checkpoints were
-# pre-trained on the procedural *variety corpus* (`procedural:{category}:512:0:cached`: 512 shapes per category, built
-# once and re-sampled every epoch) for 10000 steps, that is 78 epochs of 512 shapes (about 23 min for the chair on one
-# torch thread); so the shipped log below has 78 epochs, each of 128 steps. Set `TRAIN = True` to train live here
+# training log** (`data_samples/checkpoints/`, made by `python scripts/make_checkpoints.py`). The shipped checkpoints
+# were made in two stages, both on the procedural *variety corpus* (`procedural:{category}:512:0:cached`: 512 shapes
+# per category, built once and re-sampled every epoch):
+# 1. **fine to coarse**: this preset for 10000 steps, that is 78 epochs of 512 shapes (128 steps each), Γ(φ) falling
+#    from κ_max to κ_min over the first half;
+# 2. **held at κ_min** (chairs, humans and airplanes; tables keep stage 1 only): stage 1's checkpoint fine-tuned for
+#    20000 more steps with Γ = κ_min, `fine2coarse train --init STAGE1 --set schedule=constant steps=20000
+#    warmup_steps=10`, that is 156 more epochs.
+#
+# So the shipped chair log below has 234 epochs: 78 from fine to coarse, then 156 held at κ_min (those records carry
+# `"stage": "hold"`, their epochs continue and φ = 1), about 23 + 21 min on one torch thread. The shipped file holds
+# stage 2's weights under stage 1's config (schedule half-cos: the schedule that made the abstraction); its meta
+# records stage 2 (`hold_steps`, `hold_epochs`). Set `TRAIN = True` to train live here
 # instead: that is the plain cpu preset on the 32 bundled training shapes (4000 steps = 500 epochs of 8 steps, about
 # 5 min on one thread in the log of an earlier run on them), not the shipped recipe.
 #
@@ -175,6 +184,9 @@ print(f"{'trained live' if live else 'loaded'}: {meta['epoch']} epochs on {meta[
 #
 # One line of `RUN/log.jsonl` per epoch holds the mean of every loss term over the epoch's batches. L_abs jumps up
 # whenever Γ asks for one cuboid fewer (a cuboid that was a target 1 becomes a target 0), then falls again.
+# In the shipped chair log stage 2 begins at epoch 78 with the learning rate back at 1e-3 (stage 1 had annealed it to
+# 0), so the loss first jumps (0.064 in epoch 77, 0.094 in epoch 78), is below stage 1's end again from epoch 129 on,
+# and ends at 0.047 in epoch 233, with both L_surf and L_vol lower than after stage 1.
 
 # %%
 epochs = [r["epoch"] for r in log]
@@ -199,7 +211,8 @@ fig
 #
 # Three curves: the integer Γ(φ) the abstraction loss asks for, the mean number of cuboids with γ > 0.5 on the training
 # shapes, and the number of active latents (those not pruned yet). The mean count follows Γ closely; pruning trails
-# behind, because a latent is only pruned when its γ is below 0.01 on *every* training shape of the epoch.
+# behind, because a latent is only pruned when its γ is below 0.01 on *every* training shape of the epoch. In the
+# shipped chair run all three are at κ_min = 8 from epoch 38 on, through the whole of stage 2.
 
 # %%
 fig = viz.new_figure((6.4, 3.6))
@@ -217,7 +230,8 @@ fig
 #
 # The same test shape at the epochs the run recorded, all cuboids with γ > 0.5, coloured by their global latent
 # index. Move the slider through the snapshots: early on many small cuboids reconstruct the shape; at the end a few
-# remain, each covering a part.
+# remain, each covering a part. The shipped snapshots were recorded during stage 1 (epochs 0 to 77, from fine to
+# coarse); stage 2 records none, so the final cuboids (below) are those of the shipped checkpoint.
 
 # %%
 def snapshot_view(snapshot):
@@ -244,7 +258,8 @@ assert probe.pngs[0] != first, "the first and the last snapshot differ"
 # A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
 # with `viz.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
 # while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
-# down; the shipped run above is the same preset for 10000 steps, 78 epochs of the 512-shape variety corpus.)
+# down; the shipped run above is the same preset for 10000 steps, 78 epochs of the 512-shape variety corpus, followed
+# by 20000 steps held at κ_min.)
 
 # %%
 live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
@@ -292,14 +307,15 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
-# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 6.75 of them cover
-# points on average; the others (10 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
-# by its area, so a surplus cuboid that has shrunk costs almost nothing. 10 of the 64 are degenerate: flat plates
-# standing in for thicker parts, such as the sheet spanning a front and a back leg of `chair_0012` below (with the
-# paper's κ_min = 10 for chairs, chosen for ShapeNet, whose chairs have more parts, earlier runs on the bundled shapes
-# ended with four of the ten empty and about one in seven as such a sheet; `config.py` lists them). Tables end with
-# 7 cuboids, 5.25 covering; planes keep 6.6 of 7 covering and humans all 7. (At inference the package discards the
-# empty specks by default, notebook 07: the *surplus* cuboids.)
+# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 6.62 of them cover
+# points on average; the others (11 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
+# by its area, so a surplus cuboid that has shrunk costs almost nothing. 4 of the 64 are degenerate (one each in
+# `chair_0002`, `chair_0005`, `chair_0007` and `chair_0017`): flat plates standing in for thicker parts, like the
+# plates among the legs of the first two chairs below (with the paper's κ_min = 10 for chairs, chosen for ShapeNet,
+# whose chairs have more parts, earlier runs on the bundled shapes ended with four of the ten empty and about one in
+# seven as a sheet spanning two legs; `config.py` lists them). Tables end with 7 cuboids, 5.25 covering; planes keep
+# 6.12 of 7 covering and humans all 7. (At inference the package discards the empty specks by default, notebook 07:
+# the *surplus* cuboids.)
 # A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
@@ -314,8 +330,10 @@ for i, cs in enumerate(sets):
 # ## The fixed-count baseline
 #
 # The paper's point is that starting fine and ending coarse beats training with κ_min cuboids from the start. The same
-# preset with `schedule=constant` (Γ = κ_min from epoch 0) is shipped beside the fine-to-coarse checkpoint as
-# `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares both on Chamfer distance and IoU.
+# preset with `schedule=constant` (Γ = κ_min from epoch 0, with the same stage 2) is shipped beside the fine-to-coarse
+# checkpoint as `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares both on Chamfer
+# distance and IoU. On the chairs fine to coarse puts more of its 8 cuboids to use (6.62 covering against 5.50: 11
+# empty against 20), leaves far fewer degenerate ones (4 against 16) and gives purer parts (0.97 against 0.95).
 
 # %%
 fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"

@@ -37,7 +37,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes in the sweep
-CATEGORY = "human"                              # the shipped category whose predictions merge most at its θ_merge
+CATEGORY = "airplane"                           # the shipped category with the highest pair ratio (one plane above 1)
 DATA = None                                     # None: the bundled data_samples/shapes
 SWEEP_SHAPES = 3 if FAST else 8                 # test shapes averaged in the θ_merge sweep (8 = the whole test split)
 
@@ -265,36 +265,38 @@ for category in ("chair", "table", "airplane", "human"):
           f"surplus discarded {num[category][1]:.2f} → {num[category][3]:.2f} merged; {merging} of {len(shapes)} shapes merge")
     print(f"         largest ratio per shape {np.round(largest[category], 3)}"
           f"\n         with the surplus kept   {np.round(largest_with[category], 3)}")
-assert any(x > Config().merge_threshold_for(CATEGORY) for x in largest[CATEGORY]), f"no {CATEGORY} shape merges"
+assert max(largest[CATEGORY]) > 1, f"no {CATEGORY} shape has an overlapping pair (ratio above 1)"
+assert all(x <= Config().merge_threshold_for(c) for c, xs in largest.items() for x in xs), "a shape merges at θ_merge"
 assert max(largest["chair"]) < 1, "no chair pair even touches once the surplus is discarded"
 assert max(largest_with["chair"]) < Config().merge_threshold_for("chair"), "no chair merges, even with the surplus"
 assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "discarding never adds cuboids"
 
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
-# parts, so 1–2 of a table's cuboids are specks (kept cuboids 7 → 5.38; after merging, Num 6.88 → 5.38); a chair
-# loses one of its 8 (8 → 7.00), a plane half a cuboid (7 → 6.50), and the humans none (7 → 7, merged 6.25 either
-# way). CD and IoU barely move (chairs: CD 0.0157 → 0.0157, IoU 58.8 → 58.9 %; a speck covers almost no surface and
-# no volume; notebook 08's table has both rows). What it does change is consistency: which latents end as specks
-# varies from chair to chair, so with them kept a training chair carries keys no test chair shares for the same
-# part, and dropping the specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.820 / 0.795 to
-# 0.914 / 0.889 (`fine2coarse
+# parts, so 1–3 of a table's cuboids are specks (kept cuboids 7 → 5.38; after merging, Num 6.88 → 5.38); a chair
+# loses 1.38 of its 8 (8 → 6.62), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
+# move (chairs: CD 0.0137 either way, IoU 69.0 → 69.1 %; a speck covers almost no surface and no volume; notebook
+# 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
+# chair, so with them kept a training chair carries keys no test chair shares for the same part, and dropping the
+# specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.860 / 0.840 to 0.954 / 0.935 (`fine2coarse
 # cosegment --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without
 # `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #
-# **Why the cpu-preset chairs merge nothing.** The paper's chair threshold is θ_merge = 1.4: a pair merges only if
-# the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped chair
-# abstractions have no such pair: their largest ratios (above) are 0.22–0.73 once the specks are gone (0.64–1.02 with
-# them kept: a speck inside or against another cuboid's box scores high, and three chairs then have a pair just
-# above 1, still far below 1.4), so even each chair's best pair leaves much of its box empty. The cpu preset trains
-# with κ_min = 8 for chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and
-# arms: one cuboid per part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10
-# cuboids on more complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4.
-# Planes (largest ratios 0.62–0.73 against θ_merge = 1.2; at most 0.98 with the surplus kept) do not merge either, nor
-# do the tables once their specks are gone (at most 0.96 against 1.0; with them kept one table merges, at 1.003). The
-# humans merge most: in 6 of their 8 test shapes the head cuboid (latent 21) sits in the top of the big torso box
-# (latent 12), with largest ratios 1.007–1.028 just above their θ_merge = 1.0, and the two become one box.
+# **Why nothing merges at the paper's θ_merge.** Once the specks are gone, no test shape of any shipped category has
+# a pair above its θ_merge (the second check above). The paper's chair threshold is θ_merge = 1.4: a pair merges only
+# if the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped
+# chair abstractions have no such pair: their largest ratios (above) are 0.23–0.59 once the specks are gone
+# (0.50–0.91 with them kept: a speck inside or against another cuboid's box scores high, but no chair pair reaches
+# even 1), so even each chair's best pair leaves much of its box empty. The cpu preset trains with κ_min = 8 for
+# chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and arms: one cuboid per
+# part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10 cuboids on more
+# complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
+# (largest ratios 0.50–1.04 against θ_merge = 1.2) come closest: one of them, `airplane_0037`, has a pair that
+# overlaps (latents 31 and 0, V^ratio 1.04), which would merge at any θ_merge below 1.04; with the surplus kept two
+# more planes score 1.03 (a speck against a bigger box). The tables stay below their θ_merge = 1.0 (at most 0.96;
+# with the specks kept one table merges, at 1.003), and so do the humans (0.54–0.89): their torso box covers the head
+# as well (the pictures of notebook 00), so no cuboid sits inside another.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 
@@ -312,7 +314,8 @@ print(f"{shape['source']}: {len(best_ab.unmerged)} active latents, {len(best_ab.
 #
 # Left: the predicted cuboids with γ > 0.5, each coloured like the merged cuboid it ends in (so cuboids of one
 # colour are *ancestors* of one cuboid of Ĉ). Right: Ĉ. Below: Num, CD and IoU of Ĉ against the ground truth.
-# Moving the slider replays the recorded merge sequence (`trace.at(θ)`); nothing is predicted again.
+# Moving the slider replays the recorded merge sequence (`trace.at(θ)`); nothing is predicted again. For the plane
+# above nothing merges at its θ_merge = 1.2: move the slider below 1.04 to see its overlapping pair become one box.
 
 # %%
 shape_trace = merge_trace(prediction, stop_below=0.8, eps_size=eps)
@@ -385,11 +388,10 @@ for t, ms in rows.items():
 assert all(m["num"] == w["num"] for m, w in zip(rows[1.1], rows["w/o"])), "no pair is above 1.1"
 
 # %% [markdown]
-# On all 8 test humans (learner mode): Num 7.00 without merging, 6.25 at θ_merge = 1.0 at almost the same CD and
-# the same IoU (0.0175 → 0.0180, 52.9 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the pairs that
-# merge are the head cuboid and the torso box around it, with ratios 1.007–1.028, and their bounding box is hardly
-# larger than the torso's. The paper's sweep keeps merging up to 1.5 because its ShapeNet abstractions overlap; ours
-# tile the parts.
+# On all 8 test planes (learner mode): Num 6.12 without merging, 6.00 at θ_merge = 1.0 at the same CD and IoU
+# (0.0095, 70.2 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the one pair that merges is that of
+# `airplane_0037`, at 1.04, and its bounding box is hardly larger than the two cuboids. The paper's sweep keeps
+# merging up to 1.5 because its ShapeNet abstractions overlap; ours tile the parts.
 
 # %%
 import matplotlib.pyplot as plt
@@ -412,9 +414,10 @@ fig.tight_layout()
 #   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
 # - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge: 6 of 8 shipped test humans
-#   merge at θ_merge = 1.0; the tables (at most 0.96 against 1.0), the cpu-preset chairs (one cuboid per part,
-#   largest ratios 0.22–0.73) and the planes (at most 0.73 against 1.2) do not.
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. No shipped test shape merges at
+#   its category's θ_merge: the largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part,
+#   against 1.4), 1.04 for the planes (against 1.2), 0.96 for the tables and 0.89 for the humans (against 1.0); a
+#   θ_merge below 1.04 merges one plane.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

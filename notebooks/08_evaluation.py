@@ -174,8 +174,9 @@ print("\n".join(check_against_kmeans(table)))
 #
 # fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
 # computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
-# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained for 10000
-# steps (78 epochs) on the 512 procedural shapes of the variety corpus, and κ_min = 8 for chairs instead of 10. The
+# shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained on the
+# 512 procedural shapes of the variety corpus (10000 steps = 78 epochs from fine to coarse, then, for planes, chairs
+# and humans, 20000 more steps = 156 epochs held at κ_min; notebook 06), and κ_min = 8 for chairs instead of 10. The
 # comparison shows the scale, not a ranking.
 
 # %%
@@ -204,16 +205,20 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
 # directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
 # over 8 test shapes after merging at the paper's θ_merge and after discarding the surplus cuboids (notebook 07; the
-# last row counts them as the paper does: 7.00 / 8.00 / 6.88 / 6.25 for plane / chair / table / human against
-# 6.50 / 7.00 / 5.38 / 6.25 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
-# whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is about half the paper's in every
-# category and our IoU is above the paper's for planes, chairs and tables (62.7 / 58.9 / 59.0 % against 56.0 / 54.9 /
-# 45.1 %) and below it for humans (52.9 % against 58.8 %).
+# last row counts them as the paper does: 7.00 / 8.00 / 6.88 / 7.00 for plane / chair / table / human against
+# 6.12 / 6.62 / 5.38 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
+# whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is less than half the paper's in every
+# category (0.010 / 0.014 / 0.016 / 0.015 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
+# every category (70.2 / 69.1 / 59.0 / 61.5 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
 #
-# The paper's own claim, that fine to coarse beats a fixed count, does **not** hold at this scale in every category:
-# the fixed-count twin, pre-trained the same way, scores a higher IoU on planes, chairs and humans (64.3 / 60.4 / 64.9
-# against 62.7 / 58.9 / 52.9 %) and fine to coarse wins the tables (59.0 against 54.1 %); the README's "Real shapes"
-# finds the same pattern on real meshes. With κ_max = 32 latents and 10000 CPU steps the schedule pays on tables only.
+# The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in three categories of four,
+# not in all: against the fixed-count twin, pre-trained the same way (same corpus, same stages), fine to coarse scores
+# the higher IoU and the lower CD on planes, chairs and tables (IoU 70.2 / 69.1 / 59.0 % against 68.0 / 64.6 / 54.1 %,
+# CD 0.0095 / 0.0137 / 0.0164 against 0.0098 / 0.0171 / 0.0184), and the twin wins the humans (IoU 67.8 against
+# 61.5 %, CD 0.0131 against 0.0151; `fine2coarse evaluate ... --baselines`, row `fixed_count`, per category). After
+# stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at κ_min) the twin led
+# on planes, chairs and humans (64.3 / 60.4 / 64.9 against 62.7 / 58.9 / 52.9 %): the longer time at κ_min pays most
+# for the schedule's network.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
@@ -316,10 +321,11 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 62.7 / 58.9 / 52.9 / 59.0 % to 71.5 / 79.8 / 55.2 / 75.6 %
+# above). On all bundled test shapes it raises IoU from 70.2 / 69.1 / 61.5 / 59.0 % to 72.1 / 79.3 / 62.3 / 75.5 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
-# data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`), and
-# chair co-segmentation stays as consistent (mAcc / mIoU 0.914 / 0.889 → 0.921 / 0.899, `fine2coarse cosegment ...
+# data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
+# on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair
+# co-segmentation stays as consistent (mAcc / mIoU 0.954 / 0.935 → 0.956 / 0.936, `fine2coarse cosegment ...
 # --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
 # pass does not.
 
@@ -335,7 +341,7 @@ pl.show()
 #   network row through the one pipeline (`abstraction.abstract_batch`), surplus cuboids discarded (f2c_with_surplus
 #   keeps them: the paper's Num).
 # - Test-time refinement (beyond the paper) fits each shape's kept cuboids to its points and keeps their indices and
-#   ancestors: much higher IoU at the same Num.
+#   ancestors: higher IoU with the same cuboids (much higher on the chairs and tables).
 #
 # ## Exercises
 #

@@ -338,11 +338,11 @@ print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.
 # %% [markdown]
 # **The surplus cuboids and consistency.** The abstractions above discard, by default, the cuboids that cover < 1 % of
 # a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids, and on
-# most chairs one or two of them are specks (one per chair on average), and which latents end as specks varies from
-# chair to chair (of the 32 training chairs: none in 11 of them, latent 15 in 15 (alone in 8, with latent 29 in 6),
-# latents 3 and 8 in 6); with them kept, a training chair carries keys (ancestor codes) that the test chairs do not
-# share for the same part. The same chair collection with the surplus kept (`keep_surplus=True`, `--keep-surplus` on
-# the command line):
+# most chairs one to three of them are specks (1.31 per training chair on average), and which latents end as specks
+# varies from chair to chair (of the 32 training chairs: none in 7 of them, latent 15 in 21 (alone in 10, with
+# latent 29 in 5, with latents 3 and 8 in 6), latent 3 alone in 4); with them kept, a training chair carries keys
+# (ancestor codes) that the test chairs do not share for the same part. The same chair collection with the surplus
+# kept (`keep_surplus=True`, `--keep-surplus` on the command line):
 
 # %%
 if "chair" in network:
@@ -356,10 +356,11 @@ if "chair" in network:
     assert co_default["mIoU"] > co_kept["mIoU"], "discarding the specks makes the chairs more consistent"
 
 # %% [markdown]
-# Expected: 0.914 / 0.889 with the surplus discarded against 0.820 / 0.795 with it kept (also `fine2coarse cosegment
+# Expected: 0.954 / 0.935 with the surplus discarded against 0.860 / 0.840 with it kept (also `fine2coarse cosegment
 # --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes [--keep-surplus]`); the whole difference
-# is in the arms (accuracy 0.74 → 0.36), the part fewest chairs have. Planes, tables and humans do not change at all
-# (to three decimals): their specks are fewer (none on the humans) or land on the same part.
+# is in the arms (accuracy 0.86 → 0.48), the part fewest chairs have. Tables and humans do not change at all (to
+# three decimals) and planes by a thousandth (mIoU 0.810 discarded, 0.811 kept): their specks are fewer (none on the
+# humans) or land on the same part.
 
 # %%
 for category, net in network.items():

@@ -89,15 +89,15 @@ for name, fixed in (("fine to coarse", False), ("fixed count", True)):
               f"its {sum(counts)} points)")
 
 # %% [markdown]
-# Expected output (shipped checkpoints, pre-trained on the variety corpus; 8 test chairs): both end with κ_min = 8
-# cuboids per chair. Fine to coarse: 6.75 of them cover points (10 of 64 empty), 10 of 64 degenerate (sheets standing
-# in for thicker parts), part purity 0.96, one latent per part among the largest (seat 95 %, back 98 %, two leg
-# latents 100 %). Fixed count: only 5.12 covering (23 of 64 empty), 11 degenerate, purity 0.94, its largest latents
-# also one per part (seat 92 %, back 97 %, legs 100 % and 98 %). Starting fine and ending coarse puts more of the
-# cuboids to use and gives slightly purer parts, the paper's point ("This fine-to-coarse approach allows us to
-# overcome local minima introduced through suboptimal initialization"), but with these checkpoints the gap is small
-# and both leave about as many degenerate cuboids. Notebook 08 compares both on Chamfer distance and IoU (chairs: CD
-# 0.0157 against 0.0181 for fixed count, but IoU 58.9 % against 60.4 %).
+# Expected output (shipped checkpoints, pre-trained on the variety corpus from fine to coarse and then held at κ_min;
+# 8 test chairs): both end with κ_min = 8 cuboids per chair. Fine to coarse: 6.62 of them cover points (11 of 64
+# empty), 4 of 64 degenerate (plates standing in for thicker parts), part purity 0.97, one latent per part among the
+# largest (seat 97 %, back 99 %, two leg latents 100 %). Fixed count: only 5.50 covering (20 of 64 empty), 16
+# degenerate, purity 0.95, its largest latents also one per part (seat 93 %, back 98 %, legs 100 % and 100 %).
+# Starting fine and ending coarse puts more of the cuboids to use, leaves a quarter as many degenerate cuboids and
+# gives purer parts, the paper's point ("This fine-to-coarse approach allows us to overcome local minima introduced
+# through suboptimal initialization"). Notebook 08 compares both on Chamfer distance and IoU, and fine to coarse wins
+# both on the chairs (CD 0.0137 against 0.0171 for fixed count, IoU 69.1 % against 64.6 %).
 
 # %% [markdown]
 # ## 2. Stop and resume

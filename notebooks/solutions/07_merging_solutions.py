@@ -77,9 +77,9 @@ for name, cs in (("fat", touching), ("thin", thin)):
 # %% [markdown]
 # ## 2. Num(θ_merge) and its cost in IoU, on the lesson's prediction
 #
-# The lesson's prediction: the shipped human checkpoint on the human test shape with the largest pair ratio, through
-# the package's pipeline (`abstraction.abstract_batch`: γ > 0.5, surplus cuboids discarded), so the cuboids that
-# merging starts from are the lesson's.
+# The lesson's prediction: the shipped airplane checkpoint on the airplane test shape with the largest pair ratio,
+# through the package's pipeline (`abstraction.abstract_batch`: γ > 0.5, surplus cuboids discarded), so the cuboids
+# that merging starts from are the lesson's.
 # Num(θ) is a step function: merge k happens for θ_merge below its ratio, provided every earlier ratio is above θ
 # too (the greedy loop stops at the first ratio <= θ). So the recorded trace gives every step at once.
 
@@ -93,7 +93,7 @@ from fine2coarse.config import Config
 from fine2coarse.data.dataset import PreparedDataset
 from fine2coarse.metrics import shape_metrics
 
-CATEGORY = "human"
+CATEGORY = "airplane"
 model, mcfg, _ = load_model(course.checkpoint(CATEGORY))
 prepared = PreparedDataset(course.shapes_dir())
 shapes = [prepared.load(r) for r in prepared.records(split="test", category=CATEGORY)]
@@ -123,18 +123,21 @@ for theta_k in sorted(set(prefix_min.tolist()), reverse=True):  # equal prefix m
 theta0 = Config().merge_threshold_for(CATEGORY)
 print(f"at the paper's θ_merge = {theta0}: Num {len(trace.at(theta0))}")
 free = [step for step in trace.steps if step.ratio > theta0]
-assert free and len(trace.at(theta0)) == K - len(free), "the merges above θ_merge are the ones done at θ_merge"
-assert base["iou"] - shape_metrics(trace.at(theta0), shape, seed=0)["iou"] < 0.005, "the merges above 1 are free"
+assert len(trace.at(theta0)) == K - len(free), "the merges above θ_merge are the ones done at θ_merge"
+first = trace.steps[0]
+assert first.ratio > 1, "the first merge is of an overlapping pair"
+merged_first = shape_metrics(trace.at(first.ratio - 1e-9), shape, seed=0)
+assert base["iou"] - merged_first["iou"] < 0.005, "the merge above 1 is free"
 
 # %% [markdown]
-# Expected output: this human (human_0024) keeps κ_min = 7 cuboids (none of them surplus), so *no* merging is needed
-# to reach κ_min: the smallest θ_merge with Num = κ_min is any θ at or above its largest pair ratio (≈ 1.028), and it
-# costs no IoU. Below that ratio the merges come one by one (θ_merge < 1.028: 6 cuboids, free in IoU, 48.9 %: the
-# head cuboid sits in the top of the torso box, so their bounding box fills no empty space; < 0.674: 5 cuboids,
-# −9.9 IoU points; the trace is recorded down to 0.5 and holds no other merge above it). The first merge just above 1
-# costs nothing, which is why the paper merges humans at θ_merge = 1.0 (here Num 7 → 6); merges of pairs with
-# V^ratio < 1 fill empty space and cost IoU. Over all 8 test humans, the lesson's sweep gives Num 7.00 → 6.25 at
-# θ_merge = 1.0.
+# Expected output: this plane (airplane_0037) has 7 cuboids with γ > 0.5, two of them surplus specks (latents 13 and
+# 19), so merging starts from 5 cuboids, already fewer than κ_min = 7: no θ_merge gives Num = κ_min, and none has to
+# (Num stays at the 5 kept cuboids for any θ_merge at or above its largest pair ratio, ≈ 1.040). Below that ratio one
+# merge happens (θ_merge < 1.040: 4 cuboids, free: IoU 64.9 % either way, CD 0.0114): the two cuboids (latents 31 and
+# 0) overlap, so their bounding box adds almost no empty space; the trace is recorded down to 0.5 and holds no other
+# merge above it. At the paper's plane θ_merge = 1.2 nothing merges (Num 5). A merge just above 1 costs nothing;
+# merges of pairs with V^ratio < 1 fill empty space and cost IoU. Over all 8 test planes, the lesson's sweep gives
+# Num 6.12 → 6.00 at θ_merge = 1.0 and no merge from 1.1 on.
 
 # %% [markdown]
 # ## 3. Axis-aligned bounding boxes only
@@ -165,7 +168,7 @@ for name, cs in (("axis-aligned touching", touching), ("rotated pair", rotated))
 assert np.isclose(obb_ratio(touching, 0, 1, 0.01), aabb_ratio(touching, 0, 1, 0.01))
 
 # %% [markdown]
-# On the lesson's prediction (the human of exercise 2): every pair of its cuboids with γ > 0.5, oriented box of
+# On the lesson's prediction (the plane of exercise 2): every pair of its kept cuboids, oriented box of
 # `merge.pair_ratios` against the AABB, largest differences first.
 
 # %%
@@ -177,12 +180,11 @@ rows.sort(key=lambda x: -(x[2] - x[3]))
 for i, j, o, a in rows[:5]:
     print(f"pair ({i}, {j}): OBB ratio {o:.3f}  AABB ratio {a:.3f}  difference {o - a:+.3f}")
 assert all(o >= a - 1e-9 for _, _, o, a in rows), "the minimal box is never larger than the AABB"
-theta0 = Config().merge_threshold_for(CATEGORY)
-assert any(o > theta0 for _, _, o, _ in rows) and all(a <= theta0 for _, _, _, a in rows), "AABB merging: no merge"
+assert any(o > 1.0 for _, _, o, _ in rows) and all(a <= 1.0 for _, _, _, a in rows), "AABB merging at 1.0: no merge"
 
 # %% [markdown]
 # Expected output: the AABB ratio is never larger (`merge.pair_ratios` takes the minimal-volume box, so its box is
-# never larger than the AABB). The largest difference is the one pair that merges at the human θ_merge = 1.0,
-# (0, 2), head and torso, at 1.028: both are turned away from the axes, so their AABB contains empty corners and the
-# pair scores only 0.567 with it; an AABB-only merge would merge nothing on this shape (the check above). For
-# axis-aligned pairs both agree.
+# never larger than the AABB). The one pair that merges (below θ_merge = 1.04), (0, 4), latents 0 and 31, scores
+# 1.040 with the minimal box and only 0.666 with the AABB, which holds empty corners the minimal box does not; an
+# AABB-only merge at θ_merge = 1.0 would merge nothing on this shape (the check above). The largest difference
+# (+0.380) is that of pair (0, 1), 0.814 against 0.434. For axis-aligned pairs both agree.

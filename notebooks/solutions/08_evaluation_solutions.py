@@ -181,13 +181,14 @@ for a in angles:
 assert np.mean([m["iou"] for m in scores[90]]) < np.mean([m["iou"] for m in scores[0]])
 
 # %% [markdown]
-# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 58.9 % at 0°,
-# 37.0 % at 15°, 21.9 % at 30°, 15.0 % at 45°; CD from 0.016 to 0.048 at 45° and 0.054 at 90°; fast mode, 3 chairs:
-# 61.1, 36.4, 23.9, 22.2 %); on IoU 90° is a little better than 45° (16.8 %: a chair turned by 90° still has parts
-# along the axes, so axis-aligned cuboids fit them better, only at the wrong places). The count with the surplus
-# stays 8 (γ is learned per latent and does not care about the heading), but the kept count moves with the angle
-# (7.00 at 0°, 7.25 at 15°, 6.50 at 30°, 5.88 at 45°, 7.62 at 90°): which cuboids end as specks depends on where the
-# turned surface lies. The count is learned, the placement is not invariant. (The assert checks 90° against 0°.)
+# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 69.1 % at 0°,
+# 36.8 % at 15°, 22.3 % at 30°, 18.2 % at 45° and 15.3 % at 90°; CD from 0.014 to 0.047 at 45° and 0.048 at 90°;
+# fast mode, 3 chairs: 73.9, 35.9, 21.9, 22.3 % up to 45°, 16.5 % at 90°). A chair turned by 90° has its parts along
+# the axes again, but the cuboids come at the places and orientations of an unturned chair, so 90° is no better than
+# 45°. The count with the surplus stays 8 (γ is learned per latent and does not care about the heading), but the kept
+# count moves with the angle (6.62 at 0°, 6.75 at 15°, 6.50 at 30°, 6.38 at 45°, 7.75 at 90°): which cuboids end as
+# specks depends on where the turned surface lies. The count is learned, the placement is not invariant. (The assert
+# checks 90° against 0°.)
 # The network has only seen upright, front-facing shapes: each latent l_c^m learned *where* its part usually is
 # (a template of the collection, which the paper names as what the latents give it) and predicts cuboids aligned
 # with the training frame. Turned inputs get cuboids at the usual places and orientations, so CD grows and IoU
