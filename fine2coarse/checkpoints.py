@@ -21,7 +21,8 @@ Writes go through files.atomic_torch_save: a reader sees the old file or the new
 Finding checkpoints: ONE convention, used by evaluate, demo, course and the notebooks.
     What a checkpoint is comes from its contents, never from its file name:
         category = meta["category"]      (None: trained on several categories)
-        schedule = config["schedule"]    (the target function Gamma it was trained with, schedules.KINDS)
+        schedule = meta["network_schedule"], else config["schedule"]  (the target function Gamma that made the
+                   network's count, schedules.KINDS; network_schedule)
     The fixed-count baseline is a checkpoint whose schedule is "constant" (FIXED_COUNT: Gamma = kappa_min from
     epoch 0); a fine-to-coarse checkpoint is one with any other schedule (FINE_TO_COARSE). The category must be
     equal: None asks for a checkpoint trained on several categories.
@@ -30,6 +31,10 @@ Finding checkpoints: ONE convention, used by evaluate, demo, course and the note
     does not decide either, finding refuses with a ValueError that lists the candidates (name one explicitly),
     rather than take one of them by an order nobody chose.
     Unreadable *.pt files in a folder are skipped with a one-line reason on stderr.
+    DECISION: a fine-tuning run (`train --init CKPT`) is the kind of network CKPT was, whatever its own schedule:
+    the recipe fine-tunes with Gamma held at kappa_min (schedule=constant), and a fine-to-coarse network held at
+    its final count is still fine-to-coarse, not a fixed-count baseline. train records it as
+    meta["network_schedule"] (inherited from CKPT); files without that key (older ones) go by their config.
 """
 
 from __future__ import annotations
@@ -244,12 +249,18 @@ def export_checkpoint(ckpt: dict, path: str | Path, meta: dict | None = None, ha
 # -------------------------------------------------------------------------------------------------
 # Finding checkpoints (the convention is in the module docstring)
 class CheckpointInfo(NamedTuple):
-    """What identifies a checkpoint file: its category (None: several) and its schedule (config)."""
+    """What identifies a checkpoint file: its category (None: several) and its schedule (network_schedule)."""
 
     path: Path
     category: str | None
     schedule: str | None
     epoch: int
+
+
+def network_schedule(ckpt: dict) -> str | None:
+    """The schedule that made this checkpoint's network (see the module docstring): meta["network_schedule"] (a
+    fine-tuning run inherits its --init checkpoint's), else config["schedule"]."""
+    return (ckpt.get("meta") or {}).get("network_schedule") or ckpt["config"].get("schedule")
 
 
 _INFO: dict = {}  # (resolved path, inode, size, mtime) -> (category, schedule, epoch): a file read once per version
@@ -263,7 +274,7 @@ def checkpoint_info(path: str | Path) -> CheckpointInfo:
     if key not in _INFO:
         ckpt = read_checkpoint(path)
         meta = ckpt.get("meta") or {}
-        _INFO[key] = (meta.get("category") or None, ckpt["config"].get("schedule"),
+        _INFO[key] = (meta.get("category") or None, network_schedule(ckpt),
                       int(ckpt.get("epoch", meta.get("epoch", 0)) or 0))
     return CheckpointInfo(path, *_INFO[key])
 

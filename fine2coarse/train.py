@@ -61,6 +61,7 @@ import torch.distributed as dist
 
 from fine2coarse.checkpoints import (
     load_weights,
+    network_schedule,
     read_checkpoint,
     read_training_checkpoint,
     resolve_device,
@@ -374,7 +375,9 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[dev.index] if dev.type == "cuda" else None)
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
-            "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init)}
+            "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init),
+            # the kind of network (checkpoints.network_schedule): a fine-tuning run keeps its init's
+            "network_schedule": cfg.schedule if init is None else network_schedule(read_checkpoint(init, "cpu"))}
     run = Run(cfg, out, dataset, kappa_min, augmentation, model, net, opt, sched, budget, start_epoch, meta, dev,
               rank, world, created_group)
     if rank == 0:

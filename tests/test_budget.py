@@ -70,5 +70,18 @@ def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path
     a, b = src.state_dict(), got.state_dict()
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     assert meta["init"].endswith("checkpoint.pt")
+    # held at kappa_min (schedule=constant), the fine-tuned network is still the fine-to-coarse one it started as,
+    # and a fine-tune of that one too; a run from scratch is what its schedule says
+    from fine2coarse.checkpoints import FIXED_COUNT, checkpoint_info, find_fixed_count
+
+    assert meta["network_schedule"] == cfg.schedule != FIXED_COUNT
+    assert checkpoint_info(tmp_path / "b" / "checkpoint.pt").schedule == cfg.schedule
+    train(cfg.replace(lr=0.0, schedule="constant", epochs=1), tmp_path / "b2", dataset=ds, progress=False,
+          init=tmp_path / "b" / "checkpoint.pt")
+    assert checkpoint_info(tmp_path / "b2" / "checkpoint.pt").schedule == cfg.schedule
+    assert find_fixed_count(tmp_path / "a" / "checkpoint.pt") is None  # b and b2 are no fixed-count baselines
+    train(cfg.replace(schedule="constant", epochs=1), tmp_path / "fixed", dataset=ds, progress=False)
+    assert checkpoint_info(tmp_path / "fixed" / "checkpoint.pt").schedule == FIXED_COUNT
+    assert find_fixed_count(tmp_path / "a" / "checkpoint.pt") == tmp_path / "fixed" / "checkpoint.pt"
     with pytest.raises(ValueError, match="width=32 \\(here 48\\)"):
         train(cfg.replace(width=48), tmp_path / "c", dataset=ds, progress=False, init=tmp_path / "a" / "checkpoint.pt")
