@@ -27,6 +27,11 @@ fine-to-coarse 47.1 / 35.3 / 33.0 -> 54.4 / 37.7 / 39.9, fixed-count 51.5 / 37.7
 (k-means boxes at kappa_min: 50.1 / 26.4 / 31.9); on the bundled procedural test shapes fine-to-coarse 58.9 / 62.7
 / 52.9 -> 69.1 / 70.2 / 61.5, fixed-count 60.4 / 64.3 / 64.9 -> 64.6 / 68.0 / 67.8. On all 44 real chairs the
 fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1).
+Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
+--category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
+warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
+order as it was: real chairs f2c 54.4 -> 55.3, twin 52.3 -> 52.7; real humans 39.9 -> 40.7, 43.1 -> 43.7;
+procedural chairs 69.1 -> 70.7, 64.6 -> 67.8; procedural humans 61.5 -> 61.8, 67.8 -> 68.2.
 `--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/ and the shipped
 log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
 
