@@ -161,9 +161,10 @@ ARCHITECTURE_KEYS = ("num_centres", "num_neighbours", "width", "patch_hidden", "
                      "heads", "mlp_ratio", "architecture", "kappa_max")
 
 
-def initialize_from(model, cfg: Config, path: str | Path) -> None:
+def initialize_from(model, cfg: Config, path: str | Path) -> str | None:
     """Load the weights and the pruning mask `active` of checkpoint `path` into `model` (fine-tuning: the same
-    latents, so each cuboid index keeps its meaning). Its architecture keys must equal cfg's."""
+    latents, so each cuboid index keeps its meaning). Its architecture keys must equal cfg's.
+    -> the kind of network it holds (checkpoints.network_schedule), which the fine-tuned run inherits."""
     src = read_checkpoint(path, "cpu")
     theirs = Config.from_dict(src["config"], source=f"{path} (config)")
     diff = [k for k in ARCHITECTURE_KEYS if getattr(theirs, k) != getattr(cfg, k)]
@@ -172,6 +173,7 @@ def initialize_from(model, cfg: Config, path: str | Path) -> None:
         raise ValueError(f"{path}: cannot initialise this network from it: its {pairs}; train with the same values")
     state = {k: (v.float() if v.is_floating_point() else v) for k, v in src["model"].items()}  # shipped: float16
     load_weights(model, state, path)
+    return network_schedule(src)
 
 
 def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) -> torch.Tensor:
@@ -364,8 +366,11 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
 
     torch.manual_seed(cfg.seed)
     model = Fine2CoarseNet(cfg).to(dev)
+    kind = cfg.schedule  # the kind of network (checkpoints.network_schedule): a fine-tuning run keeps its init's
     if init is not None and ckpt is None:
-        initialize_from(model, cfg, init)
+        kind = initialize_from(model, cfg, init)
+    elif init is not None:  # resumed: the run recorded its kind (a run from before the key: ask the init file)
+        kind = (ckpt.get("meta") or {}).get("network_schedule") or network_schedule(read_checkpoint(init, "cpu"))
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     budget = plan_budget(cfg, len(dataset), world)
     warmup, total = budget.warmup_steps, budget.total_steps
@@ -376,8 +381,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[dev.index] if dev.type == "cuda" else None)
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
             "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init),
-            # the kind of network (checkpoints.network_schedule): a fine-tuning run keeps its init's
-            "network_schedule": cfg.schedule if init is None else network_schedule(read_checkpoint(init, "cpu"))}
+            "network_schedule": kind}
     run = Run(cfg, out, dataset, kappa_min, augmentation, model, net, opt, sched, budget, start_epoch, meta, dev,
               rank, world, created_group)
     if rank == 0:
