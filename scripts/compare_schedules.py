@@ -1,0 +1,157 @@
+"""Fine-to-coarse against the fixed-count baseline on a prepared collection, over several training seeds.
+
+    python scripts/compare_schedules.py --data REAL/CAT --category CAT --out OUT
+                                        [--checkpoints data_samples/checkpoints] [--seeds 0 1 2] [--steps 1000]
+                                        [--set key=value ...] [--no-progress]
+
+One fine-tuning run decides little: on a test split of a few shapes, 1000-step fine-tunes of one checkpoint that
+differ only in the seed were several IoU points apart. For each category and seed this fine-tunes both shipped
+networks of the category (CHECKPOINTS/CAT.pt, fine to coarse, and CAT_fixed_count.pt, the same recipe with Gamma =
+kappa_min from the first step) on DATA's training split with the README's recipe (`fine2coarse train --config cpu
+--init CKPT --category CAT --set threads=1 schedule=constant steps=STEPS warmup_steps=10 seed=S`), scores the two
+together on the test split (`fine2coarse evaluate --baselines`), and scores the shipped pair itself once (no
+training; it does not depend on the seed). OUT/summary.json holds, per category, the shipped row, one row per
+seed (Num, CD, IoU of f2c, fixed_count and k-means + OBB at the f2c count) and the mean and sample standard
+deviation over the seeds of each, with the mean of the per-seed differences f2c - fixed_count.
+
+Runs live in OUT/CAT/{f2c,fixed_count}_sS/ and resume; the per-shape scores in OUT/CAT/*.per_shape.jsonl resume
+too, so a rerun trains and scores only what is missing. A folder of runs with other settings is refused
+(OUT/CAT/settings.json records the data, the checkpoints, the steps and the overrides): choose another OUT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait passively, fine2coarse/threads.py)
+
+from fine2coarse.checkpoints import FIXED_COUNT_SUFFIX  # noqa: E402
+from fine2coarse.config import preset  # noqa: E402
+from fine2coarse.evaluate import evaluate  # noqa: E402
+from fine2coarse.files import atomic_write_text  # noqa: E402
+from fine2coarse.train import train  # noqa: E402
+
+NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
+FINE_TUNE = ["schedule=constant", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
+METHODS = ("f2c", "fixed_count", "kmeans_obb_same_num")
+METRICS = ("num", "cd", "iou")
+
+
+def fine_tune_config(steps: int, seed: int, extra: list[str]):
+    """The cpu preset with the fine-tuning recipe, `steps` steps, seed `seed`, then the user's overrides."""
+    return preset("cpu").override(["threads=1", *FINE_TUNE, f"steps={steps}", f"seed={seed}", *extra])
+
+
+def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
+    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's test split."""
+    table, _ = evaluate([f2c], data, split="test", with_baselines=True, fixed_count=[fixed], categories=[category],
+                        rows_path=rows, progress=progress)
+    return {m: {k: table[category][m][k] for k in METRICS} for m in METHODS}
+
+
+def spread(rows: list[dict]) -> dict:
+    """Mean and sample standard deviation (0 for one row) over `rows` of every method's metrics, and of the
+    per-row difference of IoU f2c - fixed_count."""
+    out = {}
+    for m in METHODS:
+        out[m] = {}
+        for k in METRICS:
+            v = [r[m][k] for r in rows]
+            out[m][k] = {"mean": statistics.fmean(v), "sd": statistics.stdev(v) if len(v) > 1 else 0.0}
+    d = [r["f2c"]["iou"] - r["fixed_count"]["iou"] for r in rows]
+    out["iou_f2c_minus_fixed"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d) if len(d) > 1 else 0.0,
+                                  "f2c_ahead": sum(x > 0 for x in d), "seeds": len(d)}
+    return out
+
+
+def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list[int], steps: int,
+            extra: list[str], progress: bool) -> dict:
+    """The shipped row, one row per seed and their spread for one category (module docstring)."""
+    shipped = {name: checkpoints / f"{category}{suffix}.pt" for name, suffix in NETWORKS.items()}
+    for p in shipped.values():
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: no shipped checkpoint (expected {category}.pt and "
+                                    f"{category}{FIXED_COUNT_SUFFIX}.pt in {checkpoints})")
+    here = out / category
+    here.mkdir(parents=True, exist_ok=True)
+    settings = {"data": str(Path(data).resolve()), "checkpoints": {k: str(v.resolve()) for k, v in shipped.items()},
+                "steps": steps, "set": list(extra)}
+    held = here / "settings.json"
+    if held.is_file() and json.loads(held.read_text()) != settings:
+        raise ValueError(f"{here} holds runs of other settings ({held}); choose another --out")
+    atomic_write_text(held, json.dumps(settings, indent=1) + "\n")
+    result = {"shipped": score(shipped["f2c"], shipped["fixed_count"], data, category,
+                               here / "shipped.per_shape.jsonl", progress), "seeds": {}}
+    for s in seeds:
+        cfg = fine_tune_config(steps, s, extra)
+        runs = {}
+        for name, init in shipped.items():
+            run = here / f"{name}_s{s}"
+            print(f"{category} seed {s}: fine-tune {init.name} -> {run}")
+            train(cfg, run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
+                  progress=progress, init=init)
+            runs[name] = run / "checkpoint.pt"
+        result["seeds"][str(s)] = score(runs["f2c"], runs["fixed_count"], data, category,
+                                        here / f"s{s}.per_shape.jsonl", progress)
+    result["spread"] = spread(list(result["seeds"].values()))
+    return result
+
+
+def report(category: str, r: dict) -> str:
+    """The category's rows as a small text table (IoU %, Num in brackets)."""
+    def cell(m):
+        return f"{100 * m['iou']:5.1f} ({m['num']:.2f})"
+    lines = [f"{category}: IoU % (Num) on the test split",
+             "  run        f2c            fixed_count    k-means same count"]
+    lines.append("  shipped    " + "  ".join(cell(r["shipped"][m]) for m in METHODS))
+    for s, row in r["seeds"].items():
+        lines.append(f"  seed {s:<5} " + "  ".join(cell(row[m]) for m in METHODS))
+    sp = r["spread"]
+    lines.append("  mean       " + "  ".join(f"{100 * sp[m]['iou']['mean']:5.1f} +- {100 * sp[m]['iou']['sd']:.1f}"
+                                          for m in METHODS))
+    d = sp["iou_f2c_minus_fixed"]
+    lines.append(f"  f2c - fixed_count: {100 * d['mean']:+.1f} +- {100 * d['sd']:.1f} points; f2c ahead in "
+                 f"{d['f2c_ahead']} of {d['seeds']} seeds")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, help="a prepared dataset (fine2coarse prepare) with a test split")
+    p.add_argument("--category", nargs="+", required=True)
+    p.add_argument("--out", required=True, help="folder of the runs, the per-shape scores and summary.json")
+    p.add_argument("--checkpoints", default=str(ROOT / "data_samples" / "checkpoints"),
+                   help="folder with CAT.pt and CAT_fixed_count.pt (default: the shipped ones)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--steps", type=int, default=1000, help="fine-tuning steps per run (default: %(default)s)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="more overrides of the cpu preset")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    if args.steps < 1 or not args.seeds:
+        p.error("--steps must be >= 1 and --seeds must name at least one seed")
+    data, out = Path(args.data), Path(args.out)
+    summary_path = out / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    for category in args.category:
+        try:
+            r = compare(category, data, Path(args.checkpoints), out, args.seeds, args.steps, args.set,
+                        not args.no_progress)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"compare_schedules: {category}: {e}", file=sys.stderr)
+            return 2
+        summary[category] = {"steps": args.steps, "set": args.set, **r}
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
+        print(report(category, r))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

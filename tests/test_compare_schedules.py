@@ -1,0 +1,78 @@
+"""scripts/compare_schedules.py: both shipped networks fine-tuned per seed and scored together; the spread over the
+seeds; a rerun that trains nothing; runs of other settings refused."""
+
+import importlib.util
+import json
+import statistics
+from pathlib import Path
+
+import pytest
+
+from fine2coarse.checkpoints import read_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data_samples" / "shapes"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("compare_schedules", ROOT / "scripts" / "compare_schedules.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_spread_is_the_mean_and_sample_sd_of_the_seed_rows():
+    cs = _script()
+    rows = [{m: {"num": 5.0 + i, "cd": 0.01 * (i + 1), "iou": iou} for m, iou in zip(cs.METHODS, ious)}
+            for i, ious in enumerate([(0.5, 0.4, 0.3), (0.6, 0.7, 0.2), (0.7, 0.5, 0.1)])]
+    sp = cs.spread(rows)
+    assert sp["f2c"]["iou"]["mean"] == pytest.approx(0.6)
+    assert sp["f2c"]["iou"]["sd"] == pytest.approx(0.1)  # sample sd of 0.5, 0.6, 0.7
+    assert sp["fixed_count"]["num"]["mean"] == pytest.approx(6.0)
+    d = sp["iou_f2c_minus_fixed"]
+    assert d["mean"] == pytest.approx(statistics.fmean([0.1, -0.1, 0.2]))
+    assert d["sd"] == pytest.approx(statistics.stdev([0.1, -0.1, 0.2]))
+    assert (d["f2c_ahead"], d["seeds"]) == (2, 3)
+    assert cs.spread(rows[:1])["f2c"]["iou"]["sd"] == 0.0
+
+
+@pytest.mark.slow
+def test_two_seeds_fine_tune_both_networks_and_a_rerun_trains_nothing(tmp_path, capsys):
+    cs = _script()
+    out = tmp_path / "cmp"
+    args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--seeds", "0", "1", "--steps", "2",
+            "--no-progress"]
+    assert cs.main(args) == 0
+    said = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())["table"]
+    assert set(summary["seeds"]) == {"0", "1"} and summary["steps"] == 2
+    for s in (0, 1):
+        for name, suffix in cs.NETWORKS.items():
+            ck = read_checkpoint(out / "table" / f"{name}_s{s}" / "checkpoint.pt")
+            assert ck["config"]["seed"] == s and ck["config"]["schedule"] == "constant"
+            assert ck["meta"]["init"].endswith(f"table{suffix}.pt")
+        row = summary["seeds"][str(s)]
+        assert all(0.0 < row[m]["iou"] <= 1.0 and row[m]["num"] >= 1 for m in cs.METHODS)
+        # k-means gets as many boxes as fine-to-coarse kept
+        assert row["kmeans_obb_same_num"]["num"] == pytest.approx(row["f2c"]["num"])
+    # the two seeds are different runs, and the spread is taken over them
+    assert summary["seeds"]["0"]["f2c"] != summary["seeds"]["1"]["f2c"]
+    ious = [summary["seeds"][s]["f2c"]["iou"] for s in ("0", "1")]
+    assert summary["spread"]["f2c"]["iou"]["mean"] == pytest.approx(statistics.fmean(ious))
+    assert "f2c ahead in" in said and "shipped" in said
+    # the shipped row does not depend on the fine-tunes: it is the shipped pair's own score
+    from fine2coarse.evaluate import evaluate
+
+    table, _ = evaluate([ROOT / "data_samples" / "checkpoints" / "table.pt"], DATA, categories=["table"],
+                        fixed_count=[ROOT / "data_samples" / "checkpoints" / "table_fixed_count.pt"], progress=False)
+    assert summary["shipped"]["f2c"]["iou"] == pytest.approx(table["table"]["f2c"]["iou"])
+    # a rerun finds every run done and every shape scored
+    stamp = (out / "table" / "f2c_s0" / "checkpoint.pt").stat().st_mtime_ns
+    assert cs.main(args) == 0
+    assert (out / "table" / "f2c_s0" / "checkpoint.pt").stat().st_mtime_ns == stamp
+    assert json.loads((out / "summary.json").read_text())["table"]["seeds"] == summary["seeds"]
+    capsys.readouterr()
+    # other settings in the same folder are refused with the folder named, not mixed in
+    assert cs.main(args[:-2] + ["3", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "other settings" in err and str(out / "table") in err
