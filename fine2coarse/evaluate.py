@@ -255,7 +255,7 @@ def evaluate(
     refine_steps: int = 0,
     keep_surplus: bool = False,
 ) -> tuple[dict, list[dict]]:
-    """Score every shape of `split` with every method. -> (table, per-shape rows).
+    """Score every shape of `split` ('train', 'test' or 'all') with every method. -> (table, per-shape rows).
 
     checkpoints: fine-to-coarse checkpoints (one per category, or one for several) or folders of them;
     fixed_count: checkpoints trained with schedule=constant (matched by category; None: look beside each
@@ -279,7 +279,9 @@ def evaluate(
         fixed_count = [f for f in (find_fixed_count(p) for p in predictors) if f is not None]
     fixed = [Predictor(p, device) for p in (fixed_count or [])]
     ds = PreparedDataset(data)
-    records = ds.records(split=split)
+    if split not in ("train", "test", "all"):
+        raise ValueError(f"evaluate: split {split!r}: expected 'train', 'test' or 'all'")
+    records = ds.records(split=None if split == "all" else split)
     if not records:
         raise ValueError(f"{data}: no usable shapes in split '{split}'")
     cats = sorted({r["category"] for r in records})

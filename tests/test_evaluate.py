@@ -144,6 +144,26 @@ def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
 
 
 @pytest.mark.slow
+def test_split_all_scores_every_shape_once(trained):
+    root, data = trained
+    tables, counts = {}, {}
+    for split in ("train", "test", "all"):
+        out = root / f"split_{split}.json"
+        assert main(["evaluate", "--checkpoint", str(root / "f2c/checkpoint.pt"), "--data", str(data), "--split",
+                     split, "--out", str(out), "--no-progress"]) == 0
+        tables[split] = json.loads(out.read_text())["table"]
+        counts[split] = len(out.with_suffix(".per_shape.jsonl").read_text().splitlines()) - 1
+    assert counts["all"] == counts["train"] + counts["test"] and counts["train"] > 0 < counts["test"]
+    for metric in ("num", "cd", "iou"):  # every shape once: the shape-weighted mean of the two splits
+        pooled = sum(counts[s] * tables[s]["f2c"][metric] for s in ("train", "test")) / counts["all"]
+        assert tables["all"]["f2c"][metric] == pytest.approx(pooled, rel=1e-9)
+    with pytest.raises(ValueError, match="'every'"):
+        from fine2coarse.evaluate import evaluate
+
+        evaluate([root / "f2c/checkpoint.pt"], data, split="every", progress=False)
+
+
+@pytest.mark.slow
 def test_abstract_command_json_round_trips_and_writes_meshes(trained):
     import trimesh
 

@@ -20,7 +20,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="fine-to-coarse checkpoint(s): one per category, one trained on several, or a folder of them "
                         "(whose schedule=constant checkpoints become the fixed_count baseline)")
     p.add_argument("--data", required=True, metavar="DATASET", help="a prepared dataset (fine2coarse prepare)")
-    p.add_argument("--split", default="test", choices=("train", "test"), help="which split to score (default: test)")
+    p.add_argument("--split", default="test", choices=("train", "test", "all"),
+                   help="which split to score (default: test); all: every shape, for checkpoints trained on none of "
+                        "them (the shipped ones on a collection of your own)")
     p.add_argument("--out", default="metrics.json", help="the table as JSON (default: metrics.json)")
     p.add_argument("--baselines", action="store_true",
                    help="also score single_box, kmeans_obb and fixed_count (a schedule=constant checkpoint)")
