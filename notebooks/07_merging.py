@@ -266,14 +266,15 @@ for category in ("chair", "table", "airplane", "human"):
     print(f"         largest ratio per shape {np.round(largest[category], 3)}"
           f"\n         with the surplus kept   {np.round(largest_with[category], 3)}")
 assert max(largest[CATEGORY]) > 1, f"no {CATEGORY} shape has an overlapping pair (ratio above 1)"
-assert all(x <= Config().merge_threshold_for(c) for c, xs in largest.items() for x in xs), "a shape merges at θ_merge"
+assert all(sum(x > Config().merge_threshold_for(c) for x in xs) == sum(len(a.merged) < len(a.kept) for a, _ in cases_of[c])
+           for c, xs in largest.items()), "a shape merges exactly when its largest pair ratio is above θ_merge"
 assert max(largest["chair"]) < 1, "no chair pair even touches once the surplus is discarded"
 assert max(largest_with["chair"]) < Config().merge_threshold_for("chair"), "no chair merges, even with the surplus"
 assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "discarding never adds cuboids"
 
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
-# parts, so 1–3 of a table's cuboids are specks (kept cuboids 7 → 5.38; after merging, Num 6.88 → 5.38); a chair
+# parts, so 1–3 of a table's cuboids are specks (kept cuboids 7 → 5.50; after merging, Num 6.75 → 5.38); a chair
 # loses 1.38 of its 8 (8 → 6.62), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
 # move (chairs: CD 0.0137 either way, IoU 69.0 → 69.1 %; a speck covers almost no surface and no volume; notebook
 # 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
@@ -283,8 +284,9 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #
-# **Why nothing merges at the paper's θ_merge.** Once the specks are gone, no test shape of any shipped category has
-# a pair above its θ_merge (the second check above). The paper's chair threshold is θ_merge = 1.4: a pair merges only
+# **Why almost nothing merges at the paper's θ_merge.** Once the specks are gone, one test shape of the shipped
+# categories has a pair above its θ_merge, a table (the second check above: a shape merges exactly when its largest
+# ratio is above θ_merge). The paper's chair threshold is θ_merge = 1.4: a pair merges only
 # if the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped
 # chair abstractions have no such pair: their largest ratios (above) are 0.23–0.59 once the specks are gone
 # (0.50–0.91 with them kept: a speck inside or against another cuboid's box scores high, but no chair pair reaches
@@ -292,11 +294,13 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and arms: one cuboid per
 # part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10 cuboids on more
 # complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
-# (largest ratios 0.50–1.04 against θ_merge = 1.2) come closest: one of them, `airplane_0037`, has a pair that
+# (largest ratios 0.50–1.04 against θ_merge = 1.2) come closest of the rest: one of them, `airplane_0037`, has a pair that
 # overlaps (latents 31 and 0, V^ratio 1.04), which would merge at any θ_merge below 1.04; with the surplus kept two
-# more planes score 1.03 (a speck against a bigger box). The tables stay below their θ_merge = 1.0 (at most 0.96;
-# with the specks kept one table merges, at 1.003), and so do the humans (0.54–0.89): their torso box covers the head
-# as well (the pictures of notebook 00), so no cuboid sits inside another.
+# more planes score 1.03 (a speck against a bigger box). The tables reach their θ_merge = 1.0 once: `table_0001` (a
+# pedestal table) has a thin strip along the edge of its top, touching the top (V^ratio 1.013), and merging folds it
+# into the top; the other tables stay at 0.65–0.98 (with the specks kept one more scores 1.002). The humans stay
+# below it (0.54–0.89): their torso box covers the head as well (the pictures of notebook 00), so no cuboid sits
+# inside another.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 
@@ -414,10 +418,10 @@ fig.tight_layout()
 #   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
 # - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. No shipped test shape merges at
-#   its category's θ_merge: the largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part,
-#   against 1.4), 1.04 for the planes (against 1.2), 0.96 for the tables and 0.89 for the humans (against 1.0); a
-#   θ_merge below 1.04 merges one plane.
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. One shipped test shape merges
+#   at its category's θ_merge, a table (largest ratio 1.013 against 1.0: a thin strip along the edge of its top); the
+#   largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
+#   (against 1.2) and 0.89 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

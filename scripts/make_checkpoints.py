@@ -15,7 +15,7 @@ transfers to real meshes (README, "Real shapes"). Measured, one thread on 2 shar
 (15-20 steps per second on a free core once the corpus is built); on the bundled procedural test shapes they score
 at least as well as checkpoints trained on the bundled training split.
 
-Stage 2 (HOLD_STEPS: chairs, humans and airplanes; tables keep one stage): the exported stage-1 checkpoint is
+Stage 2 (HOLD_STEPS, every category): the exported stage-1 checkpoint is
 fine-tuned on the same corpus for 20000 more steps with Gamma held at kappa_min (`fine2coarse train --init STAGE1
 --set schedule=constant steps=20000 warmup_steps=10`; 21 min on a free core), and the shipped file carries stage
 2's weights under stage 1's config (its schedule is what made the abstraction; Gamma(phi) of the cpu preset already
@@ -27,6 +27,10 @@ fine-to-coarse 47.1 / 35.3 / 33.0 -> 54.4 / 37.7 / 39.9, fixed-count 51.5 / 37.7
 (k-means boxes at kappa_min: 50.1 / 26.4 / 31.9); on the bundled procedural test shapes fine-to-coarse 58.9 / 62.7
 / 52.9 -> 69.1 / 70.2 / 61.5, fixed-count 60.4 / 64.3 / 64.9 -> 64.6 / 68.0 / 67.8. On all 44 real chairs the
 fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1).
+Tables were shipped with stage 1 alone at first (their fine-to-coarse network led the k-means boxes on the 5 real
+test tables by 11 points); on all 27 real tables that lead was 3.5 points, and stage 2 took the table networks
+from 38.1 -> 41.1 (fine-to-coarse) and 31.8 -> 42.0 (twin) there, from 45.9 -> 50.9 and 33.8 -> 50.8 on the 5 test
+tables, and from 59.0 -> 68.5 and 54.1 -> 71.9 on the procedural test tables (`fine2coarse evaluate --split all`).
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
@@ -70,9 +74,8 @@ from fine2coarse.train import train  # noqa: E402
 
 TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
 TRAIN_SET = ["threads=1", "steps=10000"]
-# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring); 0: none. Tables keep one stage:
-# their fine-to-coarse network already led the k-means boxes on the real tables by 11 IoU points without it.
-HOLD_STEPS = {"chair": 20000, "human": 20000, "airplane": 20000, "table": 0}
+# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring, with the measurements); 0: none
+HOLD_STEPS = {"chair": 20000, "human": 20000, "airplane": 20000, "table": 20000}
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
