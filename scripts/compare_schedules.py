@@ -16,7 +16,8 @@ deviation over the seeds of each, with the mean of the per-seed differences f2c 
 
 Runs live in OUT/CAT/{f2c,fixed_count}_sS/ and resume; the per-shape scores in OUT/CAT/*.per_shape.jsonl resume
 too, so a rerun trains and scores only what is missing. A folder of runs with other settings is refused
-(OUT/CAT/settings.json records the data, the checkpoints, the steps and the overrides): choose another OUT.
+(OUT/CAT/settings.json records the data, the checkpoints with their content hashes, the steps and the overrides):
+choose another OUT.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait
 from fine2coarse.checkpoints import FIXED_COUNT_SUFFIX  # noqa: E402
 from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
-from fine2coarse.files import atomic_write_text  # noqa: E402
+from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
@@ -81,8 +82,8 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                                     f"{category}{FIXED_COUNT_SUFFIX}.pt in {checkpoints})")
     here = out / category
     here.mkdir(parents=True, exist_ok=True)
-    settings = {"data": str(Path(data).resolve()), "checkpoints": {k: str(v.resolve()) for k, v in shipped.items()},
-                "steps": steps, "set": list(extra)}
+    settings = {"data": str(Path(data).resolve()), "steps": steps, "set": list(extra),
+                "checkpoints": {k: {"path": str(v.resolve()), "sha256": file_hash(v)} for k, v in shipped.items()}}
     held = here / "settings.json"
     if held.is_file() and json.loads(held.read_text()) != settings:
         raise ValueError(f"{here} holds runs of other settings ({held}); choose another --out")

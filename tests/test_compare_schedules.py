@@ -38,10 +38,15 @@ def test_spread_is_the_mean_and_sample_sd_of_the_seed_rows():
 
 @pytest.mark.slow
 def test_two_seeds_fine_tune_both_networks_and_a_rerun_trains_nothing(tmp_path, capsys):
+    import shutil
+
     cs = _script()
-    out = tmp_path / "cmp"
-    args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--seeds", "0", "1", "--steps", "2",
-            "--no-progress"]
+    out, mine = tmp_path / "cmp", tmp_path / "ck"
+    mine.mkdir()
+    for name in ("table.pt", "table_fixed_count.pt"):
+        shutil.copyfile(ROOT / "data_samples" / "checkpoints" / name, mine / name)
+    args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--checkpoints", str(mine), "--seeds", "0",
+            "1", "--steps", "2", "--no-progress"]
     assert cs.main(args) == 0
     said = capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())["table"]
@@ -50,7 +55,7 @@ def test_two_seeds_fine_tune_both_networks_and_a_rerun_trains_nothing(tmp_path, 
         for name, suffix in cs.NETWORKS.items():
             ck = read_checkpoint(out / "table" / f"{name}_s{s}" / "checkpoint.pt")
             assert ck["config"]["seed"] == s and ck["config"]["schedule"] == "constant"
-            assert ck["meta"]["init"].endswith(f"table{suffix}.pt")
+            assert ck["meta"]["init"] == str(mine / f"table{suffix}.pt")
         row = summary["seeds"][str(s)]
         assert all(0.0 < row[m]["iou"] <= 1.0 and row[m]["num"] >= 1 for m in cs.METHODS)
         # k-means gets as many boxes as fine-to-coarse kept
@@ -76,3 +81,7 @@ def test_two_seeds_fine_tune_both_networks_and_a_rerun_trains_nothing(tmp_path, 
     assert cs.main(args[:-2] + ["3", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "other settings" in err and str(out / "table") in err
+    # so is a checkpoint replaced under the same name (retrained): a rerun never reuses fine-tunes of the old one
+    shutil.copyfile(mine / "table.pt", mine / "table_fixed_count.pt")
+    assert cs.main(args) == 2
+    assert "other settings" in capsys.readouterr().err
