@@ -148,7 +148,6 @@ def main(argv=None) -> int:
             print(f"compare_schedules: {category}: {e}", file=sys.stderr)
             return 2
         summary[category] = {"steps": args.steps, "set": args.set, **r}
-        out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
         print(report(category, r))
     return 0

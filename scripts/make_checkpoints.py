@@ -75,7 +75,7 @@ from fine2coarse.train import train  # noqa: E402
 TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
 TRAIN_SET = ["threads=1", "steps=10000"]
 # stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring, with the measurements); 0: none
-HOLD_STEPS = {"chair": 20000, "human": 20000, "airplane": 20000, "table": 20000}
+HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 
@@ -177,9 +177,9 @@ def main(argv=None) -> int:
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
                    help="overrides of the cpu preset (default: %(default)s)")
-    p.add_argument("--hold-steps", type=int, default=None, metavar="N",
+    p.add_argument("--hold-steps", type=int, default=HOLD_STEPS, metavar="N",
                    help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
-                        f"(default per category: {HOLD_STEPS}; 0: none)")
+                        "(default: %(default)s; 0: none)")
     p.add_argument("--force", action="store_true", help="retrain even when an up-to-date checkpoint exists")
     p.add_argument("--summaries", action="store_true",
                    help="only recompute the test-split summaries of the shipped checkpoints (no training)")
@@ -190,7 +190,7 @@ def main(argv=None) -> int:
         for suffix in args.variants:
             name = f"{category}{suffix}"
             cfg = preset("cpu").override(args.set + VARIANTS[suffix])
-            hold_steps = HOLD_STEPS.get(category, 0) if args.hold_steps is None else args.hold_steps
+            hold_steps = args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
             if args.summaries:
