@@ -37,7 +37,7 @@ from fine2coarse.checkpoints import FIXED_COUNT_SUFFIX  # noqa: E402
 from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
 from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
-from fine2coarse.train import train  # noqa: E402
+from fine2coarse.train import TrainingDiverged, train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
 FINE_TUNE = ["schedule=constant", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
@@ -144,7 +144,7 @@ def main(argv=None) -> int:
         try:
             r = compare(category, data, Path(args.checkpoints), out, args.seeds, args.steps, args.set,
                         not args.no_progress)
-        except (FileNotFoundError, ValueError) as e:
+        except (FileNotFoundError, ValueError, TrainingDiverged) as e:
             print(f"compare_schedules: {category}: {e}", file=sys.stderr)
             return 2
         summary[category] = {"steps": args.steps, "set": args.set, **r}
