@@ -185,6 +185,75 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
     return items
 
 
+# ---- part labels of the TOSCA bodies (a labelled real collection for co-segmentation) -----------------------
+HUMAN_PARTS = ("head", "torso", "arm", "leg")  # the procedural humans' label ids (generators/human.py)
+CROTCH, NECK = 0.47, 0.86  # fractions of the height: legs below, head and neck above
+SHOULDER = 1.3  # the shoulder joint: this many times the waist half-width from the body's axis
+
+
+def t_pose_labels(V: np.ndarray) -> np.ndarray:
+    """Per-vertex part labels (HUMAN_PARTS ids) of a body standing in a T pose, y up, arms along x.
+
+    Rules on the height fraction h and the distance from the body's axis, decided from renders of the three
+    TOSCA subjects' pose 0: leg below h = CROTCH, head (with the neck) above NECK, arm where the vertex is
+    further from the axis than SHOULDER x the waist's half-width (h 0.55-0.65, below the arms), torso the
+    rest. V: (V, 3) -> (V,) int64"""
+    y = V[:, 1]
+    h = (y - y.min()) / (y.max() - y.min())
+    waist = (h > 0.55) & (h < 0.65)
+    if not waist.any():
+        raise ValueError("no vertex at the waist (0.55-0.65 of the height): expected a densely meshed body")
+    off = np.abs(V[:, 0] - np.median(V[waist, 0]))
+    lab = np.full(len(V), 1)
+    lab[h < CROTCH] = 3
+    lab[(h >= CROTCH) & (off > SHOULDER * off[waist].max())] = 2
+    lab[h > NECK] = 0
+    return lab
+
+
+def face_labels(vertex_labels: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The label most of a face's three vertices have (ties: the lowest id). (F, 3) -> (F,) int16"""
+    votes = np.stack([(vertex_labels[F] == k).sum(1) for k in range(len(HUMAN_PARTS))], axis=1)
+    return votes.argmax(1).astype(np.int16)
+
+
+def _triangle_set(F: np.ndarray) -> np.ndarray:
+    """The triangles as sorted vertex-index triples in sorted order: equal for two meshes exactly when they
+    have the same triangles, whatever the face order and winding."""
+    return np.unique(np.sort(F, axis=1), axis=0)
+
+
+def write_tosca_labels(raw_human: Path) -> int:
+    """Part-label sidecars (fine2coarse.data.labels) for the TOSCA bodies in raw_human: every pose of a subject
+    shares the subject's vertex numbering and triangles, so pose 0 (a T pose) is labelled by t_pose_labels and
+    its vertex labels carry over to the other poses by index (checked: the same triangles as vertex-index sets,
+    in any face order and winding). A pose whose triangles differ from pose 0's is skipped with a one-line
+    reason. -> the number of sidecars written."""
+    from fine2coarse.data.labels import sidecar_path, write_sidecar
+
+    written = 0
+    subjects = sorted({n.removeprefix("tosca_").rstrip("0123456789") for n in (p.stem for p in
+                       raw_human.glob("tosca_*.obj"))})
+    for subject in subjects:
+        template = raw_human / f"tosca_{subject}0.obj"
+        if not template.is_file():
+            print(f"labels: no {template.name} (the T pose of {subject}); its poses stay unlabelled")
+            continue
+        t = trimesh.load(template, process=False, force="mesh")
+        vertex = t_pose_labels(np.asarray(t.vertices))
+        key = _triangle_set(np.asarray(t.faces))
+        for path in sorted(raw_human.glob(f"tosca_{subject}[0-9]*.obj")):
+            m = trimesh.load(path, process=False, force="mesh")
+            F = np.asarray(m.faces)
+            if len(m.vertices) != len(t.vertices) or F.shape != key.shape or not (_triangle_set(F) == key).all():
+                print(f"labels: skip {path.name}: its triangles are not those of {template.name}")
+                continue
+            write_sidecar(sidecar_path(path), face_labels(vertex, F), HUMAN_PARTS, category="human",
+                          labelled_from=template.name)
+            written += 1
+    return written
+
+
 def _turn(quarter: int) -> np.ndarray:
     """Rotation about +y by quarter * 90 degrees."""
     c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][quarter % 4]
@@ -275,6 +344,8 @@ def main(argv=None) -> int:
             w = csv.DictWriter(f, fieldnames=["category", "name", "source", "licence"], extrasaction="ignore")
             w.writeheader()
             w.writerows(r for r in rows if r["licence"].startswith("CC0"))
+    if (a.out / "raw" / "human").is_dir():
+        print("labels: wrote", write_tosca_labels(a.out / "raw" / "human"), "TOSCA part-label sidecars")
     counts = {}
     for r in rows:
         counts[r["category"]] = counts.get(r["category"], 0) + 1
