@@ -1,6 +1,7 @@
 """The variety corpus: every sub-type is one watertight manifold with exact part labels in the category's
-id set, upright with its front at +z; ProceduralCorpus items are reproducible (twice the same index,
-DataLoader workers, epochs) and are what prepare would sample; `--data procedural:...` trains."""
+id set, upright with its front at +z (the lying and tilted humans: turned as their sub-type says);
+ProceduralCorpus items are reproducible (twice the same index, DataLoader workers, epochs) and are what
+prepare would sample; `--data procedural:...` trains."""
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from fine2coarse.data.generators import (
     VARIETY_SUBTYPES,
     generate_shape,
     generate_variety_shape,
+    human_variety,
 )
 from fine2coarse.data.normalize import normalize_vertices
 
@@ -88,8 +90,16 @@ def test_upright_with_the_front_at_plus_z(corpus_shapes, category):
                 tail = _centroid(s, 2)
                 assert tail[2] < body[:, 2].mean(), where  # the tail is at the back: the nose at +z
             else:
-                assert _centroid(s, 0)[1] > _centroid(s, 3)[1], where  # head above legs
                 assert {0, 1, 2, 3} == set(s.parts_used)
+                if st not in human_variety.TURNED:
+                    assert _centroid(s, 0)[1] > _centroid(s, 3)[1], where  # head above legs
+                    continue
+                # a turned body: the recorded turn is a rotation taking the body's up (y) where the sub-type says
+                R = np.asarray(s.params["turn"])
+                assert np.allclose(R @ R.T, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(R), 1.0), where
+                tip = np.degrees(np.arccos(np.clip(R[1, 1], -1.0, 1.0)))  # angle between R y and y
+                assert (75 - 1e-6 <= tip <= 105 + 1e-6) if st == "lying" else (20 - 1e-6 <= tip <= 160 + 1e-6), where
+                assert s.params["pose"] in human_variety.POSES, where
 
 
 @pytest.mark.parametrize("category", CATEGORIES)

@@ -5,7 +5,7 @@
 writes DIR/chair_0000.ply ... and, beside each mesh, chair_0000.parts.json with one part label per
 face (the format is described in fine2coarse/data/labels.py). `--category all` writes one
 sub-folder per category. `--variety` writes shapes of the variety corpus instead (many more sub-types:
-armchairs, sofas, stools, office chairs, desks, gliders, propeller planes, running and kneeling people;
+armchairs, sofas, stools, office chairs, desks, gliders, propeller planes, running, kneeling and lying people;
 the shapes `fine2coarse train --data procedural:CATEGORY` trains on, see fine2coarse/data/corpus.py).
 """
 

@@ -264,6 +264,10 @@ class Assembly:
             self.solids.append(s)
             self.labels.append(int(label))
 
+    def transform(self, R: np.ndarray, t=(0.0, 0.0, 0.0)) -> None:
+        """Apply x -> R x + t to every solid added so far (a whole-body turn: a lying or tilted human)."""
+        self.solids = [transform(s, np.asarray(R, dtype=np.float64), t) for s in self.solids]
+
     def build(self, **meta) -> LabelledMesh:
         """Union of all solids (manifold3d batch union) with the exact label of every output face."""
         from manifold3d import Manifold, OpType

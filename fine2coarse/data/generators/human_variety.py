@@ -13,8 +13,22 @@ thicknesses. Sub-types are pose types (each with random variation):
 - ``waving``     one arm raised sideways with the forearm up, legs apart
 - ``lunge``      a long step: the front knee bent, the back leg stretched, arms out
 - ``free``       every joint angle drawn from a wide range (the long tail of real poses)
+- ``lying``      one of the poses above, the whole body turned to lie on its back, front or side (within
+                 15 degrees of horizontal), its head pointing any way about the vertical
+- ``tilted``     one of the poses above, the whole body tipped 20-160 degrees about a horizontal axis
+                 (diving, cartwheels, high kicks, hand stands)
 
-Built in metres, y up, facing +z; the skeleton is human.py's (`limb_direction`).
+DECISION: the two whole-body sub-types are there because posed-body collections hold such frames
+(a sequence of a person lying down, jumping or kicking) and a network that has only seen upright bodies
+puts an upright skeleton on them. Measured on the 39 TOSCA bodies of docs/real_meshes.md (`fine2coarse
+evaluate --split all`, per-shape rows): with the human networks pre-trained before these sub-types existed,
+the 8 bodies that lie or tip over scored IoU 17-26 %, the upright ones 31-56 %. Both networks pre-trained
+again with them (scripts/make_checkpoints.py, both stages; one run each), mean IoU of the 8 turned bodies
+fine-to-coarse 21.8 -> 29.2 %, fixed-count twin 23.1 -> 28.4 %; the 31 upright ones 41.8 -> 43.3 and
+42.4 -> 41.4; the 8 procedural test humans (upright, data_samples) 61.5 -> 61.5 and 67.8 -> 65.5.
+
+Built in metres, y up, facing +z (the whole-body sub-types turned from that frame about the pelvis); the
+skeleton is human.py's (`limb_direction`).
 """
 
 from __future__ import annotations
@@ -22,10 +36,12 @@ from __future__ import annotations
 import numpy as np
 
 from fine2coarse.data.generators.human import _align_y, limb_direction
-from fine2coarse.data.parts import Assembly, capsule, ellipsoid, rot_x, rot_y, rotation_to
+from fine2coarse.data.parts import Assembly, capsule, ellipsoid, rot_x, rot_y, rot_z, rotation_to
 
 PART_NAMES = ("head", "torso", "arm", "leg")
-SUBTYPES = ("running", "reaching", "kneeling", "crouching", "waving", "lunge", "free")
+POSES = ("running", "reaching", "kneeling", "crouching", "waving", "lunge", "free")  # pose types, body upright
+TURNED = ("lying", "tilted")  # a pose type, then the whole body turned (`body_turn`)
+SUBTYPES = POSES + TURNED
 HEAD, TORSO, ARM, LEG = range(4)
 
 
@@ -72,9 +88,25 @@ def pose_angles(rng: np.random.Generator, subtype: str) -> dict:
                  hip_abd=(u(0, 35), u(0, 35)), hip_flex=(u(-30, 100), u(-30, 100)), knee=(u(0, 120), u(0, 120)),
                  spine=u(-10, 40))
     else:
-        raise ValueError(f"human: unknown variety subtype {subtype!r}; expected one of {SUBTYPES}")
+        raise ValueError(f"human: unknown variety pose {subtype!r}; expected one of {POSES}")
     p["twist"] = u(-25, 25)
     return p
+
+
+def body_turn(rng: np.random.Generator, subtype: str) -> np.ndarray:
+    """The whole-body rotation (3, 3) of a turned sub-type (TURNED), applied about the pelvis.
+
+    lying: a quarter turn about x (on the back or the front) or about z (on a side), within 15 degrees,
+    then any heading about the vertical y. tilted: 20-160 degrees about a horizontal axis of any heading."""
+    u = rng.uniform
+    if subtype == "lying":
+        tip = np.radians(u(75, 105) * rng.choice([-1.0, 1.0]))
+        R = rot_x(tip) if rng.random() < 0.5 else rot_z(tip)
+        return rot_y(np.radians(u(-180, 180))) @ R
+    if subtype == "tilted":
+        heading = np.radians(u(-180, 180))
+        return rot_y(heading) @ rot_x(np.radians(u(20, 160))) @ rot_y(-heading)
+    raise ValueError(f"human: {subtype!r} is not a turned sub-type; expected one of {TURNED}")
 
 
 def generate(rng: np.random.Generator, subtype: str):
@@ -95,8 +127,9 @@ def generate(rng: np.random.Generator, subtype: str):
     limb = rng.uniform(0.85, 1.15) * build ** 0.7
     r_thigh, r_shin = H * 0.045 * limb, H * 0.032 * limb
     r_arm, r_fore = H * 0.027 * limb, H * 0.021 * limb
-    ang = {k: np.radians(v) for k, v in pose_angles(rng, subtype).items()}
-    params = dict(height=H, build=build, child=child, belly=belly)
+    pose = POSES[int(rng.integers(0, len(POSES)))] if subtype in TURNED else subtype
+    ang = {k: np.radians(v) for k, v in pose_angles(rng, pose).items()}
+    params = dict(height=H, build=build, child=child, belly=belly, pose=pose)
 
     pelvis = np.array([0.0, leg_len, 0.0])
     Rs = rot_y(ang["twist"]) @ rot_x(-ang["spine"])  # lean forwards, then turn
@@ -145,6 +178,10 @@ def generate(rng: np.random.Generator, subtype: str):
         foot_c = ankle + foot_dir * H * 0.05 + np.array([0.0, -H * 0.015, 0.0])
         a.add(LEG, ellipsoid(foot_c, (H * 0.03, H * 0.022, H * 0.075), segments=12, R=rotation_to(foot_dir)))
     params.update({k: [float(np.degrees(x)) for x in np.atleast_1d(v)] for k, v in ang.items()})
+    if subtype in TURNED:
+        R = body_turn(rng, subtype)
+        a.transform(R, pelvis - R @ pelvis)
+        params["turn"] = R.tolist()
     return a, params
 
 
