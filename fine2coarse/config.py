@@ -351,12 +351,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     README "Real shapes") fixed-count (schedule=constant) was as good or better: IoU chairs 50.2 vs 49.2%,
     #     tables 29.5 vs 39.7%, humans 29.1 vs 29.7% (f2c vs fixed-count).
     #   schedule_span 0.5 kept for the corpus pre-training of the shipped checkpoints (scripts/make_checkpoints.py,
-    #     10000 steps), though on humans a faster descent was better (one run each, stage 1 only, IoU % on every
+    #     10000 steps), though on humans a faster descent was better (one run each, stage 1 only, on the corpus
+    #     before its lying and tilted humans, IoU % on every
     #     real human / the 8 real test humans / the 8 procedural test humans; co-segmentation mAcc): span 0.25
     #     35.4 / 38.3 / 60.5, 0.625; span 0.5 31.3 / 33.0 / 52.9, 0.558; span 1.0 32.6 / 34.8 / 55.3, 0.612; the
     #     fixed-count twin 35.8 / 39.5 / 64.9. Not monotonic in the steps at kappa_min, no span gave the head a cuboid
     #     of its own (head accuracy 0.0), and after stage 2 (20000 steps held at kappa_min) span 0.25 scored
-    #     37.7 / 42.5 / 64.6, 0.648 against the shipped span-0.5 network's 37.7 / 39.9 / 61.5, 0.674.
+    #     37.7 / 42.5 / 64.6, 0.648 against the span-0.5 network then shipped, 37.7 / 39.9 / 61.5, 0.674 (the
+    #     human networks have since been pre-trained again on a corpus with lying bodies, make_checkpoints.py).
     #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
     #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
     #     shapes, one run each; fine2coarse.diagnostics.summarize_abstraction, fine2coarse evaluate):

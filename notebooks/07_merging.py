@@ -299,7 +299,7 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # more planes score 1.03 (a speck against a bigger box). The tables reach their θ_merge = 1.0 once: `table_0001` (a
 # pedestal table) has a thin strip along the edge of its top, touching the top (V^ratio 1.013), and merging folds it
 # into the top; the other tables stay at 0.65–0.98 (with the specks kept one more scores 1.002). The humans stay
-# below it (0.54–0.89): their torso box covers the head as well (the pictures of notebook 00), so no cuboid sits
+# below it (0.59–0.93): their torso box covers the head as well (the pictures of notebook 00), so no cuboid sits
 # inside another.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
@@ -421,7 +421,7 @@ fig.tight_layout()
 # - Whether a shape merges at all depends on its largest pair ratio against θ_merge. One shipped test shape merges
 #   at its category's θ_merge, a table (largest ratio 1.013 against 1.0: a thin strip along the edge of its top); the
 #   largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
-#   (against 1.2) and 0.89 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
+#   (against 1.2) and 0.93 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

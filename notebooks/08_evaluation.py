@@ -175,8 +175,8 @@ print("\n".join(check_against_kmeans(table)))
 # fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
 # computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
 # shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained on the
-# 512 procedural shapes of the variety corpus (10000 steps = 78 epochs from fine to coarse, then, for planes, chairs
-# and humans, 20000 more steps = 156 epochs held at κ_min; notebook 06), and κ_min = 8 for chairs instead of 10. The
+# 512 procedural shapes of the variety corpus (10000 steps = 78 epochs from fine to coarse, then 20000 more steps =
+# 156 epochs held at κ_min; notebook 06), and κ_min = 8 for chairs instead of 10. The
 # comparison shows the scale, not a ranking.
 
 # %%
@@ -208,18 +208,18 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # last row counts them as the paper does: 7.00 / 8.00 / 6.75 / 7.00 for plane / chair / table / human against
 # 6.12 / 6.62 / 5.38 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
 # whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is less than half the paper's in every
-# category (0.010 / 0.014 / 0.016 / 0.015 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
+# category (0.010 / 0.014 / 0.016 / 0.016 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
 # every category (70.2 / 69.1 / 68.5 / 61.5 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
 #
 # The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in two categories of four:
 # against the fixed-count twin, pre-trained the same way (same corpus, same stages), fine to coarse scores the higher
 # IoU and the lower CD on planes and chairs (IoU 70.2 / 69.1 % against 68.0 / 64.6 %, CD 0.0095 / 0.0137 against
-# 0.0098 / 0.0171), and the twin wins the humans (IoU 67.8 against 61.5 %, CD 0.0131 against 0.0151) and the tables
+# 0.0098 / 0.0171), and the twin wins the humans (IoU 65.5 against 61.5 %, CD 0.0138 against 0.0156) and the tables
 # (71.9 against 68.5 %, CD 0.0139 against 0.0156; `fine2coarse evaluate ... --baselines`, row `fixed_count`, per
 # category). After stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at
-# κ_min) the twin led on planes, chairs and humans (64.3 / 60.4 / 64.9 against 62.7 / 58.9 / 52.9 %) and fine to
-# coarse on tables (59.0 against 54.1 %): the longer time at κ_min paid most for the schedule's network on planes,
-# chairs and humans, and for the twin on tables. Where fine to coarse pays without doubt is consistency: with about
+# κ_min) the twin led on planes, chairs and humans (64.3 / 60.4 / 60.4 against 62.7 / 58.9 / 58.7 %) and fine to
+# coarse on tables (59.0 against 54.1 %): the longer time at κ_min paid most for the schedule's network on planes
+# and chairs, and for the twin on tables and humans. Where fine to coarse pays without doubt is consistency: with about
 # the same IoU, its chair cuboids keep their meaning from shape to shape: co-segmentation (notebook 09) gives mAcc
 # 0.954 against the twin's 0.766 (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair_fixed_count.pt
 # --data data_samples/shapes`), whose arm cuboids are arms in some chairs and not in others.
@@ -325,7 +325,7 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 70.2 / 69.1 / 61.5 / 68.5 % to 72.1 / 79.3 / 62.3 / 76.0 %
+# above). On all bundled test shapes it raises IoU from 70.2 / 69.1 / 61.5 / 68.5 % to 72.1 / 79.3 / 61.9 / 76.0 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
 # on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair

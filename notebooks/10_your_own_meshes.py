@@ -164,8 +164,8 @@ print(f"{len(manifest) - len(skipped)} shapes ok "
 # ## 2. A network: the shipped checkpoint, or a short training run
 #
 # The course ships one checkpoint per category, pre-trained with the `cpu` preset on the procedural variety corpus
-# (512 generated shapes per category, 10000 steps = 78 epochs from fine to coarse, then for chairs, planes and humans
-# 20000 more steps held at κ_min; `scripts/make_checkpoints.py`, notebook 06), not on your meshes.
+# (512 generated shapes per category, 10000 steps = 78 epochs from fine to coarse, then 20000 more steps held at
+# κ_min; `scripts/make_checkpoints.py`, notebook 06), not on your meshes.
 # It knows chairs like the generated chairs, which vary more than the bundled ones; your chairs may still differ, and
 # then a network trained on *your* folder (or the checkpoint fine-tuned on it, section 8) does better.
 # `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 4000 steps, about five minutes on one
@@ -408,7 +408,7 @@ display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", 
 # `fine2coarse train --init CKPT` starts from a checkpoint's weights and latents (so each cuboid index keeps its
 # meaning and the co-segmentation of notebook 09 still lines up) and trains on your prepared folder. The checkpoint has
 # already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`, as in the second stage of
-# the shipped chair, plane and human checkpoints) and a short run does: 1000 steps, about a minute on 2 cores (the
+# every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (the
 # README's "Real shapes" compares it with training from scratch on real development meshes). Here: the real training
 # chairs (or tables) of `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no
 # baselines); on the 5 real test chairs 1000 steps took IoU from 61.1 to 70.3 % and CD from 0.0242 to 0.0200.

@@ -186,7 +186,7 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
 
 
 # ---- part labels of the TOSCA bodies (a labelled real collection for co-segmentation) -----------------------
-HUMAN_PARTS = ("head", "torso", "arm", "leg")  # the procedural humans' label ids (generators/human.py)
+HUMAN_PARTS = ("head", "torso", "arm", "leg")  # the procedural humans' label ids (fine2coarse/data/generators/human.py)
 CROTCH, NECK = 0.47, 0.86  # fractions of the height: legs below, head and neck above
 SHOULDER = 1.3  # the shoulder joint: this many times the waist half-width from the body's axis
 

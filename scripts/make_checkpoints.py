@@ -31,6 +31,11 @@ Tables were shipped with stage 1 alone at first (their fine-to-coarse network le
 test tables by 11 points); on all 27 real tables that lead was 3.5 points, and stage 2 took the table networks
 from 38.1 -> 41.1 (fine-to-coarse) and 31.8 -> 42.0 (twin) there, from 45.9 -> 50.9 and 33.8 -> 50.8 on the 5 test
 tables, and from 59.0 -> 68.5 and 54.1 -> 71.9 on the procedural test tables (`fine2coarse evaluate --split all`).
+The human networks were pre-trained again (both stages, both networks, one run each) when the corpus gained
+bodies lying down or tipped over (the `lying` and `tilted` sub-types, fine2coarse/data/generators/human_variety.py):
+IoU % on every real human f2c 37.7 -> 40.4, twin 38.4 -> 38.8 (k-means boxes at the f2c count 31.8 / 32.2); on
+the 8 real test humans 39.9 -> 46.1 and 43.1 -> 43.8 (stage 1 alone: 33.0 -> 41.0 and 39.5 -> 38.2); on the 8
+procedural test humans 61.5 -> 61.5 and 67.8 -> 65.5. The numbers below for humans are of the earlier pair.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
