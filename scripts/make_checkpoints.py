@@ -44,15 +44,16 @@ procedural chairs 69.1 -> 70.7, 64.6 -> 67.8; procedural humans 61.5 -> 61.8, 67
 `--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/ and the shipped
 log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
 
-The summaries, snapshots and the picture of the training run are taken on the bundled collection (--data). Runs
-live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume when interrupted. A checkpoint counts as up to
-date when its config, training data spec and stages match; a change to the corpus's generators is not seen, so after
-one run with `--force --categories CAT`. Each shipped file holds the model (with its pruning mask), config, epoch and meta only (no optimizer state: ~1 MB), beside <name>.log.jsonl
-(the training log). summary.json (merged from the <name>.summary.json files) records for each checkpoint the
-training time and the abstraction of the test split (fine2coarse.diagnostics.summarize_abstraction: mean number of
-cuboids with gamma > 0.5, of those covering points, empty / thin / degenerate cuboids, part purity); `--summaries`
-recomputes them for the shipped checkpoints without training. <name>.snapshots.json holds the cuboids of the first
-test shape at a few epochs of the run (from fine to coarse), for the course notebooks.
+The summaries, snapshots and the picture of the training run are taken on the bundled collection (--data). Runs live
+in RUNS/<name>/ (default outputs/checkpoint_runs) and resume when interrupted. A checkpoint counts as up to date
+when its config, training data spec and stages match; a change to the corpus's generators is not seen, so after one
+run with `--force --categories CAT`. Each shipped file holds the model (with its pruning mask), config, epoch and
+meta only (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
+<name>.summary.json files) records for each checkpoint the training time and the abstraction of the test split
+(fine2coarse.diagnostics.summarize_abstraction: mean number of cuboids with gamma > 0.5, of those covering points,
+empty / thin / degenerate cuboids, part purity); `--summaries` recomputes them for the shipped checkpoints without
+training. <name>.snapshots.json holds the cuboids of the first test shape at a few epochs of the run (from fine to
+coarse), for the course notebooks.
 """
 
 from __future__ import annotations
