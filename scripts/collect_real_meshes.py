@@ -44,6 +44,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from fine2coarse.data.generators import PART_NAMES
+
 # Source-frame -> canonical (y up, front +z) rotations, decided from renders of every source.
 I3 = np.eye(3)
 ROT_Y_PLUS_90 = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # nose at -x -> nose at +z
@@ -186,7 +188,7 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
 
 
 # ---- part labels of the TOSCA bodies (a labelled real collection for co-segmentation) -----------------------
-HUMAN_PARTS = ("head", "torso", "arm", "leg")  # the procedural humans' label ids (fine2coarse/data/generators/human.py)
+HUMAN_PARTS = PART_NAMES["human"]  # the procedural humans' label ids: 0 head, 1 torso, 2 arm, 3 leg
 CROTCH, NECK = 0.47, 0.86  # fractions of the height: legs below, head and neck above
 SHOULDER = 1.3  # the shoulder joint: this many times the waist half-width from the body's axis
 
@@ -240,7 +242,11 @@ def write_tosca_labels(raw_human: Path) -> int:
             print(f"labels: no {template.name} (the T pose of {subject}); its poses stay unlabelled")
             continue
         t = trimesh.load(template, process=False, force="mesh")
-        vertex = t_pose_labels(np.asarray(t.vertices))
+        try:
+            vertex = t_pose_labels(np.asarray(t.vertices))
+        except ValueError as e:
+            print(f"labels: skip {subject}: {template.name}: {e}")
+            continue
         key = _triangle_set(np.asarray(t.faces))
         for path in sorted(raw_human.glob(f"tosca_{subject}[0-9]*.obj")):
             m = trimesh.load(path, process=False, force="mesh")

@@ -73,3 +73,10 @@ def test_tosca_labels_carry_over_by_vertex_index_and_skip_other_triangles(collec
     expected = collect.face_labels(collect.t_pose_labels(V), F)
     assert np.array_equal(a["face_labels"], expected)
     assert set(np.unique(expected).tolist()) == {0, 1, 2, 3}
+
+
+def test_a_template_without_a_waist_is_skipped_in_one_line(collect, tmp_path, capsys):
+    box = trimesh.creation.box()  # 8 corners: no vertex at 0.55-0.65 of the height
+    box.export(tmp_path / "tosca_cube0.obj")
+    assert collect.write_tosca_labels(tmp_path) == 0
+    assert "skip cube: tosca_cube0.obj: no vertex at the waist" in capsys.readouterr().out
