@@ -14,6 +14,8 @@ Sub-types:
 - ``panel``        a top on two slab ends (a waterfall or a desk with panel legs), with a back panel or none
 - ``bar``          a high round table (95-110 cm) on a column with a disc base and a foot ring
 - ``console``      long and narrow on four thin legs with a lower shelf
+- ``chunky``       a low, stylised table: a top 12-35 % of the height thick on four stout square legs (the
+                   game-asset and toy tables of real collections; the other sub-types' tops are 2-6 cm thick)
 Everything below the top, shelves and drawers included, is ``support`` (ShapeNet-Part's table has
 top and the leg structure; the lower shelf belongs to the structure).
 
@@ -39,7 +41,8 @@ from fine2coarse.data.parts import (
 )
 
 PART_NAMES = ("top", "support")
-SUBTYPES = ("round", "oval_pedestal", "tripod", "desk", "coffee", "side", "glass_top", "panel", "bar", "console")
+SUBTYPES = ("round", "oval_pedestal", "tripod", "desk", "coffee", "side", "glass_top", "panel", "bar", "console",
+            "chunky")
 TOP, SUPPORT = range(2)
 OV = 0.012
 
@@ -184,6 +187,7 @@ def _desk(a, rng):
     two = rng.random() < 0.4
     fb = rng.uniform(0.0, 0.06)  # block set back from the front
     y0 = rng.uniform(0.0, 0.12)
+    y0 = y0 if y0 > 0.03 else 0.0  # a block that low stands on the floor (no feet)
     blocks = (-1, 1) if two else (int(rng.choice([-1, 1])),)
     for sx in blocks:
         x1 = sx * (W / 2 - 0.02)
@@ -321,3 +325,15 @@ def _console(a, rng):
     if rng.random() < 0.5:  # an apron with a drawer front
         a.add(SUPPORT, box((0, h - 0.05 + OV / 2, 0), (W - 0.08, 0.1 + OV, D - 0.06)))
     return dict(height=h, width=W, depth=D)
+
+
+def _chunky(a, rng):
+    total = rng.uniform(0.35, 0.8)
+    t = total * rng.uniform(0.12, 0.35)
+    h = total - t
+    W = rng.uniform(0.6, 1.6)
+    D = W * rng.uniform(0.5, 0.95)
+    hx, hz = _top(a, rng, h, t, "rect", W, D)
+    lt = min(W, D) * rng.uniform(0.08, 0.2)
+    _legs(a, rng, hx, hz, h, lt, rng.uniform(0.0, 0.04), 0.0, round_legs=False)
+    return dict(height=total, top_thickness=t, width=W, depth=D, leg=lt)
