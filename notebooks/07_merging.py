@@ -274,7 +274,7 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
-# parts, so 1–3 of a table's cuboids are specks (kept cuboids 7 → 5.50; after merging, Num 6.75 → 5.38); a chair
+# parts, so up to 3 of a table's cuboids are specks (kept cuboids 7 → 5.62; after merging, Num 6.25 → 5.00); a chair
 # loses 1.38 of its 8 (8 → 6.62), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
 # move (chairs: CD 0.0137 either way, IoU 69.0 → 69.1 %; a speck covers almost no surface and no volume; notebook
 # 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
@@ -284,9 +284,9 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #
-# **Why almost nothing merges at the paper's θ_merge.** Once the specks are gone, one test shape of the shipped
-# categories has a pair above its θ_merge, a table (the second check above: a shape merges exactly when its largest
-# ratio is above θ_merge). The paper's chair threshold is θ_merge = 1.4: a pair merges only
+# **Why almost nothing merges at the paper's θ_merge.** Once the specks are gone, five test shapes of the shipped
+# categories have a pair above their θ_merge, all of them tables (the second check above: a shape merges exactly when
+# its largest ratio is above θ_merge). The paper's chair threshold is θ_merge = 1.4: a pair merges only
 # if the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped
 # chair abstractions have no such pair: their largest ratios (above) are 0.23–0.59 once the specks are gone
 # (0.50–0.91 with them kept: a speck inside or against another cuboid's box scores high, but no chair pair reaches
@@ -296,9 +296,10 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
 # (largest ratios 0.50–1.04 against θ_merge = 1.2) come closest of the rest: one of them, `airplane_0037`, has a pair that
 # overlaps (latents 31 and 0, V^ratio 1.04), which would merge at any θ_merge below 1.04; with the surplus kept two
-# more planes score 1.03 (a speck against a bigger box). The tables reach their θ_merge = 1.0 once: `table_0001` (a
-# pedestal table) has a thin strip along the edge of its top, touching the top (V^ratio 1.013), and merging folds it
-# into the top; the other tables stay at 0.65–0.98 (with the specks kept one more scores 1.002). The humans stay
+# more planes score 1.03 (a speck against a bigger box). The tables pass their θ_merge = 1.0 in five of eight: in each a
+# thin stick (always latent 2) lies along one edge of the top, touching it (V^ratio 1.002–1.015), and merging folds it
+# into the top (kept cuboids 5.62 → 5.00 at the same IoU); the other three stay at 0.90–0.96 (with the specks kept
+# one more passes 1.0). The humans stay
 # below it (0.59–0.93): their torso box covers the head as well (the pictures of notebook 00), so no cuboid sits
 # inside another.
 #
@@ -418,9 +419,9 @@ fig.tight_layout()
 #   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
 # - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. One shipped test shape merges
-#   at its category's θ_merge, a table (largest ratio 1.013 against 1.0: a thin strip along the edge of its top); the
-#   largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. Shipped test shapes merge at
+#   their category's θ_merge only among the tables: 5 of the 8 (largest ratios 1.002–1.015 against 1.0: a thin stick
+#   along one edge of the top); the largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
 #   (against 1.2) and 0.93 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
