@@ -35,7 +35,12 @@ The human networks were pre-trained again (both stages, both networks, one run e
 bodies lying down or tipped over (the `lying` and `tilted` sub-types, fine2coarse/data/generators/human_variety.py):
 IoU % on every real human f2c 37.7 -> 40.4, twin 38.4 -> 38.8 (k-means boxes at the f2c count 31.8 / 32.2); on
 the 8 real test humans 39.9 -> 46.1 and 43.1 -> 43.8 (stage 1 alone: 33.0 -> 41.0 and 39.5 -> 38.2); on the 8
-procedural test humans 61.5 -> 61.5 and 67.8 -> 65.5. The numbers below for humans are of the earlier pair.
+procedural test humans 61.5 -> 61.5 and 67.8 -> 65.5. The table networks were pre-trained again the same way when the
+corpus gained low tables with thick tops (the `chunky` sub-type, fine2coarse/data/generators/table_variety.py; the
+table numbers above are of the earlier pair): every real table f2c 41.1 -> 49.1, twin 42.0 -> 49.4 (stage 1 alone
+44.1 and 45.1); the 5 real test tables 50.9 -> 50.4 and 50.8 -> 45.7 (stage 1 alone 47.5 and 45.3); the 8
+procedural test tables 68.5 -> 65.7 and 71.9 -> 65.9 (stage 1 alone 55.7 and 60.1). The numbers below for humans
+are of the earlier pair.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
