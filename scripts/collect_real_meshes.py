@@ -249,7 +249,7 @@ def write_tosca_labels(raw_human: Path) -> int:
             continue
         key = _triangle_set(np.asarray(t.faces))
         for path in sorted(raw_human.glob(f"tosca_{subject}[0-9]*.obj")):
-            m = trimesh.load(path, process=False, force="mesh")
+            m = t if path == template else trimesh.load(path, process=False, force="mesh")
             F = np.asarray(m.faces)
             if len(m.vertices) != len(t.vertices) or F.shape != key.shape or not (_triangle_set(F) == key).all():
                 print(f"labels: skip {path.name}: its triangles are not those of {template.name}")
