@@ -2,7 +2,7 @@
 
     python scripts/compare_schedules.py --data REAL/CAT --category CAT --out OUT
                                         [--checkpoints data_samples/checkpoints] [--seeds 0 1 2] [--steps 1000]
-                                        [--set key=value ...] [--no-progress]
+                                        [--from-scratch] [--set key=value ...] [--no-progress]
 
 One fine-tuning run decides little: on a test split of a few shapes, 1000-step fine-tunes of one checkpoint that
 differ only in the seed were several IoU points apart. For each category and seed this fine-tunes both shipped
@@ -14,9 +14,18 @@ training; it does not depend on the seed). OUT/summary.json holds, per category,
 seed (Num, CD, IoU of f2c, fixed_count and k-means + OBB at the f2c count) and the mean and sample standard
 deviation over the seeds of each, with the mean of the per-seed differences f2c - fixed_count.
 
+With --from-scratch no checkpoint is involved: for each seed both schedules train from a random initialisation
+with the cpu preset (`fine2coarse train --config cpu --category CAT --set threads=1 steps=STEPS seed=S`, default
+4000 steps, the preset's budget; the fixed-count run adds schedule=constant), the paper's own comparison. The paper
+argues that falling from many cuboids to few "overcomes local minima introduced through suboptimal initialization"
+(its "Loss Formulation") and reports the best of five runs (its ablation): the spread over seeds of runs from
+scratch, and the worst seed, are where that claim shows or does not. There is no shipped row. A run that diverges is recorded as such for its
+seed (the paper's failed runs) and left out of the spread.
+
 Runs live in OUT/CAT/{f2c,fixed_count}_sS/ and resume; the per-shape scores in OUT/CAT/*.per_shape.jsonl resume
 too, so a rerun trains and scores only what is missing. A folder of runs with other settings is refused
-(OUT/CAT/settings.json records the data, the checkpoints with their content hashes, the steps and the overrides):
+(OUT/CAT/settings.json records the data, the checkpoints with their content hashes or --from-scratch, the steps and
+the overrides):
 choose another OUT.
 """
 
@@ -41,6 +50,8 @@ from fine2coarse.train import TrainingDiverged, train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
 FINE_TUNE = ["schedule=constant", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
+SCRATCH = {"f2c": [], "fixed_count": ["schedule=constant"]}  # --from-scratch: the preset's Gamma, or kappa_min
+SCRATCH_STEPS = 4000  # the cpu preset's budget (config.py), the README's runs from scratch
 METHODS = ("f2c", "fixed_count", "kmeans_obb_same_num")
 METRICS = ("num", "cd", "iou")
 
@@ -48,6 +59,11 @@ METRICS = ("num", "cd", "iou")
 def fine_tune_config(steps: int, seed: int, extra: list[str]):
     """The cpu preset with the fine-tuning recipe, `steps` steps, seed `seed`, then the user's overrides."""
     return preset("cpu").override(["threads=1", *FINE_TUNE, f"steps={steps}", f"seed={seed}", *extra])
+
+
+def scratch_config(name: str, steps: int, seed: int, extra: list[str]):
+    """The cpu preset from a random initialisation: network `name`'s schedule, `steps` steps, seed `seed`."""
+    return preset("cpu").override(["threads=1", *SCRATCH[name], f"steps={steps}", f"seed={seed}", *extra])
 
 
 def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
@@ -73,35 +89,54 @@ def spread(rows: list[dict]) -> dict:
 
 
 def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list[int], steps: int,
-            extra: list[str], progress: bool) -> dict:
-    """The shipped row, one row per seed and their spread for one category (module docstring)."""
+            extra: list[str], progress: bool, from_scratch: bool = False) -> dict:
+    """The shipped row (not --from-scratch), one row per seed and their spread for one category (module docstring)."""
     shipped = {name: checkpoints / f"{category}{suffix}.pt" for name, suffix in NETWORKS.items()}
-    for p in shipped.values():
-        if not p.is_file():
-            raise FileNotFoundError(f"{p}: no shipped checkpoint (expected {category}.pt and "
-                                    f"{category}{FIXED_COUNT_SUFFIX}.pt in {checkpoints})")
+    if not from_scratch:
+        for p in shipped.values():
+            if not p.is_file():
+                raise FileNotFoundError(f"{p}: no shipped checkpoint (expected {category}.pt and "
+                                        f"{category}{FIXED_COUNT_SUFFIX}.pt in {checkpoints})")
     here = out / category
     here.mkdir(parents=True, exist_ok=True)
-    settings = {"data": str(Path(data).resolve()), "steps": steps, "set": list(extra),
-                "checkpoints": {k: {"path": str(v.resolve()), "sha256": file_hash(v)} for k, v in shipped.items()}}
+    settings = {"data": str(Path(data).resolve()), "steps": steps, "set": list(extra)}
+    if from_scratch:
+        settings["from_scratch"] = True
+    else:
+        settings["checkpoints"] = {k: {"path": str(v.resolve()), "sha256": file_hash(v)} for k, v in shipped.items()}
     held = here / "settings.json"
     if held.is_file() and json.loads(held.read_text()) != settings:
         raise ValueError(f"{here} holds runs of other settings ({held}); choose another --out")
     atomic_write_text(held, json.dumps(settings, indent=1) + "\n")
-    result = {"shipped": score(shipped["f2c"], shipped["fixed_count"], data, category,
-                               here / "shipped.per_shape.jsonl", progress), "seeds": {}}
+    result = {"seeds": {}}
+    if not from_scratch:
+        result["shipped"] = score(shipped["f2c"], shipped["fixed_count"], data, category,
+                                  here / "shipped.per_shape.jsonl", progress)
     for s in seeds:
-        cfg = fine_tune_config(steps, s, extra)
-        runs = {}
+        runs, diverged = {}, []
         for name, init in shipped.items():
             run = here / f"{name}_s{s}"
-            print(f"{category} seed {s}: fine-tune {init.name} -> {run}")
-            train(cfg, run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
-                  progress=progress, init=init)
+            if from_scratch:
+                cfg, init, what = scratch_config(name, steps, s, extra), None, "from scratch"
+            else:
+                cfg, what = fine_tune_config(steps, s, extra), f"fine-tune {init.name}"
+            print(f"{category} seed {s}: {name} {what} -> {run}")
+            try:
+                train(cfg, run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
+                      progress=progress, init=init)
+            except TrainingDiverged as e:
+                if not from_scratch:
+                    raise
+                print(f"{category} seed {s}: {name} diverged ({e})")
+                diverged.append(name)
             runs[name] = run / "checkpoint.pt"
+        if diverged:
+            result["seeds"][str(s)] = {"diverged": diverged}
+            continue
         result["seeds"][str(s)] = score(runs["f2c"], runs["fixed_count"], data, category,
                                         here / f"s{s}.per_shape.jsonl", progress)
-    result["spread"] = spread(list(result["seeds"].values()))
+    scored = [row for row in result["seeds"].values() if "diverged" not in row]
+    result["spread"] = spread(scored) if scored else None
     return result
 
 
@@ -111,10 +146,16 @@ def report(category: str, r: dict) -> str:
         return f"{100 * m['iou']:5.1f} ({m['num']:.2f})"
     lines = [f"{category}: IoU % (Num) on the test split",
              "  run        f2c            fixed_count    k-means same count"]
-    lines.append("  shipped    " + "  ".join(cell(r["shipped"][m]) for m in METHODS))
+    if "shipped" in r:
+        lines.append("  shipped    " + "  ".join(cell(r["shipped"][m]) for m in METHODS))
     for s, row in r["seeds"].items():
-        lines.append(f"  seed {s:<5} " + "  ".join(cell(row[m]) for m in METHODS))
+        if "diverged" in row:
+            lines.append(f"  seed {s:<5} diverged: {', '.join(row['diverged'])}")
+        else:
+            lines.append(f"  seed {s:<5} " + "  ".join(cell(row[m]) for m in METHODS))
     sp = r["spread"]
+    if sp is None:
+        return "\n".join(lines + ["  no seed was scored"])
     lines.append("  mean       " + "  ".join(f"{100 * sp[m]['iou']['mean']:5.1f} +- {100 * sp[m]['iou']['sd']:.1f}"
                                           for m in METHODS))
     d = sp["iou_f2c_minus_fixed"]
@@ -131,10 +172,15 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoints", default=str(ROOT / "data_samples" / "checkpoints"),
                    help="folder with CAT.pt and CAT_fixed_count.pt (default: the shipped ones)")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--steps", type=int, default=1000, help="fine-tuning steps per run (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"steps per run (default: 1000 fine-tuning, {SCRATCH_STEPS} with --from-scratch)")
+    p.add_argument("--from-scratch", action="store_true",
+                   help="train both schedules from a random initialisation instead of fine-tuning the checkpoints")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="more overrides of the cpu preset")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    if args.steps is None:
+        args.steps = SCRATCH_STEPS if args.from_scratch else 1000
     if args.steps < 1 or not args.seeds:
         p.error("--steps must be >= 1 and --seeds must name at least one seed")
     data, out = Path(args.data), Path(args.out)
@@ -143,11 +189,11 @@ def main(argv=None) -> int:
     for category in args.category:
         try:
             r = compare(category, data, Path(args.checkpoints), out, args.seeds, args.steps, args.set,
-                        not args.no_progress)
+                        not args.no_progress, from_scratch=args.from_scratch)
         except (FileNotFoundError, ValueError, TrainingDiverged) as e:
             print(f"compare_schedules: {category}: {e}", file=sys.stderr)
             return 2
-        summary[category] = {"steps": args.steps, "set": args.set, **r}
+        summary[category] = {"steps": args.steps, "set": args.set, "from_scratch": args.from_scratch, **r}
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
         print(report(category, r))
     return 0

@@ -85,3 +85,39 @@ def test_two_seeds_fine_tune_both_networks_and_a_rerun_trains_nothing(tmp_path, 
     shutil.copyfile(mine / "table.pt", mine / "table_fixed_count.pt")
     assert cs.main(args) == 2
     assert "other settings" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_from_scratch_trains_both_schedules_without_a_checkpoint_and_records_a_diverged_seed(tmp_path, capsys,
+                                                                                             monkeypatch):
+    cs = _script()
+    out = tmp_path / "cmp"
+    args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--checkpoints", str(tmp_path / "none"),
+            "--from-scratch", "--seeds", "0", "1", "--steps", "2", "--no-progress"]
+    real_train = cs.train
+
+    def train(cfg, run, **kw):  # seed 1 of the fixed-count run diverges, as the paper's failed runs do
+        if cfg.seed == 1 and cfg.schedule == "constant":
+            raise cs.TrainingDiverged("loss became nan at step 2")
+        return real_train(cfg, run, **kw)
+
+    monkeypatch.setattr(cs, "train", train)
+    assert cs.main(args) == 0  # no checkpoint folder is needed
+    said = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())["table"]
+    assert summary["from_scratch"] and summary["steps"] == 2 and "shipped" not in summary
+    for name, schedule in (("f2c", "half-cos"), ("fixed_count", "constant")):
+        ck = read_checkpoint(out / "table" / f"{name}_s0" / "checkpoint.pt")
+        assert ck["meta"]["init"] is None and ck["config"]["schedule"] == schedule and ck["config"]["seed"] == 0
+        assert ck["config"]["steps"] == 2
+    assert summary["seeds"]["1"] == {"diverged": ["fixed_count"]}
+    assert "seed 1     diverged: fixed_count" in said and "shipped" not in said
+    # the spread is taken over the scored seed only
+    row = summary["seeds"]["0"]
+    assert summary["spread"]["f2c"]["iou"]["mean"] == pytest.approx(row["f2c"]["iou"])
+    assert summary["spread"]["iou_f2c_minus_fixed"]["seeds"] == 1
+    # fine-tunes are other settings: refused in the same folder, not mixed with the runs from scratch
+    fine = [a for a in args if a != "--from-scratch"]
+    fine[fine.index("--checkpoints") + 1] = str(ROOT / "data_samples" / "checkpoints")
+    assert cs.main(fine) == 2
+    assert "other settings" in capsys.readouterr().err
