@@ -2,7 +2,7 @@
 
     python scripts/compare_schedules.py --data REAL/CAT --category CAT --out OUT
                                         [--checkpoints data_samples/checkpoints] [--seeds 0 1 2] [--steps 1000]
-                                        [--from-scratch] [--set key=value ...] [--no-progress]
+                                        [--from-scratch] [--picture] [--set key=value ...] [--no-progress]
 
 One fine-tuning run decides little: on a test split of a few shapes, 1000-step fine-tunes of one checkpoint that
 differ only in the seed were several IoU points apart. For each category and seed this fine-tunes both shipped
@@ -19,8 +19,11 @@ with the cpu preset (`fine2coarse train --config cpu --category CAT --set thread
 4000 steps, the preset's budget; the fixed-count run adds schedule=constant), the paper's own comparison. The paper
 argues that falling from many cuboids to few "overcomes local minima introduced through suboptimal initialization"
 (its "Loss Formulation") and reports the best of five runs (its ablation): the spread over seeds of runs from
-scratch, and the worst seed, are where that claim shows or does not. There is no shipped row. A run that diverges is recorded as such for its
-seed (the paper's failed runs) and left out of the spread.
+scratch, and the worst seed, are where that claim shows or does not. There is no shipped row. A run that diverges
+is recorded as such for its seed (the paper's failed runs) and left out of the spread.
+
+--picture draws the first 8 test shapes above the cuboids of each scored seed's two networks (OUT/CAT/seeds.png): a
+mean over seeds can hide one run that fell into a different layout.
 
 Runs live in OUT/CAT/{f2c,fixed_count}_sS/ and resume; the per-shape scores in OUT/CAT/*.per_shape.jsonl resume
 too, so a rerun trains and scores only what is missing. A folder of runs with other settings is refused
@@ -140,6 +143,29 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
     return result
 
 
+def picture(category: str, data: Path, out: Path, result: dict, shapes: int = 8) -> Path:
+    """OUT/CAT/seeds.png: the first `shapes` test shapes above each scored seed's f2c and fixed_count cuboids."""
+    from fine2coarse.abstraction import abstract_dataset
+    from fine2coarse.checkpoints import load_model
+    from fine2coarse.demo import side_by_side_png
+
+    columns = None
+    for s, row in result["seeds"].items():
+        if "diverged" in row:
+            continue
+        for name in NETWORKS:
+            model, cfg, _ = load_model(out / category / f"{name}_s{s}" / "checkpoint.pt")
+            items, _ = abstract_dataset(model, cfg, data, split="test", category=category, progress=False)
+            items = items[:shapes]
+            if columns is None:
+                columns = [(Path(rec["source"]).stem, arrays, None, []) for rec, arrays, _ in items]
+            for column, (_, _, a) in zip(columns, items):
+                column[3].append((f"{name} s{s}: ", a.merged))
+    if columns is None:
+        raise ValueError(f"{category}: no scored seed to draw")
+    return side_by_side_png(columns, out / category / "seeds.png", tile=(220, 240))
+
+
 def report(category: str, r: dict) -> str:
     """The category's rows as a small text table (IoU %, Num in brackets)."""
     def cell(m):
@@ -176,6 +202,7 @@ def main(argv=None) -> int:
                    help=f"steps per run (default: 1000 fine-tuning, {SCRATCH_STEPS} with --from-scratch)")
     p.add_argument("--from-scratch", action="store_true",
                    help="train both schedules from a random initialisation instead of fine-tuning the checkpoints")
+    p.add_argument("--picture", action="store_true", help="draw OUT/CAT/seeds.png (test shapes, every seed's cuboids)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="more overrides of the cpu preset")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
@@ -196,6 +223,8 @@ def main(argv=None) -> int:
         summary[category] = {"steps": args.steps, "set": args.set, "from_scratch": args.from_scratch, **r}
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
         print(report(category, r))
+        if args.picture:
+            print(f"{category}: picture {picture(category, data, out, r)}")
     return 0
 
 

@@ -93,7 +93,7 @@ def test_from_scratch_trains_both_schedules_without_a_checkpoint_and_records_a_d
     cs = _script()
     out = tmp_path / "cmp"
     args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--checkpoints", str(tmp_path / "none"),
-            "--from-scratch", "--seeds", "0", "1", "--steps", "2", "--no-progress"]
+            "--from-scratch", "--seeds", "0", "1", "--steps", "2", "--no-progress", "--picture"]
     real_train = cs.train
 
     def train(cfg, run, **kw):  # seed 1 of the fixed-count run diverges, as the paper's failed runs do
@@ -116,8 +116,16 @@ def test_from_scratch_trains_both_schedules_without_a_checkpoint_and_records_a_d
     row = summary["seeds"]["0"]
     assert summary["spread"]["f2c"]["iou"]["mean"] == pytest.approx(row["f2c"]["iou"])
     assert summary["spread"]["iou_f2c_minus_fixed"]["seeds"] == 1
+    # the picture: the 8 first test shapes (columns of 220 px) above the two networks of the one scored seed
+    from PIL import Image
+
+    from fine2coarse.data.dataset import PreparedDataset
+
+    n_test = len(PreparedDataset(DATA).records("test", "table"))
+    with Image.open(out / "table" / "seeds.png") as im:
+        assert im.size == (220 * min(8, n_test), 240 * 3)
     # fine-tunes are other settings: refused in the same folder, not mixed with the runs from scratch
-    fine = [a for a in args if a != "--from-scratch"]
+    fine = [a for a in args if a not in ("--from-scratch", "--picture")]
     fine[fine.index("--checkpoints") + 1] = str(ROOT / "data_samples" / "checkpoints")
     assert cs.main(fine) == 2
     assert "other settings" in capsys.readouterr().err
