@@ -223,6 +223,12 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # the same IoU, its chair cuboids keep their meaning from shape to shape: co-segmentation (notebook 09) gives mAcc
 # 0.954 against the twin's 0.766 (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair_fixed_count.pt
 # --data data_samples/shapes`), whose arm cuboids are arms in some chairs and not in others.
+#
+# From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
+# several seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
+# chairs, tables and airplanes on the mean IoU by 1.3 / 4.0 / 1.2 points at fewer cuboids and has the better worst
+# seed, the paper's "overcomes local minima introduced through suboptimal initialization"; the twin leads the humans.
+# The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
