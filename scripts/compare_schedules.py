@@ -224,7 +224,11 @@ def main(argv=None) -> int:
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
         print(report(category, r))
         if args.picture:
-            print(f"{category}: picture {picture(category, data, out, r)}")
+            try:
+                print(f"{category}: picture {picture(category, data, out, r)}")
+            except ValueError as e:
+                print(f"compare_schedules: {e}", file=sys.stderr)
+                return 2
     return 0
 
 

@@ -129,3 +129,21 @@ def test_from_scratch_trains_both_schedules_without_a_checkpoint_and_records_a_d
     fine[fine.index("--checkpoints") + 1] = str(ROOT / "data_samples" / "checkpoints")
     assert cs.main(fine) == 2
     assert "other settings" in capsys.readouterr().err
+
+
+def test_from_scratch_with_every_run_diverged_reports_it_and_draws_nothing(tmp_path, capsys, monkeypatch):
+    cs = _script()
+
+    def train(cfg, run, **kw):
+        raise cs.TrainingDiverged("loss became nan at step 1")
+
+    monkeypatch.setattr(cs, "train", train)
+    out = tmp_path / "cmp"
+    args = ["--data", str(DATA), "--category", "table", "--out", str(out), "--from-scratch", "--seeds", "0",
+            "--steps", "2", "--no-progress", "--picture"]
+    assert cs.main(args) == 2
+    captured = capsys.readouterr()
+    assert "seed 0     diverged: f2c, fixed_count" in captured.out and "no seed was scored" in captured.out
+    assert "table: no scored seed to draw" in captured.err and not (out / "table" / "seeds.png").exists()
+    summary = json.loads((out / "summary.json").read_text())["table"]
+    assert summary["seeds"] == {"0": {"diverged": ["f2c", "fixed_count"]}} and summary["spread"] is None
