@@ -45,28 +45,25 @@ sys.path.insert(0, str(ROOT))
 
 import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait passively, fine2coarse/threads.py)
 
-from fine2coarse.checkpoints import FIXED_COUNT_SUFFIX  # noqa: E402
+from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX  # noqa: E402
 from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
 from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
 from fine2coarse.train import TrainingDiverged, train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
-FINE_TUNE = ["schedule=constant", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
-SCRATCH = {"f2c": [], "fixed_count": ["schedule=constant"]}  # --from-scratch: the preset's Gamma, or kappa_min
+FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
+SCRATCH = {"f2c": [], "fixed_count": [f"schedule={FIXED_COUNT}"]}  # --from-scratch: the preset's Gamma, or kappa_min
 SCRATCH_STEPS = 4000  # the cpu preset's budget (config.py), the README's runs from scratch
 METHODS = ("f2c", "fixed_count", "kmeans_obb_same_num")
 METRICS = ("num", "cd", "iou")
 
 
-def fine_tune_config(steps: int, seed: int, extra: list[str]):
-    """The cpu preset with the fine-tuning recipe, `steps` steps, seed `seed`, then the user's overrides."""
-    return preset("cpu").override(["threads=1", *FINE_TUNE, f"steps={steps}", f"seed={seed}", *extra])
-
-
-def scratch_config(name: str, steps: int, seed: int, extra: list[str]):
-    """The cpu preset from a random initialisation: network `name`'s schedule, `steps` steps, seed `seed`."""
-    return preset("cpu").override(["threads=1", *SCRATCH[name], f"steps={steps}", f"seed={seed}", *extra])
+def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch: bool = False):
+    """The cpu preset for network `name`: the fine-tuning recipe (or, from scratch, the network's schedule),
+    `steps` steps, seed `seed`, then the user's overrides."""
+    recipe = SCRATCH[name] if from_scratch else FINE_TUNE
+    return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
 
 
 def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
@@ -117,16 +114,13 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                                   here / "shipped.per_shape.jsonl", progress)
     for s in seeds:
         runs, diverged = {}, []
-        for name, init in shipped.items():
-            run = here / f"{name}_s{s}"
-            if from_scratch:
-                cfg, init, what = scratch_config(name, steps, s, extra), None, "from scratch"
-            else:
-                cfg, what = fine_tune_config(steps, s, extra), f"fine-tune {init.name}"
+        for name in NETWORKS:
+            run, init = here / f"{name}_s{s}", None if from_scratch else shipped[name]
+            what = "from scratch" if init is None else f"fine-tune {init.name}"
             print(f"{category} seed {s}: {name} {what} -> {run}")
             try:
-                train(cfg, run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
-                      progress=progress, init=init)
+                train(run_config(name, steps, s, extra, from_scratch), run, data=data, category=category,
+                      resume=(run / "checkpoint.pt").is_file(), progress=progress, init=init)
             except TrainingDiverged as e:
                 if not from_scratch:
                     raise

@@ -16,6 +16,7 @@ Sub-types:
 - ``console``      long and narrow on four thin legs with a lower shelf
 - ``chunky``       a low, stylised table: a top 12-35 % of the height thick on four stout square legs (the
                    game-asset and toy tables of real collections; the other sub-types' tops are 2-6 cm thick)
+
 ``chunky`` was added for the stylised low tables of real collections (game and toy furniture), on which the
 table network trained without it scored 19-21 % IoU against 50-59 % for k-means boxes; pre-trained with it (both
 networks, one run each, scripts/make_checkpoints.py), IoU on every real development table went 41.1 -> 49.1 %
