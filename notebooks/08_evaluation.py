@@ -225,9 +225,10 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # --data data_samples/shapes`), whose arm cuboids are arms in some chairs and not in others.
 #
 # From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
-# several seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
-# chairs, tables and airplanes on the mean IoU by 1.3 / 4.0 / 1.2 points at fewer cuboids and has the better worst
-# seed, the paper's "overcomes local minima introduced through suboptimal initialization"; the twin leads the humans.
+# five seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
+# chairs, tables and airplanes on the mean IoU by 1.3 / 4.0 / 2.0 points at fewer cuboids and has the better worst
+# seed, the paper's "overcomes local minima introduced through suboptimal initialization"; the twin leads the humans,
+# where two of the five fine-to-coarse runs ended with one tall box over the whole body.
 # The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
 
 # %% [markdown]
