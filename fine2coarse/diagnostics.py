@@ -7,6 +7,12 @@ into data_samples/checkpoints/summary.json; notebook 06 explains the counts):
     >>> summarize_abstraction(model, xs, labels)["mean_covering"]      # xs (B, N, 3), labels (B, N)  # doctest: +SKIP
 
 summarize_abstraction predicts (inference.predict) and summarizes; summarize_prediction takes a prediction.
+
+fit_along reads a run's log.jsonl instead: how well the training shapes were reconstructed, and with how many
+cuboids, at fractions of the run (does the fine phase of fine-to-coarse fit finer than a fixed count at the same
+step?):
+
+    >>> fit_along(read_jsonl(RUN / "log.jsonl"), cfg)  # [{"at": 0.1, "count": 28, "rec": 0.14}, ...]  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -106,4 +112,31 @@ def summarize_prediction(pred: dict, surface_points, surface_labels=None, min_ha
     out["purity"] = float(table.max(1).values.sum()) / total if total else float("nan")
     index = pred["index"].tolist()
     out["parts"] = {int(index[m]): table[m].tolist() for m in range(M) if int(table[m].sum()) > 0}
+    return out
+
+
+# DECISION: the fit along a run is the reconstruction part of the training loss, L_rec = lambda_surf L_surf +
+# lambda_vol L_vol (Eqs. 1-4 as weighted in total_loss, without lambda_abs L_abs, which depends on the count),
+# averaged over the log's epochs in the last FIT_WINDOW of the steps before each fraction (one epoch is a few
+# steps of a few shapes: noisy). It is measured on the training shapes while they are trained on, so it says how
+# well the network fits with the cuboids it has, not how it generalises.
+FIT_AT = (0.1, 0.2, 0.3, 0.5, 1.0)
+FIT_WINDOW = 0.02
+
+
+def fit_along(records: list, cfg, at=FIT_AT, window: float = FIT_WINDOW) -> list[dict]:
+    """The fit of a run at fractions `at` of its steps, from its log records (train's log.jsonl, one per epoch).
+
+    -> [{"at": q, "count": target count Gamma(phi) of the last epoch by q, "rec": mean L_rec of the epochs whose
+    steps_done lies in ((q - window) S, q S]}, ...], S the run's last steps_done; ValueError without records."""
+    rows = [r for r in records if "steps_done" in r and "L_surf" in r]
+    if not rows:
+        raise ValueError("fit_along: the log has no epoch records (expected steps_done, L_surf, L_vol per epoch)")
+    total = rows[-1]["steps_done"]
+    out = []
+    for q in at:
+        upto = [r for r in rows if r["steps_done"] <= q * total + 1e-9] or rows[:1]
+        near = [r for r in upto if r["steps_done"] > (q - window) * total] or upto[-1:]
+        rec = [cfg.lambda_surf * r["L_surf"] + cfg.lambda_vol * r["L_vol"] for r in near]
+        out.append({"at": q, "count": int(upto[-1]["target_count"]), "rec": sum(rec) / len(rec)})
     return out

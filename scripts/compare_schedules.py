@@ -47,8 +47,9 @@ import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait
 
 from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX  # noqa: E402
 from fine2coarse.config import preset  # noqa: E402
+from fine2coarse.diagnostics import FIT_AT, fit_along  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
-from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
+from fine2coarse.files import atomic_write_text, file_hash, read_jsonl  # noqa: E402
 from fine2coarse.train import TrainingDiverged, train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
@@ -85,6 +86,10 @@ def spread(rows: list[dict]) -> dict:
     d = [r["f2c"]["iou"] - r["fixed_count"]["iou"] for r in rows]
     out["iou_f2c_minus_fixed"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d) if len(d) > 1 else 0.0,
                                   "f2c_ahead": sum(x > 0 for x in d), "seeds": len(d)}
+    if all("fit" in r for r in rows):  # the fit along the runs: mean count and L_rec at each fraction
+        out["fit"] = {name: [{"at": points[0]["at"], "count": statistics.fmean(p["count"] for p in points),
+                              "rec": statistics.fmean(p["rec"] for p in points)}
+                             for points in zip(*(r["fit"][name] for r in rows))] for name in NETWORKS}
     return out
 
 
@@ -130,8 +135,11 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
         if diverged:
             result["seeds"][str(s)] = {"diverged": diverged}
             continue
-        result["seeds"][str(s)] = score(runs["f2c"], runs["fixed_count"], data, category,
-                                        here / f"s{s}.per_shape.jsonl", progress)
+        row = score(runs["f2c"], runs["fixed_count"], data, category, here / f"s{s}.per_shape.jsonl", progress)
+        # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
+        row["fit"] = {name: fit_along(read_jsonl(path.parent / "log.jsonl"),
+                                      run_config(name, steps, s, extra, from_scratch)) for name, path in runs.items()}
+        result["seeds"][str(s)] = row
     scored = [row for row in result["seeds"].values() if "diverged" not in row]
     result["spread"] = spread(scored) if scored else None
     return result
@@ -181,6 +189,11 @@ def report(category: str, r: dict) -> str:
     d = sp["iou_f2c_minus_fixed"]
     lines.append(f"  f2c - fixed_count: {100 * d['mean']:+.1f} +- {100 * d['sd']:.1f} points; f2c ahead in "
                  f"{d['f2c_ahead']} of {d['seeds']} seeds")
+    if "fit" in sp:
+        lines.append("  fit of the training shapes, L_rec (count), at " + " / ".join(f"{100 * q:.0f}" for q in FIT_AT)
+                     + " % of the steps, mean over seeds:")
+        for name, points in sp["fit"].items():
+            lines.append(f"  {name:<13}" + "  ".join(f"{p['rec']:.4f} ({p['count']:.0f})" for p in points))
     return "\n".join(lines)
 
 

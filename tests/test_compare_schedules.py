@@ -116,6 +116,11 @@ def test_from_scratch_trains_both_schedules_without_a_checkpoint_and_records_a_d
     row = summary["seeds"]["0"]
     assert summary["spread"]["f2c"]["iou"]["mean"] == pytest.approx(row["f2c"]["iou"])
     assert summary["spread"]["iou_f2c_minus_fixed"]["seeds"] == 1
+    # the fit along each run, read from its log: the fixed count holds kappa_min (7 for tables) from the start
+    assert [p["at"] for p in row["fit"]["f2c"]] == list(cs.FIT_AT)
+    assert all(p["count"] == 7 and p["rec"] > 0 for p in row["fit"]["fixed_count"])
+    assert summary["spread"]["fit"]["f2c"][-1]["rec"] == pytest.approx(row["fit"]["f2c"][-1]["rec"])
+    assert "fit of the training shapes" in said
     # the picture: the 8 first test shapes (columns of 220 px) above the two networks of the one scored seed
     from PIL import Image
 
