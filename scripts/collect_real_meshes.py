@@ -368,7 +368,12 @@ ROTATIONS = {
     "Kenney Furniture Kit 1.0 (matteocollina/3D-Room f63b53f)": I3,
     "KayKit Furniture Bits (matteocollina/3D-Room f63b53f)": I3,
 }
-ROTATION_OVERRIDES: dict = {}
+# Models of a source whose frame differs from the rest of it. Three homedecor seats are modelled z up (the rest of
+# the mod is y up): with the source's identity they lay on their sides, an armchair's side profile seen from above
+# (found on front / side / top projections of every prepared shape; the shipped chair network then scored 10-21 %
+# IoU on them against 37-68 % for k-means boxes).
+ROTATION_OVERRIDES: dict = {name: Z_UP_TO_Y_UP for name in (
+    "hd_forniture_armchair", "hd_homedecor_kitchen_chair", "hd_lrfurn_armchair")}
 
 if __name__ == "__main__":
     raise SystemExit(main())
