@@ -226,9 +226,9 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 #
 # From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
 # five seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
-# chairs, tables and airplanes on the mean IoU by 1.3 / 4.0 / 2.0 points at fewer cuboids and has the better worst
-# seed, the paper's "overcomes local minima introduced through suboptimal initialization"; the twin leads the humans,
-# where two of the five fine-to-coarse runs ended with one tall box over the whole body.
+# tables and airplanes on the mean IoU by 4.0 / 2.0 points at fewer cuboids and has the better worst seed, the
+# paper's "overcomes local minima introduced through suboptimal initialization"; chairs are level (−0.7 ± 7.1) and
+# the twin leads the humans, where two of the five fine-to-coarse runs ended with one tall box over the whole body.
 # The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
 
 # %% [markdown]

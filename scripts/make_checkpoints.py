@@ -26,7 +26,9 @@ splits of docs/real_meshes.md (none trained on; one run each), stage 1 -> stage 
 fine-to-coarse 47.1 / 35.3 / 33.0 -> 54.4 / 37.7 / 39.9, fixed-count 51.5 / 37.7 / 39.5 -> 52.3 / 41.8 / 43.1
 (k-means boxes at kappa_min: 50.1 / 26.4 / 31.9); on the bundled procedural test shapes fine-to-coarse 58.9 / 62.7
 / 52.9 -> 69.1 / 70.2 / 61.5, fixed-count 60.4 / 64.3 / 64.9 -> 64.6 / 68.0 / 67.8. On all 44 real chairs the
-fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1).
+fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1);
+that collection still had three chairs on their sides (docs/real_meshes.md): upright, the shipped pair scores 56.4
+and 55.6.
 Tables were shipped with stage 1 alone at first (their fine-to-coarse network led the k-means boxes on the 5 real
 test tables by 11 points); on all 27 real tables that lead was 3.5 points, and stage 2 took the table networks
 from 38.1 -> 41.1 (fine-to-coarse) and 31.8 -> 42.0 (twin) there, from 45.9 -> 50.9 and 33.8 -> 50.8 on the 5 test
