@@ -22,6 +22,11 @@ argues that falling from many cuboids to few "overcomes local minima introduced 
 scratch, and the worst seed, are where that claim shows or does not. There is no shipped row. A run that diverges
 is recorded as such for its seed (the paper's failed runs) and left out of the spread.
 
+Each scored seed also holds how both runs fitted their training shapes along the way (`fit`: the target count and
+L_rec = lambda_surf L_surf + lambda_vol L_vol at 10 / 20 / 30 / 50 / 100 % of the steps, read from the run's
+log.jsonl by fine2coarse.diagnostics.fit_along), and the spread its mean over the seeds: whether the fine phase of
+fine to coarse fits finer than the fixed count at the same step.
+
 --picture draws the first 8 test shapes above the cuboids of each scored seed's two networks (OUT/CAT/seeds.png): a
 mean over seeds can hide one run that fell into a different layout.
 
