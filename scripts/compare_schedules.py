@@ -54,8 +54,8 @@ from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX  # noqa: E40
 from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.diagnostics import FIT_AT, fit_along  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
-from fine2coarse.files import atomic_write_text, file_hash, read_jsonl  # noqa: E402
-from fine2coarse.train import TrainingDiverged, train  # noqa: E402
+from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
+from fine2coarse.train import TrainingDiverged, read_log, train  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
 FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
@@ -77,6 +77,14 @@ def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progres
     table, _ = evaluate([f2c], data, split="test", with_baselines=True, fixed_count=[fixed], categories=[category],
                         rows_path=rows, progress=progress)
     return {m: {k: table[category][m][k] for k in METRICS} for m in METHODS}
+
+
+def run_fit(run: Path, cfg) -> list[dict]:
+    """diagnostics.fit_along of the training run in folder `run` (its log.jsonl), errors naming the run."""
+    try:
+        return fit_along(read_log(run), cfg)
+    except ValueError as e:
+        raise ValueError(f"{run}: {e}") from None
 
 
 def spread(rows: list[dict]) -> dict:
@@ -123,27 +131,28 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
         result["shipped"] = score(shipped["f2c"], shipped["fixed_count"], data, category,
                                   here / "shipped.per_shape.jsonl", progress)
     for s in seeds:
-        runs, diverged = {}, []
-        for name in NETWORKS:
-            run, init = here / f"{name}_s{s}", None if from_scratch else shipped[name]
+        runs = {name: here / f"{name}_s{s}" for name in NETWORKS}
+        cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
+        diverged = []
+        for name, run in runs.items():
+            init = None if from_scratch else shipped[name]
             what = "from scratch" if init is None else f"fine-tune {init.name}"
             print(f"{category} seed {s}: {name} {what} -> {run}")
             try:
-                train(run_config(name, steps, s, extra, from_scratch), run, data=data, category=category,
-                      resume=(run / "checkpoint.pt").is_file(), progress=progress, init=init)
+                train(cfgs[name], run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
+                      progress=progress, init=init)
             except TrainingDiverged as e:
                 if not from_scratch:
                     raise
                 print(f"{category} seed {s}: {name} diverged ({e})")
                 diverged.append(name)
-            runs[name] = run / "checkpoint.pt"
         if diverged:
             result["seeds"][str(s)] = {"diverged": diverged}
             continue
-        row = score(runs["f2c"], runs["fixed_count"], data, category, here / f"s{s}.per_shape.jsonl", progress)
+        row = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", data, category,
+                    here / f"s{s}.per_shape.jsonl", progress)
         # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
-        row["fit"] = {name: fit_along(read_jsonl(path.parent / "log.jsonl"),
-                                      run_config(name, steps, s, extra, from_scratch)) for name, path in runs.items()}
+        row["fit"] = {name: run_fit(run, cfgs[name]) for name, run in runs.items()}
         result["seeds"][str(s)] = row
     scored = [row for row in result["seeds"].values() if "diverged" not in row]
     result["spread"] = spread(scored) if scored else None
