@@ -102,6 +102,21 @@ def test_upright_with_the_front_at_plus_z(corpus_shapes, category):
                 assert s.params["pose"] in human_variety.POSES, where
 
 
+@pytest.mark.parametrize("category, slab, height, thickness", [("chair", 1, "seat_height", "seat_thickness"),
+                                                              ("table", 0, "height", "top_thickness")])
+def test_chunky_slab_is_as_thick_as_recorded(corpus_shapes, category, slab, height, thickness):
+    """The `chunky` sub-types: a slab (the seat, the top) of the recorded thickness whose top is at the recorded
+    height, 12-45 % of it thick: measured on the mesh, not read back from the parameters."""
+    for s in corpus_shapes[(category, "chunky")]:
+        y = s.vertices[s.faces[s.face_labels == slab]].reshape(-1, 3)[:, 1]
+        H, t = s.params[height], s.params[thickness]
+        assert np.isclose(y.max(), H, atol=1e-6) and np.isclose(np.ptp(y), t, atol=1e-6), (s.index, y.max(), np.ptp(y))
+        assert 0.12 - 1e-9 <= t / H <= 0.45 + 1e-9, (s.index, t / H)
+        if category == "chair":
+            ext = np.ptp(s.vertices, 0)
+            assert H <= 1.1 * ext[0] + 1e-9, s.index  # as low as half its width
+
+
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_variety_shapes_deterministic_and_apart_from_the_bundled_stream(category):
     a, b = generate_variety_shape(category, 5, 3), generate_variety_shape(category, 5, 3)

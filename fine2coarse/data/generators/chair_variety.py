@@ -15,9 +15,17 @@ Sub-types:
 - ``shell``       a thin curved back shell over a thin seat, on wire legs or a tulip pedestal
 - ``rocking``     four legs on two curved rockers, spindle or slatted back, arms or none
 - ``high_chair``  a tall, strongly splayed chair with a footrest and a tray between the arms
+- ``chunky``      a stylised seat: a slab 15-45 % of the seat height thick on four stout square legs, as low as
+                  half its width, with no back (a stool) or a thick solid or framed one (the game-asset and toy
+                  chairs of real collections; the other sub-types' seats are 2-7 cm thick)
 Labels follow ShapeNet-Part: everything below the seat that carries it is ``leg`` (feet, runners,
 rockers, foot rings, columns, bases), cushions and seat frames ``seat``, back frames and cushions
 ``back``, arm rests, their posts and a high chair's tray ``arm``.
+
+``chunky`` was added for the stylised stools of real collections: the KayKit stool of the real development chairs
+(docs/real_meshes.md), a square slab on four stout legs and wider than tall, was abstracted as an armchair (back
+and arms, 41.5 % IoU against 71.0 % for k-means boxes) by the chair network pre-trained without it (README,
+"Chairs with thick seats" has the numbers with it).
 
 Built in metres, y up, front at +z; overlaps of attached parts follow parts.py's union rule.
 """
@@ -46,7 +54,7 @@ from fine2coarse.data.parts import (
 
 PART_NAMES = ("back", "seat", "leg", "arm")
 SUBTYPES = ("armchair", "sofa", "bench", "stool", "bar_stool", "office", "folding", "cantilever", "shell",
-            "rocking", "high_chair")
+            "rocking", "high_chair", "chunky")
 BACK, SEAT, LEG, ARM = range(4)
 OV = 0.012  # overlap of attached parts (metres)
 
@@ -556,3 +564,20 @@ def _high_chair(a, rng):
     tray_d = rng.uniform(0.2, 0.3)
     a.add(ARM, rounded_box((0, h + t + ah + 0.02, d / 2 + tray_d / 2 - 0.08), (w + 0.1, 0.025, tray_d), 0.01))
     return dict(seat_height=h, splay=splay, tray_depth=tray_d)
+
+
+def _chunky(a, rng):
+    W = rng.uniform(0.35, 0.6)
+    D = W * rng.uniform(0.8, 1.1)
+    total = W * rng.uniform(0.5, 1.1)  # seat top height: as low as half the width (the KayKit stool: 2/3)
+    t = total * rng.uniform(0.15, 0.45)
+    h = total - t
+    a.add(SEAT, rounded_box((0, h + t / 2, 0), (W, t, D), rng.uniform(0.003, min(0.03, t * 0.4))))
+    lt = min(W, D) * rng.uniform(0.12, 0.28)
+    _four_legs(a, rng, W, D, h, lt, inset=rng.uniform(0.0, 0.03), round_legs=False)
+    back = rng.random() < 0.5
+    if back:
+        bt = rng.uniform(0.05, 0.12)
+        _framed_back(a, rng, W, h + t, rng.uniform(0.25, 0.55), bt, -D / 2 + bt / 2, np.radians(rng.uniform(0, 8)),
+                     style=str(rng.choice(["solid", "framed"])))
+    return dict(seat_height=total, seat_thickness=t, width=W, depth=D, leg=lt, back=bool(back))
