@@ -307,11 +307,11 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
-# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 6.62 of them cover
-# points on average; the others (11 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
-# by its area, so a surplus cuboid that has shrunk costs almost nothing. 4 of the 64 are degenerate (one each in
-# `chair_0002`, `chair_0005`, `chair_0007` and `chair_0017`): flat plates standing in for thicker parts, like the
-# plates among the legs of the first two chairs below (with the paper's κ_min = 10 for chairs, chosen for ShapeNet,
+# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 7.25 of them cover
+# points on average; the others (6 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
+# by its area, so a surplus cuboid that has shrunk costs almost nothing. 1 of the 64 is degenerate: a flat plate
+# standing in for a thicker part (the chair network shipped before the corpus had thick-seated chairs had 4, plates
+# among the legs of the sled chairs; with the paper's κ_min = 10 for chairs, chosen for ShapeNet,
 # whose chairs have more parts, earlier runs on the bundled shapes ended with four of the ten empty and about one in
 # seven as a sheet spanning two legs; `config.py` lists them). Tables end with 7 cuboids, 5.75 covering; planes keep
 # 6.12 of 7 covering and humans all 7. (At inference the package discards the empty specks by default, notebook 07:
@@ -332,8 +332,8 @@ for i, cs in enumerate(sets):
 # The paper's point is that starting fine and ending coarse beats training with κ_min cuboids from the start. The same
 # preset with `schedule=constant` (Γ = κ_min from epoch 0, with the same stage 2) is shipped beside the fine-to-coarse
 # checkpoint as `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares both on Chamfer
-# distance and IoU. On the chairs fine to coarse puts more of its 8 cuboids to use (6.62 covering against 5.50: 11
-# empty against 20), leaves far fewer degenerate ones (4 against 16) and gives purer parts (0.97 against 0.95).
+# distance and IoU. On the chairs fine to coarse puts more of its 8 cuboids to use (7.25 covering against 6.38: 6
+# empty against 13), leaves far fewer degenerate ones (1 against 10) and gives purer parts (0.97 against 0.93).
 
 # %%
 fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"

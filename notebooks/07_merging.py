@@ -275,22 +275,23 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
 # parts, so up to 3 of a table's cuboids are specks (kept cuboids 7 → 5.62; after merging, Num 6.25 → 5.00); a chair
-# loses 1.38 of its 8 (8 → 6.62), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
-# move (chairs: CD 0.0137 either way, IoU 69.0 → 69.1 %; a speck covers almost no surface and no volume; notebook
-# 08's table has both rows). What it does change is consistency: which latents end as specks varies from chair to
-# chair, so with them kept a training chair carries keys no test chair shares for the same part, and dropping the
-# specks lifts chair co-segmentation (notebook 09) from mAcc / mIoU 0.860 / 0.840 to 0.954 / 0.935 (`fine2coarse
-# cosegment --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes`, with and without
-# `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
+# loses 0.62 of its 8 (8 → 7.38), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
+# move (chairs: CD 0.0133 and IoU 65.4 % either way; a speck covers almost no surface and no volume; notebook
+# 08's table has both rows). What it can change is consistency: which latents end as specks varies from chair to
+# chair, so with them kept a training chair carries keys no test chair shares for the same part. For the chair
+# network shipped before the corpus had thick-seated chairs (1.38 specks per test chair) dropping the specks lifted
+# chair co-segmentation (notebook 09) from mAcc / mIoU 0.860 / 0.840 to 0.954 / 0.935; the shipped one leaves fewer
+# specks and gives 0.932 / 0.905 either way (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair.pt
+# --data data_samples/shapes`, with and without `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #
 # **Why almost nothing merges at the paper's θ_merge.** Once the specks are gone, five test shapes of the shipped
 # categories have a pair above their θ_merge, all of them tables (the second check above: a shape merges exactly when
 # its largest ratio is above θ_merge). The paper's chair threshold is θ_merge = 1.4: a pair merges only
 # if the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped
-# chair abstractions have no such pair: their largest ratios (above) are 0.23–0.59 once the specks are gone
-# (0.50–0.91 with them kept: a speck inside or against another cuboid's box scores high, but no chair pair reaches
-# even 1), so even each chair's best pair leaves much of its box empty. The cpu preset trains with κ_min = 8 for
+# chair abstractions have no such pair: their largest ratios (above) are 0.22–0.61 once the specks are gone
+# (0.22–1.005 with them kept: a speck inside or against another cuboid's box scores high, and one pair just touches),
+# so even each chair's best pair leaves much of its box empty. The cpu preset trains with κ_min = 8 for
 # chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and arms: one cuboid per
 # part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10 cuboids on more
 # complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
@@ -421,7 +422,7 @@ fig.tight_layout()
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
 # - Whether a shape merges at all depends on its largest pair ratio against θ_merge. Shipped test shapes merge at
 #   their category's θ_merge only among the tables: 5 of the 8 (largest ratios 1.002–1.015 against 1.0: a thin stick
-#   along one edge of the top); the largest ratios are at most 0.59 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
+#   along one edge of the top); the largest ratios are at most 0.61 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
 #   (against 1.2) and 0.93 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.

@@ -411,7 +411,7 @@ display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", 
 # every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (the
 # README's "Real shapes" compares it with training from scratch on real development meshes). Here: the real training
 # chairs (or tables) of `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no
-# baselines); on the 5 real test chairs 1000 steps took IoU from 61.1 to 70.3 % and CD from 0.0242 to 0.0200.
+# baselines); on the 5 real test chairs 1000 steps took IoU from 63.3 to 71.0 % and CD from 0.0251 to 0.0204.
 
 # %%
 from fine2coarse.evaluate import evaluate

@@ -41,8 +41,13 @@ procedural test humans 61.5 -> 61.5 and 67.8 -> 65.5. The table networks were pr
 corpus gained low tables with thick tops (the `chunky` sub-type, fine2coarse/data/generators/table_variety.py; the
 table numbers above are of the earlier pair): every real table f2c 41.1 -> 49.1, twin 42.0 -> 49.4 (stage 1 alone
 44.1 and 45.1); the 5 real test tables 50.9 -> 50.4 and 50.8 -> 45.7 (stage 1 alone 47.5 and 45.3); the 8
-procedural test tables 68.5 -> 65.7 and 71.9 -> 65.9 (stage 1 alone 55.7 and 60.1). The numbers below for humans
-are of the earlier pair.
+procedural test tables 68.5 -> 65.7 and 71.9 -> 65.9 (stage 1 alone 55.7 and 60.1). The chair networks were
+pre-trained again the same way when the corpus gained stylised chairs and stools with thick seats (the `chunky`
+sub-type, fine2coarse/data/generators/chair_variety.py; the chair numbers above are of the earlier pair): the 9 real
+test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); every real chair 56.4 -> 57.7 and
+55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 43 min per
+network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
+pairs.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
