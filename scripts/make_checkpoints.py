@@ -45,7 +45,7 @@ procedural test tables 68.5 -> 65.7 and 71.9 -> 65.9 (stage 1 alone 55.7 and 60.
 pre-trained again the same way when the corpus gained stylised chairs and stools with thick seats (the `chunky`
 sub-type, fine2coarse/data/generators/chair_variety.py; the chair numbers above are of the earlier pair): the 9 real
 test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); every real chair 56.4 -> 57.7 and
-55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 43 min per
+55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
