@@ -366,14 +366,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     #       kappa_min  8: 5.75 of  8 cover points,           0 of 64 degenerate, CD 0.0167, IoU 55.2%
     #       kappa_min  7: 5.50 of  7 cover points,           5 of 56 degenerate, CD 0.0212, IoU 50.5%
     #     (degenerate = thinner than half the points it covers: a sheet spanning two legs; it varies from run to run).
-    #   kappa_max 32, kept for the corpus pre-training of the shipped checkpoints (64 was worse there: stage 1 of the
-    #     chair network 42.9% against 47.1% on the real test chairs). Trained from scratch on the real development
-    #     collections (scripts/compare_schedules.py --from-scratch, 5 seeds, 4000 steps; IoU % on the test splits,
-    #     chair / table / airplane / human), twice kappa_min (16 / 14 / 14 / 14) did better for fine to coarse:
-    #     49.1 / 38.8 / 35.6 / 35.5 against 46.9 / 39.4 / 33.7 / 31.5 from 32, and it leads the fixed count by
-    #     +1.9 / +4.2 / +2.5 / -1.1 (from 32: -0.7 / +4.0 / +2.0 / -2.9); at 32 two of five human runs put one box
-    #     over the whole body, at 14 none, and at 128 both schedules fell far (humans 24.1 / 24.2%, one run each).
-    #     So for a small collection trained from scratch: `--set kappa_max=14` (chairs 16; README "Real shapes").
+    #   kappa_max 32, kept for the corpus pre-training of the shipped checkpoints (64 was worse there: stage 1 of an
+    #     earlier chair network 42.9% against 47.1% on the real test chairs). Trained from scratch on the real
+    #     development collections (scripts/compare_schedules.py --from-scratch, 5 seeds, 4000 steps; IoU % on the test
+    #     splits, chair / table / airplane / human), twice kappa_min (16 / 14 / 14 / 14) helped f2c (tables level):
+    #     49.1 / 38.8 / 35.6 / 35.5 against 46.9 / 39.4 / 33.7 / 31.5 from 32, and it leads the fixed count by +1.9 /
+    #     +4.2 / +2.5 / -1.1 (from 32: -0.7 / +4.0 / +2.0 / -2.9); at 32 two of five human runs put one box over the
+    #     whole body, at 14 none, and at 128 both schedules fell far (humans 24.1 / 24.2%, one run each). So for a small
+    #     collection trained from scratch: `--set kappa_max=14` (chairs 16; README "Real shapes").
     "cpu": dict(
         num_points=1024,
         num_volume_points=1024,
