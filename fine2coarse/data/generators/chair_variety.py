@@ -17,7 +17,7 @@ Sub-types:
 - ``high_chair``  a tall, strongly splayed chair with a footrest and a tray between the arms
 - ``chunky``      a stylised seat: a slab 15-45 % of the seat height thick on four stout square legs, as low as
                   half its width, with no back (a stool) or a thick solid or framed one (the game-asset and toy
-                  chairs of real collections; the other sub-types' seats are 2-7 cm thick)
+                  chairs of real collections; the stools' seats are 3-7 cm thick)
 Labels follow ShapeNet-Part: everything below the seat that carries it is ``leg`` (feet, runners,
 rockers, foot rings, columns, bases), cushions and seat frames ``seat``, back frames and cushions
 ``back``, arm rests, their posts and a high chair's tray ``arm``.
