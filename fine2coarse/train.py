@@ -161,6 +161,14 @@ ARCHITECTURE_KEYS = ("num_centres", "num_neighbours", "width", "patch_hidden", "
                      "heads", "mlp_ratio", "architecture", "kappa_max")
 
 
+def with_architecture_of(cfg: Config, path: str | Path, keep: tuple[str, ...] | list[str] = ()) -> Config:
+    """`cfg` with the architecture keys (ARCHITECTURE_KEYS) of checkpoint `path`, except those in `keep` (the keys
+    a user set on purpose: initialize_from refuses them when they differ from the file's). A fine-tuning run of a
+    checkpoint trained with, say, kappa_max=14 then needs no `--set kappa_max=14`."""
+    theirs = Config.from_dict(read_checkpoint(path, "cpu")["config"], source=f"{path} (config)")
+    return cfg.replace(**{k: getattr(theirs, k) for k in ARCHITECTURE_KEYS if k not in keep})
+
+
 def initialize_from(model, cfg: Config, path: str | Path) -> str | None:
     """Load the weights and the pruning mask `active` of checkpoint `path` into `model` (fine-tuning: the same
     latents, so each cuboid index keeps its meaning). Its architecture keys must equal cfg's.

@@ -55,7 +55,7 @@ from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.diagnostics import FIT_AT, fit_along  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
 from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
-from fine2coarse.train import TrainingDiverged, read_log, train  # noqa: E402
+from fine2coarse.train import TrainingDiverged, read_log, train, with_architecture_of  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
 FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
@@ -70,6 +70,11 @@ def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch:
     `steps` steps, seed `seed`, then the user's overrides."""
     recipe = SCRATCH[name] if from_scratch else FINE_TUNE
     return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
+
+
+def overridden(extra: list[str]) -> list[str]:
+    """The config keys the user's --set names."""
+    return [a.split("=", 1)[0].strip() for a in extra]
 
 
 def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
@@ -133,6 +138,8 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
     for s in seeds:
         runs = {name: here / f"{name}_s{s}" for name in NETWORKS}
         cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
+        if not from_scratch:  # each network's shape (kappa_max, width, ...) from its own file
+            cfgs = {name: with_architecture_of(c, shipped[name], keep=overridden(extra)) for name, c in cfgs.items()}
         diverged = []
         for name, run in runs.items():
             init = None if from_scratch else shipped[name]

@@ -85,3 +85,32 @@ def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path
     assert find_fixed_count(tmp_path / "a" / "checkpoint.pt") == tmp_path / "fixed" / "checkpoint.pt"
     with pytest.raises(ValueError, match="width=32 \\(here 48\\)"):
         train(cfg.replace(width=48), tmp_path / "c", dataset=ds, progress=False, init=tmp_path / "a" / "checkpoint.pt")
+
+
+def test_init_takes_the_architecture_of_its_checkpoint(tmp_path, capsys):
+    """`train --init CKPT` builds the network CKPT holds (kappa_max 6 here, the preset says 12); a key the user
+    sets stays theirs, and a mismatch is the clear refusal of initialize_from; a missing CKPT is named."""
+    from common import write_prepared
+
+    from fine2coarse.checkpoints import read_checkpoint
+    from fine2coarse.cli import main
+    from fine2coarse.train import with_architecture_of
+
+    cfg = preset("smoke").replace(epochs=1, kappa_max=6, width=48, device="cpu")
+    train(cfg, tmp_path / "a", dataset=SyntheticTables(4, cfg.num_points, cfg.num_volume_points), progress=False)
+    ckpt = tmp_path / "a" / "checkpoint.pt"
+    smoke = preset("smoke")
+    got = with_architecture_of(smoke, ckpt)
+    assert (got.kappa_max, got.width, got.lr) == (6, 48, smoke.lr)  # architecture from the file, the rest kept
+    assert with_architecture_of(smoke, ckpt, keep=["kappa_max"]).kappa_max == smoke.kappa_max == 12
+    data = write_prepared(tmp_path / "data", n_train=4, n_test=1)
+    args = ["train", "--config", "smoke", "--data", str(data), "--device", "cpu", "--no-progress", "--init", str(ckpt)]
+    assert main([*args, "--out", str(tmp_path / "b"), "--set", "epochs=1"]) == 0
+    b = read_checkpoint(tmp_path / "b" / "checkpoint.pt")["config"]
+    assert (b["kappa_max"], b["width"]) == (6, 48)
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "c"), "--set", "epochs=1", "kappa_max=12"]) == 2
+    assert "kappa_max=6 (here 12)" in capsys.readouterr().err
+    missing = tmp_path / "none.pt"
+    assert main([*args[:-1], str(missing), "--out", str(tmp_path / "d"), "--set", "epochs=1"]) == 2
+    assert f"{missing}: no such checkpoint" in capsys.readouterr().err

@@ -5,7 +5,8 @@
 
 A RUN that already holds a run (checkpoint.pt or log.jsonl) is refused unless --resume (continue it from
 RUN/checkpoint.pt) or --overwrite (remove its checkpoint, log and snapshots and start again) is given.
---init CKPT fine-tunes a checkpoint (the same latents): its weights and pruning mask replace the random start.
+--init CKPT fine-tunes a checkpoint (the same latents): its weights and pruning mask replace the random start, and
+its architecture keys (width, kappa_max, ...: train.ARCHITECTURE_KEYS) replace the config's unless --set names them.
 
 --snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
 (fine2coarse.snapshots; the course animates them from fine to coarse).
@@ -47,7 +48,17 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.files import FolderLock, ensure_output_dir
     from fine2coarse.train import check_run_folder
 
-    cfg = resolve(args.config).override(args.set)
+    cfg = resolve(args.config)
+    if args.init is not None:  # the network's shape comes from the checkpoint it starts from
+        from fine2coarse.train import ARCHITECTURE_KEYS, with_architecture_of
+
+        explicit = [k for k in ARCHITECTURE_KEYS if any(a.split("=", 1)[0].strip() == k for a in args.set)]
+        try:
+            cfg = with_architecture_of(cfg, args.init, explicit)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"fine2coarse train: --init {e}", file=sys.stderr)
+            return 2
+    cfg = cfg.override(args.set)
     if args.snapshots < 0:
         print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
         return 2
