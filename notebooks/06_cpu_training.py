@@ -313,8 +313,8 @@ display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts
 # standing in for a thicker part (the chair network shipped before the corpus had thick-seated chairs had 4, plates
 # among the legs of the sled chairs; with the paper's κ_min = 10 for chairs, chosen for ShapeNet,
 # whose chairs have more parts, earlier runs on the bundled shapes ended with four of the ten empty and about one in
-# seven as a sheet spanning two legs; `config.py` lists them). Tables end with 7 cuboids, 5.75 covering; planes keep
-# 6.12 of 7 covering and humans all 7. (At inference the package discards the empty specks by default, notebook 07:
+# seven as a sheet spanning two legs; `config.py` lists them). Tables end with 7 cuboids, 5.75 covering; planes and
+# humans keep all 7 covering (the airplane network shipped before, pre-trained from κ_max = 32, 6.12 of 7). (At inference the package discards the empty specks by default, notebook 07:
 # the *surplus* cuboids.)
 # A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #

@@ -37,7 +37,7 @@
 import os
 
 FAST = os.environ.get("F2C_FAST", "0") == "1"  # tests set F2C_FAST=1: fewer shapes in the sweep
-CATEGORY = "airplane"                           # the shipped category with the highest pair ratio (one plane above 1)
+CATEGORY = "airplane"                           # the shipped category with the highest pair ratio (three planes above 1)
 DATA = None                                     # None: the bundled data_samples/shapes
 SWEEP_SHAPES = 3 if FAST else 8                 # test shapes averaged in the θ_merge sweep (8 = the whole test split)
 
@@ -275,7 +275,7 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
 # parts, so up to 3 of a table's cuboids are specks (kept cuboids 7 → 5.62; after merging, Num 6.25 → 5.00); a chair
-# loses 0.62 of its 8 (8 → 7.38), a plane 0.88 of its 7 (7 → 6.12), and the humans none (7 → 7). CD and IoU barely
+# loses 0.62 of its 8 (8 → 7.38), planes and humans none (7 → 7; the airplane network shipped before, pre-trained from κ_max = 32, lost 0.88). CD and IoU barely
 # move (chairs: CD 0.0133 and IoU 65.4 % either way; a speck covers almost no surface and no volume; notebook
 # 08's table has both rows). What it can change is consistency: which latents end as specks varies from chair to
 # chair, so with them kept a training chair carries keys no test chair shares for the same part. For the chair
@@ -295,9 +295,9 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and arms: one cuboid per
 # part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10 cuboids on more
 # complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
-# (largest ratios 0.50–1.04 against θ_merge = 1.2) come closest of the rest: one of them, `airplane_0037`, has a pair that
-# overlaps (latents 31 and 0, V^ratio 1.04), which would merge at any θ_merge below 1.04; with the surplus kept two
-# more planes score 1.03 (a speck against a bigger box). The tables pass their θ_merge = 1.0 in five of eight: in each a
+# (largest ratios 0.54–1.085 against θ_merge = 1.2) come closest of the rest: three of them have a pair that overlaps
+# (V^ratio 1.003, 1.028 and 1.085, the last in `airplane_0013`, drawn below), which would merge at any θ_merge below
+# its ratio; they keep no specks, so the surplus changes nothing there. The tables pass their θ_merge = 1.0 in five of eight: in each a
 # thin stick (always latent 2) lies along one edge of the top, touching it (V^ratio 1.002–1.015), and merging folds it
 # into the top (kept cuboids 5.62 → 5.00 at the same IoU); the other three stay at 0.90–0.96 (with the specks kept
 # one more passes 1.0). The humans stay
@@ -321,7 +321,7 @@ print(f"{shape['source']}: {len(best_ab.unmerged)} active latents, {len(best_ab.
 # Left: the predicted cuboids with γ > 0.5, each coloured like the merged cuboid it ends in (so cuboids of one
 # colour are *ancestors* of one cuboid of Ĉ). Right: Ĉ. Below: Num, CD and IoU of Ĉ against the ground truth.
 # Moving the slider replays the recorded merge sequence (`trace.at(θ)`); nothing is predicted again. For the plane
-# above nothing merges at its θ_merge = 1.2: move the slider below 1.04 to see its overlapping pair become one box.
+# above nothing merges at its θ_merge = 1.2: move the slider below 1.085 to see its overlapping pair become one box.
 
 # %%
 shape_trace = merge_trace(prediction, stop_below=0.8, eps_size=eps)
@@ -394,9 +394,9 @@ for t, ms in rows.items():
 assert all(m["num"] == w["num"] for m, w in zip(rows[1.1], rows["w/o"])), "no pair is above 1.1"
 
 # %% [markdown]
-# On all 8 test planes (learner mode): Num 6.12 without merging, 6.00 at θ_merge = 1.0 at the same CD and IoU
-# (0.0095, 70.2 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the one pair that merges is that of
-# `airplane_0037`, at 1.04, and its bounding box is hardly larger than the two cuboids. The paper's sweep keeps
+# On all 8 test planes (learner mode): Num 7.00 without merging, 6.62 at θ_merge = 1.0 (CD 0.0093 against 0.0092,
+# IoU 70.9 against 71.3 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the three pairs that merge are at
+# 1.003–1.085, and their bounding boxes are hardly larger than the two cuboids. The paper's sweep keeps
 # merging up to 1.5 because its ShapeNet abstractions overlap; ours tile the parts.
 
 # %%
@@ -422,8 +422,8 @@ fig.tight_layout()
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
 # - Whether a shape merges at all depends on its largest pair ratio against θ_merge. Shipped test shapes merge at
 #   their category's θ_merge only among the tables: 5 of the 8 (largest ratios 1.002–1.015 against 1.0: a thin stick
-#   along one edge of the top); the largest ratios are at most 0.61 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.04 for the planes
-#   (against 1.2) and 0.93 for the humans (against 1.0); a θ_merge below 1.04 merges one plane.
+#   along one edge of the top); the largest ratios are at most 0.61 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.085 for the planes
+#   (against 1.2) and 0.93 for the humans (against 1.0); θ_merge = 1.0 merges three planes.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

@@ -206,20 +206,21 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
 # over 8 test shapes after merging at the paper's θ_merge and after discarding the surplus cuboids (notebook 07; the
 # last row counts them as the paper does: 7.00 / 8.00 / 6.25 / 7.00 for plane / chair / table / human against
-# 6.12 / 7.38 / 5.00 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
+# 7.00 / 7.38 / 5.00 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
 # whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is less than half the paper's in every
-# category (0.010 / 0.013 / 0.016 / 0.016 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
-# every category (70.2 / 65.4 / 65.7 / 61.5 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
+# category (0.009 / 0.013 / 0.016 / 0.016 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
+# every category (71.3 / 65.4 / 65.7 / 61.5 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
 #
 # The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in two categories of four:
 # against the fixed-count twin, pre-trained the same way (same corpus, same stages), fine to coarse scores the higher
-# IoU and the lower CD on planes and chairs (IoU 70.2 / 65.4 % against 68.0 / 63.4 %, CD 0.0095 / 0.0133 against
+# IoU and the lower CD on planes and chairs (IoU 71.3 / 65.4 % against 68.0 / 63.4 %, CD 0.0093 / 0.0133 against
 # 0.0098 / 0.0151), and the twin wins the humans (IoU 65.5 against 61.5 %, CD 0.0138 against 0.0156); the tables
 # are level (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155; `fine2coarse evaluate ... --baselines`, row
 # `fixed_count`, per category). After stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at
-# κ_min) the twin led in every category (planes, chairs, humans, tables: 64.3 / 53.3 / 60.4 / 60.1 against
-# 62.7 / 52.4 / 58.7 / 55.7 %): the longer time at κ_min paid most for the schedule's network on planes, chairs and
-# tables, and for the twin on humans. Where fine to coarse pays is consistency: with about the same IoU, its
+# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 58.7 / 55.7 %) and, against
+# the airplane network pre-trained before from κ_max = 32, planes (64.3 against 62.7 %); the plane network shipped now
+# starts from κ_max = 14, twice κ_min, and leads after stage 1 too (67.8 %). The longer time at κ_min paid most for
+# the schedule's network on planes, chairs and tables, and for the twin on humans. Where fine to coarse pays is consistency: with about the same IoU, its
 # chair cuboids keep their meaning from shape to shape a little better: co-segmentation (notebook 09) gives mAcc
 # 0.932 against the twin's 0.904 (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair_fixed_count.pt
 # --data data_samples/shapes`); the chair pair shipped before the corpus had thick-seated chairs gave 0.954 against
@@ -333,7 +334,7 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 70.2 / 65.4 / 61.5 / 65.7 % to 72.1 / 81.8 / 61.9 / 76.5 %
+# above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 61.5 / 65.7 % to 73.3 / 81.8 / 61.9 / 76.5 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
 # on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair

@@ -361,9 +361,8 @@ if "chair" in network:
 # shipped chair network's specks are the same few latents in the chairs that have them. The chair network shipped
 # before the corpus had thick-seated chairs left more (1.31 per training chair, latent 15 in 21 of the 32) and gave
 # 0.954 / 0.935 against 0.860 / 0.840, the whole difference in the arms (accuracy 0.86 → 0.48), the part fewest
-# chairs have. Tables and humans do not change at all (to
-# three decimals) and planes by a thousandth (mIoU 0.810 discarded, 0.811 kept): their specks are fewer (none on the
-# humans) or land on the same part.
+# chairs have. Tables, humans and planes do not change at all (to
+# three decimals): their specks are fewer (none on the humans and the planes) or land on the same part.
 
 # %%
 for category, net in network.items():

@@ -48,6 +48,15 @@ test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); e
 55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
+The fine-to-coarse airplane network starts from kappa_max 14, twice kappa_min, in place of the preset's 32
+(NETWORK_SET; the twin keeps 32, where the constant schedule prunes to kappa_min at once): from scratch on the real
+collections twice kappa_min was the start that paid (README, the seeds table), and pre-trained that way (both
+stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40 min with another training beside it) it went on the
+4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7; twin 41.8), on every real airplane 35.8 -> 40.3 (twin 38.0), on
+the 8 procedural test airplanes 70.2 -> 71.3 (twin 68.0), stage 1 alone 35.3 -> 39.8 (real test) and 62.7 -> 67.8
+(procedural), fine-tuned over three seeds 43.0 +- 0.4 -> 44.3 +- 0.5 (twin 44.1 +- 1.5). The chair network from
+kappa_max 16 the same way did not gain (real test chairs 61.3 -> 59.8, every real chair 57.7 -> 57.9, procedural
+65.4 -> 63.1, fine-tuned 62.2 -> 61.9) and stays at 32; tables and humans were not tried.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
@@ -97,6 +106,15 @@ TRAIN_SET = ["threads=1", "steps=10000"]
 HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
+# per network (category, file-name suffix), after --set (a key --set names stays the user's): the fine-to-coarse
+# airplane network starts from twice kappa_min (docstring)
+NETWORK_SET = {("airplane", ""): ["kappa_max=14"]}
+
+
+def recipe_overrides(category: str, suffix: str, user_set: list[str]) -> list[str]:
+    """The --set overrides of one shipped network: the user's, then NETWORK_SET's keys they do not name."""
+    named = {a.split("=", 1)[0].strip() for a in user_set}
+    return [*user_set, *(a for a in NETWORK_SET.get((category, suffix), []) if a.split("=", 1)[0] not in named)]
 
 
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
@@ -195,7 +213,7 @@ def main(argv=None) -> int:
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
-                   help="overrides of the cpu preset (default: %(default)s)")
+                   help="overrides of the cpu preset (default: %(default)s), then NETWORK_SET's for the network")
     p.add_argument("--hold-steps", type=int, default=HOLD_STEPS, metavar="N",
                    help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
                         "(default: %(default)s; 0: none)")
@@ -208,7 +226,7 @@ def main(argv=None) -> int:
     for category in args.categories:
         for suffix in args.variants:
             name = f"{category}{suffix}"
-            cfg = preset("cpu").override(args.set + VARIANTS[suffix])
+            cfg = preset("cpu").override(recipe_overrides(category, suffix, args.set) + VARIANTS[suffix])
             hold_steps = args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
