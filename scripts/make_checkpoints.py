@@ -49,8 +49,9 @@ test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); e
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
 The fine-to-coarse airplane network starts from kappa_max 14, twice kappa_min, in place of the preset's 32
-(NETWORK_SET; the twin keeps 32, where the constant schedule prunes to kappa_min at once): from scratch on the real
-collections twice kappa_min was the start that paid (README, the seeds table), and pre-trained that way (both
+(NETWORK_SET; the twin keeps 32: under the constant schedule its latents are pruned to 7 within the first 3 of 78
+epochs): from scratch on the real collections twice kappa_min was the start that paid (README, the seeds table),
+and pre-trained that way (both
 stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40 min with another training beside it) it went on the
 4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7; twin 41.8), on every real airplane 35.8 -> 40.3 (twin 38.0), on
 the 8 procedural test airplanes 70.2 -> 71.3 (twin 68.0), stage 1 alone 35.3 -> 39.8 (real test) and 62.7 -> 67.8
