@@ -213,13 +213,13 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 #
 # The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in two categories of four:
 # against the fixed-count twin, pre-trained the same way (same corpus, same stages), fine to coarse scores the higher
-# IoU and the lower CD on planes and chairs (IoU 71.3 / 65.4 % against 68.0 / 63.4 %, CD 0.0093 / 0.0133 against
-# 0.0098 / 0.0151), and the twin wins the humans (IoU 65.5 against 61.5 %, CD 0.0138 against 0.0156); the tables
+# IoU on planes and chairs (71.3 / 65.4 % against 70.8 / 63.4 %) and the lower CD on chairs (0.0133 against 0.0151;
+# planes 0.0093 against 0.0092), and the twin wins the humans (IoU 65.5 against 61.5 %, CD 0.0138 against 0.0156); the tables
 # are level (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155; `fine2coarse evaluate ... --baselines`, row
 # `fixed_count`, per category). After stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at
-# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 58.7 / 55.7 %) and, against
-# the airplane network pre-trained before from κ_max = 32, planes (64.3 against 62.7 %); the plane network shipped now
-# starts from κ_max = 14, twice κ_min, and leads after stage 1 too (67.8 %). The longer time at κ_min paid most for
+# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 58.7 / 55.7 %) and, in the
+# airplane pair pre-trained before from κ_max = 32, planes (64.3 against 62.7 %); the plane pair shipped now
+# starts from κ_max = 14, twice κ_min, and ties after stage 1 (67.8 % each). The longer time at κ_min paid most for
 # the schedule's network on planes, chairs and tables, and for the twin on humans. Where fine to coarse pays is consistency: with about the same IoU, its
 # chair cuboids keep their meaning from shape to shape a little better: co-segmentation (notebook 09) gives mAcc
 # 0.932 against the twin's 0.904 (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair_fixed_count.pt

@@ -48,16 +48,18 @@ test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); e
 55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
-The fine-to-coarse airplane network starts from kappa_max 14, twice kappa_min, in place of the preset's 32
-(NETWORK_SET; the twin keeps 32: under the constant schedule its latents are pruned to 7 within the first 3 of 78
-epochs): from scratch on the real collections twice kappa_min was the start that paid (README, the seeds table),
-and pre-trained that way (both
-stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40 min with another training beside it) it went on the
-4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7; twin 41.8), on every real airplane 35.8 -> 40.3 (twin 38.0), on
-the 8 procedural test airplanes 70.2 -> 71.3 (twin 68.0), stage 1 alone 35.3 -> 39.8 (real test) and 62.7 -> 67.8
-(procedural), fine-tuned over three seeds 43.0 +- 0.4 -> 44.3 +- 0.5 (twin 44.1 +- 1.5). The chair network from
-kappa_max 16 the same way did not gain (real test chairs 61.3 -> 59.8, every real chair 57.7 -> 57.9, procedural
-65.4 -> 63.1, fine-tuned 62.2 -> 61.9) and stays at 32; tables and humans were not tried.
+Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (NETWORK_SET): from
+scratch on the real collections twice kappa_min was the start that paid (README, the seeds table). The
+fine-to-coarse network pre-trained that way (both stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40
+min with another training beside it) went on the 4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7), on every
+real airplane 35.8 -> 40.3, on the 8 procedural test airplanes 70.2 -> 71.3, after stage 1 alone 35.3 -> 39.8 (real
+test) and 62.7 -> 67.8 (procedural), fine-tuned over three seeds 43.0 +- 0.4 -> 44.3 +- 0.5. The twin, whose 32
+latents the constant schedule had pruned to 7 within the first 3 of 78 epochs, was then pre-trained from 14 too, so
+that the pair differs in its schedule alone: 41.8 -> 42.3 (Num 6.25 -> 7), 38.0 -> 38.3, 68.0 -> 70.8, after stage 1
+37.7 -> 41.1 (real test; procedural 67.8, as the fine-to-coarse network), fine-tuned 44.1 +- 1.5 -> 44.1 +- 0.5
+(f2c - twin, paired over the seeds, +0.2 +- 0.8, f2c ahead in 2 of 3). The chair network from kappa_max 16 the same
+way did not gain (real test chairs 61.3 -> 59.8, every real chair 57.7 -> 57.9, procedural 65.4 -> 63.1, fine-tuned
+62.2 -> 61.9) and stays at 32; tables and humans were not tried.
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
@@ -107,9 +109,9 @@ TRAIN_SET = ["threads=1", "steps=10000"]
 HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
-# per network (category, file-name suffix), after --set (a key --set names stays the user's): the fine-to-coarse
-# airplane network starts from twice kappa_min (docstring)
-NETWORK_SET = {("airplane", ""): ["kappa_max=14"]}
+# per network (category, file-name suffix), after --set (a key --set names stays the user's): both airplane
+# networks start from twice kappa_min (docstring)
+NETWORK_SET = {("airplane", ""): ["kappa_max=14"], ("airplane", FIXED_COUNT_SUFFIX): ["kappa_max=14"]}
 
 
 def recipe_overrides(category: str, suffix: str, user_set: list[str]) -> list[str]:

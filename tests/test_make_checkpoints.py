@@ -57,11 +57,11 @@ def test_two_stages_ship_one_fine_to_coarse_checkpoint(tmp_path, capsys):
     assert read_checkpoint(out / "table.pt")["meta"]["hold_steps"] == 4
 
 
-def test_the_airplane_network_starts_from_twice_kappa_min_unless_set():
+def test_the_airplane_networks_start_from_twice_kappa_min_unless_set():
     mk = _script()
-    assert mk.recipe_overrides("airplane", "", ["threads=1"]) == ["threads=1", "kappa_max=14"]
-    assert mk.recipe_overrides("airplane", "", ["kappa_max=32"]) == ["kappa_max=32"]
-    assert mk.recipe_overrides("airplane", mk.FIXED_COUNT_SUFFIX, ["threads=1"]) == ["threads=1"]
+    for suffix in mk.VARIANTS:
+        assert mk.recipe_overrides("airplane", suffix, ["threads=1"]) == ["threads=1", "kappa_max=14"]
+        assert mk.recipe_overrides("airplane", suffix, ["kappa_max=32"]) == ["kappa_max=32"]
     assert mk.recipe_overrides("chair", "", ["threads=1"]) == ["threads=1"]
     # the shipped airplane files are what the recipe makes: make_checkpoints finds them up to date
     from fine2coarse.config import preset
