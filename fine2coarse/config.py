@@ -295,6 +295,11 @@ for _name, _t in list(_TYPES.items()):
     _TYPES[_name] = {"int": int, "float": float, "str": str, "dict": dict}.get(str(_t), _t)
 
 
+def assigned_keys(assignments: list[str] | tuple[str, ...]) -> set[str]:
+    """The config keys that overrides in `Config.override`'s syntax (``["epochs=10", ...]``) name."""
+    return {item.split("=", 1)[0].strip() for item in assignments}
+
+
 def _fmt_range(lo, hi) -> str:
     return f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
 
@@ -368,7 +373,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     (degenerate = thinner than half the points it covers: a sheet spanning two legs; it varies from run to run).
     #   kappa_max 32, kept for the corpus pre-training of the shipped checkpoints (64 was worse there: stage 1 of an
     #     earlier chair network 42.9% against 47.1% on the real test chairs), except the airplane pair, pre-trained
-    #     from 14 (scripts/make_checkpoints.py NETWORK_SET): fine to coarse on the real test airplanes 37.7 -> 42.5%,
+    #     from 14 (scripts/make_checkpoints.py CATEGORY_SET): fine to coarse on the real test airplanes 37.7 -> 42.5%,
     #     every real airplane 35.8 -> 40.3%, procedural 70.2 -> 71.3%, the twin 41.8 / 38.0 / 68.0 -> 42.3 / 38.3 /
     #     70.8%; the chair network from 16 did not gain (real test chairs 61.3 -> 59.8%, procedural 65.4 -> 63.1%;
     #     one run each). Trained from scratch on the real

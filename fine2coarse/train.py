@@ -68,7 +68,7 @@ from fine2coarse.checkpoints import (
     restore_training_state,
     save_training_checkpoint,
 )
-from fine2coarse.config import Config
+from fine2coarse.config import Config, assigned_keys
 from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.data.dataset import make_loader
 from fine2coarse.files import FolderLock, read_jsonl, write_jsonl
@@ -161,11 +161,12 @@ ARCHITECTURE_KEYS = ("num_centres", "num_neighbours", "width", "patch_hidden", "
                      "heads", "mlp_ratio", "architecture", "kappa_max")
 
 
-def with_architecture_of(cfg: Config, path: str | Path, keep: tuple[str, ...] | list[str] = ()) -> Config:
-    """`cfg` with the architecture keys (ARCHITECTURE_KEYS) of checkpoint `path`, except those in `keep` (the keys
-    a user set on purpose: initialize_from refuses them when they differ from the file's). A fine-tuning run of a
-    checkpoint trained with, say, kappa_max=14 then needs no `--set kappa_max=14`."""
+def with_architecture_of(cfg: Config, path: str | Path, assignments: list[str] | tuple[str, ...] = ()) -> Config:
+    """`cfg` with the architecture keys (ARCHITECTURE_KEYS) of checkpoint `path`, except those the user's overrides
+    `assignments` (``--set``) name: they are set on purpose, and initialize_from refuses them when they differ from
+    the file's. A fine-tuning run of a checkpoint trained with, say, kappa_max=14 then needs no `--set kappa_max=14`."""
     theirs = Config.from_dict(read_checkpoint(path, "cpu")["config"], source=f"{path} (config)")
+    keep = assigned_keys(assignments)
     return cfg.replace(**{k: getattr(theirs, k) for k in ARCHITECTURE_KEYS if k not in keep})
 
 

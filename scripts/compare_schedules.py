@@ -72,11 +72,6 @@ def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch:
     return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
 
 
-def overridden(extra: list[str]) -> list[str]:
-    """The config keys the user's --set names."""
-    return [a.split("=", 1)[0].strip() for a in extra]
-
-
 def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
     """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's test split."""
     table, _ = evaluate([f2c], data, split="test", with_baselines=True, fixed_count=[fixed], categories=[category],
@@ -139,7 +134,7 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
         runs = {name: here / f"{name}_s{s}" for name in NETWORKS}
         cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
         if not from_scratch:  # each network's shape (kappa_max, width, ...) from its own file
-            cfgs = {name: with_architecture_of(c, shipped[name], keep=overridden(extra)) for name, c in cfgs.items()}
+            cfgs = {name: with_architecture_of(c, shipped[name], extra) for name, c in cfgs.items()}
         diverged = []
         for name, run in runs.items():
             init = None if from_scratch else shipped[name]

@@ -48,7 +48,7 @@ test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); e
 55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
-Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (NETWORK_SET): from
+Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (CATEGORY_SET): from
 scratch on the real collections twice kappa_min was the start that paid (README, the seeds table). The
 fine-to-coarse network pre-trained that way (both stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40
 min with another training beside it) went on the 4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7), on every
@@ -96,7 +96,7 @@ import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait
 import torch  # noqa: E402
 
 from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX, export_checkpoint, load_model, read_checkpoint  # noqa: E402
-from fine2coarse.config import CATEGORIES, preset  # noqa: E402
+from fine2coarse.config import CATEGORIES, assigned_keys, preset  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
 from fine2coarse.diagnostics import summarize_abstraction  # noqa: E402
 from fine2coarse.files import atomic_write_text  # noqa: E402
@@ -109,15 +109,15 @@ TRAIN_SET = ["threads=1", "steps=10000"]
 HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
-# per network (category, file-name suffix), after --set (a key --set names stays the user's): both airplane
-# networks start from twice kappa_min (docstring)
-NETWORK_SET = {("airplane", ""): ["kappa_max=14"], ("airplane", FIXED_COUNT_SUFFIX): ["kappa_max=14"]}
+# per category, both networks (the pair differs in its schedule alone), after --set (a key --set names stays the
+# user's): the airplanes start from twice kappa_min (docstring)
+CATEGORY_SET = {"airplane": ["kappa_max=14"]}
 
 
-def recipe_overrides(category: str, suffix: str, user_set: list[str]) -> list[str]:
-    """The --set overrides of one shipped network: the user's, then NETWORK_SET's keys they do not name."""
-    named = {a.split("=", 1)[0].strip() for a in user_set}
-    return [*user_set, *(a for a in NETWORK_SET.get((category, suffix), []) if a.split("=", 1)[0] not in named)]
+def recipe_overrides(category: str, user_set: list[str]) -> list[str]:
+    """The --set overrides of a category's shipped networks: the user's, then CATEGORY_SET's keys they do not name."""
+    named = assigned_keys(user_set)
+    return [*user_set, *(a for a in CATEGORY_SET.get(category, []) if a.split("=", 1)[0] not in named)]
 
 
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
-                   help="overrides of the cpu preset (default: %(default)s), then NETWORK_SET's for the network")
+                   help="overrides of the cpu preset (default: %(default)s), then CATEGORY_SET's for the category")
     p.add_argument("--hold-steps", type=int, default=HOLD_STEPS, metavar="N",
                    help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
                         "(default: %(default)s; 0: none)")
@@ -229,7 +229,7 @@ def main(argv=None) -> int:
     for category in args.categories:
         for suffix in args.variants:
             name = f"{category}{suffix}"
-            cfg = preset("cpu").override(recipe_overrides(category, suffix, args.set) + VARIANTS[suffix])
+            cfg = preset("cpu").override(recipe_overrides(category, args.set) + VARIANTS[suffix])
             hold_steps = args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)

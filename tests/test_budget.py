@@ -102,7 +102,7 @@ def test_init_takes_the_architecture_of_its_checkpoint(tmp_path, capsys):
     smoke = preset("smoke")
     got = with_architecture_of(smoke, ckpt)
     assert (got.kappa_max, got.width, got.lr) == (6, 48, smoke.lr)  # architecture from the file, the rest kept
-    assert with_architecture_of(smoke, ckpt, keep=["kappa_max"]).kappa_max == smoke.kappa_max == 12
+    assert with_architecture_of(smoke, ckpt, ["kappa_max=12"]).kappa_max == smoke.kappa_max == 12
     data = write_prepared(tmp_path / "data", n_train=4, n_test=1)
     args = ["train", "--config", "smoke", "--data", str(data), "--device", "cpu", "--no-progress", "--init", str(ckpt)]
     assert main([*args, "--out", str(tmp_path / "b"), "--set", "epochs=1"]) == 0

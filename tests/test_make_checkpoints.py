@@ -59,15 +59,14 @@ def test_two_stages_ship_one_fine_to_coarse_checkpoint(tmp_path, capsys):
 
 def test_the_airplane_networks_start_from_twice_kappa_min_unless_set():
     mk = _script()
-    for suffix in mk.VARIANTS:
-        assert mk.recipe_overrides("airplane", suffix, ["threads=1"]) == ["threads=1", "kappa_max=14"]
-        assert mk.recipe_overrides("airplane", suffix, ["kappa_max=32"]) == ["kappa_max=32"]
-    assert mk.recipe_overrides("chair", "", ["threads=1"]) == ["threads=1"]
+    assert mk.recipe_overrides("airplane", ["threads=1"]) == ["threads=1", "kappa_max=14"]
+    assert mk.recipe_overrides("airplane", ["kappa_max=32"]) == ["kappa_max=32"]
+    assert mk.recipe_overrides("chair", ["threads=1"]) == ["threads=1"]
     # the shipped airplane files are what the recipe makes: make_checkpoints finds them up to date
     from fine2coarse.config import preset
 
     for suffix in mk.VARIANTS:
         target = ROOT / "data_samples" / "checkpoints" / f"airplane{suffix}.pt"
-        cfg = preset("cpu").override(mk.recipe_overrides("airplane", suffix, mk.TRAIN_SET) + mk.VARIANTS[suffix])
+        cfg = preset("cpu").override(mk.recipe_overrides("airplane", mk.TRAIN_SET) + mk.VARIANTS[suffix])
         assert mk.same_recipe(read_checkpoint(target), cfg, mk.TRAIN_DATA.format(category="airplane"), "airplane",
                               mk.HOLD_STEPS), target

@@ -50,11 +50,10 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = resolve(args.config)
     if args.init is not None:  # the network's shape comes from the checkpoint it starts from
-        from fine2coarse.train import ARCHITECTURE_KEYS, with_architecture_of
+        from fine2coarse.train import with_architecture_of
 
-        explicit = [k for k in ARCHITECTURE_KEYS if any(a.split("=", 1)[0].strip() == k for a in args.set)]
         try:
-            cfg = with_architecture_of(cfg, args.init, explicit)
+            cfg = with_architecture_of(cfg, args.init, args.set)
         except (FileNotFoundError, ValueError) as e:
             print(f"fine2coarse train: --init {e}", file=sys.stderr)
             return 2
