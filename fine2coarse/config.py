@@ -372,11 +372,13 @@ PRESETS: dict[str, dict[str, Any]] = {
     #       kappa_min  7: 5.50 of  7 cover points,           5 of 56 degenerate, CD 0.0212, IoU 50.5%
     #     (degenerate = thinner than half the points it covers: a sheet spanning two legs; it varies from run to run).
     #   kappa_max 32, kept for the corpus pre-training of the shipped checkpoints (64 was worse there: stage 1 of an
-    #     earlier chair network 42.9% against 47.1% on the real test chairs), except the airplane pair, pre-trained
-    #     from 14 (scripts/make_checkpoints.py CATEGORY_SET): fine to coarse on the real test airplanes 37.7 -> 42.5%,
-    #     every real airplane 35.8 -> 40.3%, procedural 70.2 -> 71.3%, the twin 41.8 / 38.0 / 68.0 -> 42.3 / 38.3 /
-    #     70.8%; the chair network from 16 did not gain (real test chairs 61.3 -> 59.8%, procedural 65.4 -> 63.1%;
-    #     one run each). Trained from scratch on the real
+    #     earlier chair network 42.9% against 47.1% on the real test chairs), except the airplane pair and the
+    #     fine-to-coarse human network, pre-trained from 14 (scripts/make_checkpoints.py NETWORK_SET): fine to
+    #     coarse on the real test airplanes 37.7 -> 42.5%, every real airplane 35.8 -> 40.3%, procedural 70.2 ->
+    #     71.3%, the twin 41.8 / 38.0 / 68.0 -> 42.3 / 38.3 / 70.8%; on the real test humans 46.1 -> 47.3%, every
+    #     real human 40.4 -> 42.7%, procedural 61.5 -> 67.0% (the human twin from 14 lost: 43.8 / 38.8 / 65.5 ->
+    #     41.4 / 37.9 / 62.9%, and stays at 32); the chair network from 16 did not gain (real test chairs 61.3 ->
+    #     59.8%, procedural 65.4 -> 63.1%; one run each). Trained from scratch on the real
     #     development collections (scripts/compare_schedules.py --from-scratch, 5 seeds, 4000 steps; IoU % on the test
     #     splits, chair / table / airplane / human), twice kappa_min (16 / 14 / 14 / 14) helped f2c (tables level):
     #     49.1 / 38.8 / 35.6 / 35.5 against 46.9 / 39.4 / 33.7 / 31.5 from 32, and it leads the fixed count by +1.9 /

@@ -301,7 +301,7 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # thin stick (always latent 2) lies along one edge of the top, touching it (V^ratio 1.002–1.015), and merging folds it
 # into the top (kept cuboids 5.62 → 5.00 at the same IoU); the other three stay at 0.90–0.96 (with the specks kept
 # one more passes 1.0). The humans stay
-# below it (0.59–0.93): their torso box covers the head as well (the pictures of notebook 00), so no cuboid sits
+# below it (0.58–0.95): their cuboids sit side by side, one part each (torso, head, arms, legs), so no cuboid sits
 # inside another.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
@@ -423,7 +423,7 @@ fig.tight_layout()
 # - Whether a shape merges at all depends on its largest pair ratio against θ_merge. Shipped test shapes merge at
 #   their category's θ_merge only among the tables: 5 of the 8 (largest ratios 1.002–1.015 against 1.0: a thin stick
 #   along one edge of the top); the largest ratios are at most 0.61 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.085 for the planes
-#   (against 1.2) and 0.93 for the humans (against 1.0); θ_merge = 1.0 merges three planes.
+#   (against 1.2) and 0.95 for the humans (against 1.0); θ_merge = 1.0 merges three planes.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what

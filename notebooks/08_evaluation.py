@@ -208,23 +208,27 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # last row counts them as the paper does: 7.00 / 8.00 / 6.25 / 7.00 for plane / chair / table / human against
 # 7.00 / 7.38 / 5.00 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
 # whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is less than half the paper's in every
-# category (0.009 / 0.013 / 0.016 / 0.016 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
-# every category (71.3 / 65.4 / 65.7 / 61.5 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
+# category (0.009 / 0.013 / 0.016 / 0.013 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
+# every category (71.3 / 65.4 / 65.7 / 67.0 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
 #
-# The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in two categories of four:
-# against the fixed-count twin, pre-trained the same way (same corpus, same stages), fine to coarse scores the higher
-# IoU on planes and chairs (71.3 / 65.4 % against 70.8 / 63.4 %) and the lower CD on chairs (0.0133 against 0.0151;
-# planes 0.0093 against 0.0092), and the twin wins the humans (IoU 65.5 against 61.5 %, CD 0.0138 against 0.0156); the tables
+# The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in three categories of four:
+# against the fixed-count twin, pre-trained the same way (same corpus, same stages; both plane networks and the
+# fine-to-coarse human network start from κ_max = 14, the human twin from 32, the start that scored better for it),
+# fine to coarse scores the higher IoU on planes, chairs and humans (71.3 / 65.4 / 67.0 % against 70.8 / 63.4 / 65.5
+# %) and the lower CD on chairs and humans (0.0133 against 0.0151, 0.0134 against 0.0138; planes 0.0093 against
+# 0.0092); the human network pre-trained before from 32 lost to the twin (61.5 %, CD 0.0156); the tables
 # are level (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155; `fine2coarse evaluate ... --baselines`, row
 # `fixed_count`, per category). After stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at
-# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 58.7 / 55.7 %) and, in the
+# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 55.6 / 55.7 %) and, in the
 # airplane pair pre-trained before from κ_max = 32, planes (64.3 against 62.7 %); the plane pair shipped now
 # starts from κ_max = 14, twice κ_min, and ties after stage 1 (67.8 % each). The longer time at κ_min paid most for
-# the schedule's network on planes, chairs and tables, and for the twin on humans. Where fine to coarse pays is consistency: with about the same IoU, its
-# chair cuboids keep their meaning from shape to shape a little better: co-segmentation (notebook 09) gives mAcc
-# 0.932 against the twin's 0.904 (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair_fixed_count.pt
-# --data data_samples/shapes`); the chair pair shipped before the corpus had thick-seated chairs gave 0.954 against
-# 0.766, its twin's arm cuboids arms in some chairs and not in others.
+# the schedule's network in every category (the human network from 32: for the twin). Fine to coarse also pays in
+# consistency: its chair cuboids keep their meaning from shape to shape a little better, co-segmentation (notebook
+# 09) mAcc 0.932 against the twin's 0.904 (`fine2coarse cosegment --checkpoint
+# data_samples/checkpoints/chair_fixed_count.pt --data data_samples/shapes`; the chair pair shipped before the corpus
+# had thick-seated chairs gave 0.954 against 0.766, its twin's arm cuboids arms in some chairs and not in others),
+# and its human cuboids much better, 0.896 against 0.802 (the human network from 32: 0.646, with no cuboid of its
+# own for the head).
 #
 # From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
 # five seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
@@ -334,7 +338,7 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 61.5 / 65.7 % to 73.3 / 81.8 / 61.9 / 76.5 %
+# above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 67.0 / 65.7 % to 73.3 / 81.8 / 68.1 / 76.5 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
 # on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair

@@ -48,7 +48,7 @@ test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); e
 55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
 network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
 pairs.
-Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (CATEGORY_SET): from
+Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (NETWORK_SET): from
 scratch on the real collections twice kappa_min was the start that paid (README, the seeds table). The
 fine-to-coarse network pre-trained that way (both stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40
 min with another training beside it) went on the 4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7), on every
@@ -59,7 +59,14 @@ that the pair differs in its schedule alone: 41.8 -> 42.3 (Num 6.25 -> 7), 38.0 
 37.7 -> 41.1 (real test; procedural 67.8, as the fine-to-coarse network), fine-tuned 44.1 +- 1.5 -> 44.1 +- 0.5
 (f2c - twin, paired over the seeds, +0.2 +- 0.8, f2c ahead in 2 of 3). The chair network from kappa_max 16 the same
 way did not gain (real test chairs 61.3 -> 59.8, every real chair 57.7 -> 57.9, procedural 65.4 -> 63.1, fine-tuned
-62.2 -> 61.9) and stays at 32; tables and humans were not tried.
+62.2 -> 61.9) and stays at 32. The fine-to-coarse human network from kappa_max 14 the same way gained (the earlier
+network's numbers are the ones above): the 8 real test humans 46.1 -> 47.3, every real human 40.4 -> 42.7 (Num
+6.77 -> 6.92; k-means boxes at its count 32.3), the 8 procedural test humans 61.5 -> 67.0, after stage 1 alone 41.0
+-> 40.5 (real test) and 58.7 -> 55.6 (procedural), fine-tuned over three seeds 46.8 +- 1.0 -> 48.7 +- 0.3, and its
+head got a cuboid of its own (co-segmentation of the procedural humans mAcc 0.646 -> 0.896). Its twin from 14 lost
+on each (43.8 -> 41.4, 38.8 -> 37.9, 65.5 -> 62.9, fine-tuned 46.2 +- 0.3 -> 43.5 +- 0.4), so the shipped human twin
+stays at 32: each network ships from the start that scored better for it, and the human pair differs in its
+kappa_max as well as its schedule (f2c against the better twin: fine-tuned +2.5 +- 0.2, ahead in 3 of 3).
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
@@ -109,15 +116,17 @@ TRAIN_SET = ["threads=1", "steps=10000"]
 HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
-# per category, both networks (the pair differs in its schedule alone), after --set (a key --set names stays the
-# user's): the airplanes start from twice kappa_min (docstring)
-CATEGORY_SET = {"airplane": ["kappa_max=14"]}
+# per shipped network (file stem), after --set (a key --set names stays the user's): the start that scored better
+# for that network (docstring): both airplane networks and the fine-to-coarse human network from twice kappa_min;
+# the human twin from twice kappa_min scored lower everywhere, so it keeps the preset's 32
+NETWORK_SET = {"airplane": ["kappa_max=14"], "airplane_fixed_count": ["kappa_max=14"], "human": ["kappa_max=14"]}
 
 
-def recipe_overrides(category: str, user_set: list[str]) -> list[str]:
-    """The --set overrides of a category's shipped networks: the user's, then CATEGORY_SET's keys they do not name."""
+def recipe_overrides(name: str, user_set: list[str]) -> list[str]:
+    """The --set overrides of the shipped network `name` (e.g. human_fixed_count): the user's, then NETWORK_SET's
+    keys they do not name."""
     named = assigned_keys(user_set)
-    return [*user_set, *(a for a in CATEGORY_SET.get(category, []) if a.split("=", 1)[0] not in named)]
+    return [*user_set, *(a for a in NETWORK_SET.get(name, []) if a.split("=", 1)[0] not in named)]
 
 
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
@@ -216,7 +225,7 @@ def main(argv=None) -> int:
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
-                   help="overrides of the cpu preset (default: %(default)s), then CATEGORY_SET's for the category")
+                   help="overrides of the cpu preset (default: %(default)s), then NETWORK_SET's for the network")
     p.add_argument("--hold-steps", type=int, default=HOLD_STEPS, metavar="N",
                    help="stage 2: N steps with Gamma held at kappa_min after the cpu preset's run, every category "
                         "(default: %(default)s; 0: none)")
@@ -229,7 +238,7 @@ def main(argv=None) -> int:
     for category in args.categories:
         for suffix in args.variants:
             name = f"{category}{suffix}"
-            cfg = preset("cpu").override(recipe_overrides(category, args.set) + VARIANTS[suffix])
+            cfg = preset("cpu").override(recipe_overrides(name, args.set) + VARIANTS[suffix])
             hold_steps = args.hold_steps
             target = out / f"{name}.pt"
             train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)

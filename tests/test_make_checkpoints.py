@@ -57,16 +57,21 @@ def test_two_stages_ship_one_fine_to_coarse_checkpoint(tmp_path, capsys):
     assert read_checkpoint(out / "table.pt")["meta"]["hold_steps"] == 4
 
 
-def test_the_airplane_networks_start_from_twice_kappa_min_unless_set():
+def test_the_networks_named_start_from_twice_kappa_min_unless_set():
     mk = _script()
     assert mk.recipe_overrides("airplane", ["threads=1"]) == ["threads=1", "kappa_max=14"]
     assert mk.recipe_overrides("airplane", ["kappa_max=32"]) == ["kappa_max=32"]
     assert mk.recipe_overrides("chair", ["threads=1"]) == ["threads=1"]
-    # the shipped airplane files are what the recipe makes: make_checkpoints finds them up to date
+    assert mk.recipe_overrides("human", ["threads=1"]) == ["threads=1", "kappa_max=14"]
+    assert mk.recipe_overrides("human_fixed_count", ["threads=1"]) == ["threads=1"]
+    # the shipped airplane and human files are what the recipe makes: make_checkpoints finds them up to date
     from fine2coarse.config import preset
 
-    for suffix in mk.VARIANTS:
-        target = ROOT / "data_samples" / "checkpoints" / f"airplane{suffix}.pt"
-        cfg = preset("cpu").override(mk.recipe_overrides("airplane", mk.TRAIN_SET) + mk.VARIANTS[suffix])
-        assert mk.same_recipe(read_checkpoint(target), cfg, mk.TRAIN_DATA.format(category="airplane"), "airplane",
-                              mk.HOLD_STEPS), target
+    for category in ("airplane", "human"):
+        for suffix in mk.VARIANTS:
+            name = f"{category}{suffix}"
+            target = ROOT / "data_samples" / "checkpoints" / f"{name}.pt"
+            cfg = preset("cpu").override(mk.recipe_overrides(name, mk.TRAIN_SET) + mk.VARIANTS[suffix])
+            assert mk.same_recipe(read_checkpoint(target), cfg, mk.TRAIN_DATA.format(category=category), category,
+                                  mk.HOLD_STEPS), target
+            assert read_checkpoint(target)["config"]["kappa_max"] == (32 if name == "human_fixed_count" else 14)
