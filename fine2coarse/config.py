@@ -378,9 +378,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     #     71.3%, the twin 41.8 / 38.0 / 68.0 -> 42.3 / 38.3 / 70.8%; on the real test humans 46.1 -> 47.3%, every
     #     real human 40.4 -> 42.7%, procedural 61.5 -> 67.0% (the human twin from 14 lost: 43.8 / 38.8 / 65.5 ->
     #     41.4 / 37.9 / 62.9%, and stays at 32); the chair network from 16 did not gain (real test chairs 61.3 ->
-    #     59.8%, procedural 65.4 -> 63.1%; one run each). Trained from scratch on the real
-    #     development collections (scripts/compare_schedules.py --from-scratch, 5 seeds, 4000 steps; IoU % on the test
-    #     splits, chair / table / airplane / human), twice kappa_min (16 / 14 / 14 / 14) helped f2c (tables level):
+    #     59.8%, procedural 65.4 -> 63.1%; one run each); the table pair from 14 gained IoU (every real table f2c
+    #     49.1 -> 53.8% with 5.89 cuboids instead of 5.3, twin 49.4 -> 53.0%) and is not shipped yet (README).
+    #     Trained from scratch on the real development collections (scripts/compare_schedules.py --from-scratch,
+    #     5 seeds, 4000 steps; IoU % on the test splits, chair / table / airplane / human), twice kappa_min
+    #     (16 / 14 / 14 / 14) helped f2c (tables level):
     #     49.1 / 38.8 / 35.6 / 35.5 against 46.9 / 39.4 / 33.7 / 31.5 from 32, and it leads the fixed count by +1.9 /
     #     +4.2 / +2.5 / -1.1 (from 32: -0.7 / +4.0 / +2.0 / -2.9); at 32 two of five human runs put one box over the
     #     whole body, at 14 none, and at 128 both schedules fell far (humans 24.1 / 24.2%, one run each). So for a small

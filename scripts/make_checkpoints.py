@@ -67,6 +67,11 @@ head got a cuboid of its own (co-segmentation of the procedural humans mAcc 0.64
 on each (43.8 -> 41.4, 38.8 -> 37.9, 65.5 -> 62.9, fine-tuned 46.2 +- 0.3 -> 43.5 +- 0.4), so the shipped human twin
 stays at 32: each network ships from the start that scored better for it, and the human pair differs in its
 kappa_max as well as its schedule (f2c against the better twin: fine-tuned +2.5 +- 0.2, ahead in 3 of 3).
+The table pair from 14 (one run each) gained IoU, the fine-to-coarse network with a cuboid more: every real table
+f2c 49.1 -> 53.8 (Num 5.3 -> 5.89), twin 49.4 -> 53.0 (4.89); the 5 real test tables 50.4 -> 53.1 (5.4 -> 6), 45.7
+-> 50.2 (5); the 8 procedural test tables 65.7 -> 73.5 (5 -> 6), 65.9 -> 70.6 (5); refined 66.5 -> 69.3 at 6
+cuboids. Not shipped yet: at 6 cuboids the refined tables pass the paper's Num (5.67), which the shipped table network
+meets at 5.2 (README, "Airplanes and humans from twice kappa_min").
 Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
 --category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
 warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
