@@ -131,7 +131,7 @@ def recipe_overrides(name: str, user_set: list[str]) -> list[str]:
     """The --set overrides of the shipped network `name` (e.g. human_fixed_count): the user's, then NETWORK_SET's
     keys they do not name."""
     named = assigned_keys(user_set)
-    return [*user_set, *(a for a in NETWORK_SET.get(name, []) if a.split("=", 1)[0] not in named)]
+    return [*user_set, *(a for a in NETWORK_SET.get(name, []) if assigned_keys([a]).isdisjoint(named))]
 
 
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:

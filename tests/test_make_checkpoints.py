@@ -71,7 +71,8 @@ def test_the_networks_named_start_from_twice_kappa_min_unless_set():
         for suffix in mk.VARIANTS:
             name = f"{category}{suffix}"
             target = ROOT / "data_samples" / "checkpoints" / f"{name}.pt"
+            shipped = read_checkpoint(target)
             cfg = preset("cpu").override(mk.recipe_overrides(name, mk.TRAIN_SET) + mk.VARIANTS[suffix])
-            assert mk.same_recipe(read_checkpoint(target), cfg, mk.TRAIN_DATA.format(category=category), category,
+            assert mk.same_recipe(shipped, cfg, mk.TRAIN_DATA.format(category=category), category,
                                   mk.HOLD_STEPS), target
-            assert read_checkpoint(target)["config"]["kappa_max"] == (32 if name == "human_fixed_count" else 14)
+            assert shipped["config"]["kappa_max"] == (32 if name == "human_fixed_count" else 14)
