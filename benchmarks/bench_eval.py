@@ -3,7 +3,8 @@ boxes, and greedy merging against the number of cuboids M (the first round score
 with a minimal-volume box of 16 corners): `merge_ms_8` / `merge_ms_32` are one merge at θ_merge = 1.0 of
 8 / 32 cuboids (the live slider replays a merge trace recorded once), `merge_trace_ms_*` the whole sweep
 down to θ = 0.5. Test-time refinement: seconds per shape of `refine_cuboid_sets` (16 shapes of 8 cuboids
-batched, the cpu preset's 1024 + 1024 points, per 100 steps).
+batched, 4096 + 4096 points each, as prepared shapes have, drawn 1024 + 1024 per step as on the cpu preset;
+per 100 steps).
 
 Shapes are random rotated cuboid sets in the normalised cube (the cost depends on the cuboids' size and
 number, not on where they come from). Timings are the median of `repeats` runs on this machine's
@@ -31,15 +32,16 @@ def _random_set(M: int, seed: int, size=(0.02, 0.12)):
 def _refine_seconds(quick: bool) -> dict:
     from fine2coarse.config import preset
     from fine2coarse.metrics import sample_cuboid_surfaces
-    from fine2coarse.refine import refine_cuboid_sets
+    from fine2coarse.refine import POOL_POINTS, refine_cuboid_sets
 
     cfg = preset("cpu")
     B, steps = (4, 20) if quick else (16, 100)
     sets, surfaces, volumes = [], [], []
     for b in range(B):
         gt = _random_set(8, 10 + b, size=(0.05, 0.2))
-        surfaces.append(sample_cuboid_surfaces(gt, cfg.num_points, seed=b))
-        volumes.append(np.random.default_rng(b).uniform(-0.3, 0.3, (cfg.num_volume_points, 3)))
+        # as many points as a prepared shape has (the refinement's pool)
+        surfaces.append(sample_cuboid_surfaces(gt, POOL_POINTS, seed=b))
+        volumes.append(np.random.default_rng(b).uniform(-0.3, 0.3, (POOL_POINTS, 3)))
         start = _random_set(8, 40 + b, size=(0.05, 0.2))
         sets.append(start)
     import time

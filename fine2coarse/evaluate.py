@@ -291,10 +291,12 @@ def evaluate(
             raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
         cats = [c for c in cats if c in categories]
     from fine2coarse.checkpoints import resolve_device
+    from fine2coarse.refine import settings as refine_settings
 
     settings = row_settings(predictors, fixed, data, dict(
         split=split, baselines=with_baselines, seed=seed, merge_threshold=merge_threshold,
-        refine_steps=refine_steps, keep_surplus=keep_surplus, device=resolve_device(device).type))
+        refine_steps=refine_steps, keep_surplus=keep_surplus, device=resolve_device(device).type,
+        **({"refine_settings": refine_settings()} if refine_steps else {})))
     done: dict = {}
     if rows_path is not None:
         from fine2coarse.files import write_jsonl

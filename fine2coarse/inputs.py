@@ -126,10 +126,12 @@ def run_settings(checkpoint, *, merge_threshold, category, seed: int, refine: in
     """Everything that decides a shape's output besides its input file, as a rerun compares it: the checkpoint by
     content (not by name), the abstraction's options and the command's `own` ones (a new option that changes
     results adds an entry). Used by `abstract` and `symmetry`."""
+    from fine2coarse import refine as refinement
     from fine2coarse.files import file_hash
 
     return {"checkpoint_sha256": file_hash(checkpoint), **own, "merge_threshold": merge_threshold,
-            "category": category, "seed": seed, "refine": refine, "keep_surplus": bool(keep_surplus)}
+            "category": category, "seed": seed, "refine": refine, "keep_surplus": bool(keep_surplus),
+            **({"refine_settings": refinement.settings()} if refine else {})}
 
 
 def up_to_date(out: Path, name: str, formats: list[str], wanted: dict) -> bool:

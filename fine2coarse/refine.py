@@ -71,6 +71,21 @@ DEFAULT_STEPS = 200
 LR = 0.02  # Adam's initial learning rate (the frame has unit bounding-box diagonal)
 SAMPLES_PER_CUBOID = 128  # J of Eq. 1
 BATCH = 16  # shapes optimised together
+# DECISION: refinement fits the shape's own points, all of them up to POOL_POINTS (prepare's 4096 surface and
+# 4096 volume points), not only the network's input subset (cfg.num_points, 1024 on the cpu preset): Eq. 2's nearest
+# point is searched among the whole pool, and each step's Eq. 3 runs over a fresh subset of cfg.num_points /
+# cfg.num_volume_points of it, so a step costs what it cost on the subset alone. Measured with the shipped airplane
+# network on every real airplane of docs/real_meshes.md (22 shapes, IoU % of the refined cuboids; 200 steps):
+# the input subset 56.3 (1.7 s/shape), the whole pool in every step 57.0 (5.2 s/shape), the pool by subsets 57.0
+# (1.7 s/shape); 400 steps 57.5 / 58.0 / 58.4. On every real human (39 shapes, the shipped human network; 200 steps)
+# the input subset 57.1, the whole pool 58.2. Shapes with fewer points are brought to the pool by repeats.
+POOL_POINTS = 4096
+
+
+def settings() -> dict:
+    """What decides a refinement besides its number of steps, as reruns compare it (evaluate's per-shape file,
+    abstract's and symmetry's JSON): a rerun after any of these changed refines again."""
+    return {"lr": LR, "pool_points": POOL_POINTS, "samples_per_cuboid": SAMPLES_PER_CUBOID}
 
 
 # -------------------------------------------------------------------------------------------------
@@ -107,10 +122,20 @@ def _delta_p(prim: Tensor, target: Tensor, trees) -> Tensor:
     return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), torch.zeros_like(sq)).view(B, M, J)
 
 
+def _subset(pool: Tensor, n: int, generators: list[torch.Generator]) -> Tensor:
+    """(B, n, 3): n of each shape's P points (pool (B, P, 3)), drawn without replacement with its own
+    generator (the whole pool, in its order, when n >= P)."""
+    B, P, _ = pool.shape
+    if n >= P:
+        return pool
+    idx = torch.stack([torch.randperm(P, generator=g)[:n] for g in generators]).to(pool.device)  # (B, n)
+    return torch.gather(pool, 1, idx[..., None].expand(-1, -1, 3))
+
+
 def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, gamma: Tensor, surface: Tensor,
                      volume: Tensor | None, cfg, J: int = SAMPLES_PER_CUBOID, generators=None,
                      counts: list[int] | None = None, volume_weight: Tensor | None = None,
-                     trees: dict | None = None) -> Tensor:
+                     trees: dict | None = None, subset: tuple[int, int] | None = None) -> Tensor:
     """L_refine per shape (see the module docstring). -> (B,)
 
     rotation (B, M, 4), translation (B, M, 3), half_size (B, M, 3); gamma (B, M) held fixed (1 for a kept
@@ -119,6 +144,8 @@ def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, g
     generators: one torch.Generator per shape for the samples of Eq. 1 (default: a fresh seed-0 one each).
     trees: {"surf": [...], "vol": [...]} scipy cKDTrees of each shape's targets, to find the nearest target
     point of each sample (the same Delta as without them, faster: the chunked argmin was 40 % of a step).
+    subset: (N', N_V') or None. When given, Eq. 3 averages over N' points of X_S and N_V' of X_V drawn afresh
+    from each shape's generator (Eq. 2's nearest point is still searched among all of them); None: every point.
     """
     B, M, _ = half_size.shape
     counts = [M] * B if counts is None else list(counts)
@@ -130,7 +157,8 @@ def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, g
         delta_p = _delta_p(prim, target, None if trees is None else trees[kind])
         size = geometry.surface_area(half_size) if kind == "surf" else geometry.volume(half_size)
         p_to_x = primitives_to_points(prim, target, gamma, size_weights(size, cfg.primitive_size_weight), delta_p)
-        dist = geometry.point_cuboid_distance(target, rotation, translation, half_size, solid=(kind == "vol"))
+        x = target if subset is None else _subset(target, subset[0 if kind == "surf" else 1], generators)
+        dist = geometry.point_cuboid_distance(x, rotation, translation, half_size, solid=(kind == "vol"))
         return cfg.alpha * p_to_x + cfg.beta * points_to_primitives(dist, gamma)
 
     loss = cfg.lambda_surf * term("surf", surface)
@@ -141,10 +169,14 @@ def refine_objective(rotation: Tensor, translation: Tensor, half_size: Tensor, g
 
 
 # -------------------------------------------------------------------------------------------------
-def _fit(points, n: int, seed: int) -> np.ndarray:
+def _pool(points, n: int, seed: int) -> np.ndarray:
+    """(n, 3): a seeded subset of n points, or, from fewer, every point and seeded repeats of some."""
     from fine2coarse.inference import fit_point_count
 
-    return fit_point_count(points, n, seed)
+    points = np.asarray(points, dtype=np.float32)
+    if len(points) >= n:
+        return fit_point_count(points, n, seed)
+    return np.concatenate([points, fit_point_count(points, n - len(points), seed)])
 
 
 def refine_cuboid_sets(
@@ -164,8 +196,9 @@ def refine_cuboid_sets(
 
     sets: one CuboidSet per shape (the kept cuboids; all of them are refined, gamma held at 1);
     surfaces: (N_b, 3) surface points X_S per shape; volumes: (N_V, 3) volume points X_V per shape (or
-    None / an empty array: L_surf only). Point clouds are brought to cfg.num_points / cfg.num_volume_points
-    by a seeded subset (seeds[b], default 0), as the network's input is. info: {"loss_before",
+    None / an empty array: L_surf only). Point clouds are brought to POOL_POINTS points by a seeded subset
+    (seeds[b], default 0; a smaller cloud keeps every point and repeats some), and each step's Eq. 3 runs over
+    cfg.num_points / cfg.num_volume_points of them. info: {"loss_before",
     "loss_after", "kept_start"} per shape, both losses evaluated with the same samples (the generator re-seeded), so
     they compare. A shape whose loss did not fall keeps its start (kept_start True, loss_after = loss_before).
     The refined sets keep every cuboid's position, index, ancestors, gamma, source and normalisation.
@@ -212,12 +245,13 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
         t[b, k:] = t[b, 0]
         u[b, k:] = math.log(1e-3)
         gamma[b, :k] = 1.0
-    surf = torch.as_tensor(np.stack([_fit(p, cfg.num_points, s) for p, s in zip(surfaces, seeds)]), dtype=dtype)
+    P = POOL_POINTS
+    surf = torch.as_tensor(np.stack([_pool(p, P, s) for p, s in zip(surfaces, seeds)]), dtype=dtype)
     has_vol = [v is not None and len(v) > 0 for v in volumes]
     vol = vol_w = None
     if any(has_vol):
         vol = torch.as_tensor(np.stack([
-            _fit(v, cfg.num_volume_points, s) if h else _fit(p, cfg.num_volume_points, s)
+            _pool(v, P, s) if h else _pool(p, P, s)
             for v, p, s, h in zip(volumes, surfaces, seeds, has_vol)
         ]), dtype=dtype)
         vol_w = torch.tensor(has_vol, dtype=dtype)
@@ -232,13 +266,13 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
     if vol is not None:
         trees["vol"] = [cKDTree(x) for x in vol.double().numpy()]
 
-    def objective(generators):
-        return refine_objective(r, t, u.exp(), gamma, surf, vol, cfg, J, generators, counts, vol_w, trees)
+    def objective(generators, subset=(cfg.num_points, cfg.num_volume_points)):
+        return refine_objective(r, t, u.exp(), gamma, surf, vol, cfg, J, generators, counts, vol_w, trees, subset)
 
-    def measure() -> list[float]:
+    def measure() -> list[float]:  # on every point of the pool, with the same samples before and after
         with torch.no_grad():
             fixed = [torch.Generator().manual_seed(int(s) + 1) for s in seeds]
-            return objective(fixed).tolist()
+            return objective(fixed, subset=None).tolist()
 
     before = measure()
     for _ in range(steps):

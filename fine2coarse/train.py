@@ -13,6 +13,10 @@
                      of the epoch (never below kappa_min)
         then write RUN/checkpoint.pt (checkpoints.save_training_checkpoint) and a line of RUN/log.jsonl
 
+Fine-tuning (init): the run starts from a checkpoint's weights and pruning mask; when Γ is held at κ_min
+(schedule=constant) and κ_min is below the count the checkpoint keeps, reduce_latents first drops the latents L_rec
+misses least (one at a time), and the dropped indices go into the checkpoint's meta ("dropped_latents").
+
 Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
 data.dataset.make_loader; with num_workers > 0 worker processes compute the same items (each is a function of
 seed, epoch and shape index), so the run is the same with or without workers.
@@ -202,6 +206,55 @@ def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) ->
     return keep
 
 
+# DECISION: a fine-tuning run (init) asked for fewer cuboids than its checkpoint keeps (κ_min below the active
+# count, e.g. `--set kappa_min=6` on the 7-cuboid human network) first drops the surplus latents itself, one at a
+# time, each time the one whose removal raises L_rec = λ_surf L_surf + λ_vol L_vol least on the training shapes.
+# Left to L_abs with Γ held at κ_min, the latent whose γ fell first was pruned, and which one that was depended on
+# the seed: on the real humans (fine2coarse train --init data_samples/checkpoints/human.pt --set threads=1
+# schedule=constant steps=2000 warmup_steps=10 kappa_min=6 seed=S) seed 0 kept both legs (test IoU 47.8 %, refined
+# 59.0), seeds 1 and 2 dropped a leg and stretched the torso to the floor (38.9 / 37.7 %, refined 51.6 / 50.6).
+# Dropped by L_rec, every seed keeps head, torso, both arms and both legs: 47.0 / 47.2 / 47.3 %, refined 59.0 / 58.6
+# / 58.3 (the airplanes 41.3 / 42.6 / 42.5 %, refined 59.3 / 59.2 / 60.7, against 56.6 / 56.9 / 56.4 before).
+REDUCE_SHAPES = 64  # the first training shapes decide which latents go (fixed samples and FPS starts)
+
+
+@torch.no_grad()
+def reduce_latents(model, cfg: Config, dataset, kappa_min: int, device) -> list[int]:
+    """Deactivate active latents of `model` until kappa_min remain, greedily: each time the one without which
+    L_rec on the first REDUCE_SHAPES training shapes is lowest. -> the global indices dropped, in order."""
+    n = min(len(dataset), REDUCE_SHAPES)
+    items = [dataset[i] for i in range(n)]
+    xs = torch.stack([it["surface_points"] for it in items]).to(device, torch.float32)
+    xv = torch.stack([it["volume_points"] for it in items]).to(device, torch.float32)
+    was_training = model.training
+    model.eval()
+
+    def rec_loss() -> float:
+        total = 0.0
+        for b in range(0, n, cfg.batch_size):
+            shapes = range(b, min(n, b + cfg.batch_size))
+            gens = [torch.Generator(device).manual_seed(mix_seed(cfg.seed, i)) for i in shapes]
+            start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=device) for g in gens]).view(-1)
+            x, v = xs[b:b + cfg.batch_size], xv[b:b + cfg.batch_size]
+            terms = total_loss(model(x, start=start), x, v, cfg, kappa_min, generators=gens)
+            total += float(cfg.lambda_surf * terms["L_surf"] + cfg.lambda_vol * terms["L_vol"]) * len(x)
+        return total / n
+
+    dropped = []
+    while int(model.active.sum()) > kappa_min:
+        idx = model.active_index().tolist()
+        losses = []
+        for m in idx:
+            model.active[m] = False
+            losses.append(rec_loss())
+            model.active[m] = True
+        least = idx[int(np.argmin(losses))]  # the latent missed least
+        model.active[least] = False
+        dropped.append(least)
+    model.train(was_training)
+    return dropped
+
+
 def _progress(total: int, initial: int, disable: bool):
     from tqdm.auto import tqdm  # the notebook bar inside Jupyter, the terminal bar elsewhere
 
@@ -376,8 +429,14 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
     torch.manual_seed(cfg.seed)
     model = Fine2CoarseNet(cfg).to(dev)
     kind = cfg.schedule  # the kind of network (checkpoints.network_schedule): a fine-tuning run keeps its init's
+    dropped = None
     if init is not None and ckpt is None:
         kind = initialize_from(model, cfg, init)
+        if cfg.schedule == "constant" and int(model.active.sum()) > kappa_min:  # Γ held at κ_min from the start
+            dropped = reduce_latents(model.to(dev), cfg, dataset, kappa_min, dev)
+            if announce and rank == 0:
+                print(f"train: {init} keeps {int(model.active.sum()) + len(dropped)} cuboids, kappa_min is "
+                      f"{kappa_min}: dropped latent(s) {dropped}, the ones L_rec on the training shapes missed least")
     elif init is not None:  # resumed: the run recorded its kind (a run from before the key: ask the init file)
         kind = (ckpt.get("meta") or {}).get("network_schedule") or network_schedule(read_checkpoint(init, "cpu"))
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -390,7 +449,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[dev.index] if dev.type == "cuda" else None)
     meta = {"category": category, "kappa_min": kappa_min, "num_train_shapes": len(dataset), "world_size": world,
             "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init),
-            "network_schedule": kind}
+            "network_schedule": kind, **({"dropped_latents": dropped} if dropped else {})}
     run = Run(cfg, out, dataset, kappa_min, augmentation, model, net, opt, sched, budget, start_epoch, meta, dev,
               rank, world, created_group)
     if rank == 0:

@@ -338,11 +338,11 @@ pl.show()
 
 # %% [markdown]
 # The same colours on both sides: refinement moved and resized the cuboids but every one kept its index (the checks
-# above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 67.0 / 65.7 % to 73.3 / 81.8 / 68.1 / 76.5 %
+# above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 67.0 / 65.7 % to 73.6 / 83.5 / 68.3 / 76.1 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
 # on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair
-# co-segmentation stays as consistent (mAcc / mIoU 0.932 / 0.905 → 0.933 / 0.909, `fine2coarse cosegment ...
+# co-segmentation stays as consistent (mAcc / mIoU 0.932 / 0.905 → 0.935 / 0.913, `fine2coarse cosegment ...
 # --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
 # pass does not.
 

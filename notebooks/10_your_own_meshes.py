@@ -372,7 +372,7 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 # keeping each cuboid's index (`fine2coarse/refine.py`, a step beyond the paper). The network's cuboids do follow
 # each shape's big parts (a long seat box and a long back for the couch and the bench, a seat and a back for the desk
 # chair), but its leg cuboids are short bars and specks that float under or beside the seat, away from the real legs.
-# Watch how much of the fit refinement recovers (CD falls by 13–16 % on the desk chair and the couch, by more than a
+# Watch how much of the fit refinement recovers (CD falls by 15–16 % on the desk chair and the couch, by more than a
 # third on the bench).
 
 # %%

@@ -63,12 +63,16 @@ def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path
     ds = SyntheticTables(8, cfg.num_points, cfg.num_volume_points)
     train(cfg, tmp_path / "a", dataset=ds, progress=False)
     src, _, _ = load_model(tmp_path / "a" / "checkpoint.pt")
-    # lr 0: the fine-tuned network is exactly the one it started from (weights and pruning mask)
+    # lr 0: the fine-tuned network is exactly the one it started from (weights, and the pruning mask but for the
+    # latents dropped to reach kappa_min before the first step: train.reduce_latents)
     train(cfg.replace(lr=0.0, schedule="constant"), tmp_path / "b", dataset=ds, progress=False,
           init=tmp_path / "a" / "checkpoint.pt")
     got, _, meta = load_model(tmp_path / "b" / "checkpoint.pt")
     a, b = src.state_dict(), got.state_dict()
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a if k != "active")
+    expected = a["active"].clone()
+    expected[meta.get("dropped_latents", [])] = False
+    assert torch.equal(b["active"], expected) and int(expected.sum()) >= cfg.kappa_min
     assert meta["init"].endswith("checkpoint.pt")
     # held at kappa_min (schedule=constant), the fine-tuned network is still the fine-to-coarse one it started as,
     # and a fine-tune of that one too; a run from scratch is what its schedule says
@@ -114,3 +118,43 @@ def test_init_takes_the_architecture_of_its_checkpoint(tmp_path, capsys):
     missing = tmp_path / "none.pt"
     assert main([*args[:-1], str(missing), "--out", str(tmp_path / "d"), "--set", "epochs=1"]) == 2
     assert f"{missing}: no such checkpoint" in capsys.readouterr().err
+
+
+def test_fine_tuning_below_the_checkpoints_count_drops_the_latent_missed_least(tmp_path):
+    """`train --init CKPT --set kappa_min=K` with K below CKPT's active count first drops latents itself
+    (train.reduce_latents): each time the one whose removal leaves the lowest L_rec on the training shapes,
+    checked against L_rec computed for every candidate; the run then starts with K latents."""
+    import torch
+
+    from fine2coarse.checkpoints import load_model, read_checkpoint
+    from fine2coarse.losses import total_loss
+    from fine2coarse.train import mix_seed, reduce_latents
+
+    cfg = preset("smoke").replace(epochs=1, kappa_max=6, kappa_min=6, schedule="constant", device="cpu")
+    ds = SyntheticTables(4, cfg.num_points, cfg.num_volume_points)
+    train(cfg, tmp_path / "a", dataset=ds, progress=False)
+    ckpt = tmp_path / "a" / "checkpoint.pt"
+    model, _, _ = load_model(ckpt)
+    assert int(model.active.sum()) == 6
+    xs = torch.stack([ds[i]["surface_points"] for i in range(len(ds))]).float()
+    xv = torch.stack([ds[i]["volume_points"] for i in range(len(ds))]).float()
+
+    def rec_without(m) -> float:  # L_rec of the whole collection in one batch, latent m switched off
+        model.active[m] = False
+        gens = [torch.Generator().manual_seed(mix_seed(cfg.seed, i)) for i in range(len(ds))]
+        start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g) for g in gens]).view(-1)
+        with torch.no_grad():
+            t = total_loss(model.eval()(xs, start=start), xs, xv, cfg, 4, generators=gens)
+        model.active[m] = True
+        return float(cfg.lambda_surf * t["L_surf"] + cfg.lambda_vol * t["L_vol"])
+
+    losses = {m: rec_without(m) for m in model.active_index().tolist()}
+    dropped = reduce_latents(model, cfg.replace(batch_size=len(ds)), ds, 4, torch.device("cpu"))
+    assert len(dropped) == 2 and int(model.active.sum()) == 4
+    assert dropped[0] == min(losses, key=losses.get)
+    assert not model.active[dropped].any()
+
+    train(cfg.replace(kappa_min=4), tmp_path / "b", dataset=ds, progress=False, init=ckpt)
+    b = read_checkpoint(tmp_path / "b" / "checkpoint.pt")
+    assert b["meta"]["dropped_latents"][0] == dropped[0]
+    assert read_log(tmp_path / "b")[0]["active_latents"] <= 4

@@ -1,6 +1,8 @@
 """Test-time refinement (fine2coarse/refine.py): the objective's gradients, a known answer in float64,
 determinism, and that refined cuboids keep their index, ancestors and gamma."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -9,7 +11,7 @@ from common import quat_z
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import quaternion_to_matrix, sample_surface, sample_volume
-from fine2coarse.refine import part_changes, refine_cuboid_sets, refine_objective
+from fine2coarse.refine import _pool, part_changes, refine_cuboid_sets, refine_objective
 
 CFG = preset("cpu")
 
@@ -43,6 +45,40 @@ def test_gradcheck_of_the_refine_objective():
         return refine_objective(r, t, s, gamma, surf, vol, CFG, J=6, counts=[2, 1])
 
     assert torch.autograd.gradcheck(f, (r, t, s), eps=1e-6, atol=1e-5)
+
+
+def test_the_objective_on_subsets_of_the_points_float64():
+    """Eq. 3 over a fresh subset per step (refine.POOL_POINTS): every point when the subset is the pool, an
+    unbiased estimate of the mean over every point otherwise, and differentiable."""
+    torch.manual_seed(1)
+    B, M, N = 1, 2, 40
+    r = torch.nn.functional.normalize(torch.randn(B, M, 4, dtype=torch.float64), dim=-1)
+    t = 0.2 * torch.randn(B, M, 3, dtype=torch.float64)
+    s = 0.1 + 0.1 * torch.rand(B, M, 3, dtype=torch.float64)
+    gamma = torch.ones(B, M, dtype=torch.float64)
+    surf = 0.3 * torch.randn(B, N, 3, dtype=torch.float64)
+    vol = 0.2 * torch.randn(B, N, 3, dtype=torch.float64)
+
+    def f(cfg, subset, seed=0, r=r, t=t, s=s):
+        g = [torch.Generator().manual_seed(seed)]
+        return refine_objective(r, t, s, gamma, surf, vol, cfg, J=6, generators=g, subset=subset)
+
+    assert torch.equal(f(CFG, (N, N)), f(CFG, None))
+    points_only = dataclasses.replace(CFG, alpha=0.0)  # Eq. 3 alone: the samples of Eq. 1 do not enter
+    full = f(points_only, None).item()
+    mean = np.mean([f(points_only, (8, 8), seed=k).item() for k in range(3000)])
+    assert abs(mean - full) < 0.02 * full
+    assert f(points_only, (8, 8), seed=1).item() != f(points_only, (8, 8), seed=2).item()
+    rr, tt, ss = (x.clone().requires_grad_() for x in (r, t, s))
+    assert torch.autograd.gradcheck(lambda a, b, c: f(CFG, (8, 8), 3, a, b, c), (rr, tt, ss), eps=1e-6, atol=1e-5)
+
+
+def test_the_point_pool_keeps_every_point_of_a_small_cloud():
+    points = np.random.default_rng(0).normal(size=(300, 3)).astype(np.float32)
+    pool = _pool(points, 1000, seed=4)
+    assert pool.shape == (1000, 3)
+    np.testing.assert_array_equal(pool[:300], points)
+    assert len(np.unique(_pool(np.random.default_rng(1).normal(size=(5000, 3)), 1000, seed=4), axis=0)) == 1000
 
 
 def test_a_shifted_box_refines_back_onto_the_box_float64():

@@ -342,3 +342,25 @@ def test_symmetry_redoes_a_shape_when_its_settings_differ(w, tmp_path, capsys):
     assert [p.stat().st_mtime_ns for p in files] == stamp  # same settings: resumed, nothing redone
     assert main([*base, "--threshold", "0.5"]) == 0
     assert all(json.loads(p.read_text())["theta_sym"] == 0.5 for p in files)
+
+
+def test_a_change_of_the_refinement_scores_and_abstracts_again(w, tmp_path, monkeypatch, capsys):
+    """Refined rows and files name the refinement's settings (refine.settings()), not only its steps."""
+    from fine2coarse import refine
+
+    _, data, (ckpt_a, _) = w
+    out = tmp_path / "m.json"
+    first = _evaluate(ckpt_a, data, out, "--refine", "5")
+    cub = tmp_path / "cub"
+    base = ["abstract", str(data), "--out", str(cub), "--split", "test", "--no-progress", "--checkpoint", str(ckpt_a),
+            "--format", "json", "--refine", "5"]
+    assert main(base) == 0
+    monkeypatch.setattr(refine, "POOL_POINTS", 64)
+    second = _evaluate(ckpt_a, data, out, "--refine", "5")
+    assert second == _evaluate(ckpt_a, data, tmp_path / "fresh.json", "--refine", "5")
+    assert second != first
+    capsys.readouterr()
+    assert main(base) == 0
+    assert "up to date" not in capsys.readouterr().out
+    pools = {json.loads(p.read_text())["settings"]["refine_settings"]["pool_points"] for p in cub.rglob("*.json")}
+    assert pools == {64}
