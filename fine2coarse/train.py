@@ -14,8 +14,8 @@
         then write RUN/checkpoint.pt (checkpoints.save_training_checkpoint) and a line of RUN/log.jsonl
 
 Fine-tuning (init): the run starts from a checkpoint's weights and pruning mask; when Γ is held at κ_min
-(schedule=constant) and κ_min is below the count the checkpoint keeps, reduce_latents first drops the latents L_rec
-misses least (one at a time), and the dropped indices go into the checkpoint's meta ("dropped_latents").
+(schedule=constant) and κ_min is below the one the checkpoint was trained to, reduce_latents first drops the latents
+L_rec misses least (one at a time), and the dropped indices go into the checkpoint's meta ("dropped_latents").
 
 Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
 data.dataset.make_loader; with num_workers > 0 worker processes compute the same items (each is a function of
@@ -174,10 +174,11 @@ def with_architecture_of(cfg: Config, path: str | Path, assignments: list[str] |
     return cfg.replace(**{k: getattr(theirs, k) for k in ARCHITECTURE_KEYS if k not in keep})
 
 
-def initialize_from(model, cfg: Config, path: str | Path) -> str | None:
+def initialize_from(model, cfg: Config, path: str | Path) -> tuple[str | None, int | None]:
     """Load the weights and the pruning mask `active` of checkpoint `path` into `model` (fine-tuning: the same
     latents, so each cuboid index keeps its meaning). Its architecture keys must equal cfg's.
-    -> the kind of network it holds (checkpoints.network_schedule), which the fine-tuned run inherits."""
+    -> (the kind of network it holds (checkpoints.network_schedule), which the fine-tuned run inherits; the κ_min
+    it was trained to, None when its meta does not say)."""
     src = read_checkpoint(path, "cpu")
     theirs = Config.from_dict(src["config"], source=f"{path} (config)")
     diff = [k for k in ARCHITECTURE_KEYS if getattr(theirs, k) != getattr(cfg, k)]
@@ -186,7 +187,8 @@ def initialize_from(model, cfg: Config, path: str | Path) -> str | None:
         raise ValueError(f"{path}: cannot initialise this network from it: its {pairs}; train with the same values")
     state = {k: (v.float() if v.is_floating_point() else v) for k, v in src["model"].items()}  # shipped: float16
     load_weights(model, state, path)
-    return network_schedule(src)
+    trained_to = (src.get("meta") or {}).get("kappa_min")
+    return network_schedule(src), (int(trained_to) if isinstance(trained_to, (int, float)) else None)
 
 
 def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) -> torch.Tensor:
@@ -206,9 +208,10 @@ def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) ->
     return keep
 
 
-# DECISION: a fine-tuning run (init) asked for fewer cuboids than its checkpoint keeps (κ_min below the active
-# count, e.g. `--set kappa_min=6` on the 7-cuboid human network) first drops the surplus latents itself, one at a
-# time, each time the one whose removal raises L_rec = λ_surf L_surf + λ_vol L_vol least on the training shapes.
+# DECISION: a fine-tuning run (init, Γ held at κ_min) asked for fewer cuboids than its checkpoint was trained to
+# (κ_min below the checkpoint's, e.g. `--set kappa_min=6` on the 7-cuboid human network) first drops the surplus
+# latents itself, one at a time, each time the one whose removal raises L_rec = λ_surf L_surf + λ_vol L_vol least on
+# the training shapes (one forward pass over them per candidate: seconds for a finished network).
 # Left to L_abs with Γ held at κ_min, the latent whose γ fell first was pruned, and which one that was depended on
 # the seed: on the real humans (fine2coarse train --init data_samples/checkpoints/human.pt --set threads=1
 # schedule=constant steps=2000 warmup_steps=10 kappa_min=6 seed=S) seed 0 kept both legs (test IoU 47.8 %, refined
@@ -431,14 +434,18 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
     kind = cfg.schedule  # the kind of network (checkpoints.network_schedule): a fine-tuning run keeps its init's
     dropped = None
     if init is not None and ckpt is None:
-        kind = initialize_from(model, cfg, init)
-        if cfg.schedule == "constant" and int(model.active.sum()) > kappa_min:  # Γ held at κ_min from the start
+        kind, trained_to = initialize_from(model, cfg, init)
+        # Γ held at κ_min from the start, and fewer cuboids asked for than the checkpoint was trained to (a stage-1
+        # network that has not pruned down to its own κ_min yet is left to L_abs, as in training)
+        fewer = trained_to is not None and kappa_min < trained_to
+        if cfg.schedule == "constant" and fewer and int(model.active.sum()) > kappa_min:
             dropped = reduce_latents(model.to(dev), cfg, dataset, kappa_min, dev)
             if announce and rank == 0:
                 print(f"train: {init} keeps {int(model.active.sum()) + len(dropped)} cuboids, kappa_min is "
                       f"{kappa_min}: dropped latent(s) {dropped}, the ones L_rec on the training shapes missed least")
     elif init is not None:  # resumed: the run recorded its kind (a run from before the key: ask the init file)
         kind = (ckpt.get("meta") or {}).get("network_schedule") or network_schedule(read_checkpoint(init, "cpu"))
+        dropped = (ckpt.get("meta") or {}).get("dropped_latents")  # the mask itself comes back with the weights
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     budget = plan_budget(cfg, len(dataset), world)
     warmup, total = budget.warmup_steps, budget.total_steps
