@@ -78,7 +78,7 @@ BATCH = 16  # shapes optimised together
 # network on every real airplane of docs/real_meshes.md (22 shapes, IoU % of the refined cuboids; 200 steps):
 # the input subset 56.3 (1.7 s/shape), the whole pool in every step 57.0 (5.2 s/shape), the pool by subsets 57.0
 # (1.7 s/shape); 400 steps 57.5 / 58.0 / 58.4. On every real human (39 shapes, the shipped human network; 200 steps)
-# the input subset 57.1, the whole pool 58.2. Shapes with fewer points are brought to the pool by repeats.
+# the input subset 57.1, the whole pool 58.2, the pool by subsets 58.4. Smaller clouds are padded by repeats.
 # LR 0.03 instead of 0.02 (with the pool, 200 steps): every real shape (the shipped networks, trained on none)
 # chair / table / airplane / human 77.2 / 72.2 / 57.0 / 58.4 -> 77.7 / 72.6 / 58.2 / 58.7, but the bundled procedural
 # test shapes (airplane / chair / human / table) 73.6 / 83.5 / 68.3 / 76.1 -> 71.5 / 83.1 / 68.0 / 76.0: LR stays.
