@@ -439,7 +439,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
         # network that has not pruned down to its own κ_min yet is left to L_abs, as in training)
         fewer = trained_to is not None and kappa_min < trained_to
         if cfg.schedule == "constant" and fewer and int(model.active.sum()) > kappa_min:
-            dropped = reduce_latents(model.to(dev), cfg, dataset, kappa_min, dev)
+            dropped = reduce_latents(model, cfg, dataset, kappa_min, dev)
             if announce and rank == 0:
                 print(f"train: {init} keeps {int(model.active.sum()) + len(dropped)} cuboids, kappa_min is "
                       f"{kappa_min}: dropped latent(s) {dropped}, the ones L_rec on the training shapes missed least")

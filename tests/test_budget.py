@@ -63,8 +63,8 @@ def test_init_starts_from_a_checkpoint_and_refuses_another_architecture(tmp_path
     ds = SyntheticTables(8, cfg.num_points, cfg.num_volume_points)
     train(cfg, tmp_path / "a", dataset=ds, progress=False)
     src, _, _ = load_model(tmp_path / "a" / "checkpoint.pt")
-    # lr 0: the fine-tuned network is exactly the one it started from (weights, and the pruning mask but for the
-    # latents dropped to reach kappa_min before the first step: train.reduce_latents)
+    # lr 0: the fine-tuned network is exactly the one it started from (weights, and the pruning mask but for any
+    # latents train.reduce_latents dropped; at the checkpoint's own kappa_min, as here, it drops none)
     train(cfg.replace(lr=0.0, schedule="constant"), tmp_path / "b", dataset=ds, progress=False,
           init=tmp_path / "a" / "checkpoint.pt")
     got, _, meta = load_model(tmp_path / "b" / "checkpoint.pt")
@@ -121,7 +121,7 @@ def test_init_takes_the_architecture_of_its_checkpoint(tmp_path, capsys):
 
 
 def test_fine_tuning_below_the_checkpoints_count_drops_the_latent_missed_least(tmp_path):
-    """`train --init CKPT --set kappa_min=K` with K below CKPT's active count first drops latents itself
+    """`train --init CKPT --set kappa_min=K` with K below the kappa_min CKPT was trained to first drops latents itself
     (train.reduce_latents): each time the one whose removal leaves the lowest L_rec on the training shapes,
     checked against L_rec computed for every candidate; the run then starts with K latents."""
     import torch
