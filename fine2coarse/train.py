@@ -97,6 +97,15 @@ def mix_seed(*parts: int) -> int:
     return h & 0x7FFFFFFFFFFFFFFF
 
 
+def seeded_starts(num_points: int, keys: list[tuple[int, ...]], device) -> tuple[list[torch.Generator], torch.Tensor]:
+    """One generator per shape, seeded by mix_seed(*key), and the point each shape's FPS starts from, drawn from it.
+    The generators go on to draw the shape's cuboid samples (losses.total_loss), so a shape's step is the same
+    alone or in any batch. -> (B generators, (B,) start indices in [0, num_points))."""
+    gens = [torch.Generator(device).manual_seed(mix_seed(*key)) for key in keys]
+    start = torch.stack([torch.randint(num_points, (1,), generator=g, device=device) for g in gens]).view(-1)
+    return gens, start
+
+
 def lr_factor(step: int, warmup_steps: int, total_steps: int) -> float:
     """Linear warm-up to 1 over warmup_steps, then cosine annealing to 0 at total_steps."""
     if step < warmup_steps:
@@ -236,9 +245,8 @@ def reduce_latents(model, cfg: Config, dataset, kappa_min: int, device) -> list[
         total = 0.0
         for b in range(0, n, cfg.batch_size):
             shapes = range(b, min(n, b + cfg.batch_size))
-            gens = [torch.Generator(device).manual_seed(mix_seed(cfg.seed, i)) for i in shapes]
-            start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=device) for g in gens]).view(-1)
             x, v = xs[b:b + cfg.batch_size], xv[b:b + cfg.batch_size]
+            gens, start = seeded_starts(x.shape[1], [(cfg.seed, i) for i in shapes], device)
             terms = total_loss(model(x, start=start), x, v, cfg, kappa_min, generators=gens)
             total += float(cfg.lambda_surf * terms["L_surf"] + cfg.lambda_vol * terms["L_vol"]) * len(x)
         return total / n
@@ -549,8 +557,7 @@ def train_step(run: Run, batch: dict, mine: list[int], batch_shapes: int, count:
     xs = batch["surface_points"].to(dev, torch.float32)
     xv = batch["volume_points"].to(dev, torch.float32)
     xs, xv = augment_batch(run.augmentation, xs, xv, cfg.seed, epoch, mine)
-    gens = [torch.Generator(dev).manual_seed(mix_seed(cfg.seed, epoch, i)) for i in mine]
-    start = torch.stack([torch.randint(xs.shape[1], (1,), generator=g, device=dev) for g in gens]).view(-1)
+    gens, start = seeded_starts(xs.shape[1], [(cfg.seed, epoch, i) for i in mine], dev)
     pred = run.net(xs, start=start)
     terms = total_loss(pred, xs, xv, cfg, count, generators=gens)
     loss = terms["loss"]
