@@ -61,6 +61,10 @@ NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-na
 FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
 SCRATCH = {"f2c": [], "fixed_count": [f"schedule={FIXED_COUNT}"]}  # --from-scratch: the preset's Gamma, or kappa_min
 SCRATCH_STEPS = 4000  # the cpu preset's budget (config.py), the README's runs from scratch
+# The README's fine-tuning budget. 500 and 4000 steps were measured too (README, "A longer fine-tune widens the
+# schedule's lead ..."): of the budgets measured, the twin scores best at 1000 steps or fewer in every category,
+# fine-to-coarse at 1000 in every category but airplanes (4000).
+FINE_TUNE_STEPS = 1000
 METHODS = ("f2c", "fixed_count", "kmeans_obb_same_num")
 METRICS = ("num", "cd", "iou")
 
@@ -222,7 +226,7 @@ def main(argv=None) -> int:
                    help="folder with CAT.pt and CAT_fixed_count.pt (default: the shipped ones)")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=None,
-                   help=f"steps per run (default: 1000 fine-tuning, {SCRATCH_STEPS} with --from-scratch)")
+                   help=f"steps per run (default: {FINE_TUNE_STEPS} fine-tuning, {SCRATCH_STEPS} with --from-scratch)")
     p.add_argument("--from-scratch", action="store_true",
                    help="train both schedules from a random initialisation instead of fine-tuning the checkpoints")
     p.add_argument("--picture", action="store_true", help="draw OUT/CAT/seeds.png (test shapes, every seed's cuboids)")
@@ -230,7 +234,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.steps is None:
-        args.steps = SCRATCH_STEPS if args.from_scratch else 1000
+        args.steps = SCRATCH_STEPS if args.from_scratch else FINE_TUNE_STEPS
     if args.steps < 1 or not args.seeds:
         p.error("--steps must be >= 1 and --seeds must name at least one seed")
     data, out = Path(args.data), Path(args.out)
