@@ -20,6 +20,7 @@ from __future__ import annotations
 import torch
 
 from fine2coarse.inference import predict
+from fine2coarse.losses import reconstruction_loss
 from fine2coarse.model import Fine2CoarseNet
 
 # DECISIONS for judging where a run ends (the paper: about kappa_min cuboids, none degenerate, each a part).
@@ -137,6 +138,6 @@ def fit_along(records: list, cfg, at=FIT_AT, window: float = FIT_WINDOW) -> list
     for q in at:
         upto = [r for r in rows if r["steps_done"] <= q * total + 1e-9] or rows[:1]
         near = [r for r in upto if r["steps_done"] > (q - window) * total] or upto[-1:]
-        rec = [cfg.lambda_surf * r["L_surf"] + cfg.lambda_vol * r["L_vol"] for r in near]
+        rec = [reconstruction_loss(r, cfg) for r in near]
         out.append({"at": q, "count": int(upto[-1]["target_count"]), "rec": sum(rec) / len(rec)})
     return out

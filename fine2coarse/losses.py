@@ -231,6 +231,12 @@ def abstraction_loss(existence_logits: Tensor, count: int) -> Tensor:
 
 
 # -------------------------------------------------------------------------------------------------
+def reconstruction_loss(terms: dict, cfg):
+    """L_rec = λ_surf L_surf + λ_vol L_vol of a dict of loss terms (total_loss's, or a log record's floats):
+    the reconstruction part of L, without L_abs."""
+    return cfg.lambda_surf * terms["L_surf"] + cfg.lambda_vol * terms["L_vol"]
+
+
 def total_loss(pred: dict, surface_points: Tensor, volume_points: Tensor, cfg, count: int,
                generators=None) -> dict[str, Tensor]:
     """L = lambda_vol L_vol + lambda_surf L_surf + lambda_abs L_abs, every term averaged over the batch.
@@ -255,5 +261,5 @@ def total_loss(pred: dict, surface_points: Tensor, volume_points: Tensor, cfg, c
         "vol_p_to_x": vol["p_to_x"].mean(),
         "vol_x_to_p": vol["x_to_p"].mean(),
     }
-    out["loss"] = cfg.lambda_vol * out["L_vol"] + cfg.lambda_surf * out["L_surf"] + cfg.lambda_abs * out["L_abs"]
+    out["loss"] = reconstruction_loss(out, cfg) + cfg.lambda_abs * out["L_abs"]
     return out

@@ -76,7 +76,7 @@ from fine2coarse.config import Config, assigned_keys
 from fine2coarse.data.augment import Augmentation, augment_batch
 from fine2coarse.data.dataset import make_loader
 from fine2coarse.files import FolderLock, read_jsonl, write_jsonl
-from fine2coarse.losses import total_loss
+from fine2coarse.losses import reconstruction_loss, total_loss
 from fine2coarse.model import Fine2CoarseNet
 from fine2coarse.schedules import Target, target_at
 from fine2coarse.threads import choose_threads, wait_policy_note
@@ -248,7 +248,7 @@ def reduce_latents(model, cfg: Config, dataset, kappa_min: int, device) -> list[
             x, v = xs[b:b + cfg.batch_size], xv[b:b + cfg.batch_size]
             gens, start = seeded_starts(x.shape[1], [(cfg.seed, i) for i in shapes], device)
             terms = total_loss(model(x, start=start), x, v, cfg, kappa_min, generators=gens)
-            total += float(cfg.lambda_surf * terms["L_surf"] + cfg.lambda_vol * terms["L_vol"]) * len(x)
+            total += float(reconstruction_loss(terms, cfg)) * len(x)
         return total / n
 
     dropped = []
