@@ -2,7 +2,8 @@
 
     python scripts/compare_schedules.py --data REAL/CAT --category CAT --out OUT
                                         [--checkpoints data_samples/checkpoints] [--seeds 0 1 2] [--steps 1000]
-                                        [--from-scratch] [--picture] [--set key=value ...] [--no-progress]
+                                        [--from-scratch] [--folds K] [--picture] [--set key=value ...]
+                                        [--no-progress]
 
 One fine-tuning run decides little: on a test split of a few shapes, 1000-step fine-tunes of one checkpoint that
 differ only in the seed were several IoU points apart. For each category and seed this fine-tunes both shipped
@@ -27,13 +28,22 @@ L_rec = lambda_surf L_surf + lambda_vol L_vol at 10 / 20 / 30 / 50 / 100 % of th
 log.jsonl by fine2coarse.diagnostics.fit_along), and the spread its mean over the seeds: whether the fine phase of
 fine to coarse fits finer than the fixed count at the same step.
 
+--folds K cross-validates instead of using DATA's own split (fine2coarse.data.folds): the category's shapes are
+dealt into K folds, and for every fold and seed both networks train on the other K-1 folds and are scored on it, so
+every shape is a test shape once, by networks that never saw it. On a test split of a handful of shapes one odd shape
+can decide the comparison (the KayKit stool of the real chairs, README); over the folds it is one shape of all. The
+rows are one per fold and seed (the mean over them is the cross-validated score: fold sizes differ by at most one
+shape), the shipped pair is scored on every shape (it was trained on none), and the fold views live in
+OUT/CAT/fold{k}/data.
+
 --picture draws the first 8 test shapes above the cuboids of each scored seed's two networks (OUT/CAT/seeds.png): a
 mean over seeds can hide one run that fell into a different layout.
 
-Runs live in OUT/CAT/{f2c,fixed_count}_sS/ and resume; the per-shape scores in OUT/CAT/*.per_shape.jsonl resume
-too, so a rerun trains and scores only what is missing. A folder of runs with other settings is refused
-(OUT/CAT/settings.json records the data, the checkpoints with their content hashes or --from-scratch, the steps and
-the overrides):
+Runs live in OUT/CAT/{f2c,fixed_count}_sS/ (with --folds OUT/CAT/{f2c,fixed_count}_fK_sS/) and resume; the
+per-shape scores in OUT/CAT/*.per_shape.jsonl resume too, so a rerun trains and scores only what is missing. A
+folder of runs with other settings is refused
+(OUT/CAT/settings.json records the data, the checkpoints with their content hashes or --from-scratch, the steps, the
+folds and the overrides):
 choose another OUT.
 """
 
@@ -52,6 +62,7 @@ import fine2coarse  # noqa: E402, F401, I001  (before torch: OpenMP threads wait
 
 from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX  # noqa: E402
 from fine2coarse.config import preset  # noqa: E402
+from fine2coarse.data.folds import fold_view  # noqa: E402
 from fine2coarse.diagnostics import FIT_AT, fit_along  # noqa: E402
 from fine2coarse.evaluate import evaluate  # noqa: E402
 from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
@@ -76,9 +87,9 @@ def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch:
     return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
 
 
-def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool) -> dict:
-    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's test split."""
-    table, _ = evaluate([f2c], data, split="test", with_baselines=True, fixed_count=[fixed], categories=[category],
+def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool, split: str = "test") -> dict:
+    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's `split`."""
+    table, _ = evaluate([f2c], data, split=split, with_baselines=True, fixed_count=[fixed], categories=[category],
                         rows_path=rows, progress=progress)
     return {m: {k: table[category][m][k] for k in METRICS} for m in METHODS}
 
@@ -102,7 +113,7 @@ def spread(rows: list[dict]) -> dict:
             out[m][k] = {"mean": statistics.fmean(v), "sd": statistics.stdev(v) if len(v) > 1 else 0.0}
     d = [r["f2c"]["iou"] - r["fixed_count"]["iou"] for r in rows]
     out["iou_f2c_minus_fixed"] = {"mean": statistics.fmean(d), "sd": statistics.stdev(d) if len(d) > 1 else 0.0,
-                                  "f2c_ahead": sum(x > 0 for x in d), "seeds": len(d)}
+                                  "f2c_ahead": sum(x > 0 for x in d), "seeds": len(d)}  # rows: seeds, or folds x seeds
     if all("fit" in r for r in rows):  # the fit along the runs: mean count and L_rec at each fraction
         out["fit"] = {name: [{"at": points[0]["at"], "count": statistics.fmean(p["count"] for p in points),
                               "rec": statistics.fmean(p["rec"] for p in points)}
@@ -111,8 +122,9 @@ def spread(rows: list[dict]) -> dict:
 
 
 def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list[int], steps: int,
-            extra: list[str], progress: bool, from_scratch: bool = False) -> dict:
-    """The shipped row (not --from-scratch), one row per seed and their spread for one category (module docstring)."""
+            extra: list[str], progress: bool, from_scratch: bool = False, folds: int | None = None) -> dict:
+    """The shipped row (not --from-scratch), one row per seed (with `folds`, per fold and seed) and their spread
+    for one category (module docstring)."""
     shipped = {name: checkpoints / f"{category}{suffix}.pt" for name, suffix in NETWORKS.items()}
     if not from_scratch:
         for p in shipped.values():
@@ -126,58 +138,75 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
         settings["from_scratch"] = True
     else:
         settings["checkpoints"] = {k: {"path": str(v.resolve()), "sha256": file_hash(v)} for k, v in shipped.items()}
+    if folds:
+        settings["folds"] = folds
     held = here / "settings.json"
     if held.is_file() and json.loads(held.read_text()) != settings:
         raise ValueError(f"{here} holds runs of other settings ({held}); choose another --out")
     atomic_write_text(held, json.dumps(settings, indent=1) + "\n")
     result = {"seeds": {}}
-    if not from_scratch:
+    if not from_scratch:  # with folds every shape is scored once, so the shipped pair is scored on every shape
         result["shipped"] = score(shipped["f2c"], shipped["fixed_count"], data, category,
-                                  here / "shipped.per_shape.jsonl", progress)
-    for s in seeds:
-        runs = {name: here / f"{name}_s{s}" for name in NETWORKS}
-        cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
-        if not from_scratch:  # each network's shape (kappa_max, width, ...) from its own file
-            cfgs = {name: with_architecture_of(c, shipped[name], extra) for name, c in cfgs.items()}
-        diverged = []
-        for name, run in runs.items():
-            init = None if from_scratch else shipped[name]
-            what = "from scratch" if init is None else f"fine-tune {init.name}"
-            print(f"{category} seed {s}: {name} {what} -> {run}")
-            try:
-                train(cfgs[name], run, data=data, category=category, resume=(run / "checkpoint.pt").is_file(),
-                      progress=progress, init=init)
-            except TrainingDiverged as e:
-                if not from_scratch:
-                    raise
-                print(f"{category} seed {s}: {name} diverged ({e})")
-                diverged.append(name)
-        if diverged:
-            result["seeds"][str(s)] = {"diverged": diverged}
-            continue
-        row = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", data, category,
-                    here / f"s{s}.per_shape.jsonl", progress)
-        # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
-        row["fit"] = {name: run_fit(run, cfgs[name]) for name, run in runs.items()}
-        result["seeds"][str(s)] = row
+                                  here / "shipped.per_shape.jsonl", progress, split="all" if folds else "test")
+    # (label, dataset, run-name tag): DATA's own split, or one fold view per fold
+    splits = [("", Path(data), "")] if not folds else [
+        (f"f{k}", fold_view(data, here / f"fold{k}" / "data", k, folds), f"_f{k}") for k in range(folds)]
+    for label, view, tag in splits:
+        for s in seeds:
+            key = f"{label}s{s}" if label else str(s)
+            what_run = f"{category} fold {label[1:]} seed {s}" if label else f"{category} seed {s}"
+            runs = {name: here / f"{name}{tag}_s{s}" for name in NETWORKS}
+            cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
+            if not from_scratch:  # each network's shape (kappa_max, width, ...) from its own file
+                cfgs = {name: with_architecture_of(c, shipped[name], extra) for name, c in cfgs.items()}
+            diverged = []
+            for name, run in runs.items():
+                init = None if from_scratch else shipped[name]
+                what = "from scratch" if init is None else f"fine-tune {init.name}"
+                print(f"{what_run}: {name} {what} -> {run}")
+                try:
+                    train(cfgs[name], run, data=view, category=category, resume=(run / "checkpoint.pt").is_file(),
+                          progress=progress, init=init)
+                except TrainingDiverged as e:
+                    if not from_scratch:
+                        raise
+                    print(f"{what_run}: {name} diverged ({e})")
+                    diverged.append(name)
+            if diverged:
+                result["seeds"][key] = {"diverged": diverged}
+                continue
+            row = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", view, category,
+                        here / f"{key if label else 's' + key}.per_shape.jsonl", progress)
+            # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
+            row["fit"] = {name: run_fit(run, cfgs[name]) for name, run in runs.items()}
+            row["runs"] = {name: str(run) for name, run in runs.items()}
+            if label:
+                row["data"] = str(view)
+            result["seeds"][key] = row
     scored = [row for row in result["seeds"].values() if "diverged" not in row]
     result["spread"] = spread(scored) if scored else None
     return result
 
 
 def picture(category: str, data: Path, out: Path, result: dict, shapes: int = 8) -> Path:
-    """OUT/CAT/seeds.png: the first `shapes` test shapes above each scored seed's f2c and fixed_count cuboids."""
+    """OUT/CAT/seeds.png: the first `shapes` test shapes above each scored seed's f2c and fixed_count cuboids
+    (with --folds, the test shapes of the first fold)."""
     from fine2coarse.abstraction import abstract_dataset
     from fine2coarse.checkpoints import load_model
     from fine2coarse.demo import side_by_side_png
 
-    columns = None
+    columns, first = None, None
     for s, row in result["seeds"].items():
         if "diverged" in row:
             continue
+        if first is None:
+            first = row.get("data", str(data))
+        if row.get("data", str(data)) != first:  # with folds: the seeds of the first fold (its test shapes)
+            continue
         for name in NETWORKS:
-            model, cfg, _ = load_model(out / category / f"{name}_s{s}" / "checkpoint.pt")
-            items, _ = abstract_dataset(model, cfg, data, split="test", category=category, progress=False)
+            run = Path(row["runs"][name]) if "runs" in row else out / category / f"{name}_s{s}"
+            model, cfg, _ = load_model(run / "checkpoint.pt")
+            items, _ = abstract_dataset(model, cfg, Path(first), split="test", category=category, progress=False)
             items = items[:shapes]
             if columns is None:
                 columns = [(Path(rec["source"]).stem, arrays, None, []) for rec, arrays, _ in items]
@@ -192,15 +221,17 @@ def report(category: str, r: dict) -> str:
     """The category's rows as a small text table (IoU %, Num in brackets)."""
     def cell(m):
         return f"{100 * m['iou']:5.1f} ({m['num']:.2f})"
-    lines = [f"{category}: IoU % (Num) on the test split",
+    where = "over the folds (shipped: every shape)" if r.get("folds") else "on the test split"
+    lines = [f"{category}: IoU % (Num) {where}",
              "  run        f2c            fixed_count    k-means same count"]
     if "shipped" in r:
         lines.append("  shipped    " + "  ".join(cell(r["shipped"][m]) for m in METHODS))
     for s, row in r["seeds"].items():
+        name = f"seed {s:<5}" if s.isdigit() else f"{s:<10}"  # fNsS: fold N, seed S
         if "diverged" in row:
-            lines.append(f"  seed {s:<5} diverged: {', '.join(row['diverged'])}")
+            lines.append(f"  {name} diverged: {', '.join(row['diverged'])}")
         else:
-            lines.append(f"  seed {s:<5} " + "  ".join(cell(row[m]) for m in METHODS))
+            lines.append(f"  {name} " + "  ".join(cell(row[m]) for m in METHODS))
     sp = r["spread"]
     if sp is None:
         return "\n".join(lines + ["  no seed was scored"])
@@ -208,10 +239,10 @@ def report(category: str, r: dict) -> str:
                                           for m in METHODS))
     d = sp["iou_f2c_minus_fixed"]
     lines.append(f"  f2c - fixed_count: {100 * d['mean']:+.1f} +- {100 * d['sd']:.1f} points; f2c ahead in "
-                 f"{d['f2c_ahead']} of {d['seeds']} seeds")
+                 f"{d['f2c_ahead']} of {d['seeds']} {'runs' if r.get('folds') else 'seeds'}")
     if "fit" in sp:
         lines.append("  fit of the training shapes, L_rec (count), at " + " / ".join(f"{100 * q:.0f}" for q in FIT_AT)
-                     + " % of the steps, mean over seeds:")
+                     + f" % of the steps, mean over {'runs' if r.get('folds') else 'seeds'}:")
         for name, points in sp["fit"].items():
             lines.append(f"  {name:<13}" + "  ".join(f"{p['rec']:.4f} ({p['count']:.0f})" for p in points))
     return "\n".join(lines)
@@ -229,6 +260,8 @@ def main(argv=None) -> int:
                    help=f"steps per run (default: {FINE_TUNE_STEPS} fine-tuning, {SCRATCH_STEPS} with --from-scratch)")
     p.add_argument("--from-scratch", action="store_true",
                    help="train both schedules from a random initialisation instead of fine-tuning the checkpoints")
+    p.add_argument("--folds", type=int, default=None, metavar="K",
+                   help="K-fold cross-validation over every shape of the category instead of DATA's test split")
     p.add_argument("--picture", action="store_true", help="draw OUT/CAT/seeds.png (test shapes, every seed's cuboids)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="more overrides of the cpu preset")
     p.add_argument("--no-progress", action="store_true")
@@ -237,19 +270,22 @@ def main(argv=None) -> int:
         args.steps = SCRATCH_STEPS if args.from_scratch else FINE_TUNE_STEPS
     if args.steps < 1 or not args.seeds:
         p.error("--steps must be >= 1 and --seeds must name at least one seed")
+    if args.folds is not None and args.folds < 2:
+        p.error(f"--folds {args.folds}: expected at least 2")
     data, out = Path(args.data), Path(args.out)
     summary_path = out / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
     for category in args.category:
         try:
             r = compare(category, data, Path(args.checkpoints), out, args.seeds, args.steps, args.set,
-                        not args.no_progress, from_scratch=args.from_scratch)
+                        not args.no_progress, from_scratch=args.from_scratch, folds=args.folds)
         except (FileNotFoundError, ValueError, TrainingDiverged) as e:
             print(f"compare_schedules: {category}: {e}", file=sys.stderr)
             return 2
-        summary[category] = {"steps": args.steps, "set": args.set, "from_scratch": args.from_scratch, **r}
+        summary[category] = {"steps": args.steps, "set": args.set, "from_scratch": args.from_scratch,
+                             "folds": args.folds, **r}
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
-        print(report(category, r))
+        print(report(category, summary[category]))
         if args.picture:
             try:
                 print(f"{category}: picture {picture(category, data, out, r)}")

@@ -152,3 +152,46 @@ def test_from_scratch_with_every_run_diverged_reports_it_and_draws_nothing(tmp_p
     assert "table: no scored seed to draw" in captured.err and not (out / "table" / "seeds.png").exists()
     summary = json.loads((out / "summary.json").read_text())["table"]
     assert summary["seeds"] == {"0": {"diverged": ["f2c", "fixed_count"]}} and summary["spread"] is None
+
+
+@pytest.mark.slow
+def test_folds_score_every_shape_once_by_networks_that_never_trained_on_it(tmp_path, capsys):
+    from fine2coarse.data.dataset import PreparedDataset
+    from fine2coarse.files import read_jsonl
+    from tests.common import write_prepared
+
+    cs = _script()
+    data = write_prepared(tmp_path / "ds", n_train=4, n_test=2)  # 6 tables
+    every = {r["source"] for r in PreparedDataset(data).records()}
+    out = tmp_path / "cmp"
+    args = ["--data", str(data), "--category", "table", "--out", str(out), "--folds", "3", "--seeds", "0",
+            "--steps", "2", "--no-progress"]
+    assert cs.main(args) == 0
+    said = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())["table"]
+    assert summary["folds"] == 3 and set(summary["seeds"]) == {"f0s0", "f1s0", "f2s0"}
+    tested = []
+    for k in range(3):
+        row = summary["seeds"][f"f{k}s0"]
+        view = PreparedDataset(row["data"])
+        scored = {r["source"] for r in read_jsonl(out / "table" / f"f{k}s0.per_shape.jsonl") if "source" in r}
+        assert scored == {r["source"] for r in view.records("test")}
+        assert not scored & {r["source"] for r in view.records("train")}
+        ck = read_checkpoint(Path(row["runs"]["f2c"]) / "checkpoint.pt")
+        assert ck["meta"]["num_train_shapes"] == len(view.records("train")) == 6 - len(scored)
+        tested.append(scored)
+    assert set().union(*tested) == every and sum(map(len, tested)) == len(every)
+    # the shipped pair, trained on none of them, is scored on every shape
+    shipped = {r["source"] for r in read_jsonl(out / "table" / "shipped.per_shape.jsonl") if "source" in r}
+    assert shipped == every
+    assert "over the folds" in said and "f2c ahead in" in said and "of 3 runs" in said
+    # a rerun trains nothing; the same folder without --folds is other settings
+    stamp = (out / "table" / "f2c_f1_s0" / "checkpoint.pt").stat().st_mtime_ns
+    assert cs.main(args) == 0
+    assert (out / "table" / "f2c_f1_s0" / "checkpoint.pt").stat().st_mtime_ns == stamp
+    capsys.readouterr()
+    assert cs.main(args[:6] + args[8:]) == 2
+    assert "other settings" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cs.main(args[:7] + ["1"] + args[8:])
+    assert "--folds 1: expected at least 2" in capsys.readouterr().err
