@@ -11,6 +11,7 @@ Shape collections, one concept per module:
 - `sampling`   the paper's surface samples X_S and volume samples X_V
 - `prepare`    shapes -> a dataset folder (npz per shape + manifest.csv), resumable, in parallel
 - `dataset`    PreparedDataset, the torch ShapeDataset and its DataLoader helper
+- `folds`      K-fold cross-validation views of a prepared dataset (every shape a test shape once)
 - `corpus`     ProceduralCorpus: the variety corpus as a torch Dataset built on the fly (`--data procedural:chair`)
 - `views`      PyVista pictures coloured by part
 """
