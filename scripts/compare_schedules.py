@@ -64,7 +64,7 @@ from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX  # noqa: E40
 from fine2coarse.config import preset  # noqa: E402
 from fine2coarse.data.folds import fold_view  # noqa: E402
 from fine2coarse.diagnostics import FIT_AT, fit_along  # noqa: E402
-from fine2coarse.evaluate import evaluate  # noqa: E402
+from fine2coarse.evaluate import aggregate, evaluate  # noqa: E402
 from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
 from fine2coarse.train import TrainingDiverged, read_log, train, with_architecture_of  # noqa: E402
 
@@ -87,11 +87,20 @@ def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch:
     return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
 
 
-def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool, split: str = "test") -> dict:
-    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's `split`."""
-    table, _ = evaluate([f2c], data, split=split, with_baselines=True, fixed_count=[fixed], categories=[category],
-                        rows_path=rows, progress=progress)
-    return {m: {k: table[category][m][k] for k in METRICS} for m in METHODS}
+def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool, split: str = "test",
+          shapes: list | None = None) -> dict:
+    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's `split`; the per-shape rows
+    are appended to `shapes` when given."""
+    table, per_shape = evaluate([f2c], data, split=split, with_baselines=True, fixed_count=[fixed],
+                                categories=[category], rows_path=rows, progress=progress)
+    if shapes is not None:
+        shapes += per_shape
+    return means(table[category])
+
+
+def means(entry: dict) -> dict:
+    """The METHODS x METRICS part of one category's table entry."""
+    return {m: {k: entry[m][k] for k in METRICS} for m in METHODS}
 
 
 def run_fit(run: Path, cfg) -> list[dict]:
@@ -151,6 +160,7 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
     # (label, dataset, run-name tag): DATA's own split, or one fold view per fold
     splits = [("", Path(data), "")] if not folds else [
         (f"f{k}", fold_view(data, here / f"fold{k}" / "data", k, folds), f"_f{k}") for k in range(folds)]
+    pooled = {s: [] for s in seeds}  # with folds: every fold's per-shape rows of seed s
     for label, view, tag in splits:
         for s in seeds:
             key = f"{label}s{s}" if label else str(s)
@@ -174,9 +184,11 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                     diverged.append(name)
             if diverged:
                 result["seeds"][key] = {"diverged": diverged}
+                pooled.pop(s, None)  # a seed with a diverged fold has no score over every shape
                 continue
             row = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", view, category,
-                        here / f"{key if label else 's' + key}.per_shape.jsonl", progress)
+                        here / f"{key if label else 's' + key}.per_shape.jsonl", progress,
+                        shapes=pooled[s] if s in pooled else None)
             # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
             row["fit"] = {name: run_fit(run, cfgs[name]) for name, run in runs.items()}
             row["runs"] = {name: str(run) for name, run in runs.items()}
@@ -184,7 +196,15 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                 row["data"] = str(view)
             result["seeds"][key] = row
     scored = [row for row in result["seeds"].values() if "diverged" not in row]
-    result["spread"] = spread(scored) if scored else None
+    if not folds:
+        result["spread"] = spread(scored) if scored else None
+        return result
+    # The cross-validated score of a seed: the mean over every shape, each scored by the fold that held it out
+    # (not the mean of the fold means: the folds differ by up to one shape). The spread is over these, one per seed;
+    # fold_spread is over the fold rows (how often f2c led a fold).
+    result["pooled"] = {str(s): means(aggregate(rows)[category]) for s, rows in pooled.items()}
+    result["spread"] = spread(list(result["pooled"].values())) if result["pooled"] else None
+    result["fold_spread"] = spread(scored) if scored else None
     return result
 
 
@@ -232,6 +252,8 @@ def report(category: str, r: dict) -> str:
             lines.append(f"  {name} diverged: {', '.join(row['diverged'])}")
         else:
             lines.append(f"  {name} " + "  ".join(cell(row[m]) for m in METHODS))
+    for s, row in (r.get("pooled") or {}).items():
+        lines.append(f"  all s{s:<6} " + "  ".join(cell(row[m]) for m in METHODS) + "   (every shape, its fold)")
     sp = r["spread"]
     if sp is None:
         return "\n".join(lines + ["  no seed was scored"])
@@ -239,10 +261,15 @@ def report(category: str, r: dict) -> str:
                                           for m in METHODS))
     d = sp["iou_f2c_minus_fixed"]
     lines.append(f"  f2c - fixed_count: {100 * d['mean']:+.1f} +- {100 * d['sd']:.1f} points; f2c ahead in "
-                 f"{d['f2c_ahead']} of {d['seeds']} {'runs' if r.get('folds') else 'seeds'}")
+                 f"{d['f2c_ahead']} of {d['seeds']} seeds")
+    if r.get("fold_spread"):
+        fd = r["fold_spread"]["iou_f2c_minus_fixed"]
+        lines.append(f"  per fold: f2c - fixed_count {100 * fd['mean']:+.1f} +- {100 * fd['sd']:.1f}; f2c ahead in "
+                     f"{fd['f2c_ahead']} of {fd['seeds']} folds x seeds")
+        sp = r["fold_spread"]  # the fit along the runs: over every run
     if "fit" in sp:
         lines.append("  fit of the training shapes, L_rec (count), at " + " / ".join(f"{100 * q:.0f}" for q in FIT_AT)
-                     + f" % of the steps, mean over {'runs' if r.get('folds') else 'seeds'}:")
+                     + f" % of the steps, mean over {'the runs' if r.get('folds') else 'seeds'}:")
         for name, points in sp["fit"].items():
             lines.append(f"  {name:<13}" + "  ".join(f"{p['rec']:.4f} ({p['count']:.0f})" for p in points))
     return "\n".join(lines)

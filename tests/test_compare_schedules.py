@@ -170,25 +170,33 @@ def test_folds_score_every_shape_once_by_networks_that_never_trained_on_it(tmp_p
     said = capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())["table"]
     assert summary["folds"] == 3 and set(summary["seeds"]) == {"f0s0", "f1s0", "f2s0"}
-    tested = []
+    tested, ious = [], []
     for k in range(3):
         row = summary["seeds"][f"f{k}s0"]
         view = PreparedDataset(row["data"])
-        scored = {r["source"] for r in read_jsonl(out / "table" / f"f{k}s0.per_shape.jsonl") if "source" in r}
+        rows = [r for r in read_jsonl(out / "table" / f"f{k}s0.per_shape.jsonl") if "source" in r]
+        scored = {r["source"] for r in rows}
+        ious += [r["methods"]["f2c"]["iou"] for r in rows]
         assert scored == {r["source"] for r in view.records("test")}
         assert not scored & {r["source"] for r in view.records("train")}
         ck = read_checkpoint(Path(row["runs"]["f2c"]) / "checkpoint.pt")
         assert ck["meta"]["num_train_shapes"] == len(view.records("train")) == 6 - len(scored)
         tested.append(scored)
     assert set().union(*tested) == every and sum(map(len, tested)) == len(every)
+    # the cross-validated score is the mean over every shape, each scored by its fold; the spread is over seeds
+    assert summary["pooled"]["0"]["f2c"]["iou"] == pytest.approx(statistics.fmean(ious))
+    assert summary["spread"]["f2c"]["iou"]["mean"] == pytest.approx(statistics.fmean(ious))
+    assert summary["spread"]["iou_f2c_minus_fixed"]["seeds"] == 1 and summary["fold_spread"]["iou_f2c_minus_fixed"][
+        "seeds"] == 3
     # the shipped pair, trained on none of them, is scored on every shape
     shipped = {r["source"] for r in read_jsonl(out / "table" / "shipped.per_shape.jsonl") if "source" in r}
     assert shipped == every
-    assert "over the folds" in said and "f2c ahead in" in said and "of 3 runs" in said
-    # a rerun trains nothing; the same folder without --folds is other settings
+    assert "over the folds" in said and "all s0" in said and "of 3 folds x seeds" in said
+    # a rerun trains nothing and scores the same (the per-shape rows resume); without --folds it is other settings
     stamp = (out / "table" / "f2c_f1_s0" / "checkpoint.pt").stat().st_mtime_ns
     assert cs.main(args) == 0
     assert (out / "table" / "f2c_f1_s0" / "checkpoint.pt").stat().st_mtime_ns == stamp
+    assert json.loads((out / "summary.json").read_text())["table"]["pooled"] == summary["pooled"]
     capsys.readouterr()
     assert cs.main(args[:6] + args[8:]) == 2
     assert "other settings" in capsys.readouterr().err
