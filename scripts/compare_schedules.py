@@ -31,10 +31,12 @@ fine to coarse fits finer than the fixed count at the same step.
 --folds K cross-validates instead of using DATA's own split (fine2coarse.data.folds): the category's shapes are
 dealt into K folds, and for every fold and seed both networks train on the other K-1 folds and are scored on it, so
 every shape is a test shape once, by networks that never saw it. On a test split of a handful of shapes one odd shape
-can decide the comparison (the KayKit stool of the real chairs, README); over the folds it is one shape of all. The
-rows are one per fold and seed (the mean over them is the cross-validated score: fold sizes differ by at most one
-shape), the shipped pair is scored on every shape (it was trained on none), and the fold views live in
-OUT/CAT/fold{k}/data.
+can decide the comparison (the KayKit stool of the real chairs, README); over the folds it is one shape of all. A
+seed's cross-validated score (`pooled`) is the mean over every shape, each scored by the networks of its fold; the
+spread is over the seeds' pooled scores, `fold_spread` over the fold rows (one per fold and seed). The shipped pair
+is scored on every shape (it was trained on none). The fold views live in OUT/CAT/fold{k}/data; like `prepare`'s
+split, the folds are drawn per shape, so other poses of a body or other sizes of one model can sit in the
+training folds.
 
 --picture draws the first 8 test shapes above the cuboids of each scored seed's two networks (OUT/CAT/seeds.png): a
 mean over seeds can hide one run that fell into a different layout.
