@@ -236,6 +236,13 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # paper's "overcomes local minima introduced through suboptimal initialization"; chairs are level (−0.7 ± 7.1) and
 # the twin leads the humans, where two of the five fine-to-coarse runs ended with one tall box over the whole body.
 # The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
+#
+# Fine-tuned from the pre-trained pair instead (the README's recipe) and scored over every real shape by
+# cross-validation (`python scripts/compare_schedules.py --folds 5`: five folds, each shape scored by networks
+# that never saw it, three seeds), fine to coarse leads humans, airplanes and tables by 3.5 / 3.2 / 1.7 points and
+# the twin leads chairs by 2.5, also when both keep about as many cuboids. The fine-to-coarse network draws
+# more and thinner parts: that pays on wings, limbs, table legs and office chairs and costs on the upholstered,
+# slab-like seats (sofas, benches, stools) that make up most of those chairs.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
