@@ -303,7 +303,6 @@ def main(argv=None) -> int:
         p.error(f"--folds {args.folds}: expected at least 2")
     data, out = Path(args.data), Path(args.out)
     summary_path = out / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
     for category in args.category:
         try:
             r = compare(category, data, Path(args.checkpoints), out, args.seeds, args.steps, args.set,
@@ -311,6 +310,8 @@ def main(argv=None) -> int:
         except (FileNotFoundError, ValueError, TrainingDiverged) as e:
             print(f"compare_schedules: {category}: {e}", file=sys.stderr)
             return 2
+        # read again just before writing: a run of another category into the same OUT may have written its entry
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
         summary[category] = {"steps": args.steps, "set": args.set, "from_scratch": args.from_scratch,
                              "folds": args.folds, **r}
         atomic_write_text(summary_path, json.dumps(summary, indent=1) + "\n")
