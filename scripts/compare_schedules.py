@@ -161,7 +161,8 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                                   here / "shipped.per_shape.jsonl", progress, split="all" if folds else "test")
     # (label, dataset, run-name tag): DATA's own split, or one fold view per fold
     splits = [("", Path(data), "")] if not folds else [
-        (f"f{k}", fold_view(data, here / f"fold{k}" / "data", k, folds), f"_f{k}") for k in range(folds)]
+        (f"f{k}", fold_view(data, here / f"fold{k}" / "data", k, folds, category=category), f"_f{k}")
+        for k in range(folds)]
     pooled = {s: [] for s in seeds}  # with folds: every fold's per-shape rows of seed s
     for label, view, tag in splits:
         for s in seeds:

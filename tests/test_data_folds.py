@@ -30,6 +30,15 @@ def test_every_ok_shape_is_in_one_fold_and_fold_sizes_differ_by_at_most_one():
     assert assign_folds(rows, 5, seed=1) != of
 
 
+def test_one_category_can_be_dealt_alone():
+    rows = _rows(10, 3)
+    of = assign_folds(rows, 4, category="chair")  # the 3 tables would be too few for 4 folds
+    assert set(of) == {r["source"] for r in rows if r["category"] == "chair"}
+    assert of == {s: k for s, k in assign_folds(_rows(10, 4), 4).items() if s.startswith("c")}
+    with pytest.raises(ValueError, match="category 'sofa' has no ok shapes"):
+        assign_folds(rows, 4, category="sofa")
+
+
 def test_too_few_shapes_or_folds_is_an_error_naming_the_value():
     with pytest.raises(ValueError, match="'table' has 3 ok shapes, fewer than folds=4"):
         assign_folds(_rows(10, 3), 4)

@@ -37,16 +37,18 @@ from ..files import atomic_write_text
 from .dataset import PreparedDataset
 
 
-def assign_folds(rows: list[dict], folds: int, seed: int = 0) -> dict[str, int]:
-    """Fold index (0 .. folds-1) of every ok row, by its `source`: per category the ok rows sorted by source are
-    permuted with `seed` and rank r goes to fold r mod `folds`. A category with fewer ok rows than `folds` is an
-    error naming it (some fold would test nothing)."""
+def assign_folds(rows: list[dict], folds: int, seed: int = 0, category: str | None = None) -> dict[str, int]:
+    """Fold index (0 .. folds-1) of every ok row (of `category` only, when given), by its `source`: per category
+    the ok rows sorted by source are permuted with `seed` and rank r goes to fold r mod `folds`. A category with
+    fewer ok rows than `folds` is an error naming it (some fold would test nothing)."""
     if int(folds) < 2:
         raise ValueError(f"folds={folds}: expected at least 2")
     by_cat: dict[str, list[dict]] = {}
     for r in rows:
-        if r["status"] == "ok":
+        if r["status"] == "ok" and category in (None, r["category"]):
             by_cat.setdefault(r["category"], []).append(r)
+    if category is not None and category not in by_cat:
+        raise ValueError(f"category {category!r} has no ok shapes")
     out = {}
     for cat, group in sorted(by_cat.items()):
         if len(group) < folds:
@@ -68,22 +70,24 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def fold_view(data, out, fold: int, folds: int, seed: int = 0) -> Path:
+def fold_view(data, out, fold: int, folds: int, seed: int = 0, category: str | None = None) -> Path:
     """Write fold `fold` of `folds` of the prepared dataset `data` to the dataset folder `out` (module
     docstring): its manifest.csv is `data`'s with split = 'test' for the shapes of that fold and 'train' for the
-    other ok shapes; the ok shapes' files are hard-linked (or copied) into `out` under the same relative names.
-    Returns `out`."""
+    other ok shapes (with `category`, only that category's shapes are dealt into folds; the others keep their
+    split); the ok shapes' files are hard-linked (or copied) into `out` under the same relative names. Returns
+    `out`."""
     if not 0 <= int(fold) < int(folds):
         raise ValueError(f"fold={fold}: expected 0 <= fold < folds={folds}")
     src = PreparedDataset(data)
     out = Path(out)
     if out.resolve() == src.root.resolve():
         raise ValueError(f"{out}: a fold view cannot be written over its own dataset")
-    of = assign_folds(src.rows, folds, seed)
+    of = assign_folds(src.rows, folds, seed, category)
     rows = [dict(r) for r in src.rows]
     for r in rows:
         if r["status"] == "ok":
-            r["split"] = "test" if of[r["source"]] == fold else "train"
+            if r["source"] in of:
+                r["split"] = "test" if of[r["source"]] == fold else "train"
             a, b = src.root / r["file"], out / r["file"]
             if not _same_file(a, b):
                 b.parent.mkdir(parents=True, exist_ok=True)
