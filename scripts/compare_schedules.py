@@ -89,15 +89,12 @@ def run_config(name: str, steps: int, seed: int, extra: list[str], from_scratch:
     return preset("cpu").override(["threads=1", *recipe, f"steps={steps}", f"seed={seed}", *extra])
 
 
-def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool, split: str = "test",
-          shapes: list | None = None) -> dict:
-    """Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's `split`; the per-shape rows
-    are appended to `shapes` when given."""
+def score(f2c: Path, fixed: Path, data: Path, category: str, rows: Path, progress: bool,
+          split: str = "test") -> tuple[dict, list]:
+    """(Num / CD / IoU of f2c, fixed_count and k-means + OBB at the f2c count on DATA's `split`, the per-shape rows)."""
     table, per_shape = evaluate([f2c], data, split=split, with_baselines=True, fixed_count=[fixed],
                                 categories=[category], rows_path=rows, progress=progress)
-    if shapes is not None:
-        shapes += per_shape
-    return means(table[category])
+    return means(table[category]), per_shape
 
 
 def means(entry: dict) -> dict:
@@ -157,8 +154,8 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
     atomic_write_text(held, json.dumps(settings, indent=1) + "\n")
     result = {"seeds": {}}
     if not from_scratch:  # with folds every shape is scored once, so the shipped pair is scored on every shape
-        result["shipped"] = score(shipped["f2c"], shipped["fixed_count"], data, category,
-                                  here / "shipped.per_shape.jsonl", progress, split="all" if folds else "test")
+        result["shipped"], _ = score(shipped["f2c"], shipped["fixed_count"], data, category,
+                                     here / "shipped.per_shape.jsonl", progress, split="all" if folds else "test")
     # (label, dataset, run-name tag): DATA's own split, or one fold view per fold
     splits = [("", Path(data), "")] if not folds else [
         (f"f{k}", fold_view(data, here / f"fold{k}" / "data", k, folds, category=category), f"_f{k}")
@@ -166,7 +163,8 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
     pooled = {s: [] for s in seeds}  # with folds: every fold's per-shape rows of seed s
     for label, view, tag in splits:
         for s in seeds:
-            key = f"{label}s{s}" if label else str(s)
+            name_s = f"{label}s{s}"  # the per-shape file's name: sS, or fKsS with folds
+            key = name_s if label else str(s)
             what_run = f"{category} fold {label[1:]} seed {s}" if label else f"{category} seed {s}"
             runs = {name: here / f"{name}{tag}_s{s}" for name in NETWORKS}
             cfgs = {name: run_config(name, steps, s, extra, from_scratch) for name in NETWORKS}
@@ -189,9 +187,10 @@ def compare(category: str, data: Path, checkpoints: Path, out: Path, seeds: list
                 result["seeds"][key] = {"diverged": diverged}
                 pooled.pop(s, None)  # a seed with a diverged fold has no score over every shape
                 continue
-            row = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", view, category,
-                        here / f"{key if label else 's' + key}.per_shape.jsonl", progress,
-                        shapes=pooled[s] if s in pooled else None)
+            row, per_shape = score(runs["f2c"] / "checkpoint.pt", runs["fixed_count"] / "checkpoint.pt", view,
+                                   category, here / f"{name_s}.per_shape.jsonl", progress)
+            if s in pooled:
+                pooled[s] += per_shape
             # how each run fitted its training shapes along the way, with how many cuboids (diagnostics.fit_along)
             row["fit"] = {name: run_fit(run, cfgs[name]) for name, run in runs.items()}
             row["runs"] = {name: str(run) for name, run in runs.items()}

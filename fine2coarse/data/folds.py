@@ -11,8 +11,8 @@ on view k and scoring its test split, for k = 0 .. K-1, scores every shape once 
     >>> view = fold_view("REAL/chair", "CV/chair/fold0", fold=0, folds=5)   # a dataset folder
     >>> # fine2coarse train --data CV/chair/fold0 ...; fine2coarse evaluate --data CV/chair/fold0 --split test
 
-The folds are drawn like `prepare.assign_splits`: per category the ok rows sorted by source are permuted with
-`seed`, and the shape of rank r goes to fold r mod K (fold sizes differ by at most one).
+The folds are drawn like `prepare.assign_splits`, from `prepare.seeded_order` (per category the ok rows sorted by
+source and permuted with `seed`): the shape of rank r goes to fold r mod K (fold sizes differ by at most one).
 
 DECISION: a view is a dataset folder of its own (manifest.csv with the new split column, and the shapes' npz files
 hard-linked, copied where the file system cannot link), so `train`, `evaluate` and every other command read it
@@ -24,17 +24,12 @@ changed linked again.
 
 from __future__ import annotations
 
-import csv
-import io as _io
 import os
 import shutil
-import zlib
 from pathlib import Path
 
-import numpy as np
-
-from ..files import atomic_write_text
 from .dataset import PreparedDataset
+from .prepare import seeded_order, write_manifest
 
 
 def assign_folds(rows: list[dict], folds: int, seed: int = 0, category: str | None = None) -> dict[str, int]:
@@ -43,20 +38,15 @@ def assign_folds(rows: list[dict], folds: int, seed: int = 0, category: str | No
     fewer ok rows than `folds` is an error naming it (some fold would test nothing)."""
     if int(folds) < 2:
         raise ValueError(f"folds={folds}: expected at least 2")
-    by_cat: dict[str, list[dict]] = {}
-    for r in rows:
-        if r["status"] == "ok" and category in (None, r["category"]):
-            by_cat.setdefault(r["category"], []).append(r)
-    if category is not None and category not in by_cat:
+    order = seeded_order([r for r in rows if category in (None, r["category"])], seed, folds)
+    if category is not None and category not in order:
         raise ValueError(f"category {category!r} has no ok shapes")
     out = {}
-    for cat, group in sorted(by_cat.items()):
+    for cat, group in order.items():
         if len(group) < folds:
             raise ValueError(f"category {cat!r} has {len(group)} ok shapes, fewer than folds={folds}")
-        group.sort(key=lambda r: r["source"])
-        perm = np.random.default_rng([int(seed), zlib.crc32(cat.encode()), int(folds)]).permutation(len(group))
-        for rank, k in enumerate(perm):
-            out[group[k]["source"]] = rank % folds
+        for rank, r in enumerate(group):
+            out[r["source"]] = rank % folds
     return out
 
 
@@ -98,9 +88,5 @@ def fold_view(data, out, fold: int, folds: int, seed: int = 0, category: str | N
                 except OSError:
                     shutil.copy2(a, tmp)
                 os.replace(tmp, b)
-    buf = _io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(src.rows[0]) if src.rows else [], lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    atomic_write_text(out / "manifest.csv", buf.getvalue())
+    write_manifest(out / "manifest.csv", rows)
     return out

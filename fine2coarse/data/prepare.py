@@ -310,20 +310,30 @@ def _read_journal(path: Path) -> dict[str, dict]:
     return {row["source"]: row for row in read_jsonl(path) if isinstance(row, dict) and "source" in row}
 
 
-def assign_splits(rows: list[dict], seed: int, test_fraction: float = 0.2) -> None:
-    """The fixed-seed split (in place): per category, the ok rows sorted by source are permuted with
-    `seed` and the first round(n * test_fraction) become 'test', the rest 'train' (4:1 for 0.2)."""
+def seeded_order(rows: list[dict], seed: int, *salt: int) -> dict[str, list[dict]]:
+    """Per category, its ok rows in a fixed-seed order: sorted by source, then permuted with the generator seeded
+    by (seed, crc32(category), *salt). The draw behind the train/test split and the folds of data/folds.py."""
     by_cat: dict[str, list[dict]] = {}
     for r in rows:
-        r["split"] = ""
         if r["status"] == "ok":
             by_cat.setdefault(r["category"], []).append(r)
+    out = {}
     for cat, group in sorted(by_cat.items()):
         group.sort(key=lambda r: r["source"])
-        perm = np.random.default_rng([int(seed), zlib.crc32(cat.encode())]).permutation(len(group))
+        perm = np.random.default_rng([int(seed), zlib.crc32(cat.encode()), *map(int, salt)]).permutation(len(group))
+        out[cat] = [group[k] for k in perm]
+    return out
+
+
+def assign_splits(rows: list[dict], seed: int, test_fraction: float = 0.2) -> None:
+    """The fixed-seed split (in place): per category, the first round(n * test_fraction) ok rows of
+    `seeded_order` become 'test', the rest 'train' (4:1 for 0.2)."""
+    for r in rows:
+        r["split"] = ""
+    for group in seeded_order(rows, seed).values():
         n_test = int(round(len(group) * test_fraction))
-        for rank, k in enumerate(perm):
-            group[k]["split"] = "test" if rank < n_test else "train"
+        for rank, r in enumerate(group):
+            r["split"] = "test" if rank < n_test else "train"
 
 
 def write_manifest(path: Path, rows: list[dict]) -> None:
