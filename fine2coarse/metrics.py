@@ -1,4 +1,5 @@
-"""The paper's reconstruction metrics: Chamfer distance (CD), volumetric IoU on 128³, and Num.
+"""The paper's reconstruction metrics (CD, volumetric IoU on 128³, Num) and three of structure (F-score, stray
+cuboids, uncovered surface).
 
 Paper, section "Structured Shape Reconstruction": "We uniformly sample 2048 points on the ground-truth
 shape surface and the predicted cuboid surface" (CD), "Intersection over Union (IoU) on a uniformly
@@ -30,6 +31,9 @@ Prediction: the union of the kept cuboids, tested at the 128³ cell centres of g
 a centre on a face is inside). Ground truth: the dataset's `occupancy` (grid.pack of the robust inside
 test made by `prepare` at the same cell centres). IoU = |P ∧ G| / |P ∨ G| per shape, as a fraction;
 the category value is the mean over shapes.
+
+Structure (beyond the paper): a floating stick or a missing leg is a few percent of the volume and of
+the surface, so IoU and CD barely move; these three see it (thresholds below, in units of the diagonal).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from scipy.spatial import cKDTree
 from fine2coarse import grid
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.data.sampling import subsample
-from fine2coarse.geometry import _sample_surface, corners, points_inside, surface_area
+from fine2coarse.geometry import _point_cuboid_distance, _sample_surface, corners, points_inside, surface_area
 
 NUM_CD_POINTS = 2048  # the paper: 2048 points on each side
 
@@ -241,7 +245,86 @@ def ground_truth_occupancy(shape: dict, resolution: int = grid.RESOLUTION) -> np
 
 
 # -------------------------------------------------------------------------------------------------
-# All three for one shape
+# Structure: F-score, stray cuboids, uncovered surface (lengths in units of the unit bounding-box diagonal)
+# DECISION: tau = 2 % of the diagonal, the F-score distance of Tatarchenko et al. (CVPR 2019) for shapes of unit size:
+# a part's surface within it counts as reconstructed, a box offset by a plate's thickness does not.
+FSCORE_TAU = 0.02
+# DECISION: a cuboid is stray when the median distance of its surface to the shape exceeds 5 % of the diagonal: more
+# than twice tau, so a box a little too large (its faces 1-3 % off the part) is not stray, one floating beside it is.
+STRAY_DISTANCE = 0.05
+# DECISION: a surface point is uncovered when it is farther than 3 % of the diagonal from every solid cuboid: a leg
+# or a wheel left out is farther than that from its neighbours, a part boxed a little too tight is not.
+UNCOVERED_DISTANCE = 0.03
+STRAY_SAMPLES = 256  # surface samples per cuboid for its median distance
+
+
+def cuboid_distances(points, cuboids: CuboidSet, solid: bool = False, chunk: int = 1 << 20) -> np.ndarray:
+    """Distance of each point to the nearest cuboid, float64: to its surface (solid=False, also from inside) or to
+    the solid box (solid=True, 0 inside). points (N, 3) -> (N,). Chunked to `chunk` point-cuboid pairs at a time."""
+    check_cuboid_set(cuboids, "cuboid_distances")
+    pts = _points(points, "points", "cuboid_distances")
+    if len(cuboids) == 0:
+        return np.full(len(pts), np.inf)
+    r, t, s = cuboids.tensors(torch.float64)
+    out = np.empty(len(pts))
+    step = max(1024, chunk // len(cuboids))
+    for lo in range(0, len(pts), step):
+        d = _point_cuboid_distance(torch.as_tensor(pts[None, lo:lo + step]), r, t, s, solid)  # (1, n, M)
+        out[lo:lo + step] = d[0].min(-1).values.numpy()
+    return out
+
+
+def fscore(cuboids: CuboidSet, surface_points, tau: float = FSCORE_TAU, n: int = NUM_CD_POINTS,
+           seed: int = 0) -> dict:
+    """{"precision", "recall", "fscore"} at distance tau (Tatarchenko et al. 2019).
+
+    precision: share of n points sampled on the cuboids' surfaces (area-proportional, sample_cuboid_surfaces)
+    within tau of the shape's surface (its nearest surface point); recall: share of the shape's surface points
+    within tau of the cuboids' surfaces (exact distance); F = 2 P R / (P + R) (0 when both are 0).
+    """
+    gt = _points(surface_points, "surface_points", "fscore")
+    if len(gt) == 0:
+        raise ValueError("fscore: surface_points is empty")
+    pred = sample_cuboid_surfaces(cuboids, n, seed)
+    precision = float(np.mean(cKDTree(gt).query(pred, k=1)[0] <= tau))
+    recall = float(np.mean(cuboid_distances(gt, cuboids) <= tau))
+    f = 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
+    return {"precision": precision, "recall": recall, "fscore": f}
+
+
+def stray_cuboids(cuboids: CuboidSet, surface_points, threshold: float = STRAY_DISTANCE,
+                  samples: int = STRAY_SAMPLES, seed: int = 0, tree=None) -> np.ndarray:
+    """Whether each cuboid is stray: the median distance of `samples` points on its surface to the shape's
+    surface points exceeds `threshold`. -> bool (M,). tree: a cKDTree already built on surface_points."""
+    check_cuboid_set(cuboids, "stray_cuboids")
+    gt = _points(surface_points, "surface_points", "stray_cuboids")
+    if len(cuboids) == 0:
+        return np.zeros(0, dtype=bool)
+    r, t, s = cuboids.tensors(torch.float64)
+    gen = torch.Generator().manual_seed(int(seed))
+    pts = _sample_surface(r, t, s, int(samples), generator=gen)[0].numpy()  # (M, J, 3)
+    d = (cKDTree(gt) if tree is None else tree).query(pts.reshape(-1, 3), k=1)[0].reshape(len(cuboids), -1)
+    return np.median(d, axis=1) > threshold
+
+
+def uncovered_share(cuboids: CuboidSet, surface_points, threshold: float = UNCOVERED_DISTANCE) -> float:
+    """Share of the shape's surface points farther than `threshold` from every solid cuboid."""
+    gt = _points(surface_points, "surface_points", "uncovered_share")
+    if len(gt) == 0:
+        raise ValueError("uncovered_share: surface_points is empty")
+    return float(np.mean(cuboid_distances(gt, cuboids, solid=True) > threshold))
+
+
+def structure_metrics(cuboids: CuboidSet, surface_points, seed: int = 0) -> dict:
+    """{"fscore", "precision", "recall", "stray" (count), "uncovered" (share)} of kept cuboids on one shape."""
+    out = fscore(cuboids, surface_points, seed=seed)
+    out["stray"] = int(stray_cuboids(cuboids, surface_points, seed=seed).sum())
+    out["uncovered"] = uncovered_share(cuboids, surface_points)
+    return out
+
+
+# -------------------------------------------------------------------------------------------------
+# All of them for one shape
 def shape_metrics(
     cuboids: CuboidSet,
     shape: dict,
@@ -250,7 +333,8 @@ def shape_metrics(
     reduction: str = "mean",
     resolution: int = grid.RESOLUTION,
 ) -> dict:
-    """{"num", "cd", "iou"} of kept cuboids against one prepared shape (a dict with `surface_points`, `occupancy`)."""
+    """{"num", "cd", "iou", "fscore", "precision", "recall", "stray", "uncovered"} of kept cuboids against one
+    prepared shape (a dict with `surface_points`, `occupancy`)."""
     if "surface_points" not in shape:
         raise ValueError(f"{shape.get('source', 'shape')}: prepared shape lacks the key 'surface_points'")
     check_cuboid_set(cuboids, "shape_metrics")
@@ -261,6 +345,7 @@ def shape_metrics(
         "num": int(len(cuboids)),
         "cd": cuboid_chamfer(cuboids, shape["surface_points"], seed=seed, squared=squared, reduction=reduction),
         "iou": cuboid_iou(cuboids, shape[key], resolution),
+        **structure_metrics(cuboids, shape["surface_points"], seed=seed),
     }
 
 

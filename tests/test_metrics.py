@@ -180,3 +180,107 @@ def test_shape_metrics_and_seeds():
     with pytest.raises(ValueError, match="occupancy"):
         shape_metrics(cs, {"surface_points": shape["surface_points"], "source": "x.npz"})
     assert shape_seed(0, "a") == shape_seed(0, "a") != shape_seed(0, "b")
+
+
+# -------------------------------------------------------------------------------------------------
+# Structure metrics: F-score, stray cuboids, uncovered surface
+def face_distance_numpy(points, cs, solid):
+    """Independent float64 distance to the nearest cuboid: the nearest point of each of its six face rectangles
+    (clamped projection), and 0 inside for a solid cuboid."""
+    R = quaternion_to_matrix(torch.as_tensor(cs.rotation)).numpy()  # (M, 3, 3)
+    local = np.einsum("mji,nmj->nmi", R, points[:, None, :] - cs.translation[None])  # (N, M, 3)
+    best = np.full(local.shape[:2], np.inf)
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            q = np.clip(local, -cs.half_size[None], cs.half_size[None])
+            q[..., axis] = sign * cs.half_size[None, :, axis]
+            best = np.minimum(best, np.linalg.norm(local - q, axis=-1))
+    if solid:
+        best[(np.abs(local) <= cs.half_size[None]).all(-1)] = 0.0
+    return best.min(1)
+
+
+def box_surface_points(centre, half, n, seed):
+    """n points uniform on an axis-aligned box surface (by face area), float64."""
+    cs = CuboidSet.from_boxes(np.array([centre]), np.array([half]))
+    return sample_cuboid_surfaces(cs, n, seed)
+
+
+def test_cuboid_distances_match_the_face_rectangles():
+    from fine2coarse.metrics import cuboid_distances
+
+    cs = random_set(3)
+    pts = np.random.default_rng(0).uniform(-0.4, 0.4, (500, 3))
+    for solid in (False, True):
+        np.testing.assert_allclose(cuboid_distances(pts, cs, solid=solid), face_distance_numpy(pts, cs, solid),
+                                   atol=1e-12)
+
+
+def test_fscore_matches_brute_force_and_its_definition():
+    from fine2coarse.metrics import FSCORE_TAU, fscore
+
+    cs = random_set(5, M=4)
+    gt = sample_cuboid_surfaces(random_set(6, M=4), 3000, seed=1)
+    out = fscore(cs, gt, seed=2)
+    pred = sample_cuboid_surfaces(cs, 2048, seed=2)
+    nn = np.sqrt(((pred[:, None, :] - gt[None]) ** 2).sum(-1)).min(1)
+    precision = np.mean(nn <= FSCORE_TAU)
+    recall = np.mean(face_distance_numpy(gt, cs, solid=False) <= FSCORE_TAU)
+    assert out["precision"] == pytest.approx(precision, abs=1e-12)
+    assert out["recall"] == pytest.approx(recall, abs=1e-12)
+    assert out["fscore"] == pytest.approx(2 * precision * recall / (precision + recall), abs=1e-12)
+
+
+def test_fscore_of_the_shape_itself_is_one_and_of_a_far_box_zero():
+    from fine2coarse.metrics import fscore
+
+    gt = box_surface_points([0, 0, 0], [0.3, 0.1, 0.2], 4096, seed=0)
+    same = CuboidSet.from_boxes(np.zeros((1, 3)), np.array([[0.3, 0.1, 0.2]]))
+    assert fscore(same, gt)["fscore"] > 0.99
+    far = CuboidSet.from_boxes(np.array([[2.0, 0, 0]]), np.array([[0.3, 0.1, 0.2]]))
+    assert fscore(far, gt) == {"precision": 0.0, "recall": 0.0, "fscore": 0.0}
+
+
+def test_a_floating_cuboid_is_stray_and_a_loose_one_is_not():
+    from fine2coarse.metrics import STRAY_DISTANCE, stray_cuboids
+
+    gt = box_surface_points([0, 0, 0], [0.3, 0.05, 0.2], 4096, seed=0)  # a table top
+    boxes = CuboidSet.from_boxes(
+        np.array([[0, 0, 0], [0, 0.3, 0], [0, 0, 0], [0.29, -0.2, 0.19]]),
+        np.array([[0.3, 0.05, 0.2], [0.05, 0.05, 0.05], [0.31, 0.06, 0.21], [0.01, 0.01, 0.01]]))
+    # the top itself; a box floating above it; the top 1 cm too large; a speck 15 cm under a corner
+    np.testing.assert_array_equal(stray_cuboids(boxes, gt), [False, True, False, True])
+    # the rule is the median sample distance: brute force on the same samples
+    torch_gen = torch.Generator().manual_seed(0)
+    from fine2coarse.geometry import _sample_surface
+
+    r, t, s = boxes.tensors(torch.float64)
+    samples = _sample_surface(r, t, s, 256, generator=torch_gen)[0].numpy()
+    med = [np.median(np.sqrt(((x[:, None] - gt[None]) ** 2).sum(-1)).min(1)) for x in samples]
+    np.testing.assert_array_equal(stray_cuboids(boxes, gt, seed=0), np.array(med) > STRAY_DISTANCE)
+
+
+def test_uncovered_share_counts_a_missing_leg():
+    from fine2coarse.metrics import UNCOVERED_DISTANCE, uncovered_share
+
+    top = box_surface_points([0, 0.2, 0], [0.3, 0.03, 0.2], 3000, seed=0)
+    leg = box_surface_points([0.25, -0.05, 0.15], [0.02, 0.22, 0.02], 300, seed=1)
+    gt = np.concatenate([top, leg])
+    only_top = CuboidSet.from_boxes(np.array([[0, 0.2, 0]]), np.array([[0.3, 0.03, 0.2]]))
+    share = uncovered_share(only_top, gt)
+    brute = np.mean(face_distance_numpy(gt, only_top, solid=True) > UNCOVERED_DISTANCE)
+    assert share == pytest.approx(brute, abs=1e-12)
+    assert 0.05 < share <= len(leg) / len(gt)  # the leg, less its top few centimetres
+    both = CuboidSet.from_boxes(np.array([[0, 0.2, 0], [0.25, -0.05, 0.15]]),
+                                np.array([[0.3, 0.03, 0.2], [0.02, 0.22, 0.02]]))
+    assert uncovered_share(both, gt) == 0.0
+
+
+def test_shape_metrics_carry_the_structure_metrics():
+    gt = box_surface_points([0, 0, 0], [0.3, 0.1, 0.2], 4096, seed=0)
+    cs = CuboidSet.from_boxes(np.array([[0, 0, 0], [0, 0.5, 0]]), np.array([[0.3, 0.1, 0.2], [0.05, 0.05, 0.05]]))
+    cells = np.stack(np.meshgrid(*[grid.cell_centres(32)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    occ = inside_numpy(cells, CuboidSet.from_boxes(np.zeros((1, 3)), np.array([[0.3, 0.1, 0.2]])))
+    m = shape_metrics(cs, {"surface_points": gt, "occupancy": occ}, resolution=32)
+    assert m["num"] == 2 and m["stray"] == 1 and m["uncovered"] == 0.0
+    assert 0.5 < m["precision"] < 1.0 and m["recall"] > 0.99
