@@ -38,7 +38,7 @@ from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
 
 SWEEP = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5)
-METRICS = ("num", "cd", "iou")
+METRICS = ("num", "cd", "iou", "fscore", "precision", "recall", "stray", "uncovered")
 
 
 def sweep_key(theta: float) -> str:
@@ -61,16 +61,11 @@ class Predictor:
         """A checkpoint trained on one category scores only that category; one trained on several, all."""
         return self.category is None or self.category == category
 
-    def cuboid_sets(self, clouds: list, shapes: list) -> list:
-        """The unmerged prediction (every active latent with its gamma) of each cloud."""
-        return [a.unmerged for a in self.abstractions(clouds, shapes, merge_threshold=0)]
-
-    def abstractions(self, clouds: list, shapes: list, **options) -> list:
-        """abstraction.abstract_batch of clouds (P_i, 3) with the shapes' source, frame (center, scale, up_rotation)
-        and volume points; options go to abstract_batch (clouds of cfg.num_points points are taken as they are)."""
-        inputs = [{**{k: s[k] for k in ("source", "center", "scale", "up_rotation", "volume_points") if k in s},
-                   "surface_points": c} for c, s in zip(clouds, shapes)]
-        options.setdefault("subset_seeds", [0] * len(inputs))
+    def abstractions(self, shapes: list, **options) -> list:
+        """abstraction.abstract_batch of prepared shapes (their surface and volume points, source and frame):
+        the one pipeline `abstract` runs too; options go to abstract_batch."""
+        inputs = [{k: s[k] for k in ("surface_points", "source", "center", "scale", "up_rotation", "volume_points")
+                   if k in s} for s in shapes]
         return abstract_batch(self.model, self.cfg, inputs, **options)
 
     def signature(self) -> dict:
@@ -183,18 +178,22 @@ def aggregate(rows: list[dict]) -> dict:
         entry: dict = {}
         methods = sorted({m for s in shapes for m in s if m not in ("merge_sweep", "empty")})
         for m in methods:
-            vals = [s[m] for s in shapes if m in s]
-            entry[m] = {k: float(np.mean([v[k] for v in vals])) for k in METRICS}
+            entry[m] = _means([s[m] for s in shapes if m in s])
         sweeps = [s["merge_sweep"] for s in shapes if "merge_sweep" in s]
         if sweeps:
-            entry["merge_sweep"] = {
-                t: {k: float(np.mean([sw[t][k] for sw in sweeps])) for k in METRICS} for t in sweeps[0]
-            }
+            entry["merge_sweep"] = {t: _means([sw[t] for sw in sweeps]) for t in sweeps[0]}
         table[cat] = entry
     return table
 
 
-ROWS_FORMAT = 3  # the per-shape file's layout; a change of the metrics' definitions bumps it
+def _means(vals: list[dict]) -> dict:
+    """The mean of every metric over shapes, and stray_shapes: the share of shapes with a stray cuboid."""
+    out = {k: float(np.mean([v[k] for v in vals])) for k in METRICS}
+    out["stray_shapes"] = float(np.mean([v["stray"] > 0 for v in vals]))
+    return out
+
+
+ROWS_FORMAT = 4  # the per-shape file's layout; a change of the metrics' definitions bumps it
 
 
 def row_settings(predictors, fixed, data, options: dict) -> dict:
@@ -264,8 +263,6 @@ def evaluate(
     (abstraction.py, step 4); without it f2c_with_surplus reports the paper's count beside f2c.
     """
     from tqdm.auto import tqdm
-
-    from fine2coarse.inference import fit_point_count
 
     checkpoints, fixed_in_folders = expand_checkpoints(checkpoints)
     predictors = [Predictor(p, device) for p in checkpoints]
@@ -337,20 +334,18 @@ def evaluate(
                 shapes.append(shape)
             if not shapes:
                 continue
-            clouds = [
-                fit_point_count(s["surface_points"], pred.cfg.num_points, shape_seed(seed, _source(r)))
-                for s, r in zip(shapes, chunk)
-            ]
+            # one prediction per shape: with refinement, Abstraction.predicted is the network's kept cuboids and
+            # Abstraction.kept the refined ones, refined on every point of the shape as `abstract --refine` does
             common = dict(merge_threshold=0, keep_surplus=keep_surplus,
                           subset_seeds=[shape_seed(seed, _source(r)) for r in chunk])
-            sets = pred.abstractions(clouds, shapes, **common)
-            fsets = fc.abstractions(clouds, shapes, **common) if fc is not None else [None] * len(shapes)
-            rsets = (pred.abstractions(clouds, shapes, refine_steps=refine_steps, progress=progress, **common)
-                     if refine_steps else [None] * len(shapes))
-            for rec, shape, ab, fs, rs in zip(chunk, shapes, sets, fsets, rsets):
+            sets = pred.abstractions(shapes, refine_steps=refine_steps, progress=progress and refine_steps > 0,
+                                     **common)
+            fsets = fc.abstractions(shapes, **common) if fc is not None else [None] * len(shapes)
+            for rec, shape, ab, fs in zip(chunk, shapes, sets, fsets):
                 try:
-                    methods = score_shape(shape, ab.kept, pred.cfg, cat, seed, fs.kept if fs else None, with_baselines,
-                                          merge_threshold, refined=rs.kept if rs else None,
+                    network = ab.predicted if refine_steps else ab.kept
+                    methods = score_shape(shape, network, pred.cfg, cat, seed, fs.kept if fs else None, with_baselines,
+                                          merge_threshold, refined=ab.kept if refine_steps else None,
                                           with_surplus=None if keep_surplus else ab.existing)
                     if ab.empty or (fs is not None and fs.empty):
                         methods["empty"] = True

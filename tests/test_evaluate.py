@@ -16,6 +16,8 @@ from fine2coarse.cuboids import CuboidSet
 from fine2coarse.evaluate import SWEEP, aggregate, score_shape, sweep_key
 from fine2coarse.tables import check_against_kmeans, format_table
 
+TABLE_KEYS = {"num", "cd", "iou", "fscore", "precision", "recall", "stray", "uncovered", "stray_shapes"}
+
 
 def boxes_set(t, s, gamma=None):
     M = len(t)
@@ -43,7 +45,9 @@ def test_exact_boxes_score_perfectly_and_the_table_has_the_documented_layout():
     assert set(table["table"]) == {"f2c", "f2c_unmerged", "single_box", "kmeans_obb", "kmeans_obb_same_num",
                                    "merge_sweep"}
     for m in ("f2c", "f2c_unmerged", "single_box", "kmeans_obb", "kmeans_obb_same_num"):
-        assert set(table["table"][m]) == {"num", "cd", "iou"} and 0 <= table["table"][m]["iou"] <= 1
+        assert set(table["table"][m]) == TABLE_KEYS and 0 <= table["table"][m]["iou"] <= 1
+    exact_row = methods["f2c_unmerged"]  # the exact parts: all of the surface near them, nothing stray
+    assert exact_row["stray"] == 0 and exact_row["uncovered"] == 0.0 and exact_row["fscore"] > 0.95
     text = format_table(table)
     assert "Num" in text and "IoU%" in text and "w/o" in text and "1.5" in text
 
@@ -124,7 +128,7 @@ def test_evaluate_command_writes_the_table_and_resumes(trained, capsys):
     for m, v in entry.items():
         values = v.values() if m == "merge_sweep" else [v]
         for x in values:
-            assert set(x) == {"num", "cd", "iou"} and 0 <= x["iou"] <= 1 and x["cd"] > 0
+            assert set(x) == TABLE_KEYS and 0 <= x["iou"] <= 1 and x["cd"] > 0
     assert entry["single_box"]["num"] == 1 and entry["kmeans_obb"]["num"] == 3
     assert "kmeans_obb" in printed and "merge sweep" in printed
     rows = out.with_suffix(".per_shape.jsonl").read_text().splitlines()
