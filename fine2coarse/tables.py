@@ -12,22 +12,29 @@ ORDER = ("single_box", "kmeans_obb", "kmeans_obb_same_num", "fixed_count_unmerge
          "f2c", "f2c_with_surplus",
          "f2c_refined_unmerged", "f2c_refined")
 
+# (metric, label, format): the paper's three, then structure (metrics.py): F-score at tau = 0.02, the share of shapes
+# with a stray cuboid, the share of the surface no cuboid covers
+BLOCKS = (("num", "Num↓", "{:10.2f}"), ("cd", "CD↓", "{:10.4f}"), ("iou", "IoU%↑", "{:10.1f}"),
+          ("fscore", "F↑", "{:10.3f}"), ("stray_shapes", "Stray%↓", "{:10.1f}"), ("uncovered", "Uncov%↓", "{:10.1f}"))
+PERCENT = ("iou", "stray_shapes", "uncovered")
+
 
 def format_table(table: dict) -> str:
-    """The paper's layout: Num / CD / IoU% blocks, one row per method, one column per category;
+    """The paper's layout: Num / CD / IoU% blocks, then F-score / Stray% (shapes with a stray cuboid) / Uncov%
+    (surface uncovered), one row per method, one column per category;
     then the merge sweep, one row per θ_merge with Num, CD, IoU% per category."""
     cats = list(table)
     methods = [m for m in ORDER if any(m in table[c] for c in cats)]
     methods += sorted({m for c in cats for m in table[c] if m not in methods and m != "merge_sweep"})
     w = max([len(m) for m in methods] + [8])
     lines = [f"{'':6}{'method':<{w}} " + " ".join(f"{c:>10}" for c in cats)]
-    for metric, label, fmt in (("num", "Num↓", "{:10.2f}"), ("cd", "CD↓", "{:10.4f}"), ("iou", "IoU%↑", "{:10.1f}")):
+    for metric, label, fmt in BLOCKS:
         lines.append("-" * len(lines[0]))
         for k, m in enumerate(methods):
             vals = []
             for c in cats:
                 v = table[c].get(m, {}).get(metric)
-                vals.append(f"{'-':>10}" if v is None else fmt.format(v * 100 if metric == "iou" else v))
+                vals.append(f"{'-':>10}" if v is None else fmt.format(v * 100 if metric in PERCENT else v))
             lines.append(f"{label if k == 0 else '':6}{m:<{w}} " + " ".join(vals))
     sweep_cats = [c for c in cats if "merge_sweep" in table[c]]
     if sweep_cats:
