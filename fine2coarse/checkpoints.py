@@ -359,6 +359,33 @@ def find_checkpoint(folder: str | Path, category: str | None, schedule: str | No
     return found
 
 
+def check_init(path: str | Path, cfg: Config, category: str | None) -> list[str]:
+    """What fine-tuning checkpoint `path` with `cfg` on `category` would find (`train --init`): ValueError for what
+    cannot work (a kappa_min above the latents the checkpoint keeps active: fine-tuning adds no latent), and the
+    lines to print for what works but may not be meant (another category, a schedule that starts above the active
+    count, a fixed-count network fine-tuned fine to coarse)."""
+    ckpt = read_checkpoint(path, "cpu")
+    meta = ckpt.get("meta") or {}
+    active = ckpt["model"].get("active")
+    n_active = int(active.sum()) if isinstance(active, torch.Tensor) else None
+    kappa_min = cfg.kappa_min_for(category)
+    if n_active is not None and kappa_min > n_active:
+        raise ValueError(f"{path}: keeps {n_active} active cuboid latents, kappa_min is {kappa_min}; expected "
+                         f"kappa_min <= {n_active} (fine-tuning only keeps or drops latents)")
+    notes = []
+    theirs = meta.get("category") or None
+    if theirs != category:
+        notes.append(f"{path} was trained on {theirs or 'several categories'!s}; fine-tuning it on "
+                     f"{category or 'every category'}")
+    kind = network_schedule(ckpt)
+    if cfg.schedule != FIXED_COUNT and n_active is not None and cfg.kappa_max > n_active:
+        notes.append(f"{path} keeps {n_active} active latents; schedule {cfg.schedule} starts Gamma at kappa_max "
+                     f"{cfg.kappa_max}, above them (fine-tuning usually holds kappa_min: --set schedule=constant)")
+    if kind == FIXED_COUNT and cfg.schedule != FIXED_COUNT:
+        notes.append(f"{path} is a fixed-count network (schedule constant); the run stays one (network_schedule)")
+    return notes
+
+
 def find_fixed_count(checkpoint: str | Path, category: str | None = None) -> Path | None:
     """The fixed-count baseline beside the checkpoint `checkpoint`, None when there is none.
 

@@ -139,20 +139,24 @@ def score_shape(
         empty = empty or fixed_empty
     if empty:
         out["empty"] = True
-    low = min(min(SWEEP), theta)
+    def at(trace, t: float):  # θ_merge <= 0: no merging, as in abstraction.abstract_batch
+        return trace.at(t) if t > 0 else trace.initial
+
+    low = min(min(SWEEP), theta) if theta > 0 else min(SWEEP)
     trace = merge_trace(f2c_set, low, cfg.eps_size)
-    out["f2c"] = score(trace.at(theta))
+    out["f2c"] = score(at(trace, theta))
     out["f2c_unmerged"] = score(trace.initial)
     out["merge_sweep"] = {sweep_key(t): score(trace.at(t)) for t in SWEEP}
+    stop = theta if theta > 0 else np.inf
     if with_surplus is not None:
-        out["f2c_with_surplus"] = score(merge_trace(keep_at_least_one(with_surplus)[0], theta, cfg.eps_size).at(theta))
+        out["f2c_with_surplus"] = score(at(merge_trace(keep_at_least_one(with_surplus)[0], stop, cfg.eps_size), theta))
     if refined is not None:
-        rtrace = merge_trace(keep_at_least_one(refined)[0], theta, cfg.eps_size)
-        out["f2c_refined"] = score(rtrace.at(theta))
+        rtrace = merge_trace(keep_at_least_one(refined)[0], stop, cfg.eps_size)
+        out["f2c_refined"] = score(at(rtrace, theta))
         out["f2c_refined_unmerged"] = score(rtrace.initial)
     if fixed_set is not None:
-        ftrace = merge_trace(fixed_set, theta, cfg.eps_size)
-        out["fixed_count"] = score(ftrace.at(theta))
+        ftrace = merge_trace(fixed_set, stop, cfg.eps_size)
+        out["fixed_count"] = score(at(ftrace, theta))
         out["fixed_count_unmerged"] = score(ftrace.initial)
     if with_baselines:
         cache.clear()
@@ -268,6 +272,7 @@ def evaluate(
     predictors = [Predictor(p, device) for p in checkpoints]
     if not predictors:
         raise ValueError("evaluate: give at least one checkpoint")
+    named_fixed = list(fixed_count or [])  # given by the caller: checked for their schedule and category below
     if fixed_count is None and fixed_in_folders:
         fixed_count = fixed_in_folders
     from fine2coarse.data.dataset import PreparedDataset
@@ -287,6 +292,7 @@ def evaluate(
         if missing:
             raise ValueError(f"{data}: split '{split}' has no shapes of category {missing}; it has {cats}")
         cats = [c for c in cats if c in categories]
+    check_fixed_count([f for f in fixed if f.path in map(Path, named_fixed)], cats)
     from fine2coarse.checkpoints import resolve_device
     from fine2coarse.refine import settings as refine_settings
 
@@ -299,8 +305,11 @@ def evaluate(
         from fine2coarse.files import write_jsonl
 
         old_settings, old_rows = read_rows(rows_path)
-        if old_settings == settings:
-            done = {(r["category"], r["source"]): r for r in old_rows}
+        if old_settings == settings:  # a row stands for the shape file it read: its content, not its name
+            digests = {(r["category"], _source(r)): shape_digest(ds, r) for r in records}
+            done = {(r["category"], r["source"]): r for r in old_rows
+                    if r.get("npz_sha256") is not None and r.get("npz_sha256") == digests.get((r["category"],
+                                                                                               r["source"]))}
         elif old_settings is not None and old_rows:
             changed = sorted(k for k in set(settings) | set(old_settings) if settings.get(k) != old_settings.get(k))
             print(f"evaluate: {rows_path} was made with other settings ({', '.join(changed)}); scoring again")
@@ -330,6 +339,7 @@ def evaluate(
                     bar.update(1)
                     continue
                 shape.setdefault("source", _source(rec))
+                rec = {**rec, "npz_sha256": shape_digest(ds, rec)}
                 chunk.append(rec)
                 shapes.append(shape)
             if not shapes:
@@ -353,7 +363,7 @@ def evaluate(
                     _skip(rec, e)
                     bar.update(1)
                     continue
-                row = {"category": cat, "source": _source(rec), "methods": methods}
+                row = {"category": cat, "source": _source(rec), "npz_sha256": rec["npz_sha256"], "methods": methods}
                 done[(cat, row["source"])] = row
                 if rows_path is not None:
                     with open(rows_path, "a") as f:
@@ -363,6 +373,31 @@ def evaluate(
         # the rows of exactly the shapes asked for, in manifest order (never rows of other shapes)
         rows += [done[(cat, _source(r))] for r in recs if (cat, _source(r)) in done]
     return aggregate(rows), rows
+
+
+def shape_digest(ds, rec: dict) -> str | None:
+    """sha256 of a record's shape file (None when it cannot be read): what keys its per-shape row."""
+    from fine2coarse.files import file_hash
+
+    try:
+        return file_hash(ds.path(rec))
+    except OSError:
+        return None
+
+
+def check_fixed_count(fixed: list, categories: list) -> None:
+    """The fixed-count checkpoints a caller named: each a fixed-count network (schedule constant) of a scored
+    category, else ValueError saying what it found."""
+    from fine2coarse.checkpoints import FIXED_COUNT, checkpoint_info
+
+    for f in fixed:
+        kind = checkpoint_info(f.path).schedule
+        if kind != FIXED_COUNT:
+            raise ValueError(f"--fixed-count {f.path}: a network trained with schedule {kind!r}, expected a "
+                             f"fixed-count one (schedule {FIXED_COUNT!r}); give it as --checkpoint instead")
+        if not any(f.covers(c) for c in categories):
+            raise ValueError(f"--fixed-count {f.path}: trained on {f.category!r}, the shapes scored are of "
+                             f"{categories}; expected a fixed-count checkpoint of one of them")
 
 
 def _skip(rec: dict, err: Exception) -> None:

@@ -5,8 +5,10 @@
     ...     ...                                                  # a second process stops at once
 
 Atomic writes go to a temporary name beside the target that is unique per process and call
-(``NAME.<pid>-<random>.tmp``) and are renamed over the target (``os.replace``), so a reader sees the old
-file or the new one, never half of one, and two processes never write the same temporary file.
+(``NAME.f2c-tmp-<pid>-<random>``, a marker no user file has) and are renamed over the target (``os.replace``),
+so a reader sees the old file or the new one, never half of one, and two processes never write the same
+temporary file. Only regular files are replaced: a target that is a symlink, a device or a FIFO is refused
+(`check_output_file`), and `check_apart` refuses an output that is, holds or lies inside an input.
 
 `FolderLock` puts ``FOLDER/.fine2coarse.lock`` holding the owner's PID, host and command. A second
 process that wants the folder stops with "FOLDER is in use by process PID (command)". A lock whose
@@ -26,6 +28,7 @@ import os
 import re
 import secrets
 import socket
+import stat
 from pathlib import Path
 
 LOCK_NAME = ".fine2coarse.lock"
@@ -33,39 +36,94 @@ LOCK_NAME = ".fine2coarse.lock"
 
 # -------------------------------------------------------------------------------------------------
 # Atomic writes
+TEMPORARY_MARKER = ".f2c-tmp-"
+
+
 def temporary_path(path: str | Path, suffix: str = "") -> Path:
-    """A temporary name beside `path`, unique per process and call; `suffix` keeps an extension
-    (``.gif``) for writers that pick the format from the name."""
+    """A temporary name beside `path`, unique per process and call (``NAME.f2c-tmp-PID-RANDOM``); `suffix` keeps an
+    extension (``.gif``) for writers that pick the format from the name."""
     path = Path(path)
-    return path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp{suffix}")
+    return path.with_name(f"{path.name}{TEMPORARY_MARKER}{os.getpid()}-{secrets.token_hex(4)}{suffix}")
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISLNK, "symlink"), (stat.S_ISDIR, "folder"), (stat.S_ISCHR, "device"),
+                       (stat.S_ISBLK, "device"), (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special file"
+
+
+def check_output_file(path: str | Path, option: str = "") -> Path:
+    """`path` as an output file: new, or an existing regular file (replaced atomically). A symlink, device, FIFO,
+    socket or folder there raises ValueError in one line (os.replace would put a regular file in its place)."""
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return path
+    except OSError:
+        return path  # unreadable: the write itself says why
+    if not stat.S_ISREG(mode):
+        where = f"{option} {path}" if option else str(path)
+        raise ValueError(f"{where}: is a {_kind(mode)}, not a regular file; expected a new path or a regular file "
+                         "to replace")
+    return path
+
+
+def check_apart(out: str | Path, inputs, option: str = "--out", folder: bool = True) -> None:
+    """Refuse (ValueError, one line) an output `out` that is an input, lies inside an input folder or, for an output
+    folder, holds an input. inputs: (label, path) pairs; None paths are ignored."""
+    o = Path(out).resolve()
+    for label, p in inputs:
+        if p is None:
+            continue
+        i = Path(p).resolve()
+        if o == i:
+            why = "is"
+        elif i.is_dir() and o.is_relative_to(i):
+            why = "lies inside"
+        elif folder and i.is_relative_to(o):
+            why = "holds"
+        else:
+            continue
+        raise ValueError(f"{option} {out}: {why} the input {label} {p}; expected an output "
+                         f"{'folder' if folder else 'file'} apart from the inputs (they are never written)")
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str = ""):
-    """Yield a temporary path to write; on success it replaces `path`, on failure it is removed."""
-    path = Path(path)
+    """Yield a temporary path to write; on success it replaces `path`, on failure it is removed. `path` must be new
+    or a regular file (check_output_file)."""
+    path = check_output_file(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary_path(path, suffix)
     try:
         yield tmp
+        check_output_file(path)  # made a symlink or a FIFO while we wrote: still never replaced
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
 
 
-_TEMPORARY = re.compile(r"(\.\d+-[0-9a-f]{8}\.tmp(\.\w+)?|\.tmp\d*)$")
+_TEMPORARY = re.compile(re.escape(TEMPORARY_MARKER) + r"(\d+)-[0-9a-f]{8}(\.\w+)?$")
 
 
 def remove_stray_temporaries(folder: str | Path) -> int:
-    """Remove the temporary files that killed writers left under `folder` (names as `temporary_path` makes
-    them, and the older NAME.tmp / NAME.tmpPID). Call it holding the folder's lock. -> how many."""
+    """Remove the temporary files that killed writers left under `folder`: only names `temporary_path` makes, of a
+    process that no longer runs (a user's NAME.tmp is never touched). Call it holding the folder's lock. -> how many."""
     n = 0
-    for p in Path(folder).rglob("*"):
-        if p.is_file() and _TEMPORARY.search(p.name) and p.name != LOCK_NAME:
-            with contextlib.suppress(OSError):
-                p.unlink()
-                n += 1
+    for p in Path(folder).rglob(f"*{TEMPORARY_MARKER}*"):
+        m = _TEMPORARY.search(p.name)
+        if m is None or not p.is_file() or p.is_symlink():
+            continue
+        pid = int(m.group(1))
+        if pid != os.getpid() and _alive(pid):
+            continue
+        with contextlib.suppress(OSError):
+            p.unlink()
+            n += 1
     return n
 
 

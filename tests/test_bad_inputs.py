@@ -204,7 +204,7 @@ CASES = [
     ("yaml-syntax", lambda w, t: ["config", str(w.bad_yaml)], 2, ["bad.yaml: not valid YAML at line 3, column 1"]),
     ("json-syntax", lambda w, t: ["config", str(w.bad_json)], 2, ["bad.json: not valid JSON at line 1, column 14"]),
     ("yaml-nan", lambda w, t: ["config", str(w.nan_yaml)], 2, ["'eps_size' = nan: expected a finite number"]),
-    ("schedule-epochs-0", lambda w, t: ["schedule", "--epochs", "0"], 2, ["--epochs", "expected a whole number >= 1"]),
+    ("schedule-epochs-0", lambda w, t: ["schedule", "--epochs", "0"], 2, ["--epochs", "expected a whole number in [1, 1000000]"]),
     ("set-nan", lambda w, t: ["config", "cpu", "--set", "eps_size=nan"],
      2, ["'eps_size' = nan: expected a finite number"]),
     ("set-inf", lambda w, t: ["train", "--data", str(w.data), "--out", str(t / "r"), "--config", "smoke",

@@ -14,6 +14,7 @@ from fine2coarse.data import prepare as prep
 from fine2coarse.data.export import write_shape
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.data.prepare import MANIFEST_COLUMNS, PrepareSettings, prepare
+from fine2coarse.files import temporary_path
 
 FAST = PrepareSettings(points=256, volume_points=128, occupancy=False)
 
@@ -130,7 +131,7 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
         calls.append(item.key)
         if len(calls) == 3:
             # the third shape dies half-way: a partly written file is left behind
-            (out / (item.key + ".npz.tmp")).write_bytes(b"PK partial")
+            temporary_path(out / (item.key + ".npz")).write_bytes(b"PK partial")
             raise KeyboardInterrupt
         return real(item, *a, **k)
 
@@ -156,7 +157,7 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     assert summary.ok == 5 and summary.reused == 2
     for name, (mtime, data) in finished.items():
         assert (out / name).stat().st_mtime_ns == mtime and (out / name).read_bytes() == data
-    assert not list(out.glob("*.tmp"))
+    assert not list(out.glob("*.f2c-tmp-*"))
     rows = _manifest(out)
     assert [r["status"] for r in rows] == ["ok"] * 5
     for r in rows:

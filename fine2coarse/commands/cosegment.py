@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import add_abstraction_options, finite_float
+from fine2coarse.commands import add_abstraction_options, finite_float, output_file, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,7 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--category", help="the category of the checkpoint's shapes (default: the checkpoint's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the point subsets the network sees (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the point subsets the network sees (default: 0)")
     add_abstraction_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.downstream.cosegmentation import cosegment
     from fine2coarse.files import write_json
 
+    output_file(args.out, "--out", [("--data", args.data), *(("--checkpoint", c) for c in args.checkpoint)])
     merging = args.merge_threshold is None or args.merge_threshold > 0
     key = args.key or ("ancestors" if merging else "index")
     results = {}

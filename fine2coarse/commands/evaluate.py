@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import finite_float
+from fine2coarse.commands import finite_float, output_file, refine_steps, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,11 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", nargs="+", help="only these categories")
     p.add_argument("--merge-threshold", type=finite_float, help="theta_merge for f2c (default: the category's)")
     p.add_argument("--limit", type=int, help="at most this many shapes per category")
-    p.add_argument("--seed", type=int, default=0, help="seed of every sampling step (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of every sampling step (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
     p.add_argument("--per-shape", metavar="JSONL",
                    help="per-shape rows (default: OUT with suffix .per_shape.jsonl); a rerun resumes from it")
-    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
+    p.add_argument("--refine", type=refine_steps, nargs="?", const=200, default=0, metavar="STEPS",
                    help="also score f2c_refined: the cuboids refined on each shape for STEPS steps "
                         "(fine2coarse.refine; --refine alone: 200)")
     p.add_argument("--keep-surplus", action="store_true",
@@ -46,18 +46,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.files import FolderLock
 
     out = Path(args.out)
-    if args.refine < 0:
-        raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     if args.limit is not None and args.limit < 1:
         raise ValueError(f"--limit {args.limit}: expected a positive number of shapes")
     rows_path = Path(args.per_shape) if args.per_shape else out.with_suffix(".per_shape.jsonl")
+    inputs = [("--data", args.data), *(("--checkpoint", c) for c in args.checkpoint),
+              *(("--fixed-count", c) for c in args.fixed_count or ())]
     for option, path in (("--out", out), ("--per-shape", rows_path)):
-        if path.is_dir():
-            raise ValueError(f"{option} {path}: is a folder, expected the path of a file to write")
-        ensure_output_dir(path.parent, option)
+        output_file(path, option, inputs)
+    if out.resolve() == rows_path.resolve():
+        raise ValueError(f"--per-shape {rows_path}: is --out too; expected two different files")
     with FolderLock(out.parent, "evaluate"), FolderLock(rows_path.parent, "evaluate"):
         return _run(args, out, rows_path)
 

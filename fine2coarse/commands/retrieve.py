@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import add_abstraction_options, positive_int
+from fine2coarse.commands import add_abstraction_options, output_file, positive_int, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", help="the category (default: the checkpoint's)")
     p.add_argument("--picture", metavar="PNG", help="also render query rows with their neighbours")
     p.add_argument("--picture-queries", type=positive_int, default=4, help="query rows in the picture (default: 4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the point subsets (default: 0)")
     add_abstraction_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -50,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.downstream.retrieval import retrieve
     from fine2coarse.files import write_json
 
+    inputs = [("--data", args.data), ("--checkpoint", args.checkpoint)]
+    output_file(args.out, "--out", inputs)
+    if args.picture:
+        output_file(args.picture, "--picture", inputs)
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
                                       seed=args.seed, device=args.device, progress=not args.no_progress,
                                       refine_steps=args.refine, keep_surplus=args.keep_surplus)

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from fine2coarse.commands import positive_int
+from fine2coarse.commands import bounded_int, positive_int
 from fine2coarse.schedules import KINDS, count_at_epoch, target_count
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kind", default="half-cos", choices=KINDS, help="target function (default: half-cos)")
-    p.add_argument("--kappa-max", type=positive_int, default=128, help="kappa_max (default: 128)")
-    p.add_argument("--kappa-min", type=int, default=7, help="kappa_min (default: 7)")
+    p.add_argument("--kappa-max", type=bounded_int(1, 100_000), default=128, help="kappa_max (default: 128)")
+    p.add_argument("--kappa-min", type=bounded_int(0, 100_000), default=7, help="kappa_min (default: 7)")
     p.add_argument("--epochs", type=positive_int, default=1000, help="epochs (default: 1000)")
-    p.add_argument("--every", type=int, default=0, help="print every k-th epoch (default: about 20 rows)")
+    p.add_argument("--every", type=bounded_int(0, 1_000_000), default=0, help="print every k-th epoch (default: about 20 rows)")
     p.add_argument("--plot", metavar="PNG", help="also plot all four target functions to this file")
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import add_abstraction_options, finite_float
+from fine2coarse.commands import add_abstraction_options, finite_float, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,7 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's; 0 or less: no merging)")
     p.add_argument("--pictures", action="store_true", help="also render OUT/<name>.png coloured by group")
-    p.add_argument("--seed", type=int, default=0, help="seed of the point subsets (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the point subsets (default: 0)")
     add_abstraction_options(p)
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -46,13 +46,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fine2coarse.checkpoints import load_model
-    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.files import FolderLock, check_apart, ensure_output_dir
     from fine2coarse.inputs import list_inputs
     from fine2coarse.outputs import symmetry_inputs
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
     source = Path(args.data or args.input)
+    check_apart(args.out, [("--data" if args.data else "MESH_OR_FOLDER", source)])
+    if args.threshold is not None and args.threshold < 0:
+        raise ValueError(f"--threshold {args.threshold}: expected theta_sym >= 0")
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
     is_dataset = source.is_dir() and (source / "manifest.csv").is_file()

@@ -58,6 +58,17 @@ def run(args: argparse.Namespace) -> int:
             print(f"fine2coarse train: --init {e}", file=sys.stderr)
             return 2
     cfg = cfg.override(args.set)
+    _check_paths(args)
+    if args.init is not None:
+        from fine2coarse.checkpoints import check_init
+
+        try:
+            notes = check_init(args.init, cfg, args.category)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"fine2coarse train: --init {e}", file=sys.stderr)
+            return 2
+        for line in notes:
+            print(f"train: --init {line}")
     if args.snapshots < 0:
         print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
         return 2
@@ -67,6 +78,13 @@ def run(args: argparse.Namespace) -> int:
     with FolderLock(args.out, "train"):
         check_run_folder(args.out, args.resume, args.overwrite)
         return _train(args, cfg)
+
+
+def _check_paths(args) -> None:
+    """RUN apart from the dataset and the --init checkpoint (--overwrite would remove it)."""
+    from fine2coarse.files import check_apart
+
+    check_apart(args.out, [("--data", args.data), ("--init", args.init)])
 
 
 def _train(args, cfg) -> int:

@@ -54,7 +54,9 @@ class PreparedDataset:
             if r.get("status") == "ok" and not file:
                 raise ValueError(f"{manifest}: row {line} ({r.get('source')!r}) has status ok but no file")
             # A manifest names shape files inside its own folder; `source` is only a name and is never opened.
-            if file and (Path(file).is_absolute() or not (inside / file).resolve().is_relative_to(inside)):
+            # No '..' at all: a name that leaves and re-enters the folder would name outputs outside OUT too.
+            if file and (Path(file).is_absolute() or ".." in Path(file).parts
+                         or not (inside / file).resolve().is_relative_to(inside)):
                 raise ValueError(f"{manifest}: row {line} ({r.get('source')!r}): file {file!r} points outside the "
                                  f"dataset folder; expected a path relative to {self.root}")
 
@@ -86,6 +88,7 @@ class PreparedDataset:
             why = str(e).splitlines()[0] if str(e) else type(e).__name__
             raise ValueError(f"{path}: not a readable shape file ({type(e).__name__}: {why}); "
                              "prepare the dataset again to redo it") from None
+        check_shape_arrays(out, path)
         for k in ("category", "source", "subtype"):
             if k in out:
                 out[k] = str(out[k])
@@ -95,6 +98,46 @@ class PreparedDataset:
 
     def __len__(self) -> int:
         return len(self.records())
+
+
+# name -> (columns, may be empty, must be finite) of the point arrays a shape file holds
+_POINT_ARRAYS = {"surface_points": (3, False, True), "surface_normals": (3, True, False),
+                 "volume_points": (3, True, True), "mesh_vertices": (3, True, True), "mesh_faces": (3, True, True)}
+
+
+def check_shape_arrays(arrays: dict, path) -> None:
+    """ValueError naming `path`, the array and what was expected, for arrays a shape file must not hold: points not
+    (P, 3), empty or not finite (NaN), labels of another length, a truncated occupancy grid, a bad frame."""
+    def bad(name: str, why: str) -> ValueError:
+        return ValueError(f"{path}: '{name}' {why}; prepare the dataset again to redo it")
+
+    for name, (cols, empty_ok, finite) in _POINT_ARRAYS.items():
+        if name not in arrays:
+            continue
+        a = arrays[name]
+        if a.ndim != 2 or a.shape[1] != cols or a.dtype.kind not in "fiu":
+            raise bad(name, f"has shape {a.shape} ({a.dtype}), expected numbers of shape (N, {cols})")
+        if not len(a) and not empty_ok:
+            raise bad(name, "is empty, expected at least one point")
+        if finite and a.dtype.kind == "f" and not np.isfinite(a).all():
+            n = int((~np.isfinite(a)).any(1).sum())
+            raise bad(name, f"holds NaN or infinite values ({n} of {len(a)} rows)")
+    n = len(arrays["surface_points"]) if "surface_points" in arrays else None
+    for name in ("surface_normals", "surface_labels"):
+        if n is not None and name in arrays and len(arrays[name]) != n:
+            raise bad(name, f"has {len(arrays[name])} rows for {n} surface points")
+    if "occupancy" in arrays:
+        occ, full = arrays["occupancy"], grid.RESOLUTION**3 // 8
+        if occ.ndim != 1 or occ.dtype != np.uint8 or len(occ) not in (0, full):
+            raise bad("occupancy", f"has shape {occ.shape} ({occ.dtype}), expected {full} packed bytes "
+                                   f"(the {grid.RESOLUTION}^3 grid) or none")
+    for name, shape in (("center", (3,)), ("scale", ()), ("up_rotation", (3, 3))):
+        if name in arrays:
+            a = arrays[name]
+            if a.shape != shape or a.dtype.kind not in "fiu" or not np.isfinite(a).all():
+                raise bad(name, f"is {a.shape} ({a.dtype}), expected finite numbers of shape {shape}")
+    if "scale" in arrays and not float(arrays["scale"]) > 0:
+        raise bad("scale", f"is {float(arrays['scale'])}, expected > 0")
 
 
 def occupancy_of(arrays: dict, resolution: int = grid.RESOLUTION) -> np.ndarray:

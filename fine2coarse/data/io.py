@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse.data.labels import SUFFIX as SIDECAR_SUFFIX
+from fine2coarse.files import TEMPORARY_MARKER
 from fine2coarse.data.labels import read_sidecar, sidecar_path
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf")
@@ -223,7 +224,7 @@ def discover(input: str | Path) -> list[Item]:
     items: list[Item] = []
     for p in files:
         suffix = p.suffix.lower()
-        if p.name.endswith(SIDECAR_SUFFIX) or p.name.endswith(".tmp"):
+        if p.name.endswith(SIDECAR_SUFFIX) or TEMPORARY_MARKER in p.name:  # a writer's temporary file
             continue
         info = shapenet_info(p.resolve() if root.is_file() else p)
         if suffix in MESH_SUFFIXES:
@@ -240,12 +241,17 @@ def discover(input: str | Path) -> list[Item]:
                               category=SHAPENET_SYNSETS.get(info[0], "") if info else ""))
     if root.is_file() and not items:
         raise ValueError(f"{root}: not a mesh or point file; expected one of {list(MESH_SUFFIXES + POINT_SUFFIXES)}")
-    keys: dict[str, int] = {}
-    for it in items:  # the same key from two formats (chair.obj and chair.ply): keep both apart
-        n = keys.get(it.key, 0)
-        keys[it.key] = n + 1
-        if n:
-            it.key = f"{it.key}_{it.path.suffix.lstrip('.').lower()}"
+    # the same key from two formats (chair.obj and chair.ply) gets the format appended, numbered when that name is
+    # taken too (a.obj, a.ply and a_ply.obj): every shape has its own output names
+    taken, used = {it.key for it in items}, set()
+    for it in items:
+        if it.key in used:
+            base = f"{it.key}_{it.path.suffix.lstrip('.').lower()}"
+            key, n = base, 2
+            while key in used or key in taken:
+                key, n = f"{base}_{n}", n + 1
+            it.key = key
+        used.add(it.key)
     return sorted(items, key=lambda it: it.key)
 
 

@@ -69,6 +69,7 @@ from fine2coarse.files import (
     atomic_path,
     atomic_write_json,
     atomic_write_text,
+    check_apart,
     ensure_output_dir,
     read_jsonl,
     remove_stray_temporaries,
@@ -274,7 +275,7 @@ def process_item(item: shape_io.Item, out_dir: Path, settings: PrepareSettings, 
 
 def save_npz(path: Path, arrays: dict) -> None:
     """np.savez_compressed, but byte-for-byte reproducible (fixed zip timestamps) and atomic
-    (written to NAME.npz.tmp, then renamed)."""
+    (written to a temporary name, files.temporary_path, then renamed)."""
     import zipfile
 
     with atomic_path(path) as tmp:
@@ -352,6 +353,7 @@ def prepare(input, out, settings: PrepareSettings | None = None, workers: int = 
     settings = (settings or PrepareSettings()).check()
     input, out = Path(input), Path(out)
     items = shape_io.discover(input)
+    check_apart(out, [("INPUT", input)])  # DATASET never over, in or around its meshes
     ensure_output_dir(out)
     with FolderLock(out, "prepare"):
         remove_stray_temporaries(out)
