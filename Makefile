@@ -9,7 +9,7 @@ export VTK_DEFAULT_OPENGL_WINDOW ?= vtkEGLRenderWindow
 export PYVISTA_OFF_SCREEN ?= true
 export PYVISTA_JUPYTER_BACKEND ?= static
 
-.PHONY: help env test test-fast demo lab bench data checkpoints sync clean
+.PHONY: help env test test-fast demo lab bench data checkpoints results sync clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -48,6 +48,9 @@ data: env  ## regenerate data_samples/ exactly from the generators
 
 checkpoints: env  ## retrain the shipped CPU checkpoints in data_samples/checkpoints/
 	$(BIN)/python scripts/make_checkpoints.py
+
+results: env  ## re-measure the bundled studies into docs/results/*.json and refill the tables quoting them
+	OMP_NUM_THREADS=1 $(BIN)/python scripts/make_results.py
 
 sync: env  ## re-pair notebooks/*.py with their .ipynb (jupytext)
 	$(BIN)/jupytext --sync notebooks/*.py notebooks/solutions/*.py

@@ -1,0 +1,206 @@
+"""Measure the studies that run on the bundled data and write their numbers to docs/results/*.json.
+
+    python scripts/make_results.py                 # run every study, write docs/results/<study>.json
+    python scripts/make_results.py --only bundled  # one study
+    python scripts/make_results.py --docs          # only refill the generated tables in README.md and docs/
+
+Each file holds the study's question, the command that measured it, the commit it ran at and what the command
+wrote. The tables between `<!-- results:NAME -->` and `<!-- /results -->` in README.md and docs/*.md are filled
+from these files (`--docs`, also after every run); tests/test_results_numbers.py fails when a table or a number
+quoted in the prose differs from them. Studies on data outside the repository (docs/real_meshes.md) keep recorded
+values in docs/results/real_meshes.json, with the command and the commit that made them.
+Runs with one torch thread (`make results`, about 3 minutes on one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+CATEGORIES = ("airplane", "chair", "human", "table")
+
+
+def _refine_steps() -> int:
+    sys.path.insert(0, str(ROOT))
+    from fine2coarse.refine import DEFAULT_STEPS
+
+    return DEFAULT_STEPS
+
+
+def _evaluate_study(data: str, question: str):
+    steps = _refine_steps()
+    args = ["evaluate", "--checkpoint", "data_samples/checkpoints", "--data", data, "--split", "test",
+            "--baselines", "--refine", str(steps)]
+
+    def run(tmp: Path) -> dict:
+        _cli(args + ["--out", str(tmp / "metrics.json"), "--no-progress"])
+        return json.loads((tmp / "metrics.json").read_text())
+
+    return {"question": question, "command": "fine2coarse " + " ".join(args)}, run
+
+
+def _cosegment_study():
+    args = ["cosegment", "--checkpoint", "data_samples/checkpoints/CAT[_fixed_count].pt", "--data",
+            "data_samples/shapes", "--category", "CAT"]
+
+    def run(tmp: Path) -> dict:
+        found = {}
+        for cat in CATEGORIES:
+            for name in (cat, f"{cat}_fixed_count"):
+                out = tmp / f"{name}.json"
+                _cli(["cosegment", "--checkpoint", f"data_samples/checkpoints/{name}.pt", "--data",
+                      "data_samples/shapes", "--category", cat, "--out", str(out), "--no-progress"])
+                r = json.loads(out.read_text())[cat]
+                found[name] = {"mAcc": r["mAcc"], "mIoU": r["mIoU"], "per_part": r["per_part"], "shapes": r["shapes"]}
+        return found
+
+    question = ("Do the shipped networks' cuboids keep their part from shape to shape (co-segmentation of the "
+                "labelled bundled collections: the training shapes vote, the test shapes are scored)?")
+    return {"question": question, "command": "fine2coarse " + " ".join(args)}, run
+
+
+STUDIES = {
+    "bundled": lambda: _evaluate_study(
+        "data_samples/shapes", "How do the shipped checkpoints score on the bundled procedural test shapes, against "
+        "the baselines, with and without test-time refinement?"),
+    "bundled_real": lambda: _evaluate_study(
+        "data_samples/real", "How do the shipped chair and table checkpoints score on the bundled real (CC0) test "
+        "furniture, never trained on, with and without refinement?"),
+    "cosegment": _cosegment_study,
+}
+
+
+def _cli(args: list[str]) -> None:
+    subprocess.run([sys.executable, "-m", "fine2coarse", *args], cwd=ROOT, check=True,
+                   env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+
+def _commit() -> str:
+    head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    dirty = subprocess.run(["git", "status", "--porcelain", "--", "fine2coarse", "data_samples"], cwd=ROOT,
+                           capture_output=True, text=True)
+    return head.stdout.strip() + ("+uncommitted" if dirty.stdout.strip() else "")
+
+
+def measure(name: str) -> Path:
+    """Run study `name` and write docs/results/<name>.json (atomically)."""
+    from fine2coarse.files import write_json
+
+    info, run = STUDIES[name]()
+    with tempfile.TemporaryDirectory() as tmp:
+        results = run(Path(tmp))
+    path = RESULTS / f"{name}.json"
+    write_json(path, {"study": name, **info, "commit": _commit(), "torch_threads": 1, "results": results})
+    return path
+
+
+# ---- the generated tables ------------------------------------------------------------------------------------
+
+METHODS = {
+    "single_box": "`single_box` (one oriented box)",
+    "kmeans_obb": "`kmeans_obb` (k-means boxes at κ_min)",
+    "kmeans_obb_same_num": "`kmeans_obb_same_num` (k-means boxes, as many as f2c keeps on the shape)",
+    "fixed_count": "`fixed_count` (same network, Γ = κ_min throughout)",
+    "f2c": "`f2c` (fine to coarse, merged at θ_merge)",
+    "f2c_with_surplus": "`f2c_with_surplus` (the same, surplus cuboids kept: the paper's Num)",
+    "f2c_refined": "`f2c_refined` (refined, then merged at θ_merge)",
+}
+COLUMNS = (("num", "Num", lambda v: f"{v:.3g}" if v < 10 else f"{v:.1f}"), ("cd", "CD", lambda v: f"{v:.4f}"),
+           ("iou", "IoU %", lambda v: f"{100 * v:.1f}"))
+
+
+def metrics_table(results: dict) -> str:
+    """One row per method, one column per metric, the categories side by side (`a / b / c`)."""
+    cats = [c for c in CATEGORIES if c in results]
+    head = [f"{label} {' / '.join(cats)}" if i == 0 else label for i, (_, label, _) in enumerate(COLUMNS)]
+    lines = ["| method | " + " | ".join(head) + " |", "| --- |" + " --- |" * len(COLUMNS)]
+    for method, label in METHODS.items():
+        if not all(method in results[c] for c in cats):
+            continue
+        cells = [" / ".join(fmt(results[c][method][key]) for c in cats) for key, _, fmt in COLUMNS]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def cosegment_table(results: dict) -> str:
+    lines = ["| mAcc / mIoU | " + " | ".join(CATEGORIES) + " |", "| --- |" + " --- |" * len(CATEGORIES)]
+    for suffix, label in (("", "`f2c` (`CAT.pt`)"), ("_fixed_count", "`fixed_count` (`CAT_fixed_count.pt`)")):
+        cells = [f"{results[c + suffix]['mAcc']:.3f} / {results[c + suffix]['mIoU']:.3f}" for c in CATEGORIES]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def recorded_table(table: dict) -> str:
+    """A recorded table: {"columns": [...], "rows": [{"cells": [label, cell, ...], "commit": ...}, ...]}."""
+    lines = ["| " + " | ".join(table["columns"]) + " |", "|" + " --- |" * len(table["columns"])]
+    lines += ["| " + " | ".join(str(c) for c in row["cells"]) + " |" for row in table["rows"]]
+    return "\n".join(lines)
+
+
+def render(block: str) -> str:
+    """The text of generated block `block` ("FILE" or "FILE:TABLE" under docs/results/)."""
+    name, _, key = block.partition(":")
+    data = json.loads((RESULTS / f"{name}.json").read_text())
+    if name == "cosegment":
+        text = cosegment_table(data["results"])
+    elif key:
+        text = recorded_table(data["tables"][key])
+    else:
+        text = metrics_table(data["results"])
+    if key:
+        commits = sorted({row["commit"] for row in data["tables"][key]["rows"]})
+        made = f"recorded at commit{'s' if len(commits) > 1 else ''} " + ", ".join(f"`{c}`" for c in commits)
+        return f"{text}\n\n`{data['tables'][key]['command']}` ({made}; `docs/results/{name}.json`)"
+    return f"{text}\n\n`{data['command']}` (commit `{data['commit']}`, `docs/results/{name}.json`)"
+
+
+BLOCK = re.compile(r"<!-- results:(?P<name>[\w:]+) -->\n(?P<body>(?:(?!<!-- /?results).)*?)<!-- /results -->", re.S)
+
+
+def fill(text: str) -> str:
+    """`text` with every generated block refilled from docs/results/."""
+    def block(m: re.Match) -> str:
+        return f"<!-- results:{m.group('name')} -->\n{render(m.group('name'))}\n<!-- /results -->"
+
+    return BLOCK.sub(block, text)
+
+
+def documents() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def fill_documents() -> list[Path]:
+    changed = []
+    for path in documents():
+        text = path.read_text()
+        new = fill(text)
+        if new != text:
+            path.write_text(new)
+            changed.append(path)
+    return changed
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", nargs="+", choices=sorted(STUDIES), help="these studies only")
+    p.add_argument("--docs", action="store_true", help="only refill the generated tables from docs/results/")
+    args = p.parse_args(argv)
+    if not args.docs:
+        for name in args.only or STUDIES:
+            print(f"make_results: wrote {measure(name).relative_to(ROOT)}", flush=True)
+    for path in fill_documents():
+        print(f"make_results: refilled {path.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
