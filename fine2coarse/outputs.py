@@ -9,7 +9,9 @@ Per shape OUT/<name>.json holds the merged cuboids (CuboidSet JSON, cuboids.py) 
 input, normalised = R_up (original - center) / scale, with that frame under "normalization" (R_up only when the
 input was prepared with another up axis); frame="original" writes them in the input's own frame instead (and an
 identity "normalization"; the input's frame under "input_normalization"). Meshes OUT/<name>.<fmt> show the
-cuboids coloured by their global index.
+cuboids coloured by their global index; OUT/<name>.png (`write_picture`, needs the viz extra) the input mesh (or,
+for a prepared shape, its surface points) beside its cuboids, and with refinement beside the network's and the
+refined cuboids, in the normalised frame whatever the frame of the JSON.
 
 Reruns: each JSON records under "settings" what made it (inputs.run_settings and the input file's size and time).
 A rerun into the same OUT skips a shape only when its JSON has the same settings and every asked-for format
@@ -22,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-FORMATS = ("json", "obj", "ply", "glb")
+FORMATS = ("json", "obj", "ply", "glb", "png")
 
 
 def parse_formats(text: str) -> list[str]:
@@ -46,6 +48,8 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
         info["input_normalization"] = cuboids.normalization()
     for fmt in formats:
         path = Path(out) / f"{name}.{fmt}"
+        if fmt == "png":  # the picture needs the input shape too: write_picture
+            continue
         if fmt == "json":
             cs.save_json(path, extra=info)
         else:
@@ -55,6 +59,52 @@ def write_abstraction(cuboids, out: Path, name: str, formats: list[str], frame: 
             (atomic_write_text if isinstance(data, str) else atomic_write_bytes)(path, data)
         written.append(path)
     return written
+
+
+def picture_shape(shape: dict, mesh_file: Path | None):
+    """What the picture shows as the input: the mesh of `mesh_file` in the shape's normalised frame, (V (V, 3),
+    F (F, 3)), or the shape's surface points (N, 3) when there is no mesh file (a prepared shape) or it cannot be
+    read again."""
+    import numpy as np
+
+    from fine2coarse.data.io import MESH_SUFFIXES, load_mesh
+    from fine2coarse.data.normalize import apply_normalization
+
+    if mesh_file is not None and Path(mesh_file).suffix.lower() in MESH_SUFFIXES:
+        try:
+            raw = load_mesh(mesh_file, labels=False)
+        except (ValueError, OSError):
+            return shape["surface_points"]
+        V = apply_normalization(np.asarray(raw.vertices, dtype=np.float64), shape["center"], float(shape["scale"]),
+                                shape.get("up_rotation"))
+        return V, np.asarray(raw.faces)
+    return shape["surface_points"]
+
+
+def write_picture(ab, shape: dict, path: Path, title: str, eps_size: float, mesh_file: Path | None = None) -> Path:
+    """PATH (PNG): the input (picture_shape) beside the merged cuboids of Abstraction `ab`, or, when `ab` was
+    refined, beside the network's cuboids (merged at the same theta_merge) and the refined ones
+    (vis.abstraction_plotter: one camera, one scale). Needs PyVista; renders off screen (Mesa's EGL)."""
+    import os
+
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")  # no X server needed, no X warning
+    from fine2coarse.vis import save_png
+    from fine2coarse.vis.abstraction import abstraction_plotter
+
+    if ab.predicted is not None:
+        from fine2coarse.merge import merge_cuboids
+
+        theta = ab.merge_threshold
+        network = merge_cuboids(ab.predicted, theta, eps_size) if theta > 0 else ab.predicted.existing()
+        columns = [("network", network), ("refined", ab.merged)]
+    else:
+        columns = [("network", ab.merged)]
+    pl = abstraction_plotter(picture_shape(shape, mesh_file), columns, title=title, off_screen=True)
+    try:
+        save_png(pl, path)
+    finally:
+        pl.close()
+    return Path(path)
 
 
 @dataclass
@@ -120,6 +170,7 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
                             seed=seed, refine=refine, keep_surplus=keep_surplus)
     theta = None if merge_threshold is None and not category else (
         cfg.merge_threshold_for(category) if merge_threshold is None else float(merge_threshold))
+    files = {name: load.path for name, load in items}  # a mesh input's file: the picture draws its mesh
 
     def work(name: str, shape: dict, wanted: dict) -> None:
         cat = category or shape.get("category") or None
@@ -137,6 +188,8 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
             if fmt not in formats:
                 (out / f"{name}.{fmt}").unlink(missing_ok=True)
         write_abstraction(ab.merged, out, name, formats, frame, extra)
+        if "png" in formats:
+            write_picture(ab, shape, out / f"{name}.png", Path(name).name, cfg.eps_size, files.get(name))
 
     return run_batch("abstract", items, out, settings, formats, work, overwrite=overwrite, progress=progress, log=log)
 

@@ -1,6 +1,6 @@
 """`fine2coarse abstract`: predict, merge and export the cuboid abstraction of shapes.
 
-    fine2coarse abstract --checkpoint CKPT INPUT --out OUT [--merge-threshold T] [--format json,obj,ply,glb]
+    fine2coarse abstract --checkpoint CKPT INPUT --out OUT [--merge-threshold T] [--format json,obj,ply,glb,png]
                          [--frame normalised|original] [--category CAT]
 
 INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
@@ -10,7 +10,9 @@ the network's point subset is seeded by the path relative to it, as prepare reco
 holds the merged cuboids (CuboidSet JSON, see cuboids.py) in the normalised frame of the input,
 normalised = R_up (original - center) / scale, with that frame under "normalization" ("up_rotation" R_up only
 for a dataset prepared with another up axis); `--frame original` writes them in the input's own frame instead
-(and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index.
+(and an identity "normalization"). Meshes OUT/<name>.<fmt> show the cuboids coloured by their global index;
+`--format png` (the viz extra) pictures the input mesh (a prepared shape: its points) beside its cuboids, with
+--refine beside the network's and the refined cuboids (mesh | network | refined), in the normalised frame.
 The writing and the reruns: fine2coarse/outputs.py.
 
 Reruns: each JSON records under "settings" what made it (the checkpoint's content hash, --frame,
@@ -37,7 +39,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="theta_merge (default: the category's, see --category; 0 or less: no merging)")
     p.add_argument("--category", help="pick this category's theta_merge (default: the checkpoint's category)")
     p.add_argument("--format", default="json,obj",
-                   help="comma-separated subset of json,obj,ply,glb (default: json,obj)")
+                   help="comma-separated subset of json,obj,ply,glb,png (default: json,obj; png: the mesh beside "
+                        "its cuboids, needs fine2coarse[viz])")
     p.add_argument("--frame", default="normalised", choices=("normalised", "original"),
                    help="coordinates of the written cuboids (default: normalised)")
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
@@ -61,6 +64,12 @@ def run(args: argparse.Namespace) -> int:
     if args.refine < 0:
         raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     formats = parse_formats(args.format)
+    if "png" in formats:
+        import importlib.util
+
+        if importlib.util.find_spec("pyvista") is None or importlib.util.find_spec("imageio") is None:
+            raise ValueError("--format png draws with PyVista, which is not installed: "
+                             "pip install 'fine2coarse[viz]'")
     model, cfg, meta = load_model(args.checkpoint, args.device)
     category = args.category or meta.get("category")
     items = list_inputs(Path(args.input), args.split,
