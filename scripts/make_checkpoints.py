@@ -109,6 +109,7 @@ import torch  # noqa: E402
 
 from fine2coarse.checkpoints import FIXED_COUNT, FIXED_COUNT_SUFFIX, export_checkpoint, load_model, read_checkpoint  # noqa: E402
 from fine2coarse.config import CATEGORIES, assigned_keys, preset  # noqa: E402
+from fine2coarse.data.corpus import ANY  # noqa: E402
 from fine2coarse.data.dataset import ShapeDataset  # noqa: E402
 from fine2coarse.diagnostics import summarize_abstraction  # noqa: E402
 from fine2coarse.files import atomic_write_text  # noqa: E402
@@ -116,6 +117,9 @@ from fine2coarse.snapshots import SnapshotRecorder  # noqa: E402
 from fine2coarse.train import train  # noqa: E402
 
 TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module docstring)
+# the class-agnostic pair ("any": the four categories and the random part assemblies, interleaved): 128 shapes of each,
+# 640 in all, built once (building and sampling 5 x 512 would cost more CPU than stage 1's steps)
+TRAIN_DATA_BY_CATEGORY = {ANY: "procedural:any:640:0:cached"}
 TRAIN_SET = ["threads=1", "steps=10000"]
 # stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring, with the measurements); 0: none
 HOLD_STEPS = 20000
@@ -124,7 +128,9 @@ VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file nam
 # per shipped network (file stem), after --set (a key --set names stays the user's): the start that scored better
 # for that network (docstring): both airplane networks and the fine-to-coarse human network from twice kappa_min;
 # the human twin from twice kappa_min scored lower everywhere, so it keeps the preset's 32
-NETWORK_SET = {"airplane": ["kappa_max=14"], "airplane_fixed_count": ["kappa_max=14"], "human": ["kappa_max=14"]}
+NETWORK_SET = {"airplane": ["kappa_max=14"], "airplane_fixed_count": ["kappa_max=14"], "human": ["kappa_max=14"],
+               # DECISION: kappa_min 10 for "any" (an animal or a vehicle has 8-11 parts, a chair 5-7), from twice that
+               "any": ["kappa_min=10", "kappa_max=20"], "any_fixed_count": ["kappa_min=10", "kappa_max=20"]}
 
 
 def recipe_overrides(name: str, user_set: list[str]) -> list[str]:
@@ -134,10 +140,15 @@ def recipe_overrides(name: str, user_set: list[str]) -> list[str]:
     return [*user_set, *(a for a in NETWORK_SET.get(name, []) if assigned_keys([a]).isdisjoint(named))]
 
 
+def data_category(category: str) -> str | None:
+    """The category of --data's shapes a network of `category` is summarised on: "any" covers them all."""
+    return None if category == ANY else category
+
+
 def test_summary(checkpoint: Path, data: Path, category: str) -> dict:
     model, cfg, meta = load_model(checkpoint)
     ds = ShapeDataset(data, split="test", num_points=cfg.num_points, num_volume_points=16, train=False,
-                      seed=cfg.seed, category=category)
+                      seed=cfg.seed, category=data_category(category))
     items = [ds[i] for i in range(len(ds))]
     xs = torch.stack([it["surface_points"] for it in items])
     labels = torch.stack([it["surface_labels"] for it in items])
@@ -226,7 +237,8 @@ def main(argv=None) -> int:
                         "summaries and snapshots are taken on")
     p.add_argument("--out", default=str(ROOT / "data_samples" / "checkpoints"))
     p.add_argument("--runs", default=str(ROOT / "outputs" / "checkpoint_runs"), help="training run folders")
-    p.add_argument("--categories", nargs="*", default=list(CATEGORIES))
+    p.add_argument("--categories", nargs="*", default=[*CATEGORIES, ANY],
+                   help="networks to make (default: %(default)s; 'any': one network for every category)")
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS),
                    help="'' (fine to coarse) and/or '_fixed_count'")
     p.add_argument("--set", nargs="*", default=TRAIN_SET, metavar="KEY=VALUE",
@@ -246,7 +258,9 @@ def main(argv=None) -> int:
             cfg = preset("cpu").override(recipe_overrides(name, args.set) + VARIANTS[suffix])
             hold_steps = args.hold_steps
             target = out / f"{name}.pt"
-            train_data = data if args.train_data == "bundled" else args.train_data.format(category=category)
+            spec = TRAIN_DATA_BY_CATEGORY.get(category, args.train_data) if args.train_data == TRAIN_DATA else (
+                args.train_data)
+            train_data = data if args.train_data == "bundled" else spec.format(category=category)
             if args.summaries:
                 if not target.is_file():
                     print(f"{name}: no checkpoint {target}; skipped")
@@ -288,6 +302,7 @@ def main(argv=None) -> int:
             shutil.copyfile(run / "snapshots.json", out / f"{name}.snapshots.json")
             s = test_summary(target, data, category)
             s.update(train_seconds_this_call=round(seconds, 1), threads=torch.get_num_threads(),
+                     train_data=str(train_data), steps=cfg.steps, hold_steps=hold_steps,
                      file_mb=round(target.stat().st_size / 2**20, 2),
                      log_train_seconds=round(sum(json.loads(x)["seconds"]
                                                  for x in (out / f"{name}.log.jsonl").read_text().splitlines()), 1))
@@ -305,8 +320,8 @@ def train_stage1(cfg, run: Path, data: Path, train_data, category: str, suffix: 
     print(f"{run.name}: training the cpu preset{' ' + ' '.join(VARIANTS[suffix]) if suffix else ''} in {run}")
     run.mkdir(parents=True, exist_ok=True)
     n_train = training_shapes(train_data, cfg, category)
-    snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS, resume,
-                                              train_shapes=n_train)
+    snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, data_category(category), SNAPSHOTS,
+                                              resume, train_shapes=n_train)
     try:
         train(cfg, run, data=train_data, category=category, resume=resume, on_epoch_end=snaps)
     except ValueError as e:
@@ -314,12 +329,13 @@ def train_stage1(cfg, run: Path, data: Path, train_data, category: str, suffix: 
             raise
         shutil.rmtree(run)
         run.mkdir(parents=True)
-        snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, category, SNAPSHOTS,
-                                                  train_shapes=n_train)
+        snaps = SnapshotRecorder.first_test_shape(run / "snapshots.json", data, cfg, data_category(category),
+                                                  SNAPSHOTS, train_shapes=n_train)
         train(cfg, run, data=train_data, category=category, on_epoch_end=snaps)
 
 
-TRAINING_KEYS = ("train_seconds_this_call", "threads", "file_mb", "log_train_seconds")
+TRAINING_KEYS = ("train_seconds_this_call", "threads", "file_mb", "log_train_seconds", "train_data", "steps",
+                 "hold_steps")
 
 
 def write_summary(out: Path, name: str, s: dict) -> None:

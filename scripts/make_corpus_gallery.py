@@ -19,13 +19,13 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 
-from fine2coarse.data.generators import CATEGORIES, generate_variety_shape  # noqa: E402
+from fine2coarse.data.generators import CATEGORIES, CORPUS_CATEGORIES, generate_variety_shape  # noqa: E402
 from fine2coarse.data.views import collection_plotter  # noqa: E402
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--category", nargs="*", default=list(CATEGORIES), choices=CATEGORIES)
+    p.add_argument("--category", nargs="*", default=list(CATEGORIES), choices=CORPUS_CATEGORIES)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", type=int, default=0)
     p.add_argument("--count", type=int, default=16)

@@ -316,3 +316,15 @@ def test_expected_batch_from_the_exact_volume():
     assert expected_batch(sheet.vertices, sheet.faces, 10) is None
     X = sample_volume(octa.vertices, octa.faces, 500, np.random.default_rng(0), first_batch=100)
     assert X.shape == (500, 3) and (np.abs(X).sum(1) <= 1 + 1e-6).all()  # |x|+|y|+|z| <= 1 inside
+
+
+def test_the_any_corpus_mixes_every_category_and_the_assemblies():
+    from fine2coarse.data.generators import CORPUS_CATEGORIES
+
+    assert CORPUS_CATEGORIES == CATEGORIES + ("assembly",)
+    assert parse_spec("procedural:any:1280:0:cached")["category"] == "any"
+    assert parse_spec("procedural:assembly")["category"] == "assembly"
+    ds = ProceduralCorpus("any", length=10, num_surface_points=64, num_volume_points=32, train=False)
+    assert [ds.shape_key(i) for i in range(10)] == [(c, k) for k in range(2) for c in CORPUS_CATEGORIES]
+    assert ds.arrays(4)["category"] == "assembly" and ds[4]["surface_points"].shape == (64, 3)
+    assert ProceduralCorpus(None, length=8).categories == CATEGORIES  # 'all' stays the four

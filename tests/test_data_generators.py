@@ -110,3 +110,85 @@ def test_unknown_category_or_subtype():
         generate_shape("sofa")
     with pytest.raises(ValueError, match="unknown subtype 'rocking'"):
         generate_shape("chair", subtype="rocking")
+
+
+# ---- random part assemblies (the variety corpus's "assembly" category, generators/assembly.py) ----------------
+ASSEMBLY_COUNT = 4 * 6  # every sub-type four times
+
+
+@pytest.fixture(scope="module")
+def assemblies():
+    from fine2coarse.data.generators import generate_variety_shape
+
+    return [generate_variety_shape("assembly", seed=0, index=i) for i in range(ASSEMBLY_COUNT)]
+
+
+def _assembly_parts(index: int, seed: int = 0):
+    """The labelled solids (before the union) of assembly `index`, drawn as generate_variety_shape draws them."""
+    from fine2coarse.data.generators import VARIETY_STREAM, assembly
+
+    subtype = assembly.SUBTYPES[index % len(assembly.SUBTYPES)]
+    a, params = assembly.generate(np.random.default_rng([seed, index, VARIETY_STREAM]), subtype)
+    return a, params, subtype
+
+
+def test_assemblies_watertight_one_body_unit_diagonal_on_the_floor(assemblies):
+    from fine2coarse.data.generators.assembly import SUBTYPES
+
+    assert [s.subtype for s in assemblies] == [SUBTYPES[i % len(SUBTYPES)] for i in range(ASSEMBLY_COUNT)]
+    for s in assemblies:
+        m = trimesh.Trimesh(s.vertices, s.faces, process=True)
+        where = (s.index, s.subtype)
+        assert m.is_watertight and m.is_winding_consistent and m.volume > 0, where
+        assert len(m.split(only_watertight=False)) == 1, where
+        lo, hi = s.vertices.min(0), s.vertices.max(0)
+        assert np.linalg.norm(hi - lo) == pytest.approx(1.0, abs=1e-6), where
+        assert lo[1] == pytest.approx(0.0, abs=1e-6), where  # standing on y = 0
+        assert lo[0] == pytest.approx(-hi[0], abs=1e-6) and lo[2] == pytest.approx(-hi[2], abs=1e-6), where
+
+
+def test_assembly_labels_cover_every_face(assemblies):
+    from fine2coarse.data.generators.assembly import PART_NAMES
+
+    for s in assemblies:
+        assert s.part_names == PART_NAMES and s.category == "assembly"
+        assert s.face_labels.shape == (len(s.faces),) and s.face_labels.dtype == np.int16
+        assert (s.face_labels >= 0).all() and (s.face_labels < len(PART_NAMES)).all(), s.index
+        assert set(np.unique(s.face_labels).tolist()) == set(s.parts_used), s.index
+
+
+def test_assembly_parts_touch_and_the_sub_types_have_their_parts():
+    for i in range(ASSEMBLY_COUNT):
+        a, params, subtype = _assembly_parts(i)
+        n = len(a.solids)
+        assert n == params["parts"]
+        overlap = np.zeros((n, n))
+        for j in range(n):
+            for k in range(j + 1, n):
+                overlap[j, k] = overlap[k, j] = (a.solids[j] ^ a.solids[k]).volume()
+        # every part shares volume with another one; in a free assembly with one placed before it
+        assert (overlap.max(1) > 0).all(), (i, subtype, overlap)
+        if subtype == "free":
+            assert 2 <= n <= 12
+            assert all(overlap[k, :k].max() > 0 for k in range(1, n)), (i, overlap)
+        names = [a.part_names[label] for label in a.labels]
+        count = {name: names.count(name) for name in set(names)}
+        expect = {"lamp": lambda c: c.get("base") == 1 and c.get("shade") in (1, 2) and c["arm"] == c["shade"] + 1,
+                  "mug": lambda c: c.get("body") == 1 and c.get("handle", 0) == int(params["handle"]),
+                  "vehicle": lambda c: c.get("wheel") in (4, 6) and c.get("body") == 2,
+                  "shelf": lambda c: c.get("side") == 2 and c.get("board", 0) >= 2,
+                  "animal": lambda c: c.get("leg") == 4 and c.get("tail") == 1 and c.get("head", 0) >= 1,
+                  "free": lambda c: set(c) <= {"body", "part"} and c["body"] == 1}[subtype]
+        assert expect(count), (i, subtype, count)
+
+
+def test_assemblies_deterministic_per_seed_and_index():
+    from fine2coarse.data.generators import generate_variety_shape
+
+    a, b = generate_variety_shape("assembly", 7, 5), generate_variety_shape("assembly", 7, 5)
+    assert_same_mesh(a, b)
+    c = generate_variety_shape("assembly", 8, 5)
+    assert a.subtype == c.subtype == "free"
+    assert a.vertices.shape != c.vertices.shape or not np.allclose(a.vertices, c.vertices)
+    with pytest.raises(ValueError, match="unknown subtype 'boat'"):
+        generate_variety_shape("assembly", subtype="boat")

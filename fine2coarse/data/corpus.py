@@ -29,7 +29,8 @@ Randomness, all from seeds, so items are identical in the main process and in Da
   the item: with DataLoader workers, use persistent workers, or `fill_cache(workers)` first, which
   builds the shapes in parallel processes; `open_procedural` does so when cfg.num_workers > 1);
 - ``split="test"``: shape indices start at TEST_OFFSET, disjoint from any training index.
-``category=None`` interleaves the four categories (item i is category ``CATEGORIES[i % 4]``).
+``category=None`` interleaves the four categories (item i is category ``CATEGORIES[i % 4]``); ``category="any"``
+interleaves those and the random part assemblies (``CORPUS_CATEGORIES[i % 5]``): the class-agnostic networks' corpus.
 
 DECISION: no 128^3 occupancy for training items (the loss needs only X_S and X_V) and X_V proposed in
 the bounding box, as `prepare --no-occupancy` does, with the first batch of candidates sized from the
@@ -52,7 +53,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fine2coarse.data.generators import CATEGORIES, VARIETY_SUBTYPES, generate_variety_shape
+from fine2coarse.data.generators import CATEGORIES, CORPUS_CATEGORIES, VARIETY_SUBTYPES, generate_variety_shape
 from fine2coarse.data.io import RawShape, ShapeError
 from fine2coarse.data.prepare import PrepareSettings, prepare_arrays
 
@@ -65,6 +66,7 @@ SAMPLING_STREAM = 0x5A3F
 TEST_OFFSET = 1_000_000_000  # test shapes: indices TEST_OFFSET, TEST_OFFSET + 1, ...
 PREFIX = "procedural"
 DEFAULT_LENGTH = 4096
+ANY = "any"  # every corpus category mixed: the four and the assemblies (a checkpoint trained on it covers every one)
 
 
 class ProceduralCorpus(_TorchDataset):
@@ -73,9 +75,9 @@ class ProceduralCorpus(_TorchDataset):
     def __init__(self, category: str | None = "chair", seed: int = 0, length: int = DEFAULT_LENGTH,
                  num_surface_points: int = 2048, num_volume_points: int = 2048, train: bool = True,
                  split: str = "train", fresh_shapes: bool = False, cache: bool = False, pool_factor: int = 2):
-        if category is not None and category not in CATEGORIES:
+        if category is not None and category not in CORPUS_CATEGORIES + (ANY,):
             raise ValueError(f"procedural corpus: unknown category {category!r}; "
-                             f"expected one of {list(CATEGORIES)} or None (all)")
+                             f"expected one of {list(CORPUS_CATEGORIES + (ANY,))} or None (the four)")
         if split not in ("train", "test"):
             raise ValueError(f"procedural corpus: split {split!r}: expected 'train' or 'test'")
         if int(length) < 1:
@@ -107,7 +109,9 @@ class ProceduralCorpus(_TorchDataset):
 
     @property
     def categories(self) -> tuple[str, ...]:
-        return CATEGORIES if self.category is None else (self.category,)
+        if self.category in (None, ANY):
+            return CATEGORIES if self.category is None else CORPUS_CATEGORIES
+        return (self.category,)
 
     def shape_key(self, index: int) -> tuple[str, int]:
         """(category, shape index) of item `index` in the current epoch."""
@@ -221,8 +225,9 @@ def is_procedural(data) -> bool:
 def parse_spec(spec: str) -> dict:
     """'procedural:CATEGORY[:LENGTH[:SEED[:MODE]]]' -> ProceduralCorpus keyword arguments.
 
-    CATEGORY is one of the four or 'all'; MODE is 'fresh' (new shapes every epoch) or 'cached' (the
-    same LENGTH shapes every epoch, built and sampled once, new point subsets every epoch).
+    CATEGORY is one of the four, 'assembly', 'all' (the four) or 'any' (the four and the assemblies); MODE is
+    'fresh' (new shapes every epoch) or 'cached' (the same LENGTH shapes every epoch, built and sampled once, new
+    point subsets every epoch).
 
     >>> parse_spec("procedural:chair:20000")
     {'category': 'chair', 'length': 20000}
@@ -235,8 +240,9 @@ def parse_spec(spec: str) -> dict:
         raise ValueError(f"{spec!r}: expected {form} (at most four fields)")
     out: dict = {}
     if fields and fields[0] not in ("", "all"):
-        if fields[0] not in CATEGORIES:
-            raise ValueError(f"{spec!r}: unknown category {fields[0]!r}; expected one of {list(CATEGORIES)} or 'all'")
+        if fields[0] not in CORPUS_CATEGORIES + (ANY,):
+            raise ValueError(f"{spec!r}: unknown category {fields[0]!r}; expected one of "
+                             f"{list(CORPUS_CATEGORIES + (ANY,))} or 'all'")
         out["category"] = fields[0]
     else:
         out["category"] = None

@@ -1,6 +1,7 @@
 """generators
 ----------
-Procedural part-labelled collections: chair, table, airplane, human.
+Procedural part-labelled collections: chair, table, airplane, human (and, in the variety corpus only, random
+part assemblies: assembly.py).
 
     >>> from fine2coarse.data.generators import generate_shape
     >>> shape = generate_shape("chair", seed=0, index=3)     # a LabelledMesh, y up, front +z
@@ -35,6 +36,7 @@ import numpy as np
 from fine2coarse.data.generators import (
     airplane,
     airplane_variety,
+    assembly,
     chair,
     chair_variety,
     human,
@@ -53,6 +55,11 @@ VARIETY_MODULES = {"chair": chair_variety, "table": table_variety, "airplane": a
 # the variety corpus: the original sub-types, then the new ones
 VARIETY_SUBTYPES = {name: MODULES[name].SUBTYPES + m.SUBTYPES for name, m in VARIETY_MODULES.items()}
 VARIETY_STREAM = 0x7A7E  # the third word of the variety corpus's seed sequence
+# random part assemblies (lamps, mugs, vehicles, shelves, animals, free ones): a variety-corpus category only, so
+# CATEGORIES, the bundled collections and `procedural:all` stay the four; `procedural:any` mixes all five
+VARIETY_MODULES["assembly"] = assembly
+VARIETY_SUBTYPES["assembly"] = assembly.SUBTYPES
+CORPUS_CATEGORIES = CATEGORIES + ("assembly",)
 
 
 def generate_shape(category: str, seed: int = 0, index: int = 0, subtype: str | None = None) -> LabelledMesh:
@@ -84,13 +91,14 @@ def generate_variety_shape(category: str, seed: int = 0, index: int = 0, subtype
     `params["attempt"]` records which. Still deterministic from (seed, index).
     """
     if category not in VARIETY_MODULES:
-        raise ValueError(f"unknown category {category!r}; the generators know {list(CATEGORIES)}")
+        raise ValueError(f"unknown category {category!r}; the generators know {list(CORPUS_CATEGORIES)}")
     names = VARIETY_SUBTYPES[category]
     if subtype is None:
         subtype = names[index % len(names)]
     elif subtype not in names:
         raise ValueError(f"{category}: unknown subtype {subtype!r}; expected one of {list(names)}")
-    module = MODULES[category] if subtype in MODULES[category].SUBTYPES else VARIETY_MODULES[category]
+    original = MODULES[category].SUBTYPES if category in MODULES else ()
+    module = MODULES[category] if subtype in original else VARIETY_MODULES[category]
     for attempt in range(MAX_ATTEMPTS):
         words = [int(seed), int(index), VARIETY_STREAM] + ([attempt] if attempt else [])
         assembly, params = module.generate(np.random.default_rng(words), subtype)
