@@ -34,6 +34,7 @@ import numpy as np
 from fine2coarse import baselines
 from fine2coarse.abstraction import abstract_batch, keep_at_least_one
 from fine2coarse.checkpoints import FIXED_COUNT, list_checkpoints
+from fine2coarse.data.corpus import ANY
 from fine2coarse.merge import merge_trace
 from fine2coarse.metrics import shape_metrics, shape_seed
 
@@ -58,8 +59,9 @@ class Predictor:
         self.category = self.meta.get("category") or None
 
     def covers(self, category: str) -> bool:
-        """A checkpoint trained on one category scores only that category; one trained on several, all."""
-        return self.category is None or self.category == category
+        """A checkpoint trained on one category scores only that category; one trained on several, or on the "any"
+        corpus (every category and the part assemblies, data/corpus.py), all."""
+        return self.category in (None, ANY) or self.category == category
 
     def abstractions(self, shapes: list, **options) -> list:
         """abstraction.abstract_batch of prepared shapes (their surface and volume points, source and frame):
