@@ -21,7 +21,9 @@
    diagnostics.summarize_prediction (distance to the cuboid's surface, also from inside). At least the
    cuboid with the largest share stays.
 5. refine (beyond the paper, refine_steps > 0): refine.py fits the kept cuboids to the shape's own surface
-   and volume points; index, ancestors and gamma are kept.
+   and volume points (index, ancestors and gamma are kept), then re-seats spare cuboids on uncovered parts, adds
+   cuboids for uncovered parts up to refine.max_cuboids and removes the spare ones (refine.refine_with_moves;
+   a re-seated or added cuboid takes a fresh index from cfg.kappa_max on).
 6. merge: greedy merging at theta_merge (merge.py) of `kept`; theta_merge <= 0: no merging.
 
 `Abstraction.existing` holds the cuboids after step 3 (the paper's C, with the surplus), `kept` after step 5.
@@ -116,6 +118,7 @@ def abstract_batch(
     subset_seeds: list[int] | None = None,
     batch_size: int = 16,
     progress: bool = False,
+    structure_moves: bool = True,
 ) -> list[Abstraction]:
     """The abstraction of every shape (see the module docstring). -> one Abstraction per shape, in order.
 
@@ -124,6 +127,8 @@ def abstract_batch(
     into every CuboidSet), `category`.
     category: picks theta_merge (default: each shape's `category`); merge_threshold overrides it (<= 0: none).
     subset_seeds: the seed of each shape's point subset (default metrics.shape_seed(seed, source)).
+    structure_moves: with refinement, re-seat, add and remove cuboids where the surface is uncovered or a cuboid
+    is spare (refine.refine_with_moves); False: gradient steps alone.
     """
     from fine2coarse.inference import fit_point_count, predict_cuboid_sets
     from fine2coarse.merge import merge_cuboids
@@ -154,10 +159,11 @@ def abstract_batch(
         from fine2coarse import refine
 
         before = list(kept)
-        kept, infos = refine.refine_cuboid_sets(
+        caps = [refine.max_cuboids(cfg, category or s.get("category") or None, len(k)) for s, k in zip(shapes, kept)]
+        kept, infos = refine.refine_with_moves(
             kept, [s["surface_points"] for s in shapes], [s.get("volume_points") for s in shapes], cfg,
-            steps=refine_steps, lr=refine.LR if refine_lr is None else refine_lr, seeds=subset_seeds,
-            batch_size=batch_size, progress=progress,
+            steps=refine_steps, lr=refine.LR if refine_lr is None else refine_lr, seeds=subset_seeds, caps=caps,
+            first_index=cfg.kappa_max, batch_size=batch_size, progress=progress, moves=structure_moves,
         )
         infos = [{"steps": refine_steps, **i} for i in infos]
         predicted = [_with_refined(p, k) for p, k in zip(predicted, kept)]

@@ -88,7 +88,9 @@ POOL_POINTS = 4096
 def settings() -> dict:
     """What decides a refinement besides its number of steps, as reruns compare it (evaluate's per-shape file,
     abstract's and symmetry's JSON): a rerun after any of these changed refines again."""
-    return {"lr": LR, "pool_points": POOL_POINTS, "samples_per_cuboid": SAMPLES_PER_CUBOID}
+    return {"lr": LR, "pool_points": POOL_POINTS, "samples_per_cuboid": SAMPLES_PER_CUBOID,
+            "moves": {"rounds": MOVE_ROUNDS, "spare_share": SPARE_SHARE, "cluster_link": CLUSTER_LINK,
+                      "min_cluster_share": MIN_CLUSTER_SHARE, "min_half": MIN_HALF}}
 
 
 # -------------------------------------------------------------------------------------------------
@@ -334,3 +336,174 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
         raise ValueError(f"part_changes: {len(a)} cuboids before but {len(b)} after refinement")
     started = [i for i, p in enumerate(a) if p is not None and share[i] >= min_share]
     return {"cuboids": len(started), "changed": sum(1 for i in started if b[i] != a[i])}
+
+
+# -------------------------------------------------------------------------------------------------
+# Structure moves: what gradient steps cannot do (a cuboid in the air cannot slide onto a missing leg)
+# DECISION: a cuboid is spare when fewer than SPARE_SHARE of the shape's surface points are covered by it alone
+# (within metrics.UNCOVERED_DISTANCE of it and of no other cuboid): a box floating beside the shape, a speck, a box
+# inside another. One rule for the three, and a box around a thin part that no other covers is never spare.
+SPARE_SHARE = 0.01
+# DECISION: an uncovered cluster (surface points farther than UNCOVERED_DISTANCE from every cuboid, linked within
+# CLUSTER_LINK) earns a cuboid when it holds at least MIN_CLUSTER_SHARE of the surface points: the 1 % of a speck.
+CLUSTER_LINK = 0.04
+MIN_CLUSTER_SHARE = 0.01
+MIN_HALF = 0.005  # a re-seated cuboid's smallest half size (a cluster on one face has a flat box)
+
+
+def max_cuboids(cfg, category: str | None, kept: int) -> int:
+    """The most cuboids the structure moves may leave on one shape: 2 kappa_min of the category (the count the
+    shipped networks start their schedule from, kappa_max = 2 kappa_min), or the network's count if larger.
+    DECISION: for a single mesh the count follows the shape: one cuboid per uncovered part, up to this cap."""
+    return max(2 * cfg.kappa_min_for(category), kept)
+
+
+def _covered(cs, points: np.ndarray, radius: float) -> np.ndarray:
+    """(N, M) bool: point n lies within `radius` of solid cuboid m."""
+    r, t, s = cs.tensors(torch.float64)
+    d = geometry._point_cuboid_distance(torch.as_tensor(points, dtype=torch.float64)[None], r, t, s, solid=True)
+    return d[0].numpy() <= radius
+
+
+def spare_cuboids(cs, points: np.ndarray, radius: float, share: float = SPARE_SHARE) -> list[int]:
+    """Positions of the cuboids that can go without uncovering `share` of the points, removed one at a time (the
+    one covering fewest points alone first, ties: the smaller volume): after each removal the others' sole
+    coverage is counted again, so of two copies of a box one stays. At least one cuboid stays."""
+    cov = _covered(cs, points, radius)  # (N, M)
+    alive = list(range(len(cs)))
+    volume = np.prod(cs.half_size, axis=1)
+    spare = []
+    while len(alive) > 1:
+        c = cov[:, alive]
+        alone = (c & (c.sum(1, keepdims=True) == 1)).sum(0)  # points covered by this cuboid only
+        k = min(range(len(alive)), key=lambda j: (alone[j], volume[alive[j]]))
+        if alone[k] >= share * len(points):
+            break
+        spare.append(alive.pop(k))
+    return spare
+
+
+def uncovered_clusters(cs, points: np.ndarray, radius: float, link: float = CLUSTER_LINK,
+                       min_share: float = MIN_CLUSTER_SHARE) -> list[np.ndarray]:
+    """The clusters of points farther than `radius` from every cuboid: connected components of the graph that links
+    points within `link`, largest first, those with at least min_share of the points. -> list of (n_k, 3)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    lone = points[~_covered(cs, points, radius).any(1)] if len(cs) else points
+    if len(lone) < max(2, min_share * len(points)):
+        return []
+    pairs = cKDTree(lone).query_pairs(link, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(lone),) * 2)
+    _, label = connected_components(graph, directed=False)
+    sizes = np.bincount(label)
+    order = [k for k in np.argsort(-sizes, kind="stable") if sizes[k] >= min_share * len(points)]
+    return [lone[label == k] for k in order]
+
+
+def cluster_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rotation (4,), translation (3,), half_size (3,)): a cluster's oriented box (the k-means baseline's, the
+    smaller of its PCA-frame and axis-aligned boxes), no thinner than MIN_HALF."""
+    from fine2coarse.baselines import _obb
+
+    r, t, s = _obb(points)
+    return r, t, np.maximum(s, MIN_HALF)
+
+
+def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: float | None = None):
+    """One round of structure moves on one shape. -> (new CuboidSet, {"reseated", "added", "removed"}).
+
+    points (N, 3): the shape's surface points. While an uncovered cluster remains (largest first), a spare cuboid
+    is re-seated on it (it starts as the cluster's box), or, when none is spare and fewer than `cap` cuboids stand,
+    a cuboid is added for it; the spare cuboids left over are removed. A re-seated or added cuboid takes a fresh
+    global index first_index, first_index + 1, ... (no latent predicted it: its index and its ancestor bit
+    1 << index mean "placed by refinement", so co-segmentation votes for it apart from every network cuboid).
+    """
+    from fine2coarse.metrics import UNCOVERED_DISTANCE
+
+    radius = UNCOVERED_DISTANCE if radius is None else radius
+    points = np.asarray(points, dtype=np.float64)
+    spare = spare_cuboids(cs, points, radius)
+    keep = [m for m in range(len(cs)) if m not in spare]
+    base = cs.subset(keep)
+    rows = {k: list(getattr(base, k)) for k in ("rotation", "translation", "half_size", "existence", "index")}
+    moves = {"reseated": 0, "added": 0, "removed": 0}
+    fresh = int(first_index)
+    for cluster in uncovered_clusters(base, points, radius):
+        if spare:
+            spare.pop(0)
+            moves["reseated"] += 1
+        elif len(rows["index"]) < cap:
+            moves["added"] += 1
+        else:
+            break
+        r, t, s = cluster_box(cluster)
+        for k, v in zip(("rotation", "translation", "half_size", "existence", "index"), (r, t, s, 1.0, fresh)):
+            rows[k].append(v)
+        fresh += 1
+    moves["removed"] = len(spare)
+    ancestors = list(base.ancestors) + [1 << int(i) for i in rows["index"][len(base):]]
+    out = dataclasses.replace(base, **{k: np.array(v) for k, v in rows.items()}, ancestors=ancestors)
+    return out, moves
+
+
+# DECISION: gradient steps first, then the moves, then half as many steps for the shapes the moves changed, at most
+# MOVE_ROUNDS times; a shape the moves leave alone costs what refinement alone costs.
+MOVE_ROUNDS = 2
+
+
+def refine_with_moves(sets: list, surfaces: list, volumes: list | None, cfg, steps: int = DEFAULT_STEPS,
+                      lr: float = LR, seeds: list[int] | None = None, caps: list[int] | None = None,
+                      first_index: int = 0, batch_size: int = BATCH, progress: bool = False,
+                      moves: bool = True) -> tuple[list, list[dict]]:
+    """Refinement with structure moves, the one pipeline of every command (abstraction.abstract_batch).
+
+        refine (steps) -> [restructure -> refine (steps // 2) on the shapes it changed] x MOVE_ROUNDS
+        -> remove the cuboids left spare
+
+    The moves see the pool refinement fits (POOL_POINTS of each shape's surface points, seeded as there).
+    caps: the most cuboids per shape (max_cuboids; default: no cuboid added, only re-seated). first_index: the
+    first fresh global index (the checkpoint's kappa_max). moves=False: refinement alone.
+    info per shape: refine_cuboid_sets' and "moves": {"reseated", "added", "removed"}.
+    """
+    out, info = refine_cuboid_sets(sets, surfaces, volumes, cfg, steps, lr, seeds, batch_size=batch_size,
+                                   progress=progress)
+    if not moves or steps == 0:
+        return out, info
+    from fine2coarse.metrics import UNCOVERED_DISTANCE
+
+    seeds = [0] * len(sets) if seeds is None else [int(s) for s in seeds]
+    caps = [len(cs) for cs in sets] if caps is None else list(caps)
+    pools = [_pool(p, POOL_POINTS, s).astype(np.float64) for p, s in zip(surfaces, seeds)]
+    totals = [{"reseated": 0, "added": 0, "removed": 0} for _ in sets]
+    fresh = [int(first_index)] * len(sets)
+    todo = [i for i, cs in enumerate(out) if len(cs)]
+    for _ in range(MOVE_ROUNDS):
+        changed = []
+        for i in todo:
+            cs, mv = restructure(out[i], pools[i], caps[i], fresh[i])
+            if mv["reseated"] or mv["added"]:
+                changed.append(i)
+            if mv["reseated"] or mv["added"] or mv["removed"]:
+                out[i] = cs
+                fresh[i] += mv["reseated"] + mv["added"]
+                totals[i] = {k: totals[i][k] + mv[k] for k in mv}
+        if not changed:
+            break
+        again, inf2 = refine_cuboid_sets([out[i] for i in changed], [surfaces[i] for i in changed],
+                                         None if volumes is None else [volumes[i] for i in changed], cfg,
+                                         max(1, steps // 2), lr, [seeds[i] for i in changed],
+                                         batch_size=batch_size, progress=progress)
+        for i, cs, x in zip(changed, again, inf2):
+            out[i] = cs
+            info[i]["loss_after"] = x["loss_after"]
+        todo = changed
+    for i, cs in enumerate(out):  # what the last round's steps left spare goes
+        spare = spare_cuboids(cs, pools[i], UNCOVERED_DISTANCE) if len(cs) > 1 else []
+        if spare:
+            out[i] = cs.subset([m for m in range(len(cs)) if m not in spare])
+            totals[i]["removed"] += len(spare)
+    for i in range(len(sets)):
+        info[i]["moves"] = totals[i]
+    return out, info

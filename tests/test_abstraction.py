@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 
 from fine2coarse.abstraction import abstract_batch, abstract_points, discard_surplus, keep_at_least_one
+from fine2coarse.checkpoints import load_model
 from fine2coarse.cuboids import CuboidSet
+from fine2coarse.data.dataset import PreparedDataset
 from fine2coarse.geometry import sample_surface
+from fine2coarse.metrics import shape_metrics, shape_seed
 
 SAMPLES = Path(__file__).resolve().parents[1] / "data_samples"
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
@@ -73,10 +76,11 @@ def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
     model, cfg, shapes = chair
     raw = abstract_batch(model, cfg, shapes, keep_surplus=True)
     clean = abstract_batch(model, cfg, shapes)
-    refined = abstract_batch(model, cfg, shapes, refine_steps=10)
+    refined = abstract_batch(model, cfg, shapes, refine_steps=10, structure_moves=False)
     for r, c, f in zip(raw, clean, refined):
         assert set(c.kept.index) | set(c.surplus.index) == set(r.kept.index)
         assert len(c.kept) + len(c.surplus) == len(r.kept)
+        assert "moves" not in f.refine  # gradient steps alone
         assert f.predicted.index.tolist() == f.kept.index.tolist() == c.kept.index.tolist()
         assert f.kept.ancestors == c.kept.ancestors and f.existing.index.tolist() == r.existing.index.tolist()
         np.testing.assert_array_equal(f.predicted.translation, c.kept.translation)
@@ -104,14 +108,28 @@ def test_abstract_and_evaluate_commands_refine(tmp_path):
     files = sorted(out.rglob("*.json"))
     plain = {f: CuboidSet.load_json(f) for f in files}
     assert all("surplus_discarded" in json.loads(f.read_text()) for f in files)
-    # a rerun with --refine redoes every shape (other settings), keeping the indices and ancestors
+    # a rerun with --refine redoes every shape (other settings): the network's cuboids keep their index and
+    # ancestors, a cuboid the structure moves placed takes a fresh index from kappa_max on
     assert main(common + ["--refine", "5"]) == 0
+    kappa_max = load_model(ckpt)[1].kappa_max
     for f in files:
         d = json.loads(f.read_text())
         assert d["refine"]["steps"] == 5 and np.isfinite(d["refine"]["loss_after"])
         refined = CuboidSet.load_json(f)
-        assert refined.index.tolist() == plain[f].index.tolist()
+        placed = [int(i) for i in refined.index if i >= kappa_max]
+        assert set(refined.index.tolist()) - set(placed) <= set(plain[f].index.tolist())
+        assert len(placed) <= d["refine"]["moves"]["reseated"] + d["refine"]["moves"]["added"]
     table, rows = evaluate([ckpt], data, categories=["chair"], limit=2, with_baselines=False, refine_steps=5,
                            progress=False)
     assert {"f2c", "f2c_unmerged", "f2c_with_surplus", "f2c_refined", "f2c_refined_unmerged"} <= set(table["chair"])
     assert len(rows) == 2
+    # evaluate --refine scores the cuboids abstract --refine wrote, shape for shape (one pipeline, one prediction)
+    by_source = {json.loads(f.read_text())["source"]: f for f in files}
+    ds = PreparedDataset(data)
+    for rec in ds.records(split="test", category="chair")[:2]:
+        shape = ds.load(rec)
+        written = CuboidSet.load_json(by_source[rec["source"]])
+        row = next(r for r in rows if r["source"] == rec["source"])
+        got = shape_metrics(written, shape, seed=shape_seed(0, rec["source"]))
+        for k in ("num", "iou", "fscore", "stray", "uncovered"):
+            assert got[k] == pytest.approx(row["methods"]["f2c_refined"][k], abs=1e-9), k

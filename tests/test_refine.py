@@ -10,7 +10,7 @@ from common import quat_z
 
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
-from fine2coarse.geometry import quaternion_to_matrix, sample_surface, sample_volume
+from fine2coarse.geometry import corners, quaternion_to_matrix, sample_surface, sample_volume
 from fine2coarse.refine import _pool, part_changes, refine_cuboid_sets, refine_objective
 
 CFG = preset("cpu")
@@ -171,3 +171,83 @@ def test_part_changes_skips_cuboids_that_covered_no_part():
     speck = CuboidSet(np.array([[1.0, 0, 0, 0]] * 2), np.array([[-0.3, 0, 0], [0.5, 0.5, 0.5]]),
                       np.array([[0.1, 0.1, 0.1], [0.01, 0.01, 0.01]]), np.ones(2), np.array([0, 1]))
     assert part_changes(speck, speck, pts, labels) == {"cuboids": 1, "changed": 0}
+
+
+# -------------------------------------------------------------------------------------------------
+# Structure moves: re-seat, add, remove
+TOP = ([0.0, 0.2, 0.0], [0.3, 0.03, 0.2])
+LEGS = [([x, -0.05, z], [0.025, 0.22, 0.025]) for x in (-0.25, 0.25) for z in (-0.15, 0.15)]
+
+
+def table_points(n_top=2400, n_leg=400):
+    """Surface points of a four-legged table: a top and four legs (float64)."""
+    pts = [box_points(*TOP, n=n_top, seed=0)[0]]
+    pts += [box_points(t, s, n=n_leg, seed=k + 1)[0] for k, (t, s) in enumerate(LEGS)]
+    return np.concatenate(pts)
+
+
+def boxes(items, index):
+    return CuboidSet.from_boxes(np.array([t for t, _ in items]), np.array([s for _, s in items]),
+                                index=np.array(index))
+
+
+def test_a_floating_cuboid_is_reseated_on_a_missing_leg_and_legs_are_added_up_to_the_cap():
+    from fine2coarse.metrics import stray_cuboids, uncovered_share
+    from fine2coarse.refine import restructure
+
+    pts = table_points()
+    stick = ([0.0, -0.15, 0.35], [0.2, 0.01, 0.01])  # floating in front of the table
+    start = boxes([TOP, LEGS[0], stick], [3, 7, 9])
+    assert stray_cuboids(start, pts).tolist() == [False, False, True] and uncovered_share(start, pts) > 0.1
+    out, moves = restructure(start, pts, cap=5, first_index=32)
+    assert moves == {"reseated": 1, "added": 2, "removed": 0}
+    assert out.index.tolist() == [3, 7, 32, 33, 34]  # the network's keep theirs; placed ones count up from 32
+    assert out.ancestors[:2] == start.ancestors[:2] and out.ancestors[2:] == [1 << 32, 1 << 33, 1 << 34]
+    assert uncovered_share(out, pts) == 0.0 and not stray_cuboids(out, pts).any()
+    for t, s in LEGS[1:]:  # each new cuboid is one leg's box, less the top 3 cm the top's box covers
+        d = np.linalg.norm((out.translation[2:] - np.array(t))[:, [0, 2]], axis=1)
+        k = int(np.argmin(d)) + 2
+        lo = corners(*out.tensors(torch.float64))[0, k].min(0).values.numpy()
+        assert d[k - 2] < 0.005 and np.allclose(np.sort(out.half_size[k])[:2], [0.025, 0.025], atol=0.003)
+        assert abs(lo[1] - (t[1] - s[1])) < 0.005  # down to the floor
+    capped, moves = restructure(start, pts, cap=3, first_index=32)  # no room: the stick is re-seated, nothing added
+    assert moves == {"reseated": 1, "added": 0, "removed": 0} and len(capped) == 3
+
+
+def test_a_cuboid_inside_another_and_a_copy_are_removed_and_one_cuboid_always_stays():
+    from fine2coarse.refine import restructure, spare_cuboids
+
+    pts = box_points(*TOP, n=3000)[0]
+    inner = ([0.1, 0.2, 0.0], [0.05, 0.02, 0.05])
+    cs = boxes([TOP, inner, TOP], [0, 1, 2])
+    assert spare_cuboids(cs, pts, 0.03) == [1, 0]  # the box inside first (it covers nothing alone), then a copy
+    out, moves = restructure(cs, pts, cap=3, first_index=10)
+    assert moves == {"reseated": 0, "added": 0, "removed": 2} and len(out) == 1
+    far = boxes([([2.0, 2.0, 2.0], [0.1, 0.1, 0.1])], [4])  # covers nothing, but the only cuboid
+    assert spare_cuboids(far, pts, 0.03) == []
+
+
+def test_uncovered_clusters_are_the_separate_parts_largest_first():
+    from fine2coarse.refine import uncovered_clusters
+
+    pts = table_points(n_leg=300)
+    clusters = uncovered_clusters(boxes([TOP], [0]), pts, 0.03)
+    assert len(clusters) == 4  # the four legs below the top's 3 cm
+    sizes = [len(c) for c in clusters]
+    assert sizes == sorted(sizes, reverse=True) and sum(sizes) <= 4 * 300
+    assert uncovered_clusters(boxes([TOP] + LEGS, range(5)), pts, 0.03) == []
+
+
+def test_refinement_with_moves_covers_the_legs_and_records_its_moves():
+    from fine2coarse.metrics import stray_cuboids, uncovered_share
+    from fine2coarse.refine import refine_with_moves
+
+    pts = table_points()
+    start = boxes([TOP, LEGS[0], ([0.0, -0.15, 0.35], [0.2, 0.01, 0.01])], [3, 7, 9])
+    (plain,), _ = refine_with_moves([start], [pts], None, CFG, steps=20, moves=False)
+    (out,), (info,) = refine_with_moves([start], [pts], None, CFG, steps=20, caps=[6], first_index=32)
+    assert uncovered_share(plain, pts) > 0.1  # gradient steps alone do not find the legs
+    assert uncovered_share(out, pts) < 0.01 and not stray_cuboids(out, pts).any()
+    assert info["moves"]["reseated"] + info["moves"]["added"] == 3 and len(out) == 5
+    (again,), _ = refine_with_moves([start], [pts], None, CFG, steps=20, caps=[6], first_index=32)
+    np.testing.assert_array_equal(again.translation, out.translation)  # deterministic
