@@ -164,6 +164,7 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
     FolderLock. category picks θ_merge (None: each shape's own); merge_threshold overrides it (<= 0: none).
     settings_category: the category as the rerun settings record it (the command's --category)."""
     from fine2coarse.inputs import run_settings
+    from fine2coarse.metrics import shape_seed, structure_metrics
 
     formats, out = list(formats), Path(out)
     settings = run_settings(checkpoint, frame=frame, merge_threshold=merge_threshold, category=settings_category,
@@ -182,14 +183,21 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
                  "settings": wanted}
         if refine:
             extra["refine"] = ab.refine
+        # how the written cuboids fit the input (normalised frame; metrics.py): F-score, stray, uncovered
+        own_seed = shape.get("subset_seed")  # the seed the pipeline drew this shape's subset with, as evaluate's
+        own_seed = shape_seed(seed, shape["source"]) if own_seed is None else own_seed
+        extra["structure"] = structure_metrics(ab.merged, shape["surface_points"], seed=own_seed)
         if ab.surplus is not None:
             extra["surplus_discarded"] = [int(i) for i in ab.surplus.index]
         for fmt in FORMATS:  # meshes of an earlier run that this one does not write would be stale
             if fmt not in formats:
                 (out / f"{name}.{fmt}").unlink(missing_ok=True)
-        write_abstraction(ab.merged, out, name, formats, frame, extra)
+        # the JSON is the "done" marker (inputs.up_to_date): removed first, written last, after every other file
+        (out / f"{name}.json").unlink(missing_ok=True)
+        write_abstraction(ab.merged, out, name, [f for f in formats if f != "json"], frame, extra)
         if "png" in formats:
             write_picture(ab, shape, out / f"{name}.png", Path(name).name, cfg.eps_size, files.get(name))
+        write_abstraction(ab.merged, out, name, ["json"], frame, extra)
 
     return run_batch("abstract", items, out, settings, formats, work, overwrite=overwrite, progress=progress, log=log)
 
