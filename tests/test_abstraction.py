@@ -133,3 +133,7 @@ def test_abstract_and_evaluate_commands_refine(tmp_path):
         got = shape_metrics(written, shape, seed=shape_seed(0, rec["source"]))
         for k in ("num", "iou", "fscore", "stray", "uncovered"):
             assert got[k] == pytest.approx(row["methods"]["f2c_refined"][k], abs=1e-9), k
+        # and the JSON says how its cuboids fit the shape, as evaluate scores them
+        written_structure = json.loads(by_source[rec["source"]].read_text())["structure"]
+        for k in ("fscore", "precision", "recall", "stray", "uncovered"):
+            assert written_structure[k] == pytest.approx(got[k], abs=1e-9), k
