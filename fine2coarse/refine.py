@@ -313,7 +313,8 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
 def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict:
     """How often a refined cuboid ends on another part than it started.
 
-    before / after: the same cuboids (CuboidSet, same order) before and after refinement; points (N, 3)
+    before / after: the cuboids before and after refinement, matched by global index (a cuboid the structure moves
+    removed or re-seated, under a fresh index, has no match: it counts as changed); points (N, 3)
     the shape's surface points, labels (N,) their part ids (-1 unknown). Each cuboid's part is the
     majority label of the points nearest to it (nearest cuboid by distance to its surface, as
     diagnostics.summarize_prediction counts). Only cuboids that cover a part before refinement count: nearest
@@ -332,10 +333,10 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
         return out, np.bincount(nearest, minlength=len(cs)) / max(1, len(nearest))
 
     (a, share), (b, _) = parts(before), parts(after)
-    if len(a) != len(b):
-        raise ValueError(f"part_changes: {len(a)} cuboids before but {len(b)} after refinement")
+    after_part = {int(i): p for i, p in zip(after.index, b)}
     started = [i for i, p in enumerate(a) if p is not None and share[i] >= min_share]
-    return {"cuboids": len(started), "changed": sum(1 for i in started if b[i] != a[i])}
+    return {"cuboids": len(started),
+            "changed": sum(1 for i in started if after_part.get(int(before.index[i]), -1) != a[i])}
 
 
 # -------------------------------------------------------------------------------------------------

@@ -71,11 +71,12 @@ def predict_dataset(
     batch_size: int = 16,
     refine_steps: int = 0,
     keep_surplus: bool = False,
+    structure_moves: bool = True,
 ):
     """Predict and merge every ok shape of `data` (a folder or a PreparedDataset) of `split` / `category`.
 
     category defaults to the checkpoint's (meta["category"]); merge_threshold to cfg.merge_threshold_for
-    the category (0 or less: no merging, only gamma > 0.5); refine_steps and keep_surplus as in
+    the category (0 or less: no merging, only gamma > 0.5); refine_steps, keep_surplus and structure_moves as in
     abstraction.abstract_batch. -> (Predictions, cfg, meta).
     """
     from fine2coarse.abstraction import abstract_dataset
@@ -86,7 +87,8 @@ def predict_dataset(
     category = category or meta.get("category")
     items, skipped = abstract_dataset(model, cfg, ds, split=split, category=category, progress=progress,
                                       batch_size=batch_size, seed=seed, merge_threshold=merge_threshold,
-                                      refine_steps=refine_steps, keep_surplus=keep_surplus)
+                                      refine_steps=refine_steps, keep_surplus=keep_surplus,
+                                      structure_moves=structure_moves)
     out = Predictions(skipped=skipped)
     for rec, arrays, ab in items:
         name = str(Path(rec["file"]).with_suffix(""))
