@@ -166,7 +166,7 @@ def test_part_changes_counts_cuboids_that_move_to_another_part():
     # matched by index: a cuboid the moves removed, or re-seated under a fresh index, has changed
     reseated = CuboidSet(before.rotation, before.translation, before.half_size, np.ones(2), np.array([0, 32]))
     assert part_changes(before, reseated, pts, labels) == {"cuboids": 2, "changed": 1}
-    assert part_changes(before, before.subset([1]), pts, labels) == {"cuboids": 2, "changed": 1}
+    assert part_changes(before, before.subset([0]), pts, labels) == {"cuboids": 2, "changed": 1}
 
 
 def test_part_changes_skips_cuboids_that_covered_no_part():
