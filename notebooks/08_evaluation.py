@@ -212,35 +212,29 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 # every category (71.3 / 65.4 / 65.7 / 67.0 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
 #
 # The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in three categories of four:
-# against the fixed-count twin, pre-trained the same way (same corpus, same stages; both plane networks and the
-# fine-to-coarse human network start from κ_max = 14, the human twin from 32, the start that scored better for it),
+# against the fixed-count network, pre-trained the same way (same corpus, same stages; both plane networks and the
+# fine-to-coarse human network start from κ_max = 14, the human fixed-count network from 32),
 # fine to coarse scores the higher IoU on planes, chairs and humans (71.3 / 65.4 / 67.0 % against 70.8 / 63.4 / 65.5
 # %) and the lower CD on chairs and humans (0.0133 against 0.0151, 0.0134 against 0.0138; planes 0.0093 against
-# 0.0092); the human network pre-trained before from 32 lost to the twin (61.5 %, CD 0.0156); the tables
-# are level (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155; `fine2coarse evaluate ... --baselines`, row
-# `fixed_count`, per category). After stage 1 alone (10000 steps, of which the fine-to-coarse network spends only the second half at
-# κ_min) the twin led in chairs, humans and tables (53.3 / 60.4 / 60.1 against 52.4 / 55.6 / 55.7 %) and, in the
-# airplane pair pre-trained before from κ_max = 32, planes (64.3 against 62.7 %); the plane pair shipped now
-# starts from κ_max = 14, twice κ_min, and ties after stage 1 (67.8 % each). The longer time at κ_min paid most for
-# the schedule's network in every category (the human network from 32: for the twin). Fine to coarse also pays in
-# consistency: its chair cuboids keep their meaning from shape to shape a little better, co-segmentation (notebook
-# 09) mAcc 0.932 against the twin's 0.904 (`fine2coarse cosegment --checkpoint
-# data_samples/checkpoints/chair_fixed_count.pt --data data_samples/shapes`; the chair pair shipped before the corpus
-# had thick-seated chairs gave 0.954 against 0.766, its twin's arm cuboids arms in some chairs and not in others),
-# and its human cuboids much better, 0.896 against 0.802 (the human network from 32: 0.646, with no cuboid of its
-# own for the head).
+# 0.0092); the fixed count is 0.2 points ahead on tables (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155;
+# `fine2coarse evaluate ... --baselines`, row `fixed_count`, per category; `docs/results.md`). Fine to coarse also
+# pays in consistency: its chair cuboids keep their meaning from shape to shape a little better, co-segmentation
+# (notebook 09) mAcc 0.932 against the fixed count's 0.904 (`fine2coarse cosegment --checkpoint
+# data_samples/checkpoints/chair_fixed_count.pt --data data_samples/shapes`), and its human cuboids much better,
+# 0.896 against 0.802.
 #
 # From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
-# five seeds (`python scripts/compare_schedules.py --from-scratch`, README "Real shapes"), fine to coarse leads
+# five seeds (`python scripts/compare_schedules.py --from-scratch`, `docs/results.md`), fine to coarse leads
 # tables and airplanes on the mean IoU by 4.0 / 2.0 points at fewer cuboids and has the better worst seed, the
 # paper's "overcomes local minima introduced through suboptimal initialization"; chairs are level (−0.7 ± 7.1) and
-# the twin leads the humans, where two of the five fine-to-coarse runs ended with one tall box over the whole body.
+# the fixed count leads the humans, where two of the five fine-to-coarse runs ended with one tall box over the whole
+# body.
 # The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
 #
-# Fine-tuned from the pre-trained pair instead (the README's recipe) and scored over every real shape by
+# Fine-tuned from the pre-trained pair instead (`docs/training.md`) and scored over every real shape by
 # cross-validation (`python scripts/compare_schedules.py --folds 5`: five folds, each shape scored by networks
 # that never saw it, three seeds), fine to coarse leads humans, airplanes and tables by 3.5 / 3.2 / 1.7 points and
-# the twin leads chairs by 2.5, also when both keep about as many cuboids. The fine-to-coarse network draws
+# the fixed count leads chairs by 2.5, also when both keep about as many cuboids. The fine-to-coarse network draws
 # more and thinner parts: that pays on wings, limbs, table legs and office chairs and costs on the upholstered,
 # slab-like seats (sofas, benches, stools) that make up most of those chairs.
 
@@ -348,9 +342,8 @@ pl.show()
 # above). On all bundled test shapes it raises IoU from 71.3 / 65.4 / 67.0 / 65.7 % to 73.6 / 83.5 / 68.3 / 76.1 %
 # (airplane / chair / human / table; `fine2coarse evaluate --checkpoint data_samples/checkpoints --data
 # data_samples/shapes --split test --baselines --refine 200`, rows `f2c_refined` and `f2c_refined_unmerged`): much
-# on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Chair
-# co-segmentation stays as consistent (mAcc / mIoU 0.932 / 0.905 → 0.935 / 0.913, `fine2coarse cosegment ...
-# --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
+# on the chairs and tables, little on the planes and humans, whose cuboids already fit closely. Every cuboid keeps
+# its index, so co-segmentation works on refined abstractions too (`fine2coarse cosegment ... --refine 200`). It is not in the paper, and it costs an optimisation per shape that the paper's single forward
 # pass does not.
 
 # %% [markdown]

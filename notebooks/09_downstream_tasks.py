@@ -338,7 +338,7 @@ print(f"{'fine2coarse (cpu preset)':28s}" + "".join(f"{100 * mine[c]['mAcc']:14.
 # %% [markdown]
 # **The surplus cuboids and consistency.** The abstractions above discard, by default, the cuboids that cover < 1 % of
 # a shape's surface (notebook 07; a departure from the paper). The shipped chairs keep κ_min = 8 cuboids, and on
-# about half of the chairs one to three of them are specks (1.06 per training chair on average), and which latents
+# about half of the chairs one to three of them are specks (about one per training chair on average), and which latents
 # end as specks varies from chair to chair (of the 32 training chairs: none in 17, latents 12, 13 and 20 in 6,
 # latents 24 and 28 in 5, latents 4 and 13 in 2, latent 13 or 28 alone in one each); with them kept, a training
 # chair carries keys (ancestor codes) that the test chairs do not share for the same part. The same chair collection with the surplus
@@ -358,10 +358,9 @@ if "chair" in network:
 # %% [markdown]
 # Expected: 0.932 / 0.905 with the surplus discarded and the same to three decimals with it kept (also `fine2coarse
 # cosegment --checkpoint data_samples/checkpoints/chair.pt --data data_samples/shapes [--keep-surplus]`): the
-# shipped chair network's specks are the same few latents in the chairs that have them. The chair network shipped
-# before the corpus had thick-seated chairs left more (1.31 per training chair, latent 15 in 21 of the 32) and gave
-# 0.954 / 0.935 against 0.860 / 0.840, the whole difference in the arms (accuracy 0.86 → 0.48), the part fewest
-# chairs have. Tables, humans and planes do not change at all (to
+# shipped chair network's specks are the same few latents in the chairs that have them. A network whose specks
+# fall on different latents from chair to chair loses most on the arms, the part fewest chairs have: a speck in a
+# training chair carries an ancestor code no test chair has. Tables, humans and planes do not change at all (to
 # three decimals): their specks are fewer (none on the humans and the planes) or land on the same part.
 
 # %%

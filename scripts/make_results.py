@@ -68,6 +68,60 @@ def _cosegment_study():
     return {"question": question, "command": "fine2coarse " + " ".join(args)}, run
 
 
+def _fine_tune_study():
+    train = ["train", "--config", "cpu", "--init", "data_samples/checkpoints/chair.pt", "--data", "data_samples/real",
+             "--category", "chair", "--set", "threads=1", "schedule=constant", "steps=1000", "warmup_steps=10"]
+    evaluate = ["evaluate", "--checkpoint", "data_samples/checkpoints/chair.pt", "FT/checkpoint.pt", "--data",
+                "data_samples/real", "--split", "test", "--category", "chair"]
+
+    def run(tmp: Path) -> dict:
+        found = {}
+        _cli(train + ["--out", str(tmp / "FT"), "--no-progress"])
+        shipped, tuned = "data_samples/checkpoints/chair.pt", str(tmp / "FT" / "checkpoint.pt")
+        for name, ckpt in (("shipped", shipped), ("fine_tuned", tuned)):
+            out = tmp / f"{name}.json"
+            _cli(["evaluate", "--checkpoint", ckpt, "--data", "data_samples/real", "--split", "test", "--category",
+                  "chair", "--out", str(out), "--no-progress"])
+            found[name] = json.loads(out.read_text())["chair"]["f2c"]
+        return found
+
+    question = ("What does fine-tuning the shipped chair network on the bundled real training chairs for 1000 steps "
+                "(notebook 10, section 8) do on the real test chairs?")
+    return {"question": question, "command": "fine2coarse " + " ".join(train) + " --out FT; fine2coarse "
+            + " ".join(evaluate)}, run
+
+
+def _merge_ratios_study():
+    def run(tmp: Path) -> dict:
+        import importlib.util
+
+        import numpy as np
+
+        from fine2coarse.abstraction import abstract_dataset
+        from fine2coarse.checkpoints import load_model
+
+        spec = importlib.util.spec_from_file_location("merge_ratios", ROOT / "scripts" / "merge_ratios.py")
+        merge_ratios = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(merge_ratios)
+        found = {}
+        for cat in CATEGORIES:
+            model, cfg, _ = load_model(ROOT / "data_samples" / "checkpoints" / f"{cat}.pt")
+            found[cat] = {"theta_merge": cfg.merge_threshold_for(cat)}
+            for keep in (False, True):
+                items, _ = abstract_dataset(model, cfg, ROOT / "data_samples" / "shapes", split="test", category=cat,
+                                            progress=False, merge_threshold=0, keep_surplus=keep)
+                ratios = {Path(rec["source"]).stem: merge_ratios.largest_ratios(ab.kept, cfg.eps_size)[0]
+                          for rec, _, ab in items}
+                found[cat]["surplus_kept" if keep else "surplus_discarded"] = {
+                    "largest_ratio": ratios, "min": float(np.nanmin(list(ratios.values()))),
+                    "max": float(np.nanmax(list(ratios.values())))}
+        return found
+
+    question = ("Which bundled test shapes merge at their category's theta_merge: each shape's largest pair ratio "
+                "V^ratio (the first greedy merge), with the surplus cuboids discarded and kept")
+    return {"question": question, "command": "python scripts/merge_ratios.py [--keep-surplus]"}, run
+
+
 STUDIES = {
     "bundled": lambda: _evaluate_study(
         "data_samples/shapes", "How do the shipped checkpoints score on the bundled procedural test shapes, against "
@@ -76,6 +130,8 @@ STUDIES = {
         "data_samples/real", "How do the shipped chair and table checkpoints score on the bundled real (CC0) test "
         "furniture, never trained on, with and without refinement?"),
     "cosegment": _cosegment_study,
+    "real_fine_tune": _fine_tune_study,
+    "merge_ratios": _merge_ratios_study,
 }
 
 

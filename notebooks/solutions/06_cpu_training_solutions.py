@@ -34,6 +34,7 @@ DATA = None        # None: the bundled data_samples/shapes
 RETRAIN = False    # True: train the small runs of exercises 3 and 5 again instead of reading their cache
 
 # %%
+import json
 from pathlib import Path
 
 import numpy as np
@@ -88,16 +89,26 @@ for name, fixed in (("fine to coarse", False), ("fixed count", True)):
         print(f"    latent {index:3d}: mostly {part_names[int(np.argmax(counts))]:6s} ({max(counts) / sum(counts):.0%} of "
               f"its {sum(counts)} points)")
 
+# the shipped checkpoints' summary (scripts/make_checkpoints.py --summaries) holds the same numbers
+shipped = json.loads((course.checkpoints_dir() / "summary.json").read_text())
+for name, fixed in (("fine to coarse", False), ("fixed count", True)):
+    recorded = shipped[CATEGORY + ("_fixed_count" if fixed else "")]
+    for key in ("mean_cuboids", "mean_covering", "empty", "degenerate"):
+        assert np.isclose(results[name][key], recorded[key]), (name, key, results[name][key], recorded[key])
+f2c, fixed_count = results["fine to coarse"], results["fixed count"]
+assert f2c["mean_covering"] > fixed_count["mean_covering"] and f2c["degenerate"] < fixed_count["degenerate"]
+assert f2c["purity"] > fixed_count["purity"]
+
 # %% [markdown]
 # Expected output (shipped checkpoints, pre-trained on the variety corpus from fine to coarse and then held at κ_min;
-# 8 test chairs): both end with κ_min = 8 cuboids per chair. Fine to coarse: 6.62 of them cover points (11 of 64
-# empty), 4 of 64 degenerate (plates standing in for thicker parts), part purity 0.97, one latent per part among the
-# largest (seat 97 %, back 99 %, two leg latents 100 %). Fixed count: only 5.50 covering (20 of 64 empty), 16
-# degenerate, purity 0.95, its largest latents also one per part (seat 93 %, back 98 %, legs 100 % and 100 %).
-# Starting fine and ending coarse puts more of the cuboids to use, leaves a quarter as many degenerate cuboids and
-# gives purer parts, the paper's point ("This fine-to-coarse approach allows us to overcome local minima introduced
-# through suboptimal initialization"). Notebook 08 compares both on Chamfer distance and IoU, and fine to coarse wins
-# both on the chairs (CD 0.0137 against 0.0171 for fixed count, IoU 69.1 % against 64.6 %).
+# the 8 test chairs): both end with κ_min = 8 cuboids per chair, the same counts as the shipped checkpoints' summary
+# (`data_samples/checkpoints/summary.json`, which the cell checks). Fine to coarse puts more of its cuboids on points
+# (fewer empty), leaves fewer degenerate ones (plates standing in for thicker parts: thinner than half the points
+# they cover) and gives purer parts; both have one latent per part among their largest (seat, back, legs). The
+# cell asserts all three. Starting fine and ending coarse puts more of the cuboids to use, the paper's point ("This
+# fine-to-coarse approach allows us to overcome local minima introduced through suboptimal initialization").
+# Notebook 08 compares both on Chamfer distance and IoU (`docs/results.md`, "Bundled procedural test shapes": fine
+# to coarse wins the chairs on both).
 
 # %% [markdown]
 # ## 2. Stop and resume

@@ -130,14 +130,12 @@ merged_first = shape_metrics(trace.at(first.ratio - 1e-9), shape, seed=0)
 assert base["iou"] - merged_first["iou"] < 0.005, "the merge above 1 is free"
 
 # %% [markdown]
-# Expected output: this plane (airplane_0037) has 7 cuboids with γ > 0.5, two of them surplus specks (latents 13 and
-# 19), so merging starts from 5 cuboids, already fewer than κ_min = 7: no θ_merge gives Num = κ_min, and none has to
-# (Num stays at the 5 kept cuboids for any θ_merge at or above its largest pair ratio, ≈ 1.040). Below that ratio one
-# merge happens (θ_merge < 1.040: 4 cuboids, free: IoU 64.9 % either way, CD 0.0114): the two cuboids (latents 31 and
-# 0) overlap, so their bounding box adds almost no empty space; the trace is recorded down to 0.5 and holds no other
-# merge above it. At the paper's plane θ_merge = 1.2 nothing merges (Num 5). A merge just above 1 costs nothing;
-# merges of pairs with V^ratio < 1 fill empty space and cost IoU. Over all 8 test planes, the lesson's sweep gives
-# Num 6.12 → 6.00 at θ_merge = 1.0 and no merge from 1.1 on.
+# Expected output: the picked plane (the test plane whose kept cuboids hold the largest pair ratio; its name is
+# printed), its cuboids with γ > 0.5 after the surplus specks are discarded, then one line per step of Num(θ_merge):
+# each merge with its IoU cost. The cell asserts what holds whatever the checkpoint: the merges above the paper's
+# plane θ_merge are exactly the ones done at θ_merge, and the first merge is of an overlapping pair (ratio above 1)
+# and costs under half a point of IoU: two cuboids that overlap add almost no empty space in their common box.
+# Merges of pairs with V^ratio < 1 fill empty space and cost IoU; Num need not reach κ_min at any θ_merge.
 
 # %% [markdown]
 # ## 3. Axis-aligned bounding boxes only
@@ -183,8 +181,7 @@ assert all(o >= a - 1e-9 for _, _, o, a in rows), "the minimal box is never larg
 assert any(o > 1.0 for _, _, o, _ in rows) and all(a <= 1.0 for _, _, _, a in rows), "AABB merging at 1.0: no merge"
 
 # %% [markdown]
-# Expected output: the AABB ratio is never larger (`merge.pair_ratios` takes the minimal-volume box, so its box is
-# never larger than the AABB). The one pair that merges (below θ_merge = 1.04), (0, 4), latents 0 and 31, scores
-# 1.040 with the minimal box and only 0.666 with the AABB, which holds empty corners the minimal box does not; an
-# AABB-only merge at θ_merge = 1.0 would merge nothing on this shape (the check above). The largest difference
-# (+0.380) is that of pair (0, 1), 0.814 against 0.434. For axis-aligned pairs both agree.
+# Expected output: the AABB ratio is never larger than the minimal box's (`merge.pair_ratios` takes the
+# minimal-volume box, so its box is never larger than the AABB, which holds empty corners). The cell asserts it for
+# every pair, and that some pair scores above 1 with the minimal box while no pair does with the AABB: an AABB-only
+# merge at θ_merge = 1.0 would merge nothing on this shape. For axis-aligned pairs both agree (the first print).

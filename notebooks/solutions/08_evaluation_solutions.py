@@ -17,10 +17,11 @@
 # # 08 · Evaluation: solutions
 #
 # Solutions to the exercises of `08_evaluation`. They need a prepared test split and a checkpoint: the course's
-# samples (`data_samples/`), or the stand-in that `08_evaluation` writes to `outputs/08_evaluation` when those are
-# missing (run it first).
+# samples (`data_samples/`, the shipped chair checkpoint and the 8 bundled test chairs), or, when those are missing,
+# a small stand-in collection and checkpoint that the first cell makes in `outputs/08_evaluation`.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 8 s.
+# **Runtime** (measured, one torch thread, `python notebooks/solutions/08_evaluation_solutions.py`): learner mode
+# 7 s of CPU (19 s wall-clock on 2 cores shared with other work); fast mode (`F2C_FAST=1`) scores 3 shapes.
 
 # %% tags=["parameters"]
 import os
@@ -40,6 +41,7 @@ CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 STAND_IN = course.output(STAND_IN, "08_evaluation")
 
 # %%
+import json
 from pathlib import Path
 
 import numpy as np
@@ -178,17 +180,25 @@ print(f"{'angle':>6} {'Num':>6} {'CD':>7} {'IoU%':>6} {'Num with surplus':>17}  
 for a in angles:
     print(f"{a:>5}° {np.mean([m['num'] for m in scores[a]]):6.2f} {np.mean([m['cd'] for m in scores[a]]):7.4f} "
           f"{100 * np.mean([m['iou'] for m in scores[a]]):6.1f} {np.mean(with_surplus[a]):17.2f}")
-assert np.mean([m["iou"] for m in scores[90]]) < np.mean([m["iou"] for m in scores[0]])
+iou = {a: np.mean([m["iou"] for m in scores[a]]) for a in angles}
+cd = {a: np.mean([m["cd"] for m in scores[a]]) for a in angles}
+assert iou[90] < iou[0] and iou[45] < 0.5 * iou[0], "turned inputs lose half the IoU by 45°"
+assert cd[45] > cd[0] and cd[90] > cd[0]
+# unturned, on every bundled test chair, this is the evaluation table's f2c_unmerged (`make results`)
+results = Path(course.__file__).resolve().parents[1] / "docs" / "results" / "bundled.json"
+if results.is_file() and Path(data) == Path(course.shapes_dir()) and len(records) == len(ds.records(split="test", category=CATEGORY)):
+    table = json.loads(results.read_text())["results"][CATEGORY]["f2c_unmerged"]
+    assert np.isclose(iou[0], table["iou"]) and np.isclose(np.mean([m["num"] for m in scores[0]]), table["num"])
+    print(f"0°: the table's f2c_unmerged (docs/results/bundled.json): IoU {100 * table['iou']:.1f}%, Num {table['num']:.2f}")
 
 # %% [markdown]
-# Expected output: the scores are best at 0° and fall fast with the angle (on all 8 test chairs: IoU 69.1 % at 0°,
-# 36.8 % at 15°, 22.3 % at 30°, 18.2 % at 45° and 15.3 % at 90°; CD from 0.014 to 0.047 at 45° and 0.048 at 90°;
-# fast mode, 3 chairs: 73.9, 35.9, 21.9, 22.3 % up to 45°, 16.5 % at 90°). A chair turned by 90° has its parts along
-# the axes again, but the cuboids come at the places and orientations of an unturned chair, so 90° is no better than
-# 45°. The count with the surplus stays 8 (γ is learned per latent and does not care about the heading), but the kept
-# count moves with the angle (6.62 at 0°, 6.75 at 15°, 6.50 at 30°, 6.38 at 45°, 7.75 at 90°): which cuboids end as
-# specks depends on where the turned surface lies. The count is learned, the placement is not invariant. (The assert
-# checks 90° against 0°.)
+# Expected output: the scores are best at 0° and fall fast with the angle: by 45° the IoU is less than half of
+# the unturned one, and CD grows (the cell asserts both). Unturned, on the 8 test chairs, the row is the evaluation
+# table's `f2c_unmerged` (`docs/results/bundled.json`, which the cell checks). A chair turned by 90° has its parts
+# along the axes again, but the cuboids come at the places and orientations of an unturned chair, so 90° stays far
+# below 0°. The count with the surplus stays at κ_min (γ is learned per latent and does not care about the
+# heading), but the kept count moves with the angle: which cuboids end as specks depends on where the turned
+# surface lies. The count is learned, the placement is not invariant.
 # The network has only seen upright, front-facing shapes: each latent l_c^m learned *where* its part usually is
 # (a template of the collection, which the paper names as what the latents give it) and predicts cuboids aligned
 # with the training frame. Turned inputs get cuboids at the usual places and orientations, so CD grows and IoU
