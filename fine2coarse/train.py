@@ -16,6 +16,10 @@
 Fine-tuning (init): the run starts from a checkpoint's weights and pruning mask; when Γ is held at κ_min
 (schedule=constant) and κ_min is below the one the checkpoint was trained to, reduce_latents first drops the latents
 L_rec misses least (one at a time), and the dropped indices go into the checkpoint's meta ("dropped_latents").
+Keep-best (`holdout`, on by default with init): a seeded share of the training shapes is held out (not trained on);
+the start and the network every `check_every` steps (and at the end) are scored on it (hold-out IoU, HoldOut), and
+the best of them, the start included, is what RUN/checkpoint.pt holds when the run ends (the last step's weights
+then go to RUN/last.pt); RUN/holdout.json, the log and the checkpoint's meta ("holdout") say what was kept and why.
 
 Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
 data.dataset.make_loader; with num_workers > 0 worker processes compute the same items (each is a function of
@@ -26,6 +30,9 @@ Files in RUN:
     budget.json     epochs, steps_per_epoch, total_steps, warmup_steps, estimated seconds per step, threads
     log.jsonl       one JSON object per epoch: epoch, steps_done, phi, target_count, active_latents, mean_cuboids, loss,
                     every named loss term, lr, seconds
+    holdout.json    with keep-best: the held-out shapes, every check's hold-out IoU, the one kept
+    best.pt         with keep-best, while training: the best weights so far (removed at the end)
+    last.pt         with keep-best, when an earlier check was kept: the last step's weights (inference only)
     checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
                     scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...); only
                     tensors, numbers, strings, lists and dicts (the RNG states too), so it loads with
@@ -266,6 +273,112 @@ def reduce_latents(model, cfg: Config, dataset, kappa_min: int, device) -> list[
     return dropped
 
 
+# -------------------------------------------------------------------------------------------------
+# Keep-best: fine-tuning scored on held-out training shapes
+# DECISION: the score is the hold-out IoU of the merged cuboids (abstraction.abstract_batch at the category's
+# theta_merge, metrics.cuboid_iou), what `evaluate` reports and what a user judges by, rather than L_rec (the loss
+# the steps lower anyway). It costs a forward pass and a 64^3 grid per held-out shape: 0.21 s a check of the 3 held-out
+# real tables of data_samples/real on one thread (holdout_score), against 0.15 s a training step.
+HOLDOUT_FRACTION = 0.2  # the share of each category's training shapes held out (at least 1, 0: keep-best off)
+CHECK_EVERY = 250  # steps between checks (a check runs at the end of the epoch that reaches the step)
+_HOLDOUT_SALT = 0x401D  # the hold-out draw's salt beside the seed (prepare.seeded_order), unlike the split's
+
+
+def holdout_records(records: list[dict], fraction: float, seed: int) -> list[dict]:
+    """The held-out training rows: per category, the first max(1, round(n * fraction)) of its n rows in the seeded
+    order of prepare.seeded_order (salted), none of a category with fewer than 2 rows (one must stay to train)."""
+    from fine2coarse.data.prepare import seeded_order
+
+    if not 0 <= fraction < 1:
+        raise ValueError(f"holdout {fraction}: expected a share of the training shapes in [0, 1) (0: keep-best off)")
+    held = []
+    for group in seeded_order(records, seed, _HOLDOUT_SALT).values():
+        if fraction > 0 and len(group) >= 2:
+            held += group[:min(len(group) - 1, max(1, round(len(group) * fraction)))]
+    return held
+
+
+@dataclass
+class HoldOut:
+    """The keep-best bookkeeping of a fine-tuning run (it travels in the checkpoint's meta, so a resumed run goes on
+    with it). shapes: the held-out shapes' arrays (surface_points, occupancy, source, category)."""
+
+    fraction: float
+    seed: int
+    check_every: int
+    sources: list[str]
+    shapes: list[dict] = field(default_factory=list, repr=False)
+    checks: list[dict] = field(default_factory=list)  # {"step", "iou"} in order, the start (step 0) first
+    best: dict | None = None  # the best check so far (ties: the earlier one)
+    kept: dict | None = None  # the check RUN/checkpoint.pt holds, once the run has ended
+
+    def to_meta(self) -> dict:
+        return {"fraction": self.fraction, "seed": self.seed, "check_every": self.check_every, "metric": "iou",
+                "shapes": list(self.sources), "checks": list(self.checks), "best": self.best, "kept": self.kept}
+
+    @classmethod
+    def from_meta(cls, meta: dict) -> "HoldOut":
+        return cls(float(meta["fraction"]), int(meta["seed"]), int(meta["check_every"]), list(meta["shapes"]),
+                   checks=list(meta.get("checks") or []), best=meta.get("best"), kept=meta.get("kept"))
+
+    def due(self, steps_before: int, steps_after: int, last: bool) -> bool:
+        """Whether the epoch that took the run from steps_before to steps_after ends with a check."""
+        return last or steps_after // self.check_every > steps_before // self.check_every
+
+    def record(self, step: int, iou: float) -> bool:
+        """Add a check; -> whether it is the new best (strictly above every earlier one)."""
+        self.checks.append({"step": int(step), "iou": float(iou)})
+        better = self.best is None or iou > self.best["iou"]
+        if better:
+            self.best = {"step": int(step), "iou": float(iou)}
+        return better
+
+
+@torch.no_grad()
+def holdout_score(model, cfg: Config, shapes: list[dict], category: str | None) -> float:
+    """Mean IoU of the merged cuboids (abstraction.abstract_batch, seed 0 as `evaluate`) over the held-out shapes;
+    the model is left in the mode it was in and the global random state is untouched."""
+    from fine2coarse.abstraction import abstract_batch
+    from fine2coarse.metrics import cuboid_iou, ground_truth_occupancy
+
+    was_training = model.training
+    with torch.random.fork_rng(devices=[]):
+        model.eval()
+        abstractions = abstract_batch(model, cfg, shapes, category=category, seed=0)
+        model.train(was_training)
+    for s in shapes:
+        s.setdefault("_occupancy", ground_truth_occupancy(s))
+    return float(np.mean([cuboid_iou(ab.merged, s["_occupancy"]) for ab, s in zip(abstractions, shapes)]))
+
+
+def _holdout_split(dataset, fraction: float, seed: int, sources: list[str] | None):
+    """(the dataset without the held-out shapes, their arrays, their sources). sources: the held-out shapes of a
+    resumed run (they must still be in the dataset); None: draw them (holdout_records)."""
+    import copy
+
+    if sources is None:
+        held = holdout_records(dataset.records, fraction, seed)
+    else:
+        by_source = {r["source"]: r for r in dataset.records}
+        missing = [s for s in sources if s not in by_source]
+        if missing:
+            raise ValueError(f"resume: the held-out shape(s) {missing[:3]} are not among the training shapes of the "
+                             "dataset; resume with the same --data and --category")
+        held = [by_source[s] for s in sources]
+    keep = {id(r) for r in held}
+    rest = copy.copy(dataset)
+    rest.records, rest._cache = [r for r in dataset.records if id(r) not in keep], {}
+    shapes = []
+    for r in held:
+        a = dataset.data.load(r)
+        if len(a.get("occupancy", ())) == 0:
+            raise ValueError(f"{dataset.data.path(r)}: no occupancy grid, which the hold-out IoU of keep-best needs; "
+                             "prepare the dataset with occupancy, or turn keep-best off (--holdout 0)")
+        shapes.append({"surface_points": a["surface_points"], "occupancy": a["occupancy"],
+                       "source": str(a.get("source", r["source"])), "category": r["category"]})
+    return rest, shapes, [r["source"] for r in held]
+
+
 def _progress(total: int, initial: int, disable: bool):
     from tqdm.auto import tqdm  # the notebook bar inside Jupyter, the terminal bar elsewhere
 
@@ -355,6 +468,8 @@ def train(
     stop_after: int | None = None,
     announce: bool | None = None,
     init: str | Path | None = None,
+    holdout: float | None = None,
+    check_every: int | None = None,
 ) -> dict:
     """Train `cfg` on a prepared dataset folder `data` (or a ready `dataset`) and write RUN = `out`.
 
@@ -364,10 +479,12 @@ def train(
     resuming). init: start from the weights (and pruning mask, so the same latents) of this checkpoint instead of
     random ones, to fine-tune it on `data` (initialize_from). announce (default: progress): print what the run will
     cost (steps, epochs, estimated minutes, threads) before it starts; RUN/budget.json records it either way.
+    holdout: keep-best's share of held-out training shapes (default HOLDOUT_FRACTION with init, else off; 0: off;
+    a resumed run keeps its own), check_every: steps between its checks (default CHECK_EVERY); see HoldOut.
     Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
     announce = progress if announce is None else announce
-    run = start_run(cfg, Path(out), data, dataset, category, resume, device, init, announce)
+    run = start_run(cfg, Path(out), data, dataset, category, resume, device, init, announce, holdout, check_every)
     epochs, record = run.budget.epochs, {}
     last = epochs if stop_after is None else min(epochs, run.start_epoch + stop_after)
     bar = _progress(run.budget.total_steps, run.start_epoch * run.budget.steps_per_epoch, not progress or run.rank > 0)
@@ -379,11 +496,16 @@ def train(
             active_after = prune(run, stats.max_gamma)
             record = epoch_record(run, epoch, target, stats, active_after, time.perf_counter() - t0)
             if run.rank == 0:
+                spe = run.budget.steps_per_epoch
+                if run.holdout is not None and run.holdout.due(epoch * spe, (epoch + 1) * spe, epoch == epochs - 1):
+                    record.update(_check_holdout(run, epoch))
                 save_training_checkpoint(run.checkpoint, run.model, run.optimizer, run.scheduler, cfg, epoch + 1,
-                                         {**run.meta, "epoch": epoch + 1})
+                                         run_meta(run, epoch + 1))
                 append_log(run.out, record)
                 if on_epoch_end is not None:
                     on_epoch_end(epoch, run.model, record)
+        if run.rank == 0 and run.holdout is not None and run.holdout.kept is None and last == epochs:
+            _keep_best(run)
     finally:
         bar.close()
     if run.world > 1:
@@ -413,6 +535,9 @@ class Run:
     world: int
     created_group: bool
     sent: list = field(default_factory=list)  # weak references to the collectives' tensors (_end_distributed)
+    holdout: HoldOut | None = None  # keep-best (fine-tuning): the held-out shapes and the checks
+    best_state: dict | None = None  # keep-best: the weights of holdout.best
+    announce: bool = False
 
     @property
     def checkpoint(self) -> Path:
@@ -420,10 +545,11 @@ class Run:
 
 
 def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resume: bool, device: str | None,
-              init, announce: bool) -> Run:
-    """Everything before the first step: processes, device and threads, the checkpoint to resume, the data, the
-    network (seeded; from `init` or the checkpoint), AdamW with the warm-up + cosine schedule, and on rank 0 the
-    run folder (config.yaml, budget.json, log.jsonl cut back to the resumed epoch)."""
+              init, announce: bool, holdout: float | None = None, check_every: int | None = None) -> Run:
+    """Everything before the first step: processes, device and threads, the checkpoint to resume, the data (less
+    keep-best's held-out shapes), the network (seeded; from `init` or the checkpoint), AdamW with the warm-up +
+    cosine schedule, and on rank 0 the run folder (config.yaml, budget.json, log.jsonl cut back to the resumed
+    epoch) and keep-best's score of the start."""
     rank, world, created_group = _distributed()
     dev = _device(device or cfg.device, world)
     _set_threads(cfg, dev, announce and rank == 0)
@@ -432,6 +558,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
         if data is None:
             raise ValueError("train: give a prepared dataset folder (--data) or a dataset")
         dataset = open_dataset(cfg, data, category)
+    dataset, ho = _start_holdout(cfg, dataset, ckpt, init, holdout, check_every, announce and rank == 0)
     if len(dataset) < world:
         raise ValueError(f"train: {len(dataset)} training shapes for {world} processes")
     kappa_min = cfg.kappa_min_for(category)
@@ -466,10 +593,154 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
             "epochs": budget.epochs, "total_steps": budget.total_steps, "init": None if init is None else str(init),
             "network_schedule": kind, **({"dropped_latents": dropped} if dropped else {})}
     run = Run(cfg, out, dataset, kappa_min, augmentation, model, net, opt, sched, budget, start_epoch, meta, dev,
-              rank, world, created_group)
+              rank, world, created_group, holdout=ho, announce=announce and rank == 0)
     if rank == 0:
         _write_run_folder(run, announce)
+        if ho is not None:
+            _resume_or_score_start(run, init)
     return run
+
+
+def _start_holdout(cfg: Config, dataset, ckpt, init, holdout, check_every, say: bool):
+    """(training dataset, HoldOut or None): a resumed run goes on with its recorded hold-out; a fresh fine-tuning
+    run draws one (holdout_records), unless holdout is 0 or no shape can be spared."""
+    if check_every is not None and int(check_every) <= 0:
+        raise ValueError(f"check_every {check_every}: expected a number of steps > 0")
+    recorded = (ckpt.get("meta") or {}).get("holdout") if ckpt is not None else None
+    if recorded:
+        ho = HoldOut.from_meta(recorded)
+        for name, given, theirs in (("holdout", holdout, ho.fraction), ("check_every", check_every, ho.check_every)):
+            if given is not None and float(given) != float(theirs):
+                raise ValueError(f"resume: the run was started with {name} {theirs}, not {given}; resume with the same "
+                                 "value or leave it out")
+        dataset, ho.shapes, _ = _holdout_split(dataset, ho.fraction, ho.seed, ho.sources)
+        return dataset, ho
+    if ckpt is not None:
+        if holdout:
+            raise ValueError(f"resume: the run was started without keep-best; holdout {holdout} cannot be added now")
+        return dataset, None
+    fraction = (HOLDOUT_FRACTION if init is not None else 0.0) if holdout is None else float(holdout)
+    if fraction <= 0:
+        if not 0 <= fraction < 1:
+            raise ValueError(f"holdout {fraction}: expected a share of the training shapes in [0, 1) (0: off)")
+        return dataset, None
+    if init is None:
+        raise ValueError(f"holdout {fraction}: keep-best chooses among fine-tuning checks (--init CKPT); training from "
+                         "random weights keeps its last step (leave --holdout out)")
+    if not (hasattr(dataset, "records") and hasattr(dataset, "data")):
+        if holdout is not None:
+            raise ValueError(f"holdout {fraction}: keep-best needs a prepared dataset folder (--data DATASET)")
+        return dataset, None
+    rest, shapes, sources = _holdout_split(dataset, fraction, cfg.seed, None)
+    if not sources:
+        if say:
+            print(f"train: keep-best off: {len(dataset)} training shape(s), too few to hold one out per category")
+        return dataset, None
+    return rest, HoldOut(fraction, cfg.seed, int(check_every or CHECK_EVERY), sources, shapes)
+
+
+def _state_copy(model) -> dict:
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+
+def _save_best(run: Run) -> None:
+    """RUN/best.pt: the weights of the best check so far (a checkpoint for inference; a resumed run reads it)."""
+    from fine2coarse.checkpoints import export_checkpoint
+
+    best = run.holdout.best
+    epoch = best["step"] // run.budget.steps_per_epoch
+    export_checkpoint({"model": run.best_state, "config": run.cfg.to_dict(), "epoch": epoch,
+                       "meta": {**run.meta, "holdout_step": best["step"], "holdout_iou": best["iou"]}},
+                      run.out / "best.pt", half=False)
+
+
+def _write_holdout(run: Run) -> None:
+    from fine2coarse.files import write_json
+
+    write_json(run.out / "holdout.json", run.holdout.to_meta())
+
+
+def _resume_or_score_start(run: Run, init) -> None:
+    """Keep-best before the first step: score the start (step 0), or, resumed, read back the best weights so far."""
+    ho = run.holdout
+    if ho.kept is not None:  # the run has ended: RUN/checkpoint.pt holds the kept weights
+        return
+    if ho.checks:
+        path = run.out / "best.pt"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: the best weights of the run's keep-best are missing; cannot resume it "
+                                    "(train again with --overwrite)")
+        run.best_state = {k: (v.float() if v.is_floating_point() else v)
+                          for k, v in read_checkpoint(path, "cpu")["model"].items()}
+        if run.announce:
+            print(f"train: keep-best resumed: {len(ho.sources)} held-out shapes, best so far hold-out IoU "
+                  f"{100 * ho.best['iou']:.1f} % at step {ho.best['step']}")
+        return
+    iou = holdout_score(run.model, run.cfg, ho.shapes, run.meta.get("category"))
+    ho.record(0, iou)
+    run.best_state = _state_copy(run.model)
+    _save_best(run)
+    _write_holdout(run)
+    if run.announce:
+        n = len(ho.sources) + len(run.dataset)
+        print(f"train: keep-best: held out {len(ho.sources)} of {n} training shapes ({100 * ho.fraction:.0f} %, "
+              f"seed {ho.seed}; listed in {run.out / 'holdout.json'}), not trained on; hold-out IoU of the start "
+              f"({init}) {100 * iou:.1f} %, checked every {ho.check_every} steps; the best check is kept")
+
+
+def _check_holdout(run: Run, epoch: int) -> dict:
+    """Score the network on the held-out shapes after `epoch`; a new best replaces RUN/best.pt. -> log keys."""
+    ho, step = run.holdout, (epoch + 1) * run.budget.steps_per_epoch
+    iou = holdout_score(run.model, run.cfg, ho.shapes, run.meta.get("category"))
+    if ho.record(step, iou):
+        run.best_state = _state_copy(run.model)
+        _save_best(run)
+    _write_holdout(run)
+    out = {"holdout_iou": iou}
+    if epoch == run.budget.epochs - 1:
+        out.update(kept_step=ho.best["step"], kept_holdout_iou=ho.best["iou"])
+    return out
+
+
+def run_meta(run: Run, epochs_done: int) -> dict:
+    """The meta of RUN/checkpoint.pt after `epochs_done` epochs (with keep-best's bookkeeping)."""
+    return {**run.meta, "epoch": epochs_done, **({"holdout": run.holdout.to_meta()} if run.holdout else {})}
+
+
+def _keep_best(run: Run) -> None:
+    """The end of a keep-best run: RUN/checkpoint.pt gets the best check's weights (the last step's go to
+    RUN/last.pt when they are not the best), best.pt goes, and one line says what was kept and why."""
+    from fine2coarse.checkpoints import export_checkpoint
+
+    ho, epochs, last_step = run.holdout, run.budget.epochs, run.budget.total_steps
+    ho.kept = dict(ho.best)
+    if ho.best["step"] != last_step:
+        last_iou = next((c["iou"] for c in reversed(ho.checks) if c["step"] == last_step), None)
+        export_checkpoint({"model": run.model.state_dict(), "config": run.cfg.to_dict(), "epoch": epochs,
+                           "meta": {**run.meta, "epoch": epochs, "holdout_step": last_step,
+                                    "holdout_iou": last_iou}}, run.out / "last.pt", half=False)
+        load_weights(run.model, run.best_state, run.out / "best.pt")
+    save_training_checkpoint(run.checkpoint, run.model, run.optimizer, run.scheduler, run.cfg, epochs,
+                             run_meta(run, epochs))
+    (run.out / "best.pt").unlink(missing_ok=True)
+    _write_holdout(run)
+    if run.announce:
+        print(f"train: {keep_best_line(ho, last_step)}")
+
+
+def keep_best_line(ho: HoldOut, last_step: int) -> str:
+    """What keep-best kept and why, in one line."""
+    start, kept = ho.checks[0], ho.kept or ho.best
+    others = ho.checks[1:]
+    best_other = max(others, key=lambda c: c["iou"]) if others else None
+    n = len(ho.sources)
+    if kept["step"] == 0:
+        why = (f"no check of the {len(others)} did better (best {100 * best_other['iou']:.1f} % at step "
+               f"{best_other['step']}; the last step's weights are in last.pt)" if best_other else "no check ran")
+        return f"kept the start: hold-out IoU {100 * start['iou']:.1f} % on {n} held-out shapes; {why}"
+    tail = "" if kept["step"] == last_step else "; the last step's weights are in last.pt"
+    return (f"kept step {kept['step']} of {last_step}: hold-out IoU {100 * kept['iou']:.1f} % against "
+            f"{100 * start['iou']:.1f} % at the start on {n} held-out shapes{tail}")
 
 
 def _device(device: str, world: int) -> torch.device:

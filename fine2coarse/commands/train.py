@@ -1,12 +1,18 @@
 """`fine2coarse train`: train the fine-to-coarse network on a prepared dataset.
 
     fine2coarse train --config cpu --data DATASET --out RUN [--category chair] [--set key=value ...]
-                      [--resume | --overwrite] [--init CKPT] [--device cpu|cuda|auto] [--snapshots K]
+                      [--resume | --overwrite] [--init CKPT [--holdout F] [--check-every N]] [--device cpu|cuda|auto]
+                      [--snapshots K]
 
 A RUN that already holds a run (checkpoint.pt or log.jsonl) is refused unless --resume (continue it from
 RUN/checkpoint.pt) or --overwrite (remove its checkpoint, log and snapshots and start again) is given.
 --init CKPT fine-tunes a checkpoint (the same latents): its weights and pruning mask replace the random start, and
 its architecture keys (width, kappa_max, ...: train.ARCHITECTURE_KEYS) replace the config's unless --set names them.
+Keep-best: fine-tuning holds out --holdout (default 0.2) of each category's training shapes (seeded by the config's
+seed; RUN/holdout.json lists them), scores the start and the network every --check-every steps (default 250) and at
+the end by the IoU of its merged cuboids on them, and leaves the best of these, the start included, in
+RUN/checkpoint.pt (the last step's weights in RUN/last.pt when an earlier check was kept); `--holdout 0` trains on
+every shape and keeps the last step.
 
 --snapshots K records the cuboids of the first test shape at K epochs into RUN/snapshots.json
 (fine2coarse.snapshots; the course animates them from fine to coarse).
@@ -34,6 +40,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init", default=None, metavar="CKPT",
                    help="start from this checkpoint's weights and latents (fine-tuning), e.g. "
                         "data_samples/checkpoints/chair.pt --set schedule=constant steps=1000")
+    p.add_argument("--holdout", type=float, default=None, metavar="F",
+                   help="with --init: hold out this share of each category's training shapes (at least 1) and keep "
+                        "the best of the start and the checks on them (default: 0.2; 0: off, keep the last step)")
+    p.add_argument("--check-every", type=int, default=None, metavar="N",
+                   help="with --init: score the network on the held-out shapes every N steps (default: 250)")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None, help="default: the config's device")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--snapshots", type=int, default=0, metavar="K",
@@ -69,6 +80,16 @@ def run(args: argparse.Namespace) -> int:
             return 2
         for line in notes:
             print(f"train: --init {line}")
+    if args.holdout is not None and not 0 <= args.holdout < 1:
+        print(f"fine2coarse train: --holdout {args.holdout}: expected a share in [0, 1) (0: off)", file=sys.stderr)
+        return 2
+    if args.check_every is not None and args.check_every <= 0:
+        print(f"fine2coarse train: --check-every {args.check_every}: expected a number of steps > 0", file=sys.stderr)
+        return 2
+    if (args.holdout or args.check_every is not None) and args.init is None and not args.resume:
+        print("fine2coarse train: --holdout and --check-every choose among fine-tuning checks: give --init CKPT "
+              "(training from random weights keeps its last step)", file=sys.stderr)
+        return 2
     if args.snapshots < 0:
         print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
         return 2
@@ -103,7 +124,7 @@ def _train(args, cfg) -> int:
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
                     device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True,
-                    init=args.init)
+                    init=args.init, holdout=args.holdout, check_every=args.check_every)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
