@@ -136,7 +136,13 @@ def abstract_batch(
 
     if refine_steps < 0:
         raise ValueError(f"refine steps = {refine_steps}: expected 0 or more")
+    from fine2coarse.geometry import check_points
+
     sources = [str(s.get("source", "")) for s in shapes]
+    for i, (s, src) in enumerate(zip(shapes, sources)):  # one line naming the shape, not an error deep in the network
+        check_points(np.asarray(s["surface_points"]), f"{src or f'shape {i}'}: surface_points", batched=False)
+        if s.get("volume_points") is not None and len(s["volume_points"]):
+            check_points(np.asarray(s["volume_points"]), f"{src or f'shape {i}'}: volume_points", batched=False)
     if subset_seeds is None:
         subset_seeds = [shape_seed(seed, src) for src in sources]
     clouds = [fit_point_count(s["surface_points"], cfg.num_points, k) for s, k in zip(shapes, subset_seeds)]

@@ -273,6 +273,7 @@ def checkpoint_info(path: str | Path) -> CheckpointInfo:
     key = None if st is None else (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
     if key not in _INFO:
         ckpt = read_checkpoint(path)
+        Config.from_dict(ckpt["config"], source=f"{path} (config)")  # a bad config is a reason to skip the file
         meta = ckpt.get("meta") or {}
         _INFO[key] = (meta.get("category") or None, network_schedule(ckpt),
                       int(ckpt.get("epoch", meta.get("epoch", 0)) or 0))

@@ -93,7 +93,9 @@ def describe_error(e: Exception) -> tuple[int, str]:
     """(exit code, one line) of an exception a command raised."""
     from fine2coarse.files import FolderInUse
 
-    text = " ".join(str(e).split()) or type(e).__name__
+    text = " ".join(str(e)[:4000].split()) or type(e).__name__
+    if len(text) > 1000:  # one line, never a wall of text (a message that quotes a huge value)
+        text = text[:997] + "..."
     if isinstance(e, FolderInUse):
         return 1, text
     if type(e).__name__ == "TrainingDiverged":

@@ -39,22 +39,22 @@ def _choices(choices: tuple, help: str) -> dict:
 @dataclass
 class Config:
     # --- data -------------------------------------------------------------------------------------
-    num_points: int = field(default=2048, metadata=_range(16, None, "|X_S| surface points fed to the encoder"))
-    num_volume_points: int = field(default=2048, metadata=_range(16, None, "|X_V| volume points for L_vol"))
+    num_points: int = field(default=2048, metadata=_range(16, 65536, "|X_S| surface points fed to the encoder"))
+    num_volume_points: int = field(default=2048, metadata=_range(16, 65536, "|X_V| volume points for L_vol"))
     # --- encoder (section "Local shape features", after 3DILG) ------------------------------------
-    num_centres: int = field(default=128, metadata=_range(1, None, "N furthest-point-sampled patch centres"))
-    num_neighbours: int = field(default=32, metadata=_range(1, None, "K nearest neighbours per patch"))
-    width: int = field(default=128, metadata=_range(8, None, "token width of f_l, f_g, l_c and f_c"))
+    num_centres: int = field(default=128, metadata=_range(1, 4096, "N furthest-point-sampled patch centres"))
+    num_neighbours: int = field(default=32, metadata=_range(1, 512, "K nearest neighbours per patch"))
+    width: int = field(default=128, metadata=_range(8, 1024, "token width of f_l, f_g, l_c and f_c"))
     # DECISION: the paper only says "a small PointNet"; 3DILG uses 256 hidden channels.
-    patch_hidden: int = field(default=256, metadata=_range(8, None, "hidden width of the patch PointNet"))
+    patch_hidden: int = field(default=256, metadata=_range(8, 2048, "hidden width of the patch PointNet"))
     # --- transformers ("Global shape features", "Abstract cuboid features") -----------------------
-    encoder_layers: int = field(default=6, metadata=_range(0, None, "layers of ViT 1 (f_l -> f_g)"))
-    decoder_layers: int = field(default=6, metadata=_range(1, None, "layers of ViT 2 ([f_g, l_c] -> f_c)"))
+    encoder_layers: int = field(default=6, metadata=_range(0, 64, "layers of ViT 1 (f_l -> f_g)"))
+    decoder_layers: int = field(default=6, metadata=_range(1, 64, "layers of ViT 2 ([f_g, l_c] -> f_c)"))
     # DECISION: the paper gives no head count; 4 heads of width 32 divide the width 128 exactly.
     # DECISION: the paper's latents are "random vectors"; their scale is not given.
     latent_init_std: float = field(default=0.02, metadata=_range(0.0, None, "std of the initial cuboid latents l_c"))
-    heads: int = field(default=4, metadata=_range(1, None, "attention heads per layer"))
-    mlp_ratio: float = field(default=4.0, metadata=_range(1.0, None, "MLP width / token width in a layer"))
+    heads: int = field(default=4, metadata=_range(1, 64, "attention heads per layer"))
+    mlp_ratio: float = field(default=4.0, metadata=_range(1.0, 16.0, "MLP width / token width in a layer"))
     architecture: str = field(
         default="two_vits",
         metadata=_choices(
@@ -69,8 +69,8 @@ class Config:
         default=0.005, metadata=_range(1e-6, 0.5, "floor of every predicted half-size (unit-diagonal shapes)")
     )
     # --- cuboid budget and the target function Gamma(phi) ------------------------------------------
-    kappa_max: int = field(default=128, metadata=_range(1, None, "kappa_max: cuboid latents M at the start"))
-    kappa_min: int = field(default=7, metadata=_range(1, None, "kappa_min: cuboids at the end (chairs: 10)"))
+    kappa_max: int = field(default=128, metadata=_range(1, 256, "kappa_max: cuboid latents M at the start"))
+    kappa_min: int = field(default=7, metadata=_range(1, 256, "kappa_min: cuboids at the end (chairs: 10)"))
     kappa_min_by_category: dict = field(
         default_factory=lambda: {"chair": 10},
         metadata={"help": "per-category kappa_min that replaces kappa_min (the paper: 10 for chairs)"},
@@ -90,9 +90,9 @@ class Config:
     beta: float = field(default=0.8, metadata=_range(0.0, None, "beta, weight of L_{X->P}"))
     # DECISION: the paper keeps the sample density constant; we keep M_active * J = this total.
     primitive_samples: int = field(
-        default=4096, metadata=_range(6, None, "total samples over active cuboids: J = ceil(total / active)")
+        default=4096, metadata=_range(6, 1 << 20, "total samples over active cuboids: J = ceil(total / active)")
     )
-    min_samples_per_cuboid: int = field(default=6, metadata=_range(1, None, "lower bound on J"))
+    min_samples_per_cuboid: int = field(default=6, metadata=_range(1, 65536, "lower bound on J"))
     # DECISION: the paper weights by "its size S_m" (area or volume) without a normalisation; we take it
     # literally ("raw"). "normalized" (S_m / sum S_m, as superquadric_parsing) left thin plate-like cuboids in
     # cpu-preset chairs; raw did not (data_samples, 150 epochs). See losses.size_weights.
@@ -108,19 +108,21 @@ class Config:
         ),
     )
     # --- optimisation ("Hyper-Parameters") ---------------------------------------------------------
-    epochs: int = field(default=1000, metadata=_range(1, None, "training epochs (phi = epoch / epochs)"))
+    epochs: int = field(default=1000, metadata=_range(1, 1_000_000, "training epochs (phi = epoch / epochs)"))
     # DECISION (beyond the paper): a budget of optimisation steps instead of epochs, so that a collection of
     # 50 or 500 shapes trains in the same time. With steps > 0 the run has round(steps / steps_per_epoch)
     # epochs (at least 1) and phi, Gamma(phi), pruning and the learning-rate schedule follow those epochs;
     # `epochs` and `warmup_epochs` are then unused. Setting `epochs` by an override (and not `steps`) switches
     # back to the epoch budget. See fine2coarse.train.plan_budget.
-    steps: int = field(default=0, metadata=_range(0, None, "optimisation steps of the run (0: the budget is epochs)"))
-    warmup_steps: int = field(default=0, metadata=_range(0, None, "linear warm-up steps when steps > 0"))
-    batch_size: int = field(default=16, metadata=_range(1, None, "shapes per batch"))
+    steps: int = field(default=0, metadata=_range(0, 100_000_000,
+                                                  "optimisation steps of the run (0: the budget is epochs)"))
+    warmup_steps: int = field(default=0, metadata=_range(0, 100_000_000, "linear warm-up steps when steps > 0"))
+    batch_size: int = field(default=16, metadata=_range(1, 4096, "shapes per batch"))
     lr: float = field(default=1e-3, metadata=_range(0.0, 1.0, "AdamW learning rate"))
     # DECISION: the paper does not give AdamW's weight decay; PyTorch's default 0.01.
     weight_decay: float = field(default=0.01, metadata=_range(0.0, 1.0, "AdamW weight decay"))
-    warmup_epochs: int = field(default=5, metadata=_range(0, None, "linear warm-up epochs before cosine annealing"))
+    warmup_epochs: int = field(default=5,
+                               metadata=_range(0, 1_000_000, "linear warm-up epochs before cosine annealing"))
     prune_threshold: float = field(
         default=0.01, metadata=_range(0.0, 1.0, "mask latents with gamma below this on every training shape")
     )
@@ -152,10 +154,10 @@ class Config:
         default=2.0, metadata=_range(0.0, None, "length unit of theta_sym: the shape diagonal it is read on")
     )
     # --- run ---------------------------------------------------------------------------------------
-    seed: int = field(default=0, metadata=_range(0, None, "seed of every random generator"))
+    seed: int = field(default=0, metadata=_range(0, 2**32 - 1, "seed of every random generator"))
     device: str = field(default="auto", metadata=_choices(("auto", "cpu", "cuda"), "where to train"))
-    num_workers: int = field(default=0, metadata=_range(0, None, "DataLoader worker processes"))
-    threads: int = field(default=0, metadata=_range(0, None, "torch CPU threads (0: decided by fine2coarse.threads)"))
+    num_workers: int = field(default=0, metadata=_range(0, 256, "DataLoader worker processes"))
+    threads: int = field(default=0, metadata=_range(0, 1024, "torch CPU threads (0: decided by fine2coarse.threads)"))
 
     # ------------------------------------------------------------------------------------------------
     def __post_init__(self) -> None:
@@ -170,30 +172,33 @@ class Config:
             if "range" in meta:
                 lo, hi = meta["range"]
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ValueError(f"config key '{f.name}': expected a number, got {value!r}")
+                    raise ValueError(f"config key '{f.name}': expected a number, got {_short(value)}")
                 if expected is int and not isinstance(value, int):
-                    raise ValueError(f"config key '{f.name}': expected an integer, got {value!r}")
+                    raise ValueError(f"config key '{f.name}': expected an integer, got {_short(value)}")
                 if not math.isfinite(value):
-                    raise ValueError(f"config key '{f.name}' = {value!r}: expected a finite number in "
+                    raise ValueError(f"config key '{f.name}' = {_short(value)}: expected a finite number in "
                                      f"{_fmt_range(lo, hi)}")
                 if (lo is not None and value < lo) or (hi is not None and value > hi):
-                    raise ValueError(f"config key '{f.name}' = {value!r} is out of range {_fmt_range(lo, hi)}")
-            if "choices" in meta and value not in meta["choices"]:
-                raise ValueError(f"config key '{f.name}' = {value!r}: allowed values are {list(meta['choices'])}")
+                    raise ValueError(f"config key '{f.name}' = {_short(value)} is out of range {_fmt_range(lo, hi)}")
+            if "choices" in meta and (not isinstance(value, str) or value not in meta["choices"]):
+                raise ValueError(f"config key '{f.name}' = {_short(value)}: allowed values are "
+                                 f"{list(meta['choices'])}")
         if self.kappa_min > self.kappa_max:
             raise ValueError(f"config: kappa_min ({self.kappa_min}) must not exceed kappa_max ({self.kappa_max})")
         for key in ("kappa_min_by_category", "merge_threshold", "symmetry_threshold"):
             if not isinstance(getattr(self, key), dict):
                 raise ValueError(f"config key '{key}': expected a mapping of category -> value, got "
-                                 f"{getattr(self, key)!r}")
+                                 f"{_short(getattr(self, key))}")
+            if len(getattr(self, key)) > 1000:
+                raise ValueError(f"config key '{key}': {len(getattr(self, key))} categories, expected at most 1000")
         for key in ("merge_threshold", "symmetry_threshold"):
             for cat, v in getattr(self, key).items():
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                    raise ValueError(f"config key '{key}': {cat!r} -> {v!r}, expected a finite number >= 0")
+                    raise ValueError(f"config key '{key}': {_short(cat)} -> {_short(v)}, expected a finite number >= 0")
         for cat, k in self.kappa_min_by_category.items():
             if not isinstance(k, int) or not 1 <= k <= self.kappa_max:
                 raise ValueError(
-                    f"config key 'kappa_min_by_category': {cat!r} -> {k!r}, expected an integer in "
+                    f"config key 'kappa_min_by_category': {_short(cat)} -> {_short(k)}, expected an integer in "
                     f"[1, kappa_max={self.kappa_max}]"
                 )
         if self.num_neighbours > self.num_points or self.num_centres > self.num_points:
@@ -223,10 +228,17 @@ class Config:
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "config") -> "Config":
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
+        unknown = sorted(map(str, set(values) - known))
         if unknown:
-            raise ValueError(f"{source}: unknown config key(s) {unknown}; known keys are {sorted(known)}")
-        return cls(**values)
+            more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+            raise ValueError(f"{source}: unknown config key(s) {_short(unknown[:5])}{more}; known keys are "
+                             f"{sorted(known)}")
+        if source == "config":
+            return cls(**values)
+        try:
+            return cls(**values)
+        except ValueError as e:  # name the file the values came from
+            raise ValueError(f"{source}: {e}") from None
 
     def replace(self, **changes: Any) -> "Config":
         return Config.from_dict({**self.to_dict(), **changes})
@@ -237,11 +249,12 @@ class Config:
         types = {f.name: f for f in dataclasses.fields(self)}
         for item in assignments:
             if "=" not in item:
-                raise ValueError(f"override {item!r}: expected key=value")
+                raise ValueError(f"override {_short(item)}: expected key=value")
             key, raw = item.split("=", 1)
             key = key.strip()
             if key not in types:
-                raise ValueError(f"override {item!r}: unknown config key '{key}'; known keys are {sorted(types)}")
+                raise ValueError(f"override {_short(item)}: unknown config key {_short(key)}; known keys are "
+                                 f"{sorted(types)}")
             changes[key] = _parse_value(key, raw.strip(), getattr(self, key))
         if "epochs" in changes and "steps" not in changes:
             changes["steps"] = 0  # naming an epoch count asks for the epoch budget
@@ -264,14 +277,21 @@ class Config:
 
     @classmethod
     def load(cls, path: str | Path) -> "Config":
+        """A saved YAML or JSON config. Untrusted files are read with bounds: at most MAX_FILE_BYTES, nesting at most
+        MAX_DEPTH deep, no YAML anchors or aliases (a few hundred bytes of aliases expand to gigabytes)."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such config file")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ValueError(f"{path}: {size} bytes, expected a config file of at most {MAX_FILE_BYTES} bytes")
+        text = path.read_text(errors="replace")
         if path.suffix in (".yaml", ".yml"):
             import yaml
 
             try:
-                values = yaml.safe_load(path.read_text())
+                _check_yaml_events(yaml.parse(text, Loader=yaml.SafeLoader), path)
+                values = yaml.safe_load(text)
             except yaml.YAMLError as e:
                 mark = getattr(e, "problem_mark", None)
                 where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -279,15 +299,62 @@ class Config:
                 raise ValueError(f"{path}: not valid YAML{where} ({why}); expected a mapping of config keys") from None
         elif path.suffix == ".json":
             try:
-                values = json.loads(path.read_text())
+                values = json.loads(text)
             except json.JSONDecodeError as e:
                 raise ValueError(f"{path}: not valid JSON at line {e.lineno}, column {e.colno} ({e.msg}); "
                                  "expected an object of config keys") from None
+            except RecursionError:
+                raise ValueError(f"{path}: nested deeper than {MAX_DEPTH} levels; expected an object of config "
+                                 "keys") from None
+            _check_depth(values, path)
         else:
             raise ValueError(f"{path}: expected a .yaml, .yml or .json file")
         if not isinstance(values, dict):
             raise ValueError(f"{path}: expected a mapping of config keys, got {type(values).__name__}")
         return cls.from_dict(values, source=str(path))
+
+
+MAX_FILE_BYTES = 1 << 20  # a config is a few kB
+MAX_DEPTH = 8  # a config is a mapping of values and of category -> value mappings
+
+
+def _check_yaml_events(events, path) -> None:
+    """Refuse YAML anchors and aliases and nesting deeper than MAX_DEPTH, before anything is built."""
+    import yaml
+
+    depth = 0
+    for ev in events:
+        if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):
+            mark = ev.start_mark
+            raise ValueError(f"{path}: YAML anchor or alias at line {mark.line + 1}, column {mark.column + 1}; "
+                             "expected plain values (a config needs no references)")
+        if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ValueError(f"{path}: nested deeper than {MAX_DEPTH} levels; expected a mapping of config keys")
+        elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def _check_depth(value, path) -> None:
+    stack = [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            if d > MAX_DEPTH:
+                raise ValueError(f"{path}: nested deeper than {MAX_DEPTH} levels; expected an object of config keys")
+            stack += [(x, d + 1) for x in (v.values() if isinstance(v, dict) else v)]
+
+
+def _short(value, limit: int = 60) -> str:
+    """repr of a value, bounded in depth, items and characters: an error message never repeats a huge value (nor
+    expands one whose parts are shared many times over)."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset, r.maxstring, r.maxother = 3, 5, 5, 5, 5, limit, limit
+    text = r.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 _TYPES = {f.name: f.type for f in dataclasses.fields(Config)}
@@ -319,7 +386,7 @@ def _parse_value(key: str, raw: str, current: Any) -> Any:
             return value
     except ValueError:
         kind = "a JSON object" if isinstance(current, dict) else type(current).__name__
-        raise ValueError(f"override '{key}={raw}': expected {kind}") from None
+        raise ValueError(f"override {_short(key + '=' + raw)}: expected {kind}") from None
     return raw
 
 

@@ -54,12 +54,25 @@ class CuboidSet:
     up_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # R_up (3, 3), see the module docstring
 
     def __post_init__(self) -> None:
-        self.rotation = np.asarray(self.rotation, dtype=np.float64).reshape(-1, 4)
+        # shapes are checked here (a clear message, not numpy's reshape error); values where they are used (merge,
+        # metrics) and where they are written (save_json refuses NaN)
+        arrays = {}
+        for name, cols, dtype in (("rotation", 4, np.float64), ("translation", 3, np.float64),
+                                  ("half_size", 3, np.float64), ("existence", 0, np.float64), ("index", 0, np.int64)):
+            try:
+                a = np.asarray(getattr(self, name), dtype=dtype)
+            except (TypeError, ValueError):
+                raise ValueError(f"CuboidSet: {name} is not an array of numbers") from None
+            M = len(arrays["rotation"]) if arrays else (a.size // 4 if a.ndim <= 1 else len(a))
+            want = (M, cols) if cols else (M,)
+            if a.size != int(np.prod(want)) or (a.ndim > 1 and a.shape[-1] != (cols or 1)) or a.ndim > 2 or (
+                    not arrays and a.ndim <= 1 and a.size % 4):
+                raise ValueError(f"CuboidSet: {name} has shape {a.shape}, expected {want}"
+                                 + ("" if not arrays else f" for the {M} cuboids of rotation"))
+            arrays[name] = a.reshape(want)
+        self.rotation, self.translation, self.half_size = arrays["rotation"], arrays["translation"], arrays["half_size"]
+        self.existence, self.index = arrays["existence"], arrays["index"]
         M = len(self.rotation)
-        self.translation = np.asarray(self.translation, dtype=np.float64).reshape(M, 3)
-        self.half_size = np.asarray(self.half_size, dtype=np.float64).reshape(M, 3)
-        self.existence = np.asarray(self.existence, dtype=np.float64).reshape(M)
-        self.index = np.asarray(self.index, dtype=np.int64).reshape(M)
         if not self.ancestors:
             self.ancestors = [1 << int(i) for i in self.index]
         self.ancestors = [int(a) for a in self.ancestors]
@@ -225,9 +238,14 @@ class CuboidSet:
             raise ValueError(f"{source}: malformed cuboid JSON ({type(e).__name__}: {e})") from None
 
     def save_json(self, path: str | Path, extra: dict | None = None) -> None:
-        """Write atomically (temporary file, then rename). `extra` adds top-level keys."""
+        """Write atomically (temporary file, then rename). `extra` adds top-level keys. NaN or infinite cuboid
+        parameters are refused (JSON has no NaN; a reader would get none)."""
         from fine2coarse.files import atomic_write_json
 
+        for name in ("rotation", "translation", "half_size", "existence"):
+            if not np.isfinite(getattr(self, name)).all():
+                raise ValueError(f"{path}: {self.source or 'cuboid set'}: {name} holds NaN or infinite values; "
+                                 "expected finite cuboids to write")
         atomic_write_json(path, {**self.to_dict(), **(extra or {})}, indent=1)
 
     @classmethod

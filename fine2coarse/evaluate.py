@@ -149,7 +149,7 @@ def score_shape(
     out["f2c"] = score(at(trace, theta))
     out["f2c_unmerged"] = score(trace.initial)
     out["merge_sweep"] = {sweep_key(t): score(trace.at(t)) for t in SWEEP}
-    stop = theta if theta > 0 else np.inf
+    stop = theta if theta > 0 else float(np.finfo(np.float64).max)  # a trace with no merge
     if with_surplus is not None:
         out["f2c_with_surplus"] = score(at(merge_trace(keep_at_least_one(with_surplus)[0], stop, cfg.eps_size), theta))
     if refined is not None:

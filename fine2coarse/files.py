@@ -141,9 +141,24 @@ def atomic_write_json(path: str | Path, obj, **dump_kwargs) -> None:
     atomic_write_text(path, json.dumps(obj, **dump_kwargs))
 
 
+def finite_json(obj):
+    """`obj` with every NaN or infinite float (numpy's too) as None: JSON has no NaN, and a reader of the file
+    (another language, a strict parser) would fail on Python's `NaN`."""
+    import math
+
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if isinstance(obj, float) or type(obj).__name__ in ("float32", "float64", "float16"):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
 def write_json(path: str | Path, obj) -> None:
-    """A command's JSON result (table, groups, clusters, ...), atomically, one-space indented."""
-    atomic_write_json(path, obj, indent=1)
+    """A command's JSON result (table, groups, clusters, ...), atomically, one-space indented; NaN and infinite
+    numbers are written as null (finite_json)."""
+    atomic_write_json(path, finite_json(obj), indent=1, allow_nan=False)
 
 
 def atomic_torch_save(obj, path: str | Path) -> None:

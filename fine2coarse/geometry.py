@@ -368,6 +368,33 @@ def _fix_handedness(frames: Tensor) -> Tensor:
     return torch.cat([frames[..., :2], frames[..., 2:] * flip[..., None, None]], -1)
 
 
+def check_points(points, name: str = "points", batched: bool | None = None) -> None:
+    """ValueError unless `points` is a non-empty array of finite coordinates of shape (P, 3) (batched False),
+    (B, P, 3) (True) or either (None)."""
+    shape = tuple(points.shape)
+    ndims = {None: (2, 3), False: (2,), True: (3,)}[batched]
+    want = {None: "(P, 3) or (B, P, 3)", False: "(P, 3)", True: "(B, P, 3)"}[batched]
+    if len(shape) not in ndims or shape[-1] != 3:
+        raise ValueError(f"{name}: shape {shape}, expected {want}")
+    if 0 in shape:
+        raise ValueError(f"{name}: shape {shape} is empty, expected at least one point")
+    finite = torch.isfinite(points).all() if isinstance(points, Tensor) else np.isfinite(points).all()
+    if not bool(finite):
+        raise ValueError(f"{name}: holds NaN or infinite coordinates, expected finite numbers")
+
+
+def check_cuboid_arrays(rotation, translation, half_size, name: str = "cuboids") -> None:
+    """ValueError unless rotation (B, G, 4), translation (B, G, 3), half_size (B, G, 3) agree, G >= 1, and every
+    value is finite."""
+    r, t, s = (tuple(x.shape) for x in (rotation, translation, half_size))
+    if len(s) != 3 or s[-1] != 3 or r != s[:2] + (4,) or t != s or 0 in s:
+        raise ValueError(f"{name}: rotation {r}, translation {t}, half_size {s}; expected (B, G, 4), (B, G, 3), "
+                         "(B, G, 3) with G >= 1")
+    for what, x in (("rotation", rotation), ("translation", translation), ("half_size", half_size)):
+        if not bool(torch.isfinite(torch.as_tensor(x)).all()):
+            raise ValueError(f"{name}: {what} holds NaN or infinite values, expected finite numbers")
+
+
 def oriented_bounding_box(points: Tensor, candidate_frames: Tensor | None = None):
     """Oriented bounding box of point sets. points (B, P, 3) -> (rotation (B, 4), translation (B, 3), half_size (B, 3)).
 
@@ -379,6 +406,7 @@ def oriented_bounding_box(points: Tensor, candidate_frames: Tensor | None = None
     compare it with trimesh's `bounds.oriented_bounds` (minimal volume, from the convex hull).
     Vectorised, so it scores every pair of a merge round at once.
     """
+    check_points(points, "oriented_bounding_box: points", batched=True)
     frames = _pca_frames(points)[:, None]  # (B, 1, 3, 3)
     if candidate_frames is not None:
         frames = torch.cat([frames, candidate_frames.to(points)], 1)
@@ -484,7 +512,8 @@ def minimal_bounding_box(points, candidate_frames=None):
     boxes that share a frame merge into a box in that frame.
     """
     as_numpy = not isinstance(points, Tensor)
-    pts = torch.as_tensor(np.asarray(points) if as_numpy else points)
+    pts = torch.as_tensor(np.asarray(points, dtype=np.float64) if as_numpy else points)
+    check_points(pts, "minimal_bounding_box: points")
     single = pts.ndim == 2
     if single:
         pts = pts[None]
@@ -513,6 +542,7 @@ def cuboids_minimal_box(rotation: Tensor, translation: Tensor, half_size: Tensor
     """Minimal-volume box of each group of cuboids (the union of their corners; minimal_bounding_box with the
     cuboids' frames as the first candidates). rotation (B, G, 4), translation (B, G, 3), half_size (B, G, 3)
     -> (B, 4), (B, 3), (B, 3)."""
+    check_cuboid_arrays(rotation, translation, half_size, "cuboids_minimal_box")
     B, G, _ = half_size.shape
     pts = corners(rotation, translation, half_size).reshape(B, G * 8, 3)
     return minimal_bounding_box(pts, quaternion_to_matrix(rotation))

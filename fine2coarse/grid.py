@@ -32,5 +32,9 @@ def pack(occupancy: np.ndarray) -> np.ndarray:
 
 
 def unpack(packed: np.ndarray, resolution: int = RESOLUTION) -> np.ndarray:
-    """Packed bits -> bool (res^3,) in 'ij' order."""
-    return np.unpackbits(np.asarray(packed, dtype=np.uint8), count=resolution**3).astype(bool)
+    """Packed bits -> bool (res^3,) in 'ij' order. Fewer bits than res^3 (a truncated grid) raise ValueError."""
+    packed = np.asarray(packed, dtype=np.uint8)
+    if packed.size * 8 < resolution**3:  # np.unpackbits would pad the missing cells as empty
+        raise ValueError(f"packed occupancy of {packed.size} bytes, expected {resolution**3 // 8} (a {resolution}^3 "
+                         "grid)")
+    return np.unpackbits(packed, count=resolution**3).astype(bool)

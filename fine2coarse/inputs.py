@@ -24,8 +24,8 @@ normalisation are identical through both routes, with the chair and with the tab
 (16384 points sampled on the uncleaned mesh), `abstract` on the meshes gave the 5 test chairs Num 7.40, CD 0.0544,
 IoU 15.2 % against `evaluate`'s 6.80, 0.0553, 14.7 % on the prepared shapes.
 
-Reruns: `run_settings` is everything besides the input file that decides a shape's output, `up_to_date` says
-whether OUT/<name>.json was written with those settings.
+Reruns: `run_settings` is everything besides the input file that decides a shape's output, `ShapeInput.identity`
+the input file by content, `up_to_date` says whether OUT/<name>.json was written with those settings.
 """
 
 from __future__ import annotations
@@ -49,9 +49,18 @@ class ShapeInput:
         return self._load()
 
     def identity(self) -> dict:
-        """The input file as a rerun compares it: path, size and modification time."""
+        """The input file as a rerun compares it: path, size and content (sha256), and the content of a mesh's part
+        label sidecar (its category picks theta_merge): a file edited in place, even to the same size and time,
+        is redone."""
+        from fine2coarse.data.labels import sidecar_path
+        from fine2coarse.files import file_hash
+
         st = self.path.stat()
-        return {"path": str(self.path.resolve()), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+        out = {"path": str(self.path.resolve()), "size": st.st_size, "sha256": file_hash(self.path)}
+        side = sidecar_path(self.path)
+        if self.path.suffix.lower() in MESH_SUFFIXES and side.is_file():
+            out["sidecar_sha256"] = file_hash(side)
+        return out
 
 
 def list_inputs(path: Path, split: str | None = None, category: str | None = None, volume_points: bool = False,

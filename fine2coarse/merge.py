@@ -46,6 +46,9 @@ from fine2coarse.geometry import corners, cuboids_minimal_box, volume
 # and a bounding-box volume never drops below MIN_VOLUME, so a flat or collapsed cuboid gives a finite ratio.
 MIN_HALF_SIZE = 1e-6
 MIN_VOLUME = 1e-18
+# The most cuboids one merge takes: config's largest kappa_max. Merging scores O(K^2) pair boxes (300 cuboids:
+# minutes), so a larger set is refused rather than left to run.
+MAX_CUBOIDS = 256
 
 
 @dataclass
@@ -211,6 +214,9 @@ def merge_trace(cuboid_set: CuboidSet, stop_below: float, eps_size: float,
     K = len(initial)
     if K < 2:
         return trace
+    if K > MAX_CUBOIDS:
+        raise ValueError(f"{initial.source or 'cuboid set'}: {K} cuboids to merge, expected at most {MAX_CUBOIDS} "
+                         "(merging scores every pair)")
     r = torch.as_tensor(initial.rotation, dtype=torch.float64).clone()
     t = torch.as_tensor(initial.translation, dtype=torch.float64).clone()
     s = torch.as_tensor(initial.half_size, dtype=torch.float64).clone()

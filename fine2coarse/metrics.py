@@ -213,8 +213,17 @@ def grid_occupancy(cuboids: CuboidSet, resolution: int = grid.RESOLUTION) -> np.
 
 
 def iou(pred: np.ndarray, gt: np.ndarray) -> float:
-    """|pred ∧ gt| / |pred ∨ gt| of two boolean occupancies of the same shape (1 when both are empty)."""
-    pred, gt = np.asarray(pred, dtype=bool).ravel(), np.asarray(gt, dtype=bool).ravel()
+    """|pred ∧ gt| / |pred ∨ gt| of two boolean occupancies of the same shape (1 when both are empty).
+    Occupancies of numbers must hold only 0 and 1 (a NaN or a 0.7 is refused, not read as occupied)."""
+    checked = []
+    for name, a in (("pred", pred), ("gt", gt)):
+        a = np.asarray(a)
+        if a.size == 0:
+            raise ValueError(f"iou: {name} has no cells, expected an occupancy grid")
+        if a.dtype != bool and (a.dtype.kind not in "fiu" or not np.isin(a, (0, 1)).all()):
+            raise ValueError(f"iou: {name} ({a.dtype}) holds values other than 0 and 1, expected a boolean occupancy")
+        checked.append(a.astype(bool).ravel())
+    pred, gt = checked
     if pred.shape != gt.shape:
         raise ValueError(f"iou: occupancies of different sizes {pred.shape} and {gt.shape}")
     union = np.count_nonzero(pred | gt)
@@ -228,6 +237,9 @@ def cuboid_iou(cuboids: CuboidSet, occupancy: np.ndarray, resolution: int = grid
     occupancy = np.asarray(occupancy)
     if occupancy.dtype != bool and occupancy.dtype != np.uint8:
         raise ValueError(f"cuboid_iou: occupancy has dtype {occupancy.dtype}, expected bool (res³,) or packed uint8")
+    if occupancy.dtype == np.uint8 and occupancy.size * 8 != resolution**3:  # unpack would pad a truncated grid
+        raise ValueError(f"cuboid_iou: packed occupancy of {occupancy.size} bytes, expected {resolution**3 // 8} "
+                         f"(the {resolution}^3 grid)")
     gt = occupancy.ravel() if occupancy.dtype == bool else grid.unpack(occupancy, resolution)
     pred = grid_occupancy(cuboids, resolution)
     return iou(pred, gt)

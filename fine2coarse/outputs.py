@@ -125,7 +125,12 @@ def run_batch(command: str, items, out: Path, settings: dict, files: list[str], 
     from fine2coarse.inputs import up_to_date
 
     done = skipped = reused = 0
+    inside = Path(out).resolve()
     for name, load in tqdm(items, desc=command, disable=not progress):
+        if not (inside / name).resolve().is_relative_to(inside):  # its outputs would land outside OUT
+            log(f"{command}: skipped {name}: its name leads outside {out}; expected a name inside it")
+            skipped += 1
+            continue
         try:
             wanted = {**settings, "input": load.identity()}
         except OSError as e:
@@ -226,9 +231,9 @@ def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str |
                                    keep_surplus=keep_surplus).merged
         theta = cfg.symmetry_threshold_for(cat) if threshold is None else float(threshold)
         res = detect_symmetries(shape["surface_points"], merged, theta, cfg.eps_size, cfg.symmetry_frame_scale)
+        # the JSON is the "done" marker: removed first, written last, after the picture
+        (out / f"{name}.json").unlink(missing_ok=True)
         (out / f"{name}.png").unlink(missing_ok=True)  # a picture of an earlier run would show other groups
-        write_json(out / f"{name}.json", {**res.to_dict(), "category": cat, "checkpoint": str(checkpoint),
-                                          "settings": wanted})
         if pictures:
             from fine2coarse.downstream.pictures import symmetry_view
             from fine2coarse.vis import save_png
@@ -236,6 +241,8 @@ def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str |
             pl = symmetry_view(res, off_screen=True)
             save_png(pl, out / f"{name}.png")
             pl.close()
+        write_json(out / f"{name}.json", {**res.to_dict(), "category": cat, "checkpoint": str(checkpoint),
+                                          "settings": wanted})
         if not progress:
             sizes = [len(g) for g in res.groups if len(g) > 1]
             log(f"symmetry: {name}: {len(merged)} cuboids, symmetric groups of sizes {sizes or 'none'}")

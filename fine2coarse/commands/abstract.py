@@ -28,7 +28,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import finite_float
+from fine2coarse.commands import finite_float, refine_steps, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,9 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame", default="normalised", choices=("normalised", "original"),
                    help="coordinates of the written cuboids (default: normalised)")
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
-    p.add_argument("--seed", type=int, default=0, help="seed of the point sampling (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the point sampling (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=int, nargs="?", const=200, default=0, metavar="STEPS",
+    p.add_argument("--refine", type=refine_steps, nargs="?", const=200, default=0, metavar="STEPS",
                    help="refine the kept cuboids on each shape for STEPS optimisation steps (fine2coarse.refine; "
                         "--refine alone: 200 steps; default: the network's cuboids)")
     p.add_argument("--keep-surplus", action="store_true",
@@ -57,12 +57,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fine2coarse.checkpoints import load_model
-    from fine2coarse.files import FolderLock, ensure_output_dir
+    from fine2coarse.files import FolderLock, check_apart, ensure_output_dir
     from fine2coarse.inputs import list_inputs
     from fine2coarse.outputs import abstract_inputs, parse_formats
 
-    if args.refine < 0:
-        raise ValueError(f"--refine {args.refine}: expected 0 or more optimisation steps")
     formats = parse_formats(args.format)
     if "png" in formats:
         import importlib.util
@@ -71,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--format png draws with PyVista, which is not installed: "
                              "pip install 'fine2coarse[viz]'")
     model, cfg, meta = load_model(args.checkpoint, args.device)
+    check_apart(args.out, [("INPUT", args.input)])  # OUT/<name>.obj would overwrite a mesh of INPUT
     category = args.category or meta.get("category")
     items = list_inputs(Path(args.input), args.split,
                         args.category if (Path(args.input) / "manifest.csv").is_file() else None,

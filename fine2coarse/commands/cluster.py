@@ -43,6 +43,10 @@ def run(args: argparse.Namespace) -> int:
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
                                       seed=args.seed, device=args.device, progress=not args.no_progress,
                                       refine_steps=args.refine, keep_surplus=args.keep_surplus)
+    for s in pred.skipped:  # one bad shape file never stops the collection
+        print(f"cluster: skipped {s['source']}: {s['reason']}")
+    if not pred.shapes:
+        raise ValueError(f"{args.data}: no shape could be read ({len(pred.skipped)} skipped, reasons above)")
     sets = [s.unmerged for s in pred.shapes]
     res = cluster_shapes(sets, k=args.k, subtypes=[s.subtype for s in pred.shapes], seed=args.seed)
     out = {"category": args.category or meta.get("category"), "checkpoint": str(args.checkpoint), **res.to_dict(),

@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
     if args.limit is not None and args.limit < 1:
         raise ValueError(f"--limit {args.limit}: expected a positive number of shapes")
     rows_path = Path(args.per_shape) if args.per_shape else out.with_suffix(".per_shape.jsonl")
-    inputs = [("--data", args.data), *(("--checkpoint", c) for c in args.checkpoint),
+    # the dataset folder is never written into; a checkpoint file is never written over (a JSON may sit beside it)
+    inputs = [("--data", args.data), *(("--checkpoint", c) for c in args.checkpoint if not Path(c).is_dir()),
               *(("--fixed-count", c) for c in args.fixed_count or ())]
     for option, path in (("--out", out), ("--per-shape", rows_path)):
         output_file(path, option, inputs)

@@ -24,8 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "ShapeNet synsets or the first sub-folder)")
     p.add_argument("--up", default="y", choices=("y", "z"), help="up axis of the input (default: y)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (default: 1)")
-    p.add_argument("--points", type=bounded_int(1, MAX_POINTS), default=4096, help="surface points stored per shape (default: 4096)")
-    p.add_argument("--volume-points", type=bounded_int(0, MAX_POINTS), default=4096, help="volume points stored per shape (default: 4096)")
+    p.add_argument("--points", type=bounded_int(1, MAX_POINTS), default=4096,
+                   help="surface points stored per shape (default: 4096)")
+    p.add_argument("--volume-points", type=bounded_int(0, MAX_POINTS), default=4096,
+                   help="volume points stored per shape (default: 4096)")
     p.add_argument("--no-occupancy", action="store_true",
                    help="do not precompute the 128^3 occupancy (store the normalised mesh instead)")
     p.add_argument("--seed", type=seed_int, default=0, help="sampling and split seed (default: 0)")

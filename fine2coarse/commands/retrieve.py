@@ -57,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     pred, cfg, meta = predict_dataset(args.checkpoint, args.data, split=args.split, category=args.category,
                                       seed=args.seed, device=args.device, progress=not args.no_progress,
                                       refine_steps=args.refine, keep_surplus=args.keep_surplus)
+    for s in pred.skipped:  # one bad shape file never stops the collection
+        print(f"retrieve: skipped {s['source']}: {s['reason']}")
+    if not pred.shapes:
+        raise ValueError(f"{args.data}: no shape could be read ({len(pred.skipped)} skipped, reasons above)")
     queries = find_queries(pred.shapes, args.query) if args.query else None
     res = retrieve([s.unmerged for s in pred.shapes], k=args.top_k, queries=queries,
                    subtypes=[s.subtype for s in pred.shapes])

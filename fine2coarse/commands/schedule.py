@@ -13,7 +13,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kappa-max", type=bounded_int(1, 100_000), default=128, help="kappa_max (default: 128)")
     p.add_argument("--kappa-min", type=bounded_int(0, 100_000), default=7, help="kappa_min (default: 7)")
     p.add_argument("--epochs", type=positive_int, default=1000, help="epochs (default: 1000)")
-    p.add_argument("--every", type=bounded_int(0, 1_000_000), default=0, help="print every k-th epoch (default: about 20 rows)")
+    p.add_argument("--every", type=bounded_int(0, 1_000_000), default=0,
+                   help="print every k-th epoch (default: about 20 rows)")
     p.add_argument("--plot", metavar="PNG", help="also plot all four target functions to this file")
 
 

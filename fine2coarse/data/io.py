@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse.data.labels import SUFFIX as SIDECAR_SUFFIX
-from fine2coarse.files import TEMPORARY_MARKER
 from fine2coarse.data.labels import read_sidecar, sidecar_path
+from fine2coarse.files import TEMPORARY_MARKER
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf")
 POINT_SUFFIXES = (".pts",)
