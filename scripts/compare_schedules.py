@@ -5,48 +5,30 @@
                                         [--from-scratch] [--folds K] [--picture] [--set key=value ...]
                                         [--no-progress]
 
-One fine-tuning run decides little: on a test split of a few shapes, 1000-step fine-tunes of one checkpoint that
-differ only in the seed were several IoU points apart. For each category and seed this fine-tunes both shipped
-networks of the category (CHECKPOINTS/CAT.pt, fine to coarse, and CAT_fixed_count.pt, the same recipe with Gamma =
-kappa_min from the first step) on DATA's training split with the README's recipe (`fine2coarse train --config cpu
---init CKPT --category CAT --set threads=1 schedule=constant steps=STEPS warmup_steps=10 seed=S`), scores the two
-together on the test split (`fine2coarse evaluate --baselines`), and scores the shipped pair itself once (no
-training; it does not depend on the seed). OUT/summary.json holds, per category, the shipped row, one row per
-seed (Num, CD, IoU of f2c, fixed_count and k-means + OBB at the f2c count) and the mean and sample standard
-deviation over the seeds of each, with the mean of the per-seed differences f2c - fixed_count.
+One fine-tuning run decides little (seeds move a run by several IoU points). For each category and seed this
+fine-tunes both shipped networks (CHECKPOINTS/CAT.pt and CAT_fixed_count.pt) on DATA's training split with the
+recipe of docs/training.md (`fine2coarse train --config cpu --init CKPT --category CAT --set threads=1
+schedule=constant steps=STEPS warmup_steps=10 seed=S`), scores the two on the test split (`fine2coarse evaluate
+--baselines`) and the shipped pair once. OUT/summary.json holds per category the shipped row, one row per seed
+(Num, CD, IoU of f2c, fixed_count and k-means + OBB at the f2c count), their mean and sample standard deviation,
+and the mean of the per-seed differences f2c - fixed_count.
 
-With --from-scratch no checkpoint is involved: for each seed both schedules train from a random initialisation
-with the cpu preset (`fine2coarse train --config cpu --category CAT --set threads=1 steps=STEPS seed=S`, default
-4000 steps, the preset's budget; the fixed-count run adds schedule=constant), the paper's own comparison. The paper
-argues that falling from many cuboids to few "overcomes local minima introduced through suboptimal initialization"
-(its "Loss Formulation") and reports the best of five runs (its ablation): the spread over seeds of runs from
-scratch, and the worst seed, are where that claim shows or does not. There is no shipped row. A run that diverges
-is recorded as such for its seed (the paper's failed runs) and left out of the spread.
+--from-scratch trains both schedules from a random initialisation instead (the cpu preset, default 4000 steps; the
+fixed-count run adds schedule=constant), the paper's own comparison: its claim that falling from many cuboids to few
+"overcomes local minima introduced through suboptimal initialization" shows in the spread and the worst seed. A run
+that diverges is recorded as such and left out of the spread. Each seed also records how both runs fitted their
+training shapes along the way (`fit`: L_rec at 10 / 20 / 30 / 50 / 100 % of the steps, diagnostics.fit_along).
 
-Each scored seed also holds how both runs fitted their training shapes along the way (`fit`: the target count and
-L_rec = lambda_surf L_surf + lambda_vol L_vol at 10 / 20 / 30 / 50 / 100 % of the steps, read from the run's
-log.jsonl by fine2coarse.diagnostics.fit_along), and the spread its mean over the seeds: whether the fine phase of
-fine to coarse fits finer than the fixed count at the same step.
-
---folds K cross-validates instead of using DATA's own split (fine2coarse.data.folds): the category's shapes are
-dealt into K folds, and for every fold and seed both networks train on the other K-1 folds and are scored on it, so
-every shape is a test shape once, by networks that never saw it. On a test split of a handful of shapes one odd shape
-can decide the comparison (the KayKit stool of the real chairs, README); over the folds it is one shape of all. A
-seed's cross-validated score (`pooled`) is the mean over every shape, each scored by the networks of its fold; the
-spread is over the seeds' pooled scores, `fold_spread` over the fold rows (one per fold and seed). The shipped pair
-is scored on every shape (it was trained on none). The fold views live in OUT/CAT/fold{k}/data; like `prepare`'s
-split, the folds are drawn per shape, so other poses of a body or other sizes of one model can sit in the
-training folds.
+--folds K cross-validates instead (fine2coarse.data.folds): for every fold and seed both networks train on the other
+K-1 folds and are scored on it, so every shape is scored once per seed by networks that never saw it. A seed's
+score (`pooled`) is the mean over every shape; the spread is over the seeds, `fold_spread` over the fold rows. The
+shipped pair is scored on every shape. Fold views live in OUT/CAT/fold{k}/data (drawn per shape, as prepare's split).
 
 --picture draws the first 8 test shapes above the cuboids of each scored seed's two networks (OUT/CAT/seeds.png): a
 mean over seeds can hide one run that fell into a different layout.
 
-Runs live in OUT/CAT/{f2c,fixed_count}_sS/ (with --folds OUT/CAT/{f2c,fixed_count}_fK_sS/) and resume; the
-per-shape scores in OUT/CAT/*.per_shape.jsonl resume too, so a rerun trains and scores only what is missing. A
-folder of runs with other settings is refused
-(OUT/CAT/settings.json records the data, the checkpoints with their content hashes or --from-scratch, the steps, the
-folds and the overrides):
-choose another OUT.
+Runs live in OUT/CAT/{f2c,fixed_count}_sS/ (--folds: ..._fK_sS/) and resume, as do the per-shape scores; a folder
+of runs with other settings (OUT/CAT/settings.json: data, checkpoint hashes, steps, folds, overrides) is refused.
 """
 
 from __future__ import annotations
@@ -71,12 +53,10 @@ from fine2coarse.files import atomic_write_text, file_hash  # noqa: E402
 from fine2coarse.train import TrainingDiverged, read_log, train, with_architecture_of  # noqa: E402
 
 NETWORKS = {"f2c": "", "fixed_count": FIXED_COUNT_SUFFIX}  # run name -> file-name suffix of the shipped network
-FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the README's fine-tuning recipe (Gamma held at kappa_min)
+FINE_TUNE = [f"schedule={FIXED_COUNT}", "warmup_steps=10"]  # the fine-tuning recipe (docs/training.md)
 SCRATCH = {"f2c": [], "fixed_count": [f"schedule={FIXED_COUNT}"]}  # --from-scratch: the preset's Gamma, or kappa_min
-SCRATCH_STEPS = 4000  # the cpu preset's budget (config.py), the README's runs from scratch
-# The README's fine-tuning budget. 500 and 4000 steps were measured too (README, "A longer fine-tune widens the
-# schedule's lead ..."): of the budgets measured, the twin scores best at 1000 steps or fewer in every category,
-# fine-to-coarse at 1000 in every category but airplanes (4000).
+SCRATCH_STEPS = 4000  # the cpu preset's budget (config.py), the runs from scratch of docs/results.md
+# DECISION: 1000 fine-tuning steps (evidence: docs/results.md#fine-tuning-budget-and-learning-rate).
 FINE_TUNE_STEPS = 1000
 METHODS = ("f2c", "fixed_count", "kmeans_obb_same_num")
 METRICS = ("num", "cd", "iou")

@@ -1,95 +1,22 @@
-"""Train the shipped CPU checkpoints: data_samples/checkpoints/<category>.pt and <category>_fixed_count.pt.
+"""Train the shipped CPU checkpoints: data_samples/checkpoints/<name>.pt and <name>_fixed_count.pt.
 
     python scripts/make_checkpoints.py [--train-data SPEC] [--data data_samples/shapes]
                                        [--out data_samples/checkpoints] [--categories chair table airplane human]
-                                       [--set key=value ...] [--hold-steps N] [--force]
+                                       [--set key=value ...] [--hold-steps N] [--force] [--summaries]
 
-For every category: the `cpu` preset (fine to coarse, Gamma(phi) from kappa_max to kappa_min) and the
-`fixed_count` baseline (the same config with schedule=constant: Gamma = kappa_min from epoch 0), on the
-same data for the same steps.
+Each network is the `cpu` preset (fine to coarse) and its `fixed_count` baseline (schedule=constant), trained the
+same way in two stages on the procedural variety corpus (TRAIN_DATA, fine2coarse/data/corpus.py): stage 1 is
+10000 steps of the preset (TRAIN_SET), stage 2 (HOLD_STEPS) 20000 more with Gamma held at kappa_min (`train --init
+STAGE1 --set schedule=constant`). DECISION: two stages, because with schedule_span 0.5 the fine-to-coarse network
+spends half of stage 1 above kappa_min; the held steps paid for both networks (evidence: docs/results.md). The
+shipped file keeps stage 1's config and records hold_steps in its meta. NETWORK_SET holds per-network overrides
+(the start from twice kappa_min where it scored better). About 20-45 min per network on one core.
 
-The shipped checkpoints are pre-trained on the procedural variety corpus (TRAIN_DATA: 512 shapes per category built
-once and re-sampled every epoch, fine2coarse/data/corpus.py) for 10000 steps (TRAIN_SET, one torch thread), not on
-the bundled 32 training shapes: the corpus has the variety of real collections, and a checkpoint trained on it
-transfers to real meshes (README, "Real shapes"). Measured, one thread on 2 shared cores: 10-25 min per checkpoint
-(15-20 steps per second on a free core once the corpus is built); on the bundled procedural test shapes they score
-at least as well as checkpoints trained on the bundled training split.
-
-Stage 2 (HOLD_STEPS, every category): the exported stage-1 checkpoint is
-fine-tuned on the same corpus for 20000 more steps with Gamma held at kappa_min (`fine2coarse train --init STAGE1
---set schedule=constant steps=20000 warmup_steps=10`; 21 min on a free core), and the shipped file carries stage
-2's weights under stage 1's config (its schedule is what made the abstraction; Gamma(phi) of the cpu preset already
-stays at kappa_min for the second half of stage 1, stage 2 makes that tail longer). The fixed-count twin gets the
-same stage 2. Why: with schedule_span 0.5 the fine-to-coarse network has 5000 steps at its final count, its twin
-10000, and after stage 1 the twin led on the real chairs, airplanes and humans. IoU % on the real development test
-splits of docs/real_meshes.md (none trained on; one run each), stage 1 -> stage 1 + 2, chair / airplane / human:
-fine-to-coarse 47.1 / 35.3 / 33.0 -> 54.4 / 37.7 / 39.9, fixed-count 51.5 / 37.7 / 39.5 -> 52.3 / 41.8 / 43.1
-(k-means boxes at kappa_min: 50.1 / 26.4 / 31.9); on the bundled procedural test shapes fine-to-coarse 58.9 / 62.7
-/ 52.9 -> 69.1 / 70.2 / 61.5, fixed-count 60.4 / 64.3 / 64.9 -> 64.6 / 68.0 / 67.8. On all 44 real chairs the
-fine-to-coarse chair network went 45.9 -> 53.0 (50.4 half-way through stage 2) and its twin 49.9 -> 53.6 (50.1);
-that collection still had three chairs on their sides (docs/real_meshes.md): upright, the shipped pair scores 56.4
-and 55.6.
-Tables were shipped with stage 1 alone at first (their fine-to-coarse network led the k-means boxes on the 5 real
-test tables by 11 points); on all 27 real tables that lead was 3.5 points, and stage 2 took the table networks
-from 38.1 -> 41.1 (fine-to-coarse) and 31.8 -> 42.0 (twin) there, from 45.9 -> 50.9 and 33.8 -> 50.8 on the 5 test
-tables, and from 59.0 -> 68.5 and 54.1 -> 71.9 on the procedural test tables (`fine2coarse evaluate --split all`).
-The human networks were pre-trained again (both stages, both networks, one run each) when the corpus gained
-bodies lying down or tipped over (the `lying` and `tilted` sub-types, fine2coarse/data/generators/human_variety.py):
-IoU % on every real human f2c 37.7 -> 40.4, twin 38.4 -> 38.8 (k-means boxes at the f2c count 31.8 / 32.2); on
-the 8 real test humans 39.9 -> 46.1 and 43.1 -> 43.8 (stage 1 alone: 33.0 -> 41.0 and 39.5 -> 38.2); on the 8
-procedural test humans 61.5 -> 61.5 and 67.8 -> 65.5. The table networks were pre-trained again the same way when the
-corpus gained low tables with thick tops (the `chunky` sub-type, fine2coarse/data/generators/table_variety.py; the
-table numbers above are of the earlier pair): every real table f2c 41.1 -> 49.1, twin 42.0 -> 49.4 (stage 1 alone
-44.1 and 45.1); the 5 real test tables 50.9 -> 50.4 and 50.8 -> 45.7 (stage 1 alone 47.5 and 45.3); the 8
-procedural test tables 68.5 -> 65.7 and 71.9 -> 65.9 (stage 1 alone 55.7 and 60.1). The chair networks were
-pre-trained again the same way when the corpus gained stylised chairs and stools with thick seats (the `chunky`
-sub-type, fine2coarse/data/generators/chair_variety.py; the chair numbers above are of the earlier pair): the 9 real
-test chairs f2c 54.4 -> 61.3, twin 52.3 -> 60.7 (stage 1 alone 53.2 and 56.4); every real chair 56.4 -> 57.7 and
-55.6 -> 59.5; the 8 procedural test chairs 69.1 -> 65.4 and 64.6 -> 63.4 (stage 1 alone 52.4 and 53.3); 44 min per
-network with both trained side by side on the 2 cores. The numbers below for humans and chairs are of the earlier
-pairs.
-Both airplane networks start from kappa_max 14, twice kappa_min, in place of the preset's 32 (NETWORK_SET): from
-scratch on the real collections twice kappa_min was the start that paid (README, the seeds table). The
-fine-to-coarse network pre-trained that way (both stages, `--set threads=1 steps=10000 kappa_max=14`, one run; 40
-min with another training beside it) went on the 4 real test airplanes 37.7 -> 42.5 % (Num 6.25 -> 7), on every
-real airplane 35.8 -> 40.3, on the 8 procedural test airplanes 70.2 -> 71.3, after stage 1 alone 35.3 -> 39.8 (real
-test) and 62.7 -> 67.8 (procedural), fine-tuned over three seeds 43.0 +- 0.4 -> 44.3 +- 0.5. The twin, whose 32
-latents the constant schedule had pruned to 7 within the first 3 of 78 epochs, was then pre-trained from 14 too, so
-that the pair differs in its schedule alone: 41.8 -> 42.3 (Num 6.25 -> 7), 38.0 -> 38.3, 68.0 -> 70.8, after stage 1
-37.7 -> 41.1 (real test; procedural 67.8, as the fine-to-coarse network), fine-tuned 44.1 +- 1.5 -> 44.1 +- 0.5
-(f2c - twin, paired over the seeds, +0.2 +- 0.8, f2c ahead in 2 of 3). The chair network from kappa_max 16 the same
-way did not gain (real test chairs 61.3 -> 59.8, every real chair 57.7 -> 57.9, procedural 65.4 -> 63.1, fine-tuned
-62.2 -> 61.9) and stays at 32. The fine-to-coarse human network from kappa_max 14 the same way gained (the earlier
-network's numbers are the ones above): the 8 real test humans 46.1 -> 47.3, every real human 40.4 -> 42.7 (Num
-6.77 -> 6.92; k-means boxes at its count 32.3), the 8 procedural test humans 61.5 -> 67.0, after stage 1 alone 41.0
--> 40.5 (real test) and 58.7 -> 55.6 (procedural), fine-tuned over three seeds 46.8 +- 1.0 -> 48.7 +- 0.3, and its
-head got a cuboid of its own (co-segmentation of the procedural humans mAcc 0.646 -> 0.896). Its twin from 14 lost
-on each (43.8 -> 41.4, 38.8 -> 37.9, 65.5 -> 62.9, fine-tuned 46.2 +- 0.3 -> 43.5 +- 0.4), so the shipped human twin
-stays at 32: each network ships from the start that scored better for it, and the human pair differs in its
-kappa_max as well as its schedule (f2c against the better twin: fine-tuned +2.5 +- 0.2, ahead in 3 of 3).
-The table pair from 14 (one run each) gained IoU, the fine-to-coarse network with a cuboid more: every real table
-f2c 49.1 -> 53.8 (Num 5.3 -> 5.89), twin 49.4 -> 53.0 (4.89); the 5 real test tables 50.4 -> 53.1 (5.4 -> 6), 45.7
--> 50.2 (5); the 8 procedural test tables 65.7 -> 73.5 (5 -> 6), 65.9 -> 70.6 (5); refined 66.5 -> 69.3 at 6
-cuboids. Not shipped yet: at 6 cuboids the refined tables pass the paper's Num (5.67), which the shipped table network
-meets at 5.2 (README, "Airplanes and humans from twice kappa_min").
-Why not longer: 10000 further held steps from the shipped chair and human files (both networks, `train --config cpu
---category CAT --init CAT.pt --data procedural:CAT:512:0:cached --set threads=1 schedule=constant steps=10000
-warmup_steps=10`, 14 min each) moved each by at most 1.6 points (the procedural chair twin 3.2) and left the
-order as it was: real chairs f2c 54.4 -> 55.3, twin 52.3 -> 52.7; real humans 39.9 -> 40.7, 43.1 -> 43.7;
-procedural chairs 69.1 -> 70.7, 64.6 -> 67.8; procedural humans 61.5 -> 61.8, 67.8 -> 68.2.
-`--hold-steps N` sets stage 2's steps for every category (0: none); runs live in RUNS/<name>_hold/ and the shipped
-log holds both stages (stage 2's records marked "stage": "hold", epochs continued, phi = 1).
-
-The summaries, snapshots and the picture of the training run are taken on the bundled collection (--data). Runs live
-in RUNS/<name>/ (default outputs/checkpoint_runs) and resume when interrupted. A checkpoint counts as up to date
-when its config, training data spec and stages match; a change to the corpus's generators is not seen, so after one
-run with `--force --categories CAT`. Each shipped file holds the model (with its pruning mask), config, epoch and
-meta only (no optimizer state: ~1 MB), beside <name>.log.jsonl (the training log). summary.json (merged from the
-<name>.summary.json files) records for each checkpoint the training time and the abstraction of the test split
-(fine2coarse.diagnostics.summarize_abstraction: mean number of cuboids with gamma > 0.5, of those covering points,
-empty / thin / degenerate cuboids, part purity); `--summaries` recomputes them for the shipped checkpoints without
-training. <name>.snapshots.json holds the cuboids of the first test shape at a few epochs of the run (from fine to
-coarse), for the course notebooks.
+Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume; a checkpoint is up to date when its config,
+training data and stages match (a change to the generators is not seen: rerun with `--force --categories CAT`).
+Beside each file: <name>.log.jsonl (both stages), <name>.snapshots.json (the first test shape's cuboids at a few
+epochs, for the course) and <name>.summary.json, merged into summary.json: the training time and the abstraction
+of the bundled test split (fine2coarse.diagnostics.summarize_abstraction); `--summaries` recomputes them only.
 """
 
 from __future__ import annotations
@@ -121,12 +48,12 @@ TRAIN_DATA = "procedural:{category}:512:0:cached"  # the shipped recipe (module 
 # 640 in all, built once (building and sampling 5 x 512 would cost more CPU than stage 1's steps)
 TRAIN_DATA_BY_CATEGORY = {ANY: "procedural:any:640:0:cached"}
 TRAIN_SET = ["threads=1", "steps=10000"]
-# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (docstring, with the measurements); 0: none
+# stage 2: steps with Gamma held at kappa_min after the cpu preset's run (evidence: docs/results.md); 0: none
 HOLD_STEPS = 20000
 HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init STAGE1 --set ...` with these
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 # per shipped network (file stem), after --set (a key --set names stays the user's): the start that scored better
-# for that network (docstring): both airplane networks and the fine-to-coarse human network from twice kappa_min;
+# for that network (docs/results.md): both airplane networks and the fine-to-coarse human network from twice kappa_min;
 # the human twin from twice kappa_min scored lower everywhere, so it keeps the preset's 32
 NETWORK_SET = {"airplane": ["kappa_max=14"], "airplane_fixed_count": ["kappa_max=14"], "human": ["kappa_max=14"],
                # DECISION: kappa_min 10 for "any" (an animal or a vehicle has 8-11 parts, a chair 5-7), from twice that
