@@ -16,9 +16,9 @@
 Fine-tuning (init): the run starts from a checkpoint's weights and pruning mask; when Γ is held at κ_min
 (schedule=constant) and κ_min is below the one the checkpoint was trained to, reduce_latents first drops the latents
 L_rec misses least (one at a time), and the dropped indices go into the checkpoint's meta ("dropped_latents").
-Keep-best (`holdout`, on by default with init): a seeded share of the training shapes is held out (not trained on);
-the start and the network every `check_every` steps (and at the end) are scored on it (hold-out IoU, HoldOut), and
-the best of them, the start included, is what RUN/checkpoint.pt holds when the run ends (the last step's weights
+Keep-best (init and `holdout`; `train --init` holds out 20 %): a seeded share of the training shapes is not trained
+on; the start and the network every `check_every` steps (and at the end) are scored on it (hold-out IoU, HoldOut),
+and the best of them, the start included, is what RUN/checkpoint.pt holds when the run ends (the last step's weights
 then go to RUN/last.pt); RUN/holdout.json, the log and the checkpoint's meta ("holdout") say what was kept and why.
 
 Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
@@ -479,8 +479,9 @@ def train(
     resuming). init: start from the weights (and pruning mask, so the same latents) of this checkpoint instead of
     random ones, to fine-tune it on `data` (initialize_from). announce (default: progress): print what the run will
     cost (steps, epochs, estimated minutes, threads) before it starts; RUN/budget.json records it either way.
-    holdout: keep-best's share of held-out training shapes (default HOLDOUT_FRACTION with init, else off; 0: off;
-    a resumed run keeps its own), check_every: steps between its checks (default CHECK_EVERY); see HoldOut.
+    holdout: with init, keep-best's share of held-out training shapes (e.g. HOLDOUT_FRACTION, the command's
+    default; None or 0: off; a resumed run keeps its own), check_every: steps between its checks (default
+    CHECK_EVERY); see HoldOut.
     Returns the last log record. Raises TrainingDiverged on a NaN/inf loss.
     """
     announce = progress if announce is None else announce
@@ -603,7 +604,7 @@ def start_run(cfg: Config, out: Path, data, dataset, category: str | None, resum
 
 def _start_holdout(cfg: Config, dataset, ckpt, init, holdout, check_every, say: bool):
     """(training dataset, HoldOut or None): a resumed run goes on with its recorded hold-out; a fresh fine-tuning
-    run draws one (holdout_records), unless holdout is 0 or no shape can be spared."""
+    run with a holdout share draws one (holdout_records), unless no shape can be spared."""
     if check_every is not None and int(check_every) <= 0:
         raise ValueError(f"check_every {check_every}: expected a number of steps > 0")
     recorded = (ckpt.get("meta") or {}).get("holdout") if ckpt is not None else None
@@ -619,7 +620,7 @@ def _start_holdout(cfg: Config, dataset, ckpt, init, holdout, check_every, say: 
         if holdout:
             raise ValueError(f"resume: the run was started without keep-best; holdout {holdout} cannot be added now")
         return dataset, None
-    fraction = (HOLDOUT_FRACTION if init is not None else 0.0) if holdout is None else float(holdout)
+    fraction = 0.0 if holdout is None else float(holdout)
     if fraction <= 0:
         if not 0 <= fraction < 1:
             raise ValueError(f"holdout {fraction}: expected a share of the training shapes in [0, 1) (0: off)")
@@ -628,9 +629,7 @@ def _start_holdout(cfg: Config, dataset, ckpt, init, holdout, check_every, say: 
         raise ValueError(f"holdout {fraction}: keep-best chooses among fine-tuning checks (--init CKPT); training from "
                          "random weights keeps its last step (leave --holdout out)")
     if not (hasattr(dataset, "records") and hasattr(dataset, "data")):
-        if holdout is not None:
-            raise ValueError(f"holdout {fraction}: keep-best needs a prepared dataset folder (--data DATASET)")
-        return dataset, None
+        raise ValueError(f"holdout {fraction}: keep-best needs a prepared dataset folder (--data DATASET)")
     rest, shapes, sources = _holdout_split(dataset, fraction, cfg.seed, None)
     if not sources:
         if say:

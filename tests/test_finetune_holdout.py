@@ -30,6 +30,7 @@ def finetune_cfg(**over):
 
 def run(out, cfg=None, **kw):
     kw.setdefault("check_every", 4)
+    kw.setdefault("holdout", 0.2)  # the command's default; the library's is off
     return train(cfg or finetune_cfg(), out, data=DATA, category="table", init=INIT, progress=False, **kw)
 
 
@@ -132,10 +133,15 @@ def test_a_resumed_run_goes_on_with_its_holdout(tmp_path):
 
 
 def test_holdout_zero_trains_on_every_shape_and_holdout_needs_init(tmp_path, capsys):
-    run(tmp_path / "all", finetune_cfg(steps=4), holdout=0)
-    assert not (tmp_path / "all" / "holdout.json").exists()
-    meta = load_model(tmp_path / "all" / "checkpoint.pt")[2]
-    assert meta["num_train_shapes"] == 16 and "holdout" not in meta
+    assert main(["train", "--init", str(INIT), "--data", str(DATA), "--category", "table", "--out",
+                 str(tmp_path / "all"), "--holdout", "0", "--set", "schedule=constant", "steps=4", "threads=1",
+                 "--no-progress"]) == 0
+    run(tmp_path / "lib", finetune_cfg(steps=4), holdout=None)  # the library's default
+    for name in ("all", "lib"):
+        assert not (tmp_path / name / "holdout.json").exists()
+        meta = load_model(tmp_path / name / "checkpoint.pt")[2]
+        assert meta["num_train_shapes"] == 16 and "holdout" not in meta
+    capsys.readouterr()
     assert main(["train", "--data", str(DATA), "--category", "table", "--out", str(tmp_path / "scratch"),
                  "--holdout", "0.2", "--set", "steps=4", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

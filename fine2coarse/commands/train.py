@@ -108,6 +108,17 @@ def _check_paths(args) -> None:
     check_apart(args.out, [("--data", args.data), ("--init", args.init)])
 
 
+def _holdout(args) -> float | None:
+    """keep-best's share: --holdout, else HOLDOUT_FRACTION for a new fine-tuning run of a prepared dataset (a resumed
+    run keeps its own; the procedural corpus has no shapes to hold out)."""
+    from fine2coarse.data.corpus import is_procedural
+    from fine2coarse.train import HOLDOUT_FRACTION
+
+    if args.holdout is not None or args.init is None or args.resume or is_procedural(args.data):
+        return args.holdout
+    return HOLDOUT_FRACTION
+
+
 def _train(args, cfg) -> int:
     import sys
 
@@ -124,7 +135,7 @@ def _train(args, cfg) -> int:
     try:
         rec = train(cfg, args.out, data=args.data, category=args.category, resume=args.resume,
                     device=args.device, progress=not args.no_progress, on_epoch_end=snaps, announce=True,
-                    init=args.init, holdout=args.holdout, check_every=args.check_every)
+                    init=args.init, holdout=_holdout(args), check_every=args.check_every)
     except TrainingDiverged as e:
         print(f"fine2coarse train: {e}", file=sys.stderr)
         return 1
