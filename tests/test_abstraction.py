@@ -137,3 +137,33 @@ def test_abstract_and_evaluate_commands_refine(tmp_path):
         written_structure = json.loads(by_source[rec["source"]].read_text())["structure"]
         for k in ("fscore", "precision", "recall", "stray", "uncovered"):
             assert written_structure[k] == pytest.approx(got[k], abs=1e-9), k
+
+
+def test_abstract_without_a_checkpoint_takes_the_class_agnostic_network_refined(tmp_path, monkeypatch, capsys):
+    import json
+    import shutil
+
+    from fine2coarse import course
+    from fine2coarse.cli import main
+    from fine2coarse.refine import DEFAULT_STEPS
+
+    shipped = tmp_path / "checkpoints"
+    shipped.mkdir()
+    monkeypatch.setattr(course, "checkpoints_dir", lambda: shipped)
+    rec = PreparedDataset(SAMPLES / "real").records(split="test", category="chair")[0]
+    data = tmp_path / "one"  # a prepared dataset of one real chair
+    (data / Path(rec["file"]).parent).mkdir(parents=True)
+    shutil.copyfile(SAMPLES / "real" / rec["file"], data / rec["file"])
+    lines = (SAMPLES / "real" / "manifest.csv").read_text().splitlines()
+    (data / "manifest.csv").write_text("\n".join([lines[0]] + [x for x in lines[1:] if rec["file"] in x]) + "\n")
+    # no any.pt: one line that says what to do
+    assert main(["abstract", str(data), "--out", str(tmp_path / "a"), "--no-progress"]) != 0
+    assert "pass --checkpoint" in capsys.readouterr().err
+    shutil.copyfile(SAMPLES / "checkpoints" / "chair.pt", shipped / "any.pt")  # a stand-in for the file's role
+    assert main(["abstract", str(data), "--out", str(tmp_path / "b"), "--no-progress"]) == 0
+    (written,) = (tmp_path / "b").rglob("*.json")
+    d = json.loads(written.read_text())
+    assert d["refine"]["steps"] == DEFAULT_STEPS and "moves" in d["refine"]
+    assert d["checkpoint"].endswith("any.pt")
+    assert main(["abstract", str(data), "--out", str(tmp_path / "c"), "--refine", "0", "--no-progress"]) == 0
+    assert "refine" not in json.loads(next((tmp_path / "c").rglob("*.json")).read_text())

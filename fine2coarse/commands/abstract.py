@@ -1,7 +1,10 @@
 """`fine2coarse abstract`: predict, merge and export the cuboid abstraction of shapes.
 
-    fine2coarse abstract --checkpoint CKPT INPUT --out OUT [--merge-threshold T] [--format json,obj,ply,glb,png]
-                         [--frame normalised|original] [--category CAT]
+    fine2coarse abstract INPUT --out OUT [--checkpoint CKPT] [--refine [STEPS]] [--merge-threshold T]
+                         [--format json,obj,ply,glb,png] [--frame normalised|original] [--category CAT]
+
+Without --checkpoint: the shipped class-agnostic network (data_samples/checkpoints/any.pt) with refinement on, one
+command for a mesh of any kind.
 
 INPUT is a mesh file, a folder of meshes (searched recursively) or a prepared dataset (a folder with
 manifest.csv); a mesh goes through what `fine2coarse prepare` does to it (fine2coarse/inputs.py), so
@@ -29,11 +32,29 @@ import argparse
 from pathlib import Path
 
 from fine2coarse.commands import finite_float, refine_steps, seed_int
+from fine2coarse.refine import DEFAULT_STEPS
+
+ANY = "any.pt"  # the shipped class-agnostic checkpoint, the default for a mesh of any kind
+
+
+def default_checkpoint() -> Path:
+    """data_samples/checkpoints/any.pt beside the package, or a one-line error saying to pass --checkpoint."""
+    from fine2coarse.course import checkpoints_dir
+
+    try:
+        path = checkpoints_dir() / ANY
+    except FileNotFoundError:
+        path = None
+    if path is None or not path.is_file():
+        raise FileNotFoundError(f"no --checkpoint given and the shipped {ANY} was not found beside the package; "
+                                "pass --checkpoint CKPT")
+    return path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="INPUT", help="a mesh file, a folder of meshes or a prepared dataset")
-    p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained checkpoint")
+    p.add_argument("--checkpoint", metavar="CKPT",
+                   help="a trained checkpoint (default: the shipped class-agnostic any.pt, with --refine on)")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
     p.add_argument("--merge-threshold", type=finite_float, metavar="T",
                    help="theta_merge (default: the category's, see --category; 0 or less: no merging)")
@@ -46,9 +67,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("train", "test"), help="for a prepared dataset: only this split")
     p.add_argument("--seed", type=seed_int, default=0, help="seed of the point sampling (default: 0)")
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=refine_steps, nargs="?", const=200, default=0, metavar="STEPS",
-                   help="refine the kept cuboids on each shape for STEPS optimisation steps (fine2coarse.refine; "
-                        "--refine alone: 200 steps; default: the network's cuboids)")
+    p.add_argument("--refine", type=refine_steps, nargs="?", const=DEFAULT_STEPS, default=None, metavar="STEPS",
+                   help="refine the kept cuboids on each shape for STEPS optimisation steps, with the structure "
+                        f"moves (fine2coarse.refine; --refine alone: {DEFAULT_STEPS} steps; default: the network's "
+                        f"cuboids, or {DEFAULT_STEPS} steps with the default checkpoint; --refine 0: none)")
     p.add_argument("--keep-surplus", action="store_true",
                    help="keep cuboids that cover < 1%% of the surface points (default: discard them)")
     p.add_argument("--overwrite", action="store_true", help="redo shapes whose JSON already exists")
@@ -68,6 +90,10 @@ def run(args: argparse.Namespace) -> int:
         if importlib.util.find_spec("pyvista") is None or importlib.util.find_spec("imageio") is None:
             raise ValueError("--format png draws with PyVista, which is not installed: "
                              "pip install 'fine2coarse[viz]'")
+    if args.checkpoint is None:  # one command for any mesh: the class-agnostic network, refined
+        args.checkpoint = str(default_checkpoint())
+        args.refine = DEFAULT_STEPS if args.refine is None else args.refine
+    args.refine = 0 if args.refine is None else args.refine
     model, cfg, meta = load_model(args.checkpoint, args.device)
     check_apart(args.out, [("INPUT", args.input)])  # OUT/<name>.obj would overwrite a mesh of INPUT
     category = args.category or meta.get("category")
