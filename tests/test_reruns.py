@@ -364,3 +364,143 @@ def test_a_change_of_the_refinement_scores_and_abstracts_again(w, tmp_path, monk
     assert "up to date" not in capsys.readouterr().out
     pools = {json.loads(p.read_text())["settings"]["refine_settings"]["pool_points"] for p in cub.rglob("*.json")}
     assert pools == {64}
+
+
+# -------------------------------------------------------------------------------------------------
+# Content keys, the done marker, temporaries, full devices, colliding names
+def test_evaluate_rescores_a_shape_file_edited_in_place_with_the_same_manifest(w, tmp_path, monkeypatch):
+    from fine2coarse import evaluate as ev
+
+    _, data, (ckpt, _) = w
+    d = tmp_path / "ds"
+    shutil.copytree(data, d)
+    out = tmp_path / "m.json"
+    _evaluate(ckpt, d, out)
+    manifest = (d / "manifest.csv").read_bytes()
+    files = sorted((d / "table").glob("*.npz"))
+    files[-1].write_bytes(files[0].read_bytes())  # re-prepared from an edited mesh: same name, other shape
+    assert (d / "manifest.csv").read_bytes() == manifest
+    scored = []
+    real = ev.score_shape
+    monkeypatch.setattr(ev, "score_shape", lambda shape, *a, **k: (scored.append(shape["source"]),
+                                                                    real(shape, *a, **k))[1])
+    again = _evaluate(ckpt, d, out)
+    assert len(scored) == 1  # only the edited shape; before, its old row was reused
+    fresh = _evaluate(ckpt, d, tmp_path / "fresh.json")  # the same, up to the network's batching (1 shape or 3)
+    assert _flat(again) == pytest.approx(_flat(fresh), rel=1e-6)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}/") if isinstance(v, dict) else {prefix + k: v})
+    return out
+
+
+def _box_obj(path: Path, top: int = 1) -> Path:
+    """A unit box as OBJ text whose top corners sit at y = top (one digit: an edit keeps the file's size)."""
+    v = [(x, y * top, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
+    f = [(1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2), (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5),
+         (2, 6, 8), (2, 8, 4)]
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a} {b} {c}\n" for a, b, c in f))
+    return path
+
+
+def test_abstract_redoes_a_mesh_edited_to_the_same_size_and_time(w, tmp_path, capsys):
+    _, _, (ckpt, _) = w
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    a, _ = _box_obj(meshes / "a.obj"), _box_obj(meshes / "b.obj")
+    base = ["abstract", str(meshes), "--out", str(tmp_path / "o"), "--checkpoint", str(ckpt), "--format", "json",
+            "--no-progress"]
+    assert main(base) == 0
+    st = a.stat()
+    _box_obj(a, top=3)
+    os.utime(a, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert a.stat().st_size == st.st_size and a.stat().st_mtime_ns == st.st_mtime_ns
+    capsys.readouterr()
+    assert main(base) == 0
+    assert "(1 up to date from an earlier run)" in capsys.readouterr().out
+
+
+def test_a_kill_while_writing_a_shape_leaves_no_done_marker(w, tmp_path, monkeypatch, capsys):
+    """The JSON, which says a shape is done, is removed first and written last: a kill between a shape's files
+    never leaves a JSON beside meshes of another run."""
+    import trimesh
+
+    from fine2coarse.cuboids import CuboidSet
+
+    _, data, (ckpt_a, ckpt_b) = w
+    out = tmp_path / "o"
+    base = ["abstract", str(data), "--out", str(out), "--split", "test", "--no-progress", "--format", "json,obj"]
+    assert main([*base, "--checkpoint", str(ckpt_a)]) == 0
+    real = trimesh.Trimesh.export
+
+    def killed(self, *a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(trimesh.Trimesh, "export", killed)
+    assert main([*base, "--checkpoint", str(ckpt_b)]) == 130  # killed at the first shape's mesh
+    first = sorted(out.rglob("*.obj"))[0]
+    assert not first.with_suffix(".json").exists()  # before: the JSON of ckpt_b beside the mesh of ckpt_a
+    monkeypatch.setattr(trimesh.Trimesh, "export", real)
+    capsys.readouterr()
+    assert main([*base, "--checkpoint", str(ckpt_b)]) == 0
+    assert "up to date" not in capsys.readouterr().out
+    for obj in sorted(out.rglob("*.obj")):
+        assert obj.read_text() == CuboidSet.load_json(obj.with_suffix(".json")).to_trimesh().export(file_type="obj")
+
+
+def test_prepare_removes_only_its_own_stray_temporaries(tmp_path):
+    src = _mesh_folder(tmp_path / "in", 1)
+    out = tmp_path / "ds"
+    (out / "sub").mkdir(parents=True)
+    mine = ["notes.tmp", "sub/data.tmp3", "x.json.1234-abcdef01.tmp", "draft.tmp.txt"]
+    for name in mine:
+        (out / name).write_text("a user's file")
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()  # a writer that died: its temporary file is litter
+    litter = out / f"box_0.npz.f2c-tmp-{gone.pid}-0123abcd"
+    litter.write_bytes(b"PK partial")
+    from fine2coarse.data.prepare import PrepareSettings, prepare
+
+    prepare(src, out, PrepareSettings(points=64, volume_points=16, occupancy=False), progress=False)
+    assert all((out / name).read_text() == "a user's file" for name in mine)  # before: the first three were deleted
+    assert not litter.exists()
+
+
+def test_a_full_device_fails_loudly_and_keeps_the_old_file(tmp_path, monkeypatch, capsys):
+    import errno
+
+    cfg = tmp_path / "c.yaml"
+    assert main(["config", "smoke", "--out", str(cfg)]) == 0
+    before = cfg.read_text()
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    assert main(["config", "cpu", "--out", str(cfg)]) == 2
+    monkeypatch.undo()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0] and err[0].startswith("fine2coarse config: ")
+    assert cfg.read_text() == before and [p.name for p in tmp_path.iterdir()] == ["c.yaml"]
+
+
+def test_meshes_whose_names_would_collide_get_outputs_of_their_own(w, tmp_path):
+    from fine2coarse.data.io import discover
+
+    _, _, (ckpt, _) = w
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    import trimesh
+
+    for name, size in (("a.obj", 1), ("a.ply", 2), ("a_ply.obj", 3)):
+        trimesh.creation.box((1, size, 1)).export(meshes / name)
+    keys = [it.key for it in discover(meshes)]
+    assert len(set(keys)) == 3, keys  # before: a.ply became "a_ply", the name of a_ply.obj
+    out = tmp_path / "o"
+    assert main(["abstract", str(meshes), "--out", str(out), "--checkpoint", str(ckpt), "--format", "json",
+                 "--no-progress"]) == 0
+    sources = sorted(json.loads(p.read_text())["source"] for p in out.glob("*.json"))
+    assert sources == sorted(str(meshes / n) for n in ("a.obj", "a.ply", "a_ply.obj"))
