@@ -21,37 +21,22 @@ on; the start and the network every `check_every` steps (and at the end) are sco
 and the best of them, the start included, is what RUN/checkpoint.pt holds when the run ends (the last step's weights
 then go to RUN/last.pt); RUN/holdout.json, the log and the checkpoint's meta ("holdout") say what was kept and why.
 
-Batching: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches), read through
-data.dataset.make_loader; with num_workers > 0 worker processes compute the same items (each is a function of
-seed, epoch and shape index), so the run is the same with or without workers.
+Batching and reproducibility: the epoch's batches are a seeded permutation of the training shapes (_epoch_batches,
+read through data.dataset.make_loader), and every random draw comes from generators seeded by (seed, epoch, shape
+index): the shuffle, each shape's FPS start and cuboid samples. So workers compute the same items, `resume`
+continues with the same weights as an uninterrupted run, and DistributedDataParallel matches one process.
+Files in RUN: config.yaml; budget.json (epochs, steps, estimated seconds per step, threads); log.jsonl (one object
+per epoch: steps_done, phi, target_count, active_latents, mean_cuboids, every loss term, lr, seconds); with
+keep-best holdout.json, best.pt while training and last.pt; checkpoint.pt, written atomically every epoch (model
+with its pruning mask `active`, optimizer, scheduler, config, RNG states, epoch, meta), only tensors, numbers,
+strings, lists and dicts, so it loads with torch.load(weights_only=True) (fine2coarse.checkpoints);
+.fine2coarse.lock while training (fine2coarse.files.FolderLock). A torn last line of log.jsonl (a killed run) is
+skipped by read_log and dropped when the run resumes. `fine2coarse train` refuses a RUN that already holds a run
+unless --resume or --overwrite is given (check_run_folder); the library's train() replaces it, as the notebooks do.
 
-Files in RUN:
-    config.yaml     the configuration
-    budget.json     epochs, steps_per_epoch, total_steps, warmup_steps, estimated seconds per step, threads
-    log.jsonl       one JSON object per epoch: epoch, steps_done, phi, target_count, active_latents, mean_cuboids, loss,
-                    every named loss term, lr, seconds
-    holdout.json    with keep-best: the held-out shapes, every check's hold-out IoU, the one kept
-    best.pt         with keep-best, while training: the best weights so far (removed at the end)
-    last.pt         with keep-best, when an earlier check was kept: the last step's weights (inference only)
-    checkpoint.pt   written atomically every epoch: model (with the pruning mask `active`), optimizer,
-                    scheduler, config, RNG states, epoch (= epochs completed), meta (category, ...); only
-                    tensors, numbers, strings, lists and dicts (the RNG states too), so it loads with
-                    torch.load(weights_only=True) (fine2coarse.checkpoints: the format, reading, resuming)
-    .fine2coarse.lock  while training: the PID of the process writing RUN (fine2coarse.files.FolderLock)
-
-A torn last line of log.jsonl (a killed run) is skipped by read_log and dropped when the run resumes.
-`fine2coarse train` refuses a RUN that already holds a run unless --resume or --overwrite is given
-(check_run_folder); the library's train() replaces it, as the notebooks rerun their cells.
-
-Reproducibility: every random draw of an epoch comes from generators seeded by (seed, epoch, shape index):
-the shuffle, the FPS start of each shape, the cuboid samples of each shape. So `resume` continues with
-the same weights as an uninterrupted run, and several processes (DistributedDataParallel through
-`torchrun`) compute the same update as one process with the whole batch.
-
-Several GPUs or nodes: `torchrun --nproc_per_node=G -m fine2coarse train ...`. Each process takes its share
-of every batch (batch_size is the global batch), gradients are averaged by DDP (nccl on CUDA, gloo on CPU or
-when F2C_DIST_BACKEND=gloo), the pruning decision uses the maximum gamma over all processes, and rank 0
-writes the files.
+Several GPUs or nodes: `torchrun --nproc_per_node=G -m fine2coarse train ...`: each process takes its share of every
+batch (batch_size is global), DDP averages the gradients (nccl on CUDA, gloo on CPU or with F2C_DIST_BACKEND=gloo),
+pruning uses the maximum gamma over all processes, and rank 0 writes the files.
 """
 
 from __future__ import annotations

@@ -88,3 +88,36 @@ def test_docstrings_and_comments_cite_only_files_that_exist():
                 if not _exists(rel):
                     missing.append(f"{path.relative_to(ROOT)}:{line}: {rel}")
     assert not missing, "cited files that do not exist:\n" + "\n".join(missing)
+
+
+# -------------------------------------------------------------------------------------------------
+# Module docstrings say what a module is for; the evidence for its decisions lives in docs/results.md
+MAX_MODULE_DOCSTRING = 40
+
+
+def long_module_docstrings(paths, limit: int = MAX_MODULE_DOCSTRING) -> list[str]:
+    """'file: N lines' for every module whose docstring is longer than `limit` lines."""
+    import ast
+
+    long = []
+    for path in paths:
+        doc = ast.get_docstring(ast.parse(Path(path).read_text()), clean=False)
+        if doc is not None and len(doc.splitlines()) > limit:
+            name = Path(path).relative_to(ROOT) if Path(path).is_relative_to(ROOT) else Path(path).name
+            long.append(f"{name}: {len(doc.splitlines())} lines")
+    return long
+
+
+def test_long_module_docstrings_are_found(tmp_path):
+    short, long = tmp_path / "short.py", tmp_path / "long.py"
+    short.write_text('"""One line."""\nx = 1\n')
+    long.write_text('"""Many lines.\n' + "more\n" * MAX_MODULE_DOCSTRING + '"""\nx = 1\n')
+    found = [x.split(": ")[1] for x in long_module_docstrings([short, long], MAX_MODULE_DOCSTRING)]
+    assert found == [f"{MAX_MODULE_DOCSTRING + 1} lines"]
+
+
+def test_module_docstrings_are_at_most_40_lines():
+    paths = [p for folder in CITING for p in sorted(folder.rglob("*.py"))] + sorted((ROOT / "tests").glob("*.py"))
+    long = long_module_docstrings(paths)
+    assert not long, f"module docstrings over {MAX_MODULE_DOCSTRING} lines (move the evidence to docs/results.md):\n" \
+        + "\n".join(long)

@@ -32,18 +32,9 @@ Randomness, all from seeds, so items are identical in the main process and in Da
 ``category=None`` interleaves the four categories (item i is category ``CATEGORIES[i % 4]``); ``category="any"``
 interleaves those and the random part assemblies (``CORPUS_CATEGORIES[i % 5]``): the class-agnostic networks' corpus.
 
-DECISION: no 128^3 occupancy for training items (the loss needs only X_S and X_V) and X_V proposed in
-the bounding box, as `prepare --no-occupancy` does, with the first batch of candidates sized from the
-shape's exact volume (`prepare_arrays(fit_volume_batch=True)`): the inside test (the winding number)
-is nearly all of an item's cost, and the default first batch of 20000 candidates is 2-20x what 1024 or
-2048 inside points need. Measured (bench_data.corpus(quick=True), one thread on a shared 2-core machine,
-chairs at 2048 / 1024 points): 1.35 / 2.44 shapes/s with the default first batch, 2.05 / 3.53 sized
-from the volume. The full numbers are in benchmarks/bench_data.py (`corpus_*_shapes_per_s`).
-
-Fresh or cached, measured with `fine2coarse train --config cpu --category chair --set epochs=3 threads=1`
-(seconds per epoch of 32 chairs, 8 steps): prepared data_samples 1.7 s; `procedural:chair:32` (fresh)
-7-11 s; `procedural:chair:32:0:cached` 19 s for the first epoch (the pool), then 2.0 s. So on CPU the
-corpus costs 4-6x the training step when every epoch brings new shapes; a cached pool costs once.
+DECISION: no 128^3 occupancy for training items (the loss needs only X_S and X_V), and X_V proposed in the bounding
+box with the first batch of candidates sized from the shape's exact volume (`prepare_arrays(fit_volume_batch=True)`):
+the inside test is nearly all of an item's cost; a cached pool costs once (evidence: docs/results.md#the-corpus).
 
 Training on it: `fine2coarse train --data procedural:chair` (`open_procedural`, called from
 `train.open_dataset`).

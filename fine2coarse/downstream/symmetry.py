@@ -1,7 +1,6 @@
 """Partial symmetry detection from a cuboid abstraction (the paper's section "Partial Symmetry Detection").
 
-The paper's protocol, step by step:
-
+The paper's protocol:
 1. Sample a surface point cloud X_S of the shape and take, for each kept cuboid C_m, the points it encloses,
    X_m = {x in X_S : x inside C_m enlarged by eps_size} (`part_point_sets`).
 2. Register every pair X_i, X_j with the iterative closest point algorithm (Besl & McKay), reflections
@@ -10,26 +9,17 @@ The paper's protocol, step by step:
    Delta_ij < theta_sym (here, by default, its excess over the sampling floor: Delta*_ij < theta_sym, below).
 4. Symmetry groups = the connected components of the graph M^sym (`detect_symmetries`).
 
-The distance and its scale (what theta_sym refers to)
------------------------------------------------------
-Delta_ij is the *squared* Chamfer distance summed over both directions::
-
-    Delta(X, Y) = mean_{x in X} min_{y in Y} |x - y|^2  +  mean_{y in Y} min_{x in X} |x - y|^2
-
-the default of PyTorch3D's `chamfer_distance`, which the first author's own ICP symmetry code scores with
-(references.md section 7). The paper gives theta_sym = 5e-4 (1e-3 for tables) but not the frame.
+The distance and its scale (what theta_sym refers to). Delta_ij is the *squared* Chamfer distance summed over
+both directions, Delta(X, Y) = mean_X min_Y |x - y|^2 + mean_Y min_X |x - y|^2, the default of PyTorch3D's
+`chamfer_distance`, which the first author's own ICP symmetry code scores with (references.md section 7).
+The paper gives theta_sym = 5e-4 (1e-3 for tables) but not the frame.
 DECISION: Delta is measured on the shape scaled to bounding-box diagonal `frame_scale` = 2
 (`config.symmetry_frame_scale`): our unit-diagonal frame times 2, about the [-1, 1] frame of 3DILG whose
-pipeline the paper's encoder follows. Evidence, on the procedural collections with one box per part
-(`part_boxes`) and 8192 surface points, Delta in the unit-diagonal frame: congruent parts (legs, wings,
-engines, arms) 0.3e-4 .. 1.4e-4; distinct parts (seat vs. back, tail fin vs. engine) 2.5e-4 and more. Read on
-diagonal 2 (4x these values), theta_sym = 5e-4 falls between the two; read on unit diagonal it would call
-a chair's seat and its back symmetric.
+pipeline the paper's encoder follows: there theta_sym falls between congruent and distinct parts; on the unit
+diagonal it would call a chair's seat and its back symmetric (evidence: docs/results.md#partial-symmetry).
 
-The sampling floor and its correction
--------------------------------------
-Delta of point samples is biased upwards by the sampling itself: two independent uniform samplings of one
-surface with densities rho_i and rho_j points per unit area are Delta ~ 1 / (pi rho_i) + 1 / (pi rho_j)
+The sampling floor. Delta of point samples is biased upwards by the sampling itself: two independent uniform
+samplings of one surface with densities rho_i and rho_j points per unit area are Delta ~ 1 / (pi rho_i) + 1 / (pi rho_j)
 apart (the mean squared nearest-neighbour distance of a planar Poisson sample is 1 / (pi rho)). On the
 diagonal-2 frame with the 4096 points a prepared dataset stores, that floor (about 7e-4 between two chair
 legs) exceeds theta_sym, so congruent parts would never be found; with 65536 points it is 5e-5.
@@ -39,23 +29,15 @@ DECISION: the symmetry test compares theta_sym with the excess over the floor,
 
 since S_m ~ 4 / (pi rho_m) estimates each set's own floor (`sampling_floor`, mean of 3 random splits).
 Delta*_ij tends to Delta_ij as the sampling gets denser, so theta_sym keeps the meaning it has for a densely
-sampled shape whatever the number of points. Measured on the procedural chair with four separate legs
-(diagonal 2): leg-leg raw Delta 7-9e-4 / 1.7-2.6e-4 / 0.5e-4 at 4096 / 16384 / 65536 points, corrected
-0.6-2.4e-4 / 0.1-1.0e-4 / 0.1e-4; seat-back raw 1.4e-3 / 1.0e-3 / 0.9e-3, corrected 0.7e-3 / 0.8e-3 / 0.9e-3.
+sampled shape whatever the number of points (measured: docs/results.md#partial-symmetry).
 `floor_correction=False` applies theta_sym to the raw Delta, as the paper's text reads.
 
-ICP with reflections
---------------------
-Each iteration pairs every moved source point with its nearest target point (scipy's cKDTree) and solves
-the orthogonal Procrustes problem without the det(A) = +1 constraint:
-
-    min_{A orthogonal, b} sum_p |A x_p + b - y_p|^2
-    H = sum_p (x_p - x_mean)(y_p - y_mean)^T = U S V^T   ->   A = V U^T,   b = y_mean - A x_mean
-
-Initialisations (ICP only finds the nearest local minimum): the 8 axis reflections diag(+-1, +-1, +-1),
-the same composed with quarter turns about each axis, and the 8 transforms that map cuboid i's axes onto
-cuboid j's axes (R_j D R_i^T), all centroid to centroid. Every start runs a few iterations; the best few
-run to convergence (coarse to fine). The smallest Delta over all starts is the pair's distance.
+ICP with reflections: each iteration pairs every moved source point with its nearest target point (scipy's
+cKDTree) and solves the orthogonal Procrustes problem without det(A) = +1, min sum_p |A x_p + b - y_p|^2:
+H = sum_p (x_p - x_mean)(y_p - y_mean)^T = U S V^T -> A = V U^T, b = y_mean - A x_mean.
+Starts (ICP finds the nearest local minimum): the 8 axis reflections, the same with quarter turns about each
+axis, and the 8 maps of cuboid i's axes onto cuboid j's (R_j D R_i^T), centroid to centroid; the best few run to
+convergence, and the smallest Delta over all starts is the pair's distance.
 """
 
 from __future__ import annotations
