@@ -1,4 +1,5 @@
-"""Assemble the real development meshes (chairs, tables, airplanes, humans) from package sources.
+"""Assemble the real development meshes (chairs, tables, airplanes, humans; with --other ten more types) from
+package sources.
 
 Every mesh comes from a package of a public registry (Debian) or a public repository snapshot; the
 table in docs/real_meshes.md lists each source, its version and licence. This script turns the
@@ -10,7 +11,8 @@ Getting the sources (nothing here downloads; run these first)::
 
     cd DEBS && apt-get download gl-117-data ufoai-data minetest-mod-homedecor
     dpkg -x gl-117-data_*.deb x && dpkg -x ufoai-data_*.deb ufo && dpkg -x minetest-mod-homedecor_*.deb hd
-    unzip ufo/usr/share/games/ufoai/base/0models.pk3 'models/aircraft/*' 'models/objects/furniture/*' -d ufo_pk3
+    unzip ufo/usr/share/games/ufoai/base/0models.pk3 'models/aircraft/*' 'models/objects/*' 'models/animals/*' \
+        'models/aliens/bloodspider/*' -d ufo_pk3
     # TOSCA's meshes: data/tosca-off/ of the public repository NafieAmrani/becos-code (commit 4095552)
     # Kenney's Furniture Kit and KayKit's Furniture Bits (both CC0): GLB files in the public repository
     #   matteocollina/3D-Room (commit f63b53f), static/models/kenney-furniture-kit and .../kaykit-furniture-kit
@@ -20,6 +22,11 @@ Getting the sources (nothing here downloads; run these first)::
         --out /work/realdata --sample /tmp/real_cc0
     fine2coarse prepare /work/realdata/raw/CATEGORY --out /work/realdata/prepared/CATEGORY --category CATEGORY --up y
     fine2coarse prepare /tmp/real_cc0 --out data_samples/real --up y      # the shipped CC0 sample
+    # the other types (OTHER_TYPES); Kenney's Toy Car Kit (CC0): public/models/vehicles of the public repository
+    #   andrewloable/MindanaoTruckSimulator (commit e03fb3b)
+    python scripts/collect_real_meshes.py --other --debs DEBS --tosca BECOS/data/tosca-off --room ROOM \
+        --toycar TRUCKSIM --out /work/realdata
+    fine2coarse prepare /work/realdata/raw_other/TYPE --out /work/realdata/prepared_other/TYPE --category TYPE --up y
 
 Formats: OFF/OBJ go through trimesh; 3DS through the `assimp` command (Debian `assimp-utils`), which
 applies the node transforms; MD2 (UFO:AI) through the small reader below (first frame; the format:
@@ -187,6 +194,123 @@ def plan(debs: Path, tosca: Path, room: Path, rotations: dict) -> list[dict]:
     return items
 
 
+# ---- development meshes of other types (not the four categories): raw_other/TYPE/ -----------------------------
+# Per source: (label, licence, redistribution, root under the command-line folders). The licence of a Debian
+# file is read again from its package's copyright file.
+OTHER_SOURCES = {
+    "kenney": ("Kenney Furniture Kit 1.0 (matteocollina/3D-Room f63b53f)", "CC0-1.0 (Kenney)", "yes"),
+    "kaykit": ("KayKit Furniture Bits (matteocollina/3D-Room f63b53f)", "CC0-1.0 (Kay Lousberg)", "yes"),
+    "tinytreats": ("KayKit Tiny Treats Bubbly Bathroom (matteocollina/3D-Room f63b53f)", "CC0-1.0 (Kay Lousberg)",
+                   "yes"),
+    "toycar": ("Kenney Toy Car Kit (andrewloable/MindanaoTruckSimulator e03fb3b)", "CC0-1.0 (Kenney)", "yes"),
+    "hd": ("minetest-mod-homedecor", "CC-BY-SA-4.0 (Vanessa Ezekowitz)", "yes (attribution, share-alike)"),
+    "ufo": ("ufoai-data 2.5-2", "GPL-2+", "yes"),
+    "tosca": ("TOSCA (NafieAmrani/becos-code 4095552)", "TOSCA: free for research use", "no"),
+}
+# type -> [(source, path under the source's root without the suffix)]; names are kept as published.
+OTHER_TYPES = {
+    "animal": [("tosca", n) for n in ("cat0", "cat2", "cat5", "dog0", "dog3", "dog6", "horse0", "horse5",
+                                      "horse7", "wolf0", "wolf2", "centaur0")]
+    + [("ufo", "animals/crocodile/croc"), ("ufo", "aliens/bloodspider/bloodspider")],
+    "appliance": [("kenney", n) for n in ("dryer", "washer", "washerDryerStacked", "kitchenFridge",
+                                          "kitchenFridgeLarge", "kitchenFridgeSmall", "kitchenStove",
+                                          "kitchenStoveElectric")]
+    + [("hd", "homedecor_kitchen/models/homedecor_refrigerator"),
+       ("hd", "homedecor_gastronomy/models/homedecor_coffeemaker"),
+       ("ufo", "objects/furniture/automat/automat"), ("ufo", "objects/furniture/automat/sodamachine"),
+       ("ufo", "objects/furniture/automat/waterdisp"), ("ufo", "objects/furniture/coffeemaker/coffeemaker")],
+    "bathroom": [("kenney", n) for n in ("shower", "showerRound", "toilet", "toiletSquare")]
+    + [("hd", "homedecor_bathroom/models/" + n) for n in (
+        "homedecor_bathroom_sink", "homedecor_bathtub_clawfoot", "homedecor_toilet_closed",
+        "homedecor_toilet_open", "homedecor_medicine_cabinet")]
+    + [("ufo", "objects/bathroom/" + n) for n in ("sink", "toilet", "urinal", "wc")],
+    "bed": [("kenney", n) for n in ("bedBunk", "bedDouble", "bedSingle")]
+    + [("kaykit", n) for n in ("bed_double_a", "bed_double_b", "bed_single_a", "bed_single_b")]
+    + [("hd", "homedecor_bedroom/models/" + n) for n in (
+        "homedecor_bed_extended", "homedecor_bed_kingsize", "homedecor_bed_regular")]
+    + [("ufo", "objects/furniture/bed/bed"), ("ufo", "objects/furniture/bed/bed1"),
+       ("ufo", "objects/furniture/campbed/campbed")],
+    "cabinet": [("kenney", n) for n in ("cabinetBed", "cabinetBedDrawer", "cabinetBedDrawerTable", "kitchenCabinet",
+                                        "kitchenCabinetDrawer", "kitchenBar")]
+    + [("kaykit", n) for n in ("cabinet_medium", "cabinet_small")]
+    + [("hd", "homedecor_kitchen/models/homedecor_kitchen_cabinet"),
+       ("hd", "homedecor_office/models/homedecor_filing_cabinet"),
+       ("hd", "homedecor_wardrobe/models/homedecor_bedroom_wardrobe"),
+       ("hd", "homedecor_misc/models/homedecor_dvd_cabinet"), ("ufo", "objects/furniture/locker/locker2")],
+    "electronics": [("kenney", n) for n in ("radio", "speaker", "speakerSmall", "televisionModern",
+                                            "televisionVintage")]
+    + [("kaykit", n) for n in ("monitor", "keyboard", "gameconsole_handheld")]
+    + [("hd", "homedecor_electronics/models/" + n) for n in (
+        "homedecor_speaker_large", "homedecor_speaker_small", "homedecor_telephone")]
+    + [("hd", "plasmascreen/models/plasmascreen_tv"), ("ufo", "objects/switchboard/switchboard")],
+    "lamp": [("kenney", n) for n in ("lampRoundFloor", "lampSquareFloor")]
+    + [("kaykit", n) for n in ("lamp_desk", "lamp_standing", "lamp_table")]
+    + [("hd", "homedecor_lighting/models/" + n) for n in (
+        "homedecor_desk_lamp", "homedecor_standing_lamp", "homedecor_table_lamp", "homedecor_oil_lamp",
+        "homedecor_ground_lantern", "homedecor_chandelier")]
+    + [("hd", "lavalamp/models/lavalamp"), ("ufo", "objects/furniture/desklamp/desklamp"),
+       ("ufo", "objects/city/light/light")],
+    "plant": [("kenney", "pottedPlant"), ("kaykit", "cactus_large"), ("kaykit", "cactus_small"),
+              ("tinytreats", "plant")]
+    + [("hd", "homedecor_misc/models/homedecor_potted_plant"), ("hd", "homedecor_misc/models/homedecor_flowerpot"),
+       ("hd", "homedecor_exterior/models/homedecor_shrubbery")]
+    + [("ufo", "objects/vegi/" + n) for n in ("ficus/ficus", "fern/fern", "palm_plant/palm_plant",
+                                               "plant_v1/plant_v1", "banana/banana")]
+    + [("ufo", "objects/furniture/flowerpot2/flowerpot2")],
+    "shelf": [("kenney", "bookcaseClosed")]
+    + [("kaykit", n) for n in ("shelf_a_big", "shelf_a_small", "shelf_b_big", "shelf_b_small")]
+    + [("hd", "homedecor_3d_extras/models/homedecor_3d_bookshelf"),
+       ("hd", "homedecor_furniture/models/homedecor_openframe_bookshelf"),
+       ("hd", "homedecor_3d_extras/models/homedecor_3d_vessels_shelf"),
+       ("hd", "homedecor_gastronomy/models/homedecor_wine_rack")],
+    "vehicle": [("toycar", n) for n in ("vehicle-monster-truck", "vehicle-racer", "vehicle-suv", "vehicle-truck")]
+    + [("ufo", "objects/cars/" + n) for n in ("4x4/4x4", "buggy/buggy", "car2/car2a", "car3/car3", "car4/car",
+                                               "golf/car1", "hummer/hummer", "jeep/jeep", "policecar/policecar",
+                                               "van3/van")]
+    + [("ufo", "objects/vehicles/motorbike/motorbike"), ("ufo", "objects/vehicles/tractor/tractor")],
+}
+OTHER_SUFFIX = {"kenney": ".glb", "kaykit": ".glb", "tinytreats": ".glb", "toycar": ".glb", "hd": ".obj",
+                "ufo": ".md2", "tosca": ".off"}
+
+
+def other_name(source: str, rel: str) -> str:
+    """The file name (no suffix) of a development mesh of another type: source prefix and the model's name,
+    with the folder when the name alone is ambiguous (UFO:AI's `car1`, `car`, `van`)."""
+    parts = rel.split("/")
+    stem = parts[-1]
+    if source == "ufo" and len(parts) > 1 and parts[-2] != stem:
+        stem = f"{parts[-2]}_{stem}"
+    return f"{source}_{stem}".replace("-", "_")
+
+
+# Front (+z) of the other types, decided from front / side / top projections: Kenney's and KayKit's kits, the
+# Toy Car Kit and TOSCA's animals (after Z_UP_TO_Y_UP) face +z; homedecor models face -z (a half turn); UFO:AI's
+# map objects face +x or vary per model (OTHER_QUARTERS).
+OTHER_SOURCE_QUARTERS = {"hd": 2}
+OTHER_QUARTERS = {"ufo_4x4": 1, "ufo_buggy": 1, "ufo_golf_car1": 1, "ufo_jeep": 1,  # modelled nose at -x
+                  "ufo_hummer": 3, "ufo_policecar": 3, "ufo_van3_van": 3, "ufo_tractor": 3,  # nose at +x
+                  # homedecor beds (upright by ROTATION_OVERRIDES) lie along x, pillow at -x: head to -z as the kits'
+                  "hd_homedecor_bed_extended": 3, "hd_homedecor_bed_kingsize": 3, "hd_homedecor_bed_regular": 3}
+
+
+def other_quarter(name: str) -> int:
+    """Quarter turns about +y that put the front of the other-type mesh `name` at +z."""
+    return OTHER_QUARTERS.get(name, OTHER_SOURCE_QUARTERS.get(name.split("_")[0], 0))
+
+
+def plan_other(roots: dict, rotations: dict, types: dict | None = None) -> list[dict]:
+    """Items (as plan's) of the development meshes of other types (default OTHER_TYPES). roots: source key ->
+    folder the paths in `types` are relative to; rotations: source label -> 3x3 (identity when absent)."""
+    items = []
+    for cat, entries in (OTHER_TYPES if types is None else types).items():
+        for source, rel in entries:
+            label, licence, redistribute = OTHER_SOURCES[source]
+            items.append(dict(category=cat, source=label, path=roots[source] / (rel + OTHER_SUFFIX[source]),
+                              name=other_name(source, rel), licence=licence, redistribute=redistribute,
+                              rotation=rotations.get(label, I3)))
+    return items
+
+
 # ---- part labels of the TOSCA bodies (a labelled real collection for co-segmentation) -----------------------
 HUMAN_PARTS = PART_NAMES["human"]  # the procedural humans' label ids: 0 head, 1 torso, 2 arm, 3 leg
 CROTCH, NECK = 0.47, 0.86  # fractions of the height: legs below, head and neck above
@@ -302,6 +426,11 @@ def main(argv=None) -> int:
     ap.add_argument("--debs", type=Path, required=True, help="folder with the unpacked Debian packages")
     ap.add_argument("--tosca", type=Path, required=True, help="folder with TOSCA's .off files")
     ap.add_argument("--room", type=Path, required=True, help="checkout of matteocollina/3D-Room (the two kits)")
+    ap.add_argument("--toycar", type=Path, default=None,
+                    help="checkout of andrewloable/MindanaoTruckSimulator (Kenney's Toy Car Kit; with --other)")
+    ap.add_argument("--other", action="store_true",
+                    help="write the development meshes of other types (OTHER_TYPES) under OUT/raw_other/TYPE/ "
+                         "instead of the four categories")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--identity", action="store_true", help="write the source frames (to decide rotations)")
     ap.add_argument("--sample", type=Path, default=None,
@@ -309,16 +438,28 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     rotations = {} if a.identity else ROTATIONS
     rows = []
+    raw = "raw_other" if a.other else "raw"
+    if a.other:
+        if a.toycar is None:
+            ap.error("--other needs --toycar (the checkout holding Kenney's Toy Car Kit)")
+        hd_root = a.debs / "hd/usr/share/games/minetest/mods/homedecor"
+        kits = a.room / "static/models"
+        roots = dict(kenney=kits / "kenney-furniture-kit", kaykit=kits / "kaykit-furniture-kit",
+                     tinytreats=kits / "tiny-treats-bubbly-bathroom", toycar=a.toycar / "public/models/vehicles",
+                     hd=hd_root, ufo=a.debs / "ufo_pk3" / UFO, tosca=a.tosca)
+        items = plan_other(roots, rotations)
+    else:
+        items = plan(a.debs, a.tosca, a.room, rotations)
     copyrights = {"ufoai-data 2.5-2": (a.debs / "ufo/usr/share/doc/ufoai-data/copyright", "base/"),
                   "minetest-mod-homedecor": (a.debs / "hd/usr/share/doc/minetest-mod-homedecor/copyright", "")}
-    for it in plan(a.debs, a.tosca, a.room, rotations):
+    for it in items:
         if it["source"] in copyrights:  # the per-file licence from the package's copyright file
             cfile, prefix = copyrights[it["source"]]
             root = a.debs / ("ufo_pk3" if prefix else "hd/usr/share/games/minetest/mods/homedecor")
             lic = debian_licence(cfile, prefix + str(it["path"].relative_to(root)))
             if lic:
                 it["licence"] = lic
-        dst = a.out / "raw" / it["category"] / f"{it['name']}.obj"
+        dst = a.out / raw / it["category"] / f"{it['name']}.obj"
         try:
             V, F = read_any(it["path"])
         except (OSError, ValueError) as e:
@@ -329,12 +470,12 @@ def main(argv=None) -> int:
         if np.linalg.det(R) < 0:
             F = F[:, ::-1]
         if not a.identity:
-            V = V @ face_front(V, it["category"]).T
+            V = V @ (_turn(other_quarter(it["name"])) if a.other else face_front(V, it["category"])).T
         dst.parent.mkdir(parents=True, exist_ok=True)
         trimesh.Trimesh(V, F, process=False).export(dst)
         rows.append({k: it[k] for k in ("category", "name", "source", "licence", "redistribute")} |
                     {"file": str(dst.relative_to(a.out)), "origin": str(it["path"])})
-    with open(a.out / "raw" / "sources.csv", "w", newline="") as f:
+    with open(a.out / raw / "sources.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
@@ -350,7 +491,7 @@ def main(argv=None) -> int:
             w = csv.DictWriter(f, fieldnames=["category", "name", "source", "licence"], extrasaction="ignore")
             w.writeheader()
             w.writerows(r for r in rows if r["licence"].startswith("CC0"))
-    if (a.out / "raw" / "human").is_dir():
+    if not a.other and (a.out / "raw" / "human").is_dir():
         print("labels: wrote", write_tosca_labels(a.out / "raw" / "human"), "TOSCA part-label sidecars")
     counts = {}
     for r in rows:
@@ -372,8 +513,10 @@ ROTATIONS = {
 # the mod is y up): with the source's identity they lay on their sides, an armchair's side profile seen from above
 # (found on front / side / top projections of every prepared shape; the shipped chair network then scored 10-21 %
 # IoU on them against 37-68 % for k-means boxes).
+# Three homedecor beds likewise (their mattress faced the side: 41-49 % of the area had a horizontal normal).
 ROTATION_OVERRIDES: dict = {name: Z_UP_TO_Y_UP for name in (
-    "hd_forniture_armchair", "hd_homedecor_kitchen_chair", "hd_lrfurn_armchair")}
+    "hd_forniture_armchair", "hd_homedecor_kitchen_chair", "hd_lrfurn_armchair",
+    "hd_homedecor_bed_extended", "hd_homedecor_bed_kingsize", "hd_homedecor_bed_regular")}
 
 if __name__ == "__main__":
     raise SystemExit(main())

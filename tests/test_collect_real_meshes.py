@@ -1,6 +1,7 @@
 """scripts/collect_real_meshes.py's part labels of the TOSCA bodies: the T-pose rules against the exact labels
 of the procedural T-pose humans, and the carry-over of pose 0's labels to the other poses by vertex index."""
 
+import csv
 import importlib.util
 from pathlib import Path
 
@@ -80,3 +81,75 @@ def test_a_template_without_a_waist_is_skipped_in_one_line(collect, tmp_path, ca
     box.export(tmp_path / "tosca_cube0.obj")
     assert collect.write_tosca_labels(tmp_path) == 0
     assert "skip cube: tosca_cube0.obj: no vertex at the waist" in capsys.readouterr().out
+
+
+RESERVED = ("sweet home", "sweethome", "flightgear", "crrcsim", "anny", "cgal", "assimp")
+
+
+def test_other_types_plan_eight_to_sixteen_meshes_each_from_allowed_sources(collect, tmp_path):
+    roots = {k: tmp_path / k for k in collect.OTHER_SOURCES}
+    items = collect.plan_other(roots, collect.ROTATIONS)
+    counts = {}
+    for it in items:
+        counts[it["category"]] = counts.get(it["category"], 0) + 1
+        assert not any(r in (it["source"] + str(it["path"])).lower() for r in RESERVED), it["path"]
+        assert it["licence"] and it["redistribute"] in ("yes", "no", "yes (attribution, share-alike)")
+    assert len(counts) >= 8 and all(8 <= n <= 16 for n in counts.values()), counts
+    assert not set(counts) & {"chair", "table", "airplane", "human"}
+    names = [(it["category"], it["name"]) for it in items]
+    assert len(set(names)) == len(names)
+    ufo = next(it for it in items if it["name"] == "ufo_crocodile_croc")
+    assert ufo["path"] == tmp_path / "ufo" / "animals/crocodile/croc.md2"
+    assert np.array_equal(ufo["rotation"], collect.QUAKE_TO_CANONICAL)
+
+
+def test_other_names_keep_the_folder_only_when_the_name_alone_is_ambiguous(collect):
+    assert collect.other_name("ufo", "objects/cars/golf/car1") == "ufo_golf_car1"
+    assert collect.other_name("ufo", "objects/cars/jeep/jeep") == "ufo_jeep"
+    assert collect.other_name("toycar", "vehicle-monster-truck") == "toycar_vehicle_monster_truck"
+    assert collect.other_name("hd", "homedecor_bedroom/models/homedecor_bed_regular") == "hd_homedecor_bed_regular"
+
+
+def test_other_quarters_turn_the_stated_direction_to_plus_z(collect):
+    plus_z = np.array([0.0, 0, 1])
+    assert collect.other_quarter("kenney_washer") == 0 and collect.other_quarter("hd_homedecor_refrigerator") == 2
+    assert np.allclose(collect._turn(collect.other_quarter("hd_plasmascreen_tv")) @ [0, 0, -1.0], plus_z)
+    assert np.allclose(collect._turn(collect.other_quarter("ufo_jeep")) @ [-1.0, 0, 0], plus_z)  # nose at -x
+    assert np.allclose(collect._turn(collect.other_quarter("ufo_tractor")) @ [1.0, 0, 0], plus_z)  # nose at +x
+    for q in range(4):
+        R = collect._turn(q)
+        assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+
+
+def test_other_types_end_to_end_upright_front_and_licences(collect, tmp_path, monkeypatch):
+    """A z-up homedecor bed (pillow at -x, as the mod's beds) comes out y up with the pillow at -z; a Kenney GLB
+    keeps its frame; sources.csv has the licence read from the package's copyright file."""
+    debs, room, toycar = tmp_path / "debs", tmp_path / "room", tmp_path / "toycar"
+    hd = debs / "hd/usr/share/games/minetest/mods/homedecor/homedecor_bedroom/models"
+    hd.mkdir(parents=True)
+    mattress = trimesh.creation.box([2.0, 1.0, 0.4])  # z up: 2 long (x), 1 wide (y), 0.4 high (z)
+    pillow = trimesh.creation.box([0.3, 0.6, 0.2])
+    pillow.apply_translation([-0.8, 0, 0.3])
+    trimesh.util.concatenate([mattress, pillow]).export(hd / "homedecor_bed_regular.obj")
+    doc = debs / "hd/usr/share/doc/minetest-mod-homedecor"
+    doc.mkdir(parents=True)
+    (doc / "copyright").write_text("Files: *\nLicense: LGPL-3\n\nFiles: */models/*\nLicense: CC-BY-SA-4.0\n")
+    kit = room / "static/models/kenney-furniture-kit"
+    kit.mkdir(parents=True)
+    trimesh.creation.box([0.5, 1.0, 0.3]).export(kit / "kitchenFridge.glb")
+    (toycar / "public/models/vehicles").mkdir(parents=True)
+    monkeypatch.setattr(collect, "OTHER_TYPES", {"bed": [("hd", "homedecor_bedroom/models/homedecor_bed_regular")],
+                                                 "appliance": [("kenney", "kitchenFridge")]})
+    out = tmp_path / "out"
+    assert collect.main(["--debs", str(debs), "--tosca", str(tmp_path), "--room", str(room), "--toycar",
+                         str(toycar), "--other", "--out", str(out)]) == 0
+    bed = trimesh.load(out / "raw_other/bed/hd_homedecor_bed_regular.obj", force="mesh", process=False)
+    assert np.allclose(bed.bounds[1] - bed.bounds[0], [1.0, 0.6, 2.0])  # y up, long side along z
+    top = bed.vertices[bed.vertices[:, 1] > 0.25]  # the pillow
+    assert top[:, 2].mean() < -0.5  # head at -z
+    fridge = trimesh.load(out / "raw_other/appliance/kenney_kitchenFridge.obj", force="mesh", process=False)
+    assert np.allclose(fridge.bounds[1] - fridge.bounds[0], [0.5, 1.0, 0.3])
+    rows = list(csv.DictReader(open(out / "raw_other/sources.csv")))
+    assert {r["name"]: r["licence"] for r in rows} == {"hd_homedecor_bed_regular": "CC-BY-SA-4.0",
+                                                       "kenney_kitchenFridge": "CC0-1.0 (Kenney)"}
+    assert not (out / "raw").exists()
