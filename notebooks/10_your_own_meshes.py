@@ -408,10 +408,11 @@ display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", 
 # `fine2coarse train --init CKPT` starts from a checkpoint's weights and latents (so each cuboid index keeps its
 # meaning and the co-segmentation of notebook 09 still lines up) and trains on your prepared folder. The checkpoint has
 # already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`, as in the second stage of
-# every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (the
-# README's "Real shapes" compares it with training from scratch on real development meshes). Here: the real training
-# chairs (or tables) of `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no
-# baselines); on the 5 real test chairs 1000 steps took IoU from 63.3 to 71.0 % and CD from 0.0251 to 0.0204.
+# every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (`docs/results.md` compares
+# it with training from scratch on real development meshes). Here: the real training chairs (or tables) of
+# `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no baselines); on the 5
+# real test chairs 1000 steps took IoU from 63.3 to 71.2 % and CD from 0.0251 to 0.0207
+# (`docs/results/real_fine_tune.json`, measured again by `make results`).
 
 # %%
 from fine2coarse.evaluate import evaluate

@@ -71,7 +71,7 @@ def _cosegment_study():
 def _fine_tune_study():
     train = ["train", "--config", "cpu", "--init", "data_samples/checkpoints/chair.pt", "--data", "data_samples/real",
              "--category", "chair", "--set", "threads=1", "schedule=constant", "steps=1000", "warmup_steps=10"]
-    evaluate = ["evaluate", "--checkpoint", "data_samples/checkpoints/chair.pt", "FT/checkpoint.pt", "--data",
+    evaluate = ["evaluate", "--checkpoint", "data_samples/checkpoints/chair.pt|FT/checkpoint.pt", "--data",
                 "data_samples/real", "--split", "test", "--category", "chair"]
 
     def run(tmp: Path) -> dict:
@@ -195,6 +195,14 @@ def cosegment_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def rows_table(results: dict, labels: dict) -> str:
+    """One row per entry of `results` ({name: {"num", "cd", "iou"}}), named by `labels`."""
+    lines = ["| | " + " | ".join(label for _, label, _ in COLUMNS) + " |", "| --- |" + " --- |" * len(COLUMNS)]
+    for name, label in labels.items():
+        lines.append(f"| {label} | " + " | ".join(fmt(results[name][key]) for key, _, fmt in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
 def recorded_table(table: dict) -> str:
     """A recorded table: {"columns": [...], "rows": [{"cells": [label, cell, ...], "commit": ...}, ...]}."""
     lines = ["| " + " | ".join(table["columns"]) + " |", "|" + " --- |" * len(table["columns"])]
@@ -208,6 +216,9 @@ def render(block: str) -> str:
     data = json.loads((RESULTS / f"{name}.json").read_text())
     if name == "cosegment":
         text = cosegment_table(data["results"])
+    elif name == "real_fine_tune":
+        text = rows_table(data["results"], {"shipped": "`chair.pt`, as shipped",
+                                            "fine_tuned": "fine-tuned 1000 steps on the real training chairs"})
     elif key:
         text = recorded_table(data["tables"][key])
     else:

@@ -67,7 +67,6 @@ NOT_YET_TIED = {
     "notebooks/solutions/09_downstream_tasks_solutions.py": {"0.62"},  # purity of the reference chairs
     "notebooks/07_merging.py": {"0.61", "0.62", "0.840", "0.860", "0.935", "1.002", "1.003", "1.005", "1.015", "1.028",
                                 "1.032", "1.04", "1.048", "1.085"},  # merge ratios of the test shapes
-    "notebooks/10_your_own_meshes.py": {"71.0"},  # the fine-tuned real chairs
 }
 
 
