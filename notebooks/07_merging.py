@@ -275,13 +275,11 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # %% [markdown]
 # **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
 # parts, so up to 3 of a table's cuboids are specks (kept cuboids 7 → 5.62; after merging, Num 6.25 → 5.00); a chair
-# loses 0.62 of its 8 (8 → 7.38), planes and humans none (7 → 7; the airplane network shipped before, pre-trained from κ_max = 32, lost 0.88). CD and IoU barely
+# keeps 7.38 of its 8, planes and humans lose none (7 → 7). CD and IoU barely
 # move (chairs: CD 0.0133 and IoU 65.4 % either way; a speck covers almost no surface and no volume; notebook
 # 08's table has both rows). What it can change is consistency: which latents end as specks varies from chair to
-# chair, so with them kept a training chair carries keys no test chair shares for the same part. For the chair
-# network shipped before the corpus had thick-seated chairs (1.38 specks per test chair) dropping the specks lifted
-# chair co-segmentation (notebook 09) from mAcc / mIoU 0.860 / 0.840 to 0.954 / 0.935; the shipped one leaves fewer
-# specks and gives 0.932 / 0.905 either way (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair.pt
+# chair, so with them kept a training chair carries keys no test chair shares for the same part (notebook 09); the
+# shipped chair network leaves few specks and gives 0.932 / 0.905 either way (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair.pt
 # --data data_samples/shapes`, with and without `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
 # without.
 #

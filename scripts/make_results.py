@@ -203,6 +203,18 @@ def rows_table(results: dict, labels: dict) -> str:
     return "\n".join(lines)
 
 
+def merge_ratios_table(results: dict) -> str:
+    lines = ["| | θ_merge | largest V^ratio per shape (surplus discarded) | shapes above θ_merge | (surplus kept) |",
+             "| --- | --- | --- | --- | --- |"]
+    for cat in CATEGORIES:
+        r = results[cat]
+        d, k = r["surplus_discarded"], r["surplus_kept"]
+        above = sum(v > r["theta_merge"] for v in d["largest_ratio"].values())
+        lines.append(f"| {cat} | {r['theta_merge']} | {d['min']:.2f}–{d['max']:.3f} | "
+                     f"{above} of {len(d['largest_ratio'])} | {k['min']:.2f}–{k['max']:.3f} |")
+    return "\n".join(lines)
+
+
 def recorded_table(table: dict) -> str:
     """A recorded table: {"columns": [...], "rows": [{"cells": [label, cell, ...], "commit": ...}, ...]}."""
     lines = ["| " + " | ".join(table["columns"]) + " |", "|" + " --- |" * len(table["columns"])]
@@ -216,6 +228,8 @@ def render(block: str) -> str:
     data = json.loads((RESULTS / f"{name}.json").read_text())
     if name == "cosegment":
         text = cosegment_table(data["results"])
+    elif name == "merge_ratios":
+        text = merge_ratios_table(data["results"])
     elif name == "real_fine_tune":
         text = rows_table(data["results"], {"shipped": "`chair.pt`, as shipped",
                                             "fine_tuned": "fine-tuned 1000 steps on the real training chairs"})

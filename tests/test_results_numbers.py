@@ -37,6 +37,9 @@ PARAMETERS = {
     "1.172": "1/cos²(π/8), the volume ratio of two cuboids twisted by 45°",
     "1.17": "the same, rounded",
     "0.001": "a CD difference the course asks about",
+    "1.048": "notebook 07's worked example: 2(0.1 + ε)/(0.2 + ε)",
+    "1.032": "the same example's second merge, (0.3 + 2ε)/(0.3 + ε)",
+    "1.04": "a merge threshold between the example's two ratios",
 }
 
 
@@ -65,8 +68,6 @@ NOT_YET_TIED = {
     "notebooks/solutions/04_loss_terms_solutions.py": {"0.17", "0.078"},  # loss terms of a moved cuboid, no network
     "notebooks/solutions/06_cpu_training_solutions.py": {"8.7", "13.2"},  # retraining time; a 500-epoch run
     "notebooks/solutions/09_downstream_tasks_solutions.py": {"0.62"},  # purity of the reference chairs
-    "notebooks/07_merging.py": {"0.61", "0.62", "0.840", "0.860", "0.935", "1.002", "1.003", "1.005", "1.015", "1.028",
-                                "1.032", "1.04", "1.048", "1.085"},  # merge ratios of the test shapes
 }
 
 
