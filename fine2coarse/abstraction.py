@@ -14,8 +14,7 @@
 4. discard surplus (a departure from the paper, keep_surplus=False): a kept cuboid that is the nearest
    cuboid of fewer than SURPLUS_SHARE of the surface points the network saw covers no part. L_abs keeps
    kappa_min cuboids alive whatever the shape, and Eq. 1 weights a cuboid by its area, so a cuboid the shape
-   has no part for shrinks to a speck: 2-3 of the kappa_min on the checkpoints trained on the bundled
-   collections, 0-1.5 on the corpus pre-trained ones shipped now (README). Such a cuboid
+   has no part for shrinks to a speck (docs/results.md#surplus-cuboids). Such a cuboid
    still counts in the paper's Num. It is dropped from `kept`; the others keep their position order, global
    index and ancestor mask (nothing is renumbered). The nearest-cuboid rule is the one of
    diagnostics.summarize_prediction (distance to the cuboid's surface, also from inside). At least the
@@ -47,10 +46,8 @@ import numpy as np
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.diagnostics import EMPTY_SHARE
 
-# DECISION: the share of a shape's surface points below which a kept cuboid is surplus: the 1 % that
-# diagnostics.summarize_prediction calls "empty". Measured on the bundled test shapes (README): Num 7 / 8 / 5.75 / 6.62
-# -> 6.62 / 5.75 / 5.38 / 3.5 (airplane / chair / human / table) at the same CD and IoU with the checkpoints trained
-# on the bundled collections; 7 / 8 / 6.25 / 6.88 -> 6.5 / 7 / 6.25 / 5.38 with the corpus pre-trained ones.
+# DECISION: a kept cuboid is surplus below the 1 % of the surface points that diagnostics.summarize_prediction calls
+# "empty": fewer cuboids at the same CD and IoU (evidence: docs/results.md#surplus-cuboids).
 SURPLUS_SHARE = EMPTY_SHARE
 
 

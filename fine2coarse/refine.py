@@ -13,7 +13,7 @@ surface points X_S and volume points X_V with the reconstruction part of the tra
 with the checkpoint's lambda, alpha, beta and S_m weighting (cfg.primitive_size_weight). The network is
 not changed; L_abs has nothing to do (the count is fixed).
 
-DECISIONS (measured on the bundled procedural test shapes; numbers in the README and beside the defaults):
+DECISIONS (the measurements are in docs/results.md):
   - gamma is held fixed at 1 for every kept cuboid: they are the abstraction (gamma > 0.5 kept them),
     and a gamma below 1 would let Eq. 3 blame a farther cuboid for part of a point's distance. The
     cuboids' stored gamma is returned unchanged (downstream features weight by it).
@@ -47,41 +47,15 @@ from torch import Tensor
 from fine2coarse import geometry
 from fine2coarse.losses import points_to_primitives, primitives_to_points, sample_distances, size_weights
 
-# DECISION: 200 steps at LR 0.02. Measured on the bundled procedural test shapes (8 per category, with the cpu
-# checkpoints then shipped, trained on the bundled collections; `fine2coarse evaluate ... --refine STEPS`, IoU % of
-# f2c_refined for airplane / chair / human / table;
-# unrefined f2c: 54.9 / 55.2 / 46.9 / 42.9):
-#     steps  LR     IoU %                        CD
-#      50   0.01   63.7 / 74.4 / 51.1 / 57.4    0.0106 / 0.0136 / 0.0199 / 0.0216
-#     100   0.005  64.7 / 76.0 / 51.4 / 57.3    0.0106 / 0.0136 / 0.0198 / 0.0216
-#     100   0.01   66.4 / 77.2 / 51.7 / 59.4    0.0102 / 0.0135 / 0.0197 / 0.0213
-#     100   0.02   67.3 / 77.1 / 53.4 / 58.3    0.0100 / 0.0136 / 0.0187 / 0.0207
-#     100   0.04   66.9 / 76.5 / 56.0 / 58.8    0.0101 / 0.0136 / 0.0172 / 0.0201
-#     200   0.01   69.1 / 77.1 / 52.2 / 59.5    0.0099 / 0.0136 / 0.0193 / 0.0206
-#     200   0.02   70.4 / 76.9 / 53.9 / 62.8    0.0097 / 0.0136 / 0.0185 / 0.0197
-#     200   0.04   69.4 / 76.2 / 57.5 / 63.2    0.0096 / 0.0136 / 0.0168 / 0.0194
-# 200 steps cost 1.2 s of CPU per shape on one thread (benchmarks/bench_eval.py: 0.60 s per 100 steps, 16 shapes
-# of 8 cuboids batched; 1.17 s per shape on 9 real chairs), inside the 2 s budget; LR 0.04 gains on humans but loses
-# cuboids elsewhere (plane Num 6.12 instead of 6.75: refined cuboids that end covering < 1 % of the surface), so 0.02.
-# (The sweep ran with the surplus cuboids discarded after refinement; in the pipeline's order, before it, 200 steps
-# at 0.02 give IoU 70.4 / 76.7 / 54.3 / 62.6 and CD 0.0096 / 0.0137 / 0.0182 / 0.0197.)
-# A handful of steps can raise the loss (Adam's first steps move every parameter by about LR); from 20 steps on it
-# fell on every bundled chair and plane test shape (to 0.48-0.75 of its start after 200).
+# DECISION: 200 steps at LR 0.02: LR 0.03 gains on real shapes and loses on the bundled ones, 400 steps gain little
+# (evidence: docs/results.md#test-time-refinement).
 DEFAULT_STEPS = 200
 LR = 0.02  # Adam's initial learning rate (the frame has unit bounding-box diagonal)
 SAMPLES_PER_CUBOID = 128  # J of Eq. 1
 BATCH = 16  # shapes optimised together
-# DECISION: refinement fits the shape's own points, all of them up to POOL_POINTS (prepare's 4096 surface and
-# 4096 volume points), not only the network's input subset (cfg.num_points, 1024 on the cpu preset): Eq. 2's nearest
-# point is searched among the whole pool, and each step's Eq. 3 runs over a fresh subset of cfg.num_points /
-# cfg.num_volume_points of it, so a step costs what it cost on the subset alone. Measured with the shipped airplane
-# network on every real airplane of docs/real_meshes.md (22 shapes, IoU % of the refined cuboids; 200 steps):
-# the input subset 56.3 (1.7 s/shape), the whole pool in every step 57.0 (5.2 s/shape), the pool by subsets 57.0
-# (1.7 s/shape); 400 steps 57.5 / 58.0 / 58.4. On every real human (39 shapes, the shipped human network; 200 steps)
-# the input subset 57.1, the whole pool 58.2, the pool by subsets 58.4. Smaller clouds are padded by repeats.
-# LR 0.03 instead of 0.02 (with the pool, 200 steps): every real shape (the shipped networks, trained on none)
-# chair / table / airplane / human 77.2 / 72.2 / 57.0 / 58.4 -> 77.7 / 72.6 / 58.2 / 58.7, but the bundled procedural
-# test shapes (airplane / chair / human / table) 73.6 / 83.5 / 68.3 / 76.1 -> 71.5 / 83.1 / 68.0 / 76.0: LR stays.
+# DECISION: fit all the shape's points up to POOL_POINTS (prepare's 4096), by fresh subsets of the network's input size
+# each step: as good as the whole pool at the cost of the subset (evidence: docs/results.md#test-time-refinement).
+# Smaller clouds are padded by repeats.
 POOL_POINTS = 4096
 
 
