@@ -395,86 +395,28 @@ def _parse_value(key: str, raw: str, current: Any) -> Any:
 # minutes; `smoke` runs in seconds for tests.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    # cpu: one category of data_samples/ (32 training shapes) in minutes on 2 cores. Besides the smaller network:
-    #   lambda_abs 0.03, schedule_span 0.5, latent_init_std 1.0, 500 epochs: measured on data_samples airplanes
-    #     (test split, 8 shapes; kmeans_obb CD 0.0196 / IoU 35.9%), with lambda_abs 0.3, span 1, std 0.02 and
-    #     150 epochs the network learned one input-independent template (CD 0.0329 / IoU 26.0%); span 0.5:
-    #     0.0251 / 29.6%; + std 1.0: 0.0251 / 33.7%; + 500 epochs: 0.0235 / 36.8%; + lambda_abs 0.03:
-    #     0.0137 / 54.8%. With the paper's 1e-3 the count does not follow Gamma in a run this short.
-    #   x_to_p_distance analytic: exact and ~10x cheaper than the min over samples on CPU (benchmarks/bench_train.py).
-    #   batch_size 4: more optimisation steps per epoch for about the same cost per epoch.
-    #   steps 4000 (warm-up 40): the budget is optimisation steps, not epochs, so a collection of any size trains
-    #     in about the same time (51 real chairs took 807 s for 500 epochs; 4000 steps are ~5 min on one core).
-    #     On the 32 training shapes of data_samples this is exactly the 500 epochs x 8 steps (warm-up 5 epochs)
-    #     the checkpoints trained on them had; `epochs` and `warmup_epochs` below only serve `epochs=N`
-    #     overrides, which switch back to an epoch budget. On the real chairs of docs/real_meshes.md (35 train /
-    #     9 test, one run each, `fine2coarse evaluate --baselines`): 1000 steps CD 0.0359 / IoU 41.1%, 4000 steps
-    #     0.0288 / 50.2% (k-means + OBB 0.0311 / 50.1%): the steps pay; 4000 ran 32 min on a machine busy with
-    #     other work (0.49 s/step); the checkpoints trained on data_samples took 239-302 s for the same 4000 steps on
-    #     one core. Fine-tuning that chair checkpoint instead
-    #     (`train --init`, schedule=constant, 1000 steps) reached 0.0293 / 51.5%.
-    #   augmentation off (augment_* = 0): on the real chairs of docs/real_meshes.md (game and CC0 furniture,
-    #     35 train / 9 test, 1000 steps, one run each) scale 0.2 + mirror 0.5 + rotate 10 gave
-    #     CD 0.0341 / IoU 39.4% against 0.0359 / 41.1% without; at 4000 steps 0.0282 / 52.2% against 0.0288 /
-    #     50.2%. One run each on 9 test chairs, and not measured on the procedural collections the
-    #     checkpoints are trained on, so it stays opt-in (`--set augment_scale=0.2 augment_mirror=0.5
-    #     augment_rotate=10`) until a larger measurement decides.
-    #   schedule half-cos (fine to coarse) as the paper, although on the real collections (4000 steps, one run each,
-    #     README "Real shapes") fixed-count (schedule=constant) was as good or better: IoU chairs 50.2 vs 49.2%,
-    #     tables 29.5 vs 39.7%, humans 29.1 vs 29.7% (f2c vs fixed-count).
-    #   schedule_span 0.5 kept for the corpus pre-training of the shipped checkpoints (scripts/make_checkpoints.py,
-    #     10000 steps), though on humans a faster descent was better (one run each, stage 1 only, on the corpus
-    #     before its lying and tilted humans, IoU % on every
-    #     real human / the 8 real test humans / the 8 procedural test humans; co-segmentation mAcc): span 0.25
-    #     35.4 / 38.3 / 60.5, 0.625; span 0.5 31.3 / 33.0 / 52.9, 0.558; span 1.0 32.6 / 34.8 / 55.3, 0.612; the
-    #     fixed-count twin 35.8 / 39.5 / 64.9. Not monotonic in the steps at kappa_min, no span gave the head a cuboid
-    #     of its own (head accuracy 0.0), and after stage 2 (20000 steps held at kappa_min) span 0.25 scored
-    #     37.7 / 42.5 / 64.6, 0.648 against the span-0.5 network then shipped, 37.7 / 39.9 / 61.5, 0.674 (the
-    #     human networks have since been pre-trained again on a corpus with lying bodies, make_checkpoints.py).
-    #   kappa_min 8 for chairs (the paper's 10 was chosen for ShapeNet chairs): the procedural chairs have a back,
-    #     a seat, legs (4, a pedestal or 2 sled frames) and sometimes 2 arms. Measured on the chair test split (8
-    #     shapes, one run each; fine2coarse.diagnostics.summarize_abstraction, fine2coarse evaluate):
-    #       kappa_min 10: 6.12 of 10 cuboids cover points, 12 of 80 degenerate, CD 0.0199, IoU 51.9%
-    #       kappa_min  8: 5.75 of  8 cover points,           0 of 64 degenerate, CD 0.0167, IoU 55.2%
-    #       kappa_min  7: 5.50 of  7 cover points,           5 of 56 degenerate, CD 0.0212, IoU 50.5%
-    #     (degenerate = thinner than half the points it covers: a sheet spanning two legs; it varies from run to run).
-    #   kappa_max 32, kept for the corpus pre-training of the shipped checkpoints (64 was worse there: stage 1 of an
-    #     earlier chair network 42.9% against 47.1% on the real test chairs), except the airplane pair and the
-    #     fine-to-coarse human network, pre-trained from 14 (scripts/make_checkpoints.py NETWORK_SET): fine to
-    #     coarse on the real test airplanes 37.7 -> 42.5%, every real airplane 35.8 -> 40.3%, procedural 70.2 ->
-    #     71.3%, the twin 41.8 / 38.0 / 68.0 -> 42.3 / 38.3 / 70.8%; on the real test humans 46.1 -> 47.3%, every
-    #     real human 40.4 -> 42.7%, procedural 61.5 -> 67.0% (the human twin from 14 lost: 43.8 / 38.8 / 65.5 ->
-    #     41.4 / 37.9 / 62.9%, and stays at 32); the chair network from 16 did not gain (real test chairs 61.3 ->
-    #     59.8%, procedural 65.4 -> 63.1%; one run each); the table pair from 14 gained IoU (every real table f2c
-    #     49.1 -> 53.8% with 5.89 cuboids instead of 5.3, twin 49.4 -> 53.0%) and is not shipped yet (README).
-    #     Trained from scratch on the real development collections (scripts/compare_schedules.py --from-scratch,
-    #     5 seeds, 4000 steps; IoU % on the test splits, chair / table / airplane / human), twice kappa_min
-    #     (16 / 14 / 14 / 14) helped f2c (tables level):
-    #     49.1 / 38.8 / 35.6 / 35.5 against 46.9 / 39.4 / 33.7 / 31.5 from 32, and it leads the fixed count by +1.9 /
-    #     +4.2 / +2.5 / -1.1 (from 32: -0.7 / +4.0 / +2.0 / -2.9); at 32 two of five human runs put one box over the
-    #     whole body, at 14 none, and at 128 both schedules fell far (humans 24.1 / 24.2%, one run each). So for a small
-    #     collection trained from scratch: `--set kappa_max=14` (chairs 16; README "Real shapes").
+    # cpu: one category in minutes on a CPU; the paper's value in brackets (evidence: docs/results.md#the-cpu-preset)
     "cpu": dict(
-        num_points=1024,
-        num_volume_points=1024,
-        num_centres=64,
-        num_neighbours=16,
-        width=64,
-        patch_hidden=64,
-        encoder_layers=2,
-        decoder_layers=2,
-        kappa_max=32,
-        primitive_samples=1024,
-        x_to_p_distance="analytic",
-        lambda_abs=0.03,
-        schedule_span=0.5,
-        latent_init_std=1.0,
-        epochs=500,
-        steps=4000,
-        warmup_steps=40,
-        batch_size=4,
-        warmup_epochs=5,
-        kappa_min_by_category={"chair": 8},
+        num_points=1024,  # |X_S| fed to the encoder (2048)
+        num_volume_points=1024,  # |X_V| for L_vol (2048)
+        num_centres=64,  # FPS patch centres (128)
+        num_neighbours=16,  # neighbours per patch (32)
+        width=64,  # token width (128)
+        patch_hidden=64,  # patch PointNet width (256)
+        encoder_layers=2,  # ViT 1 layers (6)
+        decoder_layers=2,  # ViT 2 layers (6)
+        kappa_max=32,  # cuboid latents at the start (128); from scratch on a small collection use 2 kappa_min
+        primitive_samples=1024,  # cuboid samples in all (4096)
+        x_to_p_distance="analytic",  # exact point-cuboid distance, ~10x cheaper on CPU (benchmarks/bench_train.py)
+        lambda_abs=0.03,  # (1e-3) the count follows Gamma in a short run only with a stronger L_abs
+        schedule_span=0.5,  # (1.0) Gamma reaches kappa_min half-way, the rest of the run settles the final cuboids
+        latent_init_std=1.0,  # (0.02) distinct initial latents: no input-independent template
+        epochs=500,  # only for `--set epochs=N`, which switches back to an epoch budget
+        steps=4000,  # the budget: optimisation steps, so a collection of any size trains in about 5 min on one core
+        warmup_steps=40,  # linear warm-up of the learning rate
+        batch_size=4,  # (16) more steps per epoch at about the same cost per epoch
+        warmup_epochs=5,  # the warm-up of an epoch budget
+        kappa_min_by_category={"chair": 8},  # (10) the procedural chairs have fewer parts than ShapeNet's
     ),
     "smoke": dict(
         num_points=256,
