@@ -24,8 +24,7 @@ rockers, foot rings, columns, bases), cushions and seat frames ``seat``, back fr
 
 ``chunky`` was added for the stylised stools of real collections: the KayKit stool of the real development chairs
 (docs/real_meshes.md), a square slab on four stout legs and wider than tall, was abstracted as an armchair (back
-and arms, 41.5 % IoU against 71.0 % for k-means boxes) by the chair network pre-trained without it (README,
-"Chairs with thick seats" has the numbers with it).
+and arms, far below the k-means boxes) by the chair network pre-trained without it.
 
 Built in metres, y up, front at +z; overlaps of attached parts follow parts.py's union rule.
 """

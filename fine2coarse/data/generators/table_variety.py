@@ -18,10 +18,8 @@ Sub-types:
                    game-asset and toy tables of real collections; the other sub-types' tops are 2-6 cm thick)
 
 ``chunky`` was added for the stylised low tables of real collections (game and toy furniture), on which the
-table network trained without it scored 19-21 % IoU against 50-59 % for k-means boxes; pre-trained with it (both
-networks, one run each, scripts/make_checkpoints.py), IoU on every real development table went 41.1 -> 49.1 %
-(fine-to-coarse) and 42.0 -> 49.4 % (fixed count), and on the 8 procedural test tables 68.5 -> 65.7 % and 71.9 ->
-65.9 % (README, "Tables with thick tops").
+table network trained without it scored far below the k-means boxes; the shipped table networks are pre-trained
+with it (scripts/make_checkpoints.py; their scores: docs/results.md).
 Everything below the top, shelves and drawers included, is ``support`` (ShapeNet-Part's table has
 top and the leg structure; the lower shelf belongs to the structure).
 
