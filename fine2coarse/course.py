@@ -95,9 +95,9 @@ def cached_run(name: str, cfg, category: str, cache_dir: str | os.PathLike, data
     model, _, _ = load_model(run / "checkpoint.pt")
     out = {**wanted, "log": read_log(run), "result": evaluate(model) if evaluate else None}
     cache.parent.mkdir(parents=True, exist_ok=True)
-    tmp = cache.with_name(cache.name + ".tmp")
-    tmp.write_text(json.dumps(out, indent=1, default=_jsonable))
-    tmp.replace(cache)
+    from fine2coarse.files import atomic_write_text
+
+    atomic_write_text(cache, json.dumps(out, indent=1, default=_jsonable))
     return {**json.loads(cache.read_text()), "cached": False}
 
 

@@ -14,15 +14,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fine2coarse.commands import bounded_int, seed_int
 from fine2coarse.data.export import FORMATS
 from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES, VARIETY_SUBTYPES
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", required=True, choices=CATEGORIES + ("all",), help="which collection")
-    p.add_argument("--count", type=int, default=64, help="shapes per category (default: 64)")
-    p.add_argument("--seed", type=int, default=0, help="collection seed (default: 0)")
-    p.add_argument("--start", type=int, default=0, help="index of the first shape (default: 0)")
+    p.add_argument("--count", type=bounded_int(1, 100_000), default=64, help="shapes per category (default: 64)")
+    p.add_argument("--seed", type=seed_int, default=0, help="collection seed (default: 0)")
+    p.add_argument("--start", type=bounded_int(0, 10**9), default=0, help="index of the first shape (default: 0)")
     p.add_argument("--format", default="ply", choices=FORMATS, help="mesh file format (default: ply)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

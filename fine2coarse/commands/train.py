@@ -90,8 +90,8 @@ def run(args: argparse.Namespace) -> int:
         print("fine2coarse train: --holdout and --check-every choose among fine-tuning checks: give --init CKPT "
               "(training from random weights keeps its last step)", file=sys.stderr)
         return 2
-    if args.snapshots < 0:
-        print(f"fine2coarse train: --snapshots must be >= 0, got {args.snapshots}", file=sys.stderr)
+    if not 0 <= args.snapshots <= 10_000:
+        print(f"fine2coarse train: --snapshots must be >= 0 and at most 10000, got {args.snapshots}", file=sys.stderr)
         return 2
     if int(os.environ.get("RANK", "0")) != 0:  # torchrun: rank 0 checks, locks and writes RUN
         return _train(args, cfg)

@@ -28,6 +28,8 @@ import os
 import shutil
 from pathlib import Path
 
+from fine2coarse.files import temporary_path
+
 from .dataset import PreparedDataset
 from .prepare import seeded_order, write_manifest
 
@@ -81,8 +83,7 @@ def fold_view(data, out, fold: int, folds: int, seed: int = 0, category: str | N
             a, b = src.root / r["file"], out / r["file"]
             if not _same_file(a, b):
                 b.parent.mkdir(parents=True, exist_ok=True)
-                tmp = b.with_name(b.name + ".tmp")
-                tmp.unlink(missing_ok=True)
+                tmp = temporary_path(b)  # never a name a user's file has
                 try:
                     os.link(a, tmp)
                 except OSError:
