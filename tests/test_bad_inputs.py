@@ -487,6 +487,20 @@ def test_the_table_covers_every_case_of_the_issue():
             "format-xyz", "limit-0", "no-test-split", "dataset-smaller-than-batch"} <= ids
 
 
+def test_the_table_covers_the_second_round_of_the_issue():
+    """Inputs never written, outputs regular files, one bad shape never stops a batch, bounded work, consistent
+    meanings: each has its rows above (the content keys and the done marker: tests/test_reruns.py)."""
+    ids = {c[0] for c in CASES}
+    assert {"abstract-out-is-input", "abstract-out-inside-input", "abstract-out-holds-input", "prepare-out-is-input",
+            "train-init-inside-out", "evaluate-out-is-manifest", "manifest-dotdot-reenter", "evaluate-out-symlink",
+            "cosegment-out-fifo", "cluster-out-dev-null", "retrieve-out-dev-stdout", "nan-npz-evaluate",
+            "flat-npz-evaluate", "short-occupancy-evaluate", "nan-npz-cosegment", "empty-npz-retrieve",
+            "flat-npz-cluster", "nan-npz-train", "refine-1e23", "set-width-65536", "set-kappa-max-5e7",
+            "checkpoint-width-65536", "checkpoint-folder-with-a-huge-one", "yaml-alias-bomb", "json-deep",
+            "config-2mb", "set-long-value", "fixed-count-is-fine-to-coarse", "fixed-count-other-category",
+            "init-kappa-min-above-active", "init-other-category"} <= ids
+
+
 def test_a_crafted_pickle_would_run_code_but_is_refused(w):
     """The payload is real: an unsafe load creates the marker file; read_checkpoint refuses it first."""
     from fine2coarse.checkpoints import read_checkpoint
