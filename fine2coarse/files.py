@@ -76,7 +76,7 @@ def check_apart(out: str | Path, inputs, option: str = "--out", folder: bool = T
     folder, holds an input. inputs: (label, path) pairs; None paths are ignored."""
     o = Path(out).resolve()
     for label, p in inputs:
-        if p is None:
+        if p is None or not os.path.lexists(p):  # nothing there to write over (or a spec such as procedural:chair)
             continue
         i = Path(p).resolve()
         if o == i:

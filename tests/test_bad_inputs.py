@@ -367,6 +367,10 @@ CASES = [
                                               str(_dataset_with(w, t, lambda d: _manifest_file(
                                                   d, "../edited/table/table_0.npz")))],
      2, ["row 2", "'../edited/table/table_0.npz' points outside the dataset folder"]),
+    ("manifest-two-rows-one-file", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--out", str(t / "m.json"),
+                                                 "--data", str(_dataset_with(w, t, lambda d: _manifest_file(
+                                                     d, "table/table_1.npz")))],
+     2, ["rows 2 and 3 both name file 'table/table_1.npz'"]),
     # --- outputs are regular files -----------------------------------------------------------------
     ("evaluate-out-symlink", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--data", str(w.data),
                                            "--out", str(_symlink(t, "link.json")), "--no-progress"],

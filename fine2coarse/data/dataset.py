@@ -49,8 +49,14 @@ class PreparedDataset:
         if self.rows and missing:
             raise ValueError(f"{manifest}: missing column(s) {sorted(missing)}")
         inside = self.root.resolve()
+        seen: dict[str, int] = {}
         for line, r in enumerate(self.rows, start=2):
             file = r.get("file") or ""
+            if file and r.get("status") == "ok":  # two rows on one file: one shape scored twice, one lost
+                if file in seen:
+                    raise ValueError(f"{manifest}: rows {seen[file]} and {line} both name file {file!r}; expected "
+                                     "one row per shape file")
+                seen[file] = line
             if r.get("status") == "ok" and not file:
                 raise ValueError(f"{manifest}: row {line} ({r.get('source')!r}) has status ok but no file")
             # A manifest names shape files inside its own folder; `source` is only a name and is never opened.
