@@ -38,7 +38,7 @@ SHAPES_PER_CATEGORY = 1 if FAST else 2         # test shapes drawn per category
 import numpy as np
 import pyvista as pv
 
-from fine2coarse import course, viz
+from fine2coarse import course, vis
 from fine2coarse.abstraction import abstract_batch
 from fine2coarse.checkpoints import load_model
 from fine2coarse.config import CATEGORIES
@@ -75,7 +75,7 @@ pl = pv.Plotter(shape=(1, len(picks)), window_size=(260 * len(picks), 260), off_
 for k, (epoch, count, cs) in enumerate(picks):
     pl.subplot(0, k)
     kept = cs.existing()
-    viz.cuboid_plotter(kept, points=snap_points, point_size=1.5, plotter=pl, opacity=0.9,
+    vis.cuboid_plotter(kept, points=snap_points, point_size=1.5, plotter=pl, opacity=0.9,
                        title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
 pl.show()
 
@@ -91,12 +91,12 @@ for category in CATEGORIES:
 pl = pv.Plotter(shape=(2, len(tiles)), window_size=(220 * len(tiles), 440), off_screen=pv.OFF_SCREEN, border=False)
 for k, (shape, merged) in enumerate(tiles):
     pl.subplot(0, k)
-    viz.add_points(pl, shape["surface_points"][::2], scalars=shape["surface_labels"][::2], cmap="tab10", clim=[0, 9],
+    vis.add_points(pl, shape["surface_points"][::2], scalars=shape["surface_labels"][::2], cmap="tab10", clim=[0, 9],
                    size=2)
     pl.add_text(shape["source"].split("/")[-1], font_size=7)
-    viz.y_up(pl)
+    vis.y_up(pl)
     pl.subplot(1, k)
-    viz.cuboid_plotter(merged, plotter=pl, title=f"{len(merged)} cuboids")
+    vis.cuboid_plotter(merged, plotter=pl, title=f"{len(merged)} cuboids")
 pl.show()
 assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a handful of cuboids"
 

@@ -40,7 +40,7 @@ EPOCHS = 200 if FAST else 1000                 # epoch_max of the plots (the pap
 # %%
 import numpy as np
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.schedules import count_at_epoch, integer_count, target_count
 
 # %% [markdown]
@@ -78,7 +78,7 @@ assert np.isclose(target_count(0.5, "half-cos", k_max, k_min), by_hand)
 # Here are all four over a training run. The thick lines are Γ; the thin steps are the integer counts.
 
 # %%
-viz.plot_schedules(kappa_max=k_max, kappa_min=k_min, epochs=EPOCHS)
+vis.plot_schedules(kappa_max=k_max, kappa_min=k_min, epochs=EPOCHS)
 
 # %% [markdown]
 # ## From Γ to an integer number of cuboids
@@ -116,7 +116,7 @@ for kind in ("linear", "exp", "cosine", "half-cos"):
 # settle. Set it to 0.5 and watch the dash-dotted line.
 
 # %%
-explorer = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
+explorer = vis.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
 explorer
 
 # %% [markdown]
@@ -125,7 +125,7 @@ explorer
 # picture must change when a slider moves).
 
 # %%
-probe = viz.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
+probe = vis.schedule_explorer(kappa_max=k_max, kappa_min=k_min, kind="half-cos", epochs=EPOCHS)
 before = probe.pngs[0]
 probe.set(kind="linear", kappa_min=20)
 assert probe.pngs[0] != before
@@ -144,7 +144,7 @@ def halving(phi, kappa_max, kappa_min):
     return np.maximum(kappa_max * 0.5 ** np.floor(phi * 4), kappa_min)
 
 
-viz.plot_schedules(k_max, k_min, EPOCHS, kinds=["half-cos", halving])
+vis.plot_schedules(k_max, k_min, EPOCHS, kinds=["half-cos", halving])
 
 # %% [markdown]
 # ## Summary

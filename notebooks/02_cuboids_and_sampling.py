@@ -44,7 +44,7 @@ import numpy as np
 import torch
 
 from fine2coarse import geometry as G
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cuboids import CuboidSet
 
 _ = torch.manual_seed(0)
@@ -58,7 +58,7 @@ _ = torch.manual_seed(0)
 # index, so the same latent always has the same colour. Here is a small table: a top and four slightly splayed legs.
 
 # %%
-axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
+axis_angle = vis.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]
@@ -70,7 +70,7 @@ table = CuboidSet(
     index=[3, 17, 42, 64, 101],
 )
 print(len(table), "cuboids, indices", table.index.tolist())
-viz.cuboid_plotter(table, labels=True, title="a table of 5 cuboids").show()
+vis.cuboid_plotter(table, labels=True, title="a table of 5 cuboids").show()
 
 # %% [markdown]
 # ## Frames: world = R(q)·local + t
@@ -122,7 +122,7 @@ expected = G.face_areas(s)[0, 0] / G.surface_area(s)[0, 0]
 print("table top, samples per face:", share.numpy().round(3))
 print("             area share    :", expected.numpy().round(3))
 
-viz.cuboid_plotter(table, points=surface.reshape(-1, 3), opacity=0.25, point_size=3,
+vis.cuboid_plotter(table, points=surface.reshape(-1, 3), opacity=0.25, point_size=3,
                    title=f"{J} surface samples per cuboid").show()
 
 # %%
@@ -162,7 +162,7 @@ plane = torch.tensor(np.stack(np.meshgrid(u, u, [0.0], indexing="xy"), -1).resha
 d_surface = G.point_cuboid_distance(plane, *box)[0, :, 0].reshape(GRID, GRID)
 d_solid = G.point_cuboid_distance(plane, *box, solid=True)[0, :, 0].reshape(GRID, GRID)
 
-fig = viz.new_figure(figsize=(9, 3.6))
+fig = vis.new_figure(figsize=(9, 3.6))
 for ax, d, name in zip(fig.subplots(1, 2), (d_surface, d_solid), ("surface (solid=False)", "solid (solid=True)")):
     im = ax.imshow(d.numpy(), extent=[-0.6, 0.6, -0.6, 0.6], origin="lower", cmap="magma")
     ax.contour(u, u, d.numpy(), levels=[0.02, 0.1, 0.2], colors="w", linewidths=0.6)
@@ -202,7 +202,7 @@ for i, j in [(1, 2), (1, 3), (0, 1)]:
 
 # %% [markdown]
 # Two legs far apart give a small ratio (a bad merge); a leg and the top too. Let us look at one bounding box and move
-# a leg along x with a slider: the closer the legs, the higher the ratio. `viz.slider_panel` redraws a picture from
+# a leg along x with a slider: the closer the legs, the higher the ratio. `vis.slider_panel` redraws a picture from
 # a function of the slider values; the 3D view is rendered off screen to a PNG, so it works in every environment.
 
 # %%
@@ -212,12 +212,12 @@ def two_legs(gap):
         half_size=[[0.03, 0.03, 0.2]] * 2, existence=[1, 1], index=[17, 42],
     )
     ratio, (bb_r, bb_t, bb_s) = pair_ratio(0, 1, legs2)
-    pl = viz.cuboid_plotter(legs2, window_size=(480, 360), off_screen=True, title=f"gap {gap:.2f}: V_ratio = {ratio:.2f}")
+    pl = vis.cuboid_plotter(legs2, window_size=(480, 360), off_screen=True, title=f"gap {gap:.2f}: V_ratio = {ratio:.2f}")
     pl.add_mesh(G.to_pyvista(bb_r[0], bb_t[0], bb_s[0]), style="wireframe", color="black", line_width=2)
     return pl
 
 
-gap_panel = viz.slider_panel(two_legs, gap=viz.float_slider("gap", 0.0, 0.6, 0.1, step=0.02))
+gap_panel = vis.slider_panel(two_legs, gap=vis.float_slider("gap", 0.0, 0.6, 0.1, step=0.02))
 gap_panel
 
 # %% [markdown]

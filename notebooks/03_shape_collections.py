@@ -99,7 +99,7 @@ for s in shapes:
 # works everywhere):
 
 # %%
-from fine2coarse import viz
+from fine2coarse import vis
 
 
 def one_shape(category, index):
@@ -108,8 +108,8 @@ def one_shape(category, index):
     return pl
 
 
-browser = viz.slider_panel(one_shape, category=viz.dropdown("category", CATEGORIES, "chair"),
-                           index=viz.int_slider("index", 0, 63, 0))
+browser = vis.slider_panel(one_shape, category=vis.dropdown("category", CATEGORIES, "chair"),
+                           index=vis.int_slider("index", 0, 63, 0))
 browser
 
 # %% [markdown]

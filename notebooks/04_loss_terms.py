@@ -42,7 +42,7 @@ CATEGORY = "chair"
 import numpy as np
 import torch
 
-from fine2coarse import geometry, losses, viz
+from fine2coarse import geometry, losses, vis
 from fine2coarse.config import preset
 
 torch.manual_seed(0)
@@ -184,31 +184,31 @@ assert bbox["vol X→P"] == 0.0  # every point of X_V lies inside the box
 def render(tx, ty, tz, sx, sy, sz, angle, gamma1, tx2, ty2, sx2, sy2, gamma2, alpha, beta):
     t = [[tx, ty, tz], [tx2, ty2, 0.0]]
     s = [[sx, sy, sz], [sx2, sy2, float(bbox_s[2])]]
-    q = torch.tensor(np.stack([viz.axis_angle([0, 1, 0], angle), viz.axis_angle([0, 1, 0], 0)]))[None]
+    q = torch.tensor(np.stack([vis.axis_angle([0, 1, 0], angle), vis.axis_angle([0, 1, 0], 0)]))[None]
     g = torch.tensor([[gamma1, gamma2]], dtype=torch.float64)
     numbers = terms(t, s, q=q, gamma=g, J=256, alpha=alpha, beta=beta)
-    plotter = viz.cuboid_plotter(viz.box_set(t[:1], s[:1], q[0, :1].numpy()), points=XS[0].numpy(),
+    plotter = vis.cuboid_plotter(vis.box_set(t[:1], s[:1], q[0, :1].numpy()), points=XS[0].numpy(),
                                  opacity=max(0.1, 0.6 * gamma1), window_size=(480, 360))
     if gamma2 > 0:
-        viz.cuboid_plotter(viz.box_set(t[1:], s[1:], index=[1]), plotter=plotter, opacity=max(0.1, 0.6 * gamma2))
+        vis.cuboid_plotter(vis.box_set(t[1:], s[1:], index=[1]), plotter=plotter, opacity=max(0.1, 0.6 * gamma2))
     rows = "".join(f"<tr><td>{k}</td><td>{v:.4f}</td></tr>" for k, v in numbers.items())
     return plotter, f"<table>{rows}</table>"
 
 
 def movable_controls():
-    c = {name: viz.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
-    c.update({name: viz.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
-    c["angle"] = viz.float_slider("angle about y (°)", -90, 90, 0.0, step=5)
-    c["gamma1"] = viz.float_slider("γ₁", 0.0, 1.0, 1.0)
-    c.update({"tx2": viz.float_slider("tx₂", -0.5, 0.5, 0.0), "ty2": viz.float_slider("ty₂", -0.5, 0.5, 0.2),
-              "sx2": viz.float_slider("sx₂", 0.01, 0.5, 0.2), "sy2": viz.float_slider("sy₂", 0.01, 0.5, 0.2),
-              "gamma2": viz.float_slider("γ₂ (0: off)", 0.0, 1.0, 0.0)})
-    c["alpha"] = viz.float_slider("α", 0.0, 2.0, cfg.alpha, step=0.1)
-    c["beta"] = viz.float_slider("β", 0.0, 2.0, cfg.beta, step=0.1)
+    c = {name: vis.float_slider(name, -0.5, 0.5, float(bbox_t[i])) for i, name in enumerate(("tx", "ty", "tz"))}
+    c.update({name: vis.float_slider(name, 0.01, 0.5, float(bbox_s[i])) for i, name in enumerate(("sx", "sy", "sz"))})
+    c["angle"] = vis.float_slider("angle about y (°)", -90, 90, 0.0, step=5)
+    c["gamma1"] = vis.float_slider("γ₁", 0.0, 1.0, 1.0)
+    c.update({"tx2": vis.float_slider("tx₂", -0.5, 0.5, 0.0), "ty2": vis.float_slider("ty₂", -0.5, 0.5, 0.2),
+              "sx2": vis.float_slider("sx₂", 0.01, 0.5, 0.2), "sy2": vis.float_slider("sy₂", 0.01, 0.5, 0.2),
+              "gamma2": vis.float_slider("γ₂ (0: off)", 0.0, 1.0, 0.0)})
+    c["alpha"] = vis.float_slider("α", 0.0, 2.0, cfg.alpha, step=0.1)
+    c["beta"] = vis.float_slider("β", 0.0, 2.0, cfg.beta, step=0.1)
     return c
 
 
-panel = viz.slider_panel(render, movable_controls(), title="two cuboids against the shape")
+panel = vis.slider_panel(render, movable_controls(), title="two cuboids against the shape")
 panel
 
 # %% [markdown]
@@ -217,7 +217,7 @@ panel
 # cuboid on where it is nearer to part of the shape must lower X→P.
 
 # %%
-probe = viz.slider_panel(render, movable_controls())
+probe = vis.slider_panel(render, movable_controls())
 before, html_before = probe.pngs[0], probe.result[1]
 probe.set(sy=0.05, angle=30.0)
 assert probe.pngs[0] != before and probe.result[1] != html_before
@@ -246,11 +246,11 @@ from fine2coarse.geometry import to_pyvista
 
 live_backend = pv.global_theme.jupyter_backend  # "static" in the tests, "trame" with `make lab`
 live = pv.Plotter(window_size=(560, 420), notebook=True)
-viz.add_points(live, XS[0].numpy()[::2], color="black", size=3)
+vis.add_points(live, XS[0].numpy()[::2], color="black", size=3)
 seat = to_pyvista(np.array([[1.0, 0, 0, 0]]), bbox_t.numpy()[None], (bbox_s.numpy() * [1.0, 0.15, 1.0])[None], [0])
 live_actor = live.add_mesh(seat, color="tomato", opacity=0.7)
-viz.y_up(live)
-live_slider = viz.float_slider("live cuboid height", -0.4, 0.4, 0.0, step=0.02)
+vis.y_up(live)
+live_slider = vis.float_slider("live cuboid height", -0.4, 0.4, 0.0, step=0.02)
 if live_backend in ("trame", "server", "client"):
     pv.set_jupyter_backend(live_backend)  # starts the kernel's trame server (once)
     live_view = live.show(jupyter_backend=live_backend, return_viewer=True)

@@ -101,7 +101,7 @@ import pyvista as pv
 import torch
 import torch.nn.functional as F
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
 from fine2coarse.geometry import point_cuboid_distance
@@ -122,10 +122,10 @@ item, record, X, labels, part_names, ds = course.lesson_shape(DATA, CATEGORY, SH
 
 # %%
 pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
-viz.add_points(pl, X[0], scalars=labels, cmap="tab10", clim=[0, 9], name="part")
+vis.add_points(pl, X[0], scalars=labels, cmap="tab10", clim=[0, 9], name="part")
 pl.add_text(f"X_S: {X.shape[1]} surface points, coloured by part\n"
             + ", ".join(f"{n} {c}" for n, c in zip(part_names, ("blue", "orange", "green", "red"))), font_size=10)
-viz.y_up(pl)
+vis.y_up(pl)
 pl.show()
 
 # %% [markdown]
@@ -154,7 +154,7 @@ def covering_radius(chosen):
 rng = np.random.default_rng(0)
 r_fps = covering_radius(idx[0])
 r_rand = np.mean([covering_radius(torch.as_tensor(rng.permutation(X.shape[1])[:N])).numpy() for _ in range(5)], 0)
-fig = viz.new_figure(figsize=(6.0, 3.2))
+fig = vis.new_figure(figsize=(6.0, 3.2))
 ax = fig.add_subplot()
 ax.plot(np.arange(1, N + 1), r_fps.numpy(), label="furthest point sampling")
 ax.plot(np.arange(1, N + 1), r_rand, label="random subset (mean of 5)")
@@ -169,17 +169,17 @@ fig
 # %%
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 pl.subplot(0, 0)
-viz.add_points(pl, X[0], color="lightgray", size=3)
-viz.add_points(pl, centres[0, :8], color="red", size=12)
+vis.add_points(pl, X[0], color="lightgray", size=3)
+vis.add_points(pl, centres[0, :8], color="red", size=12)
 pl.add_point_labels(centres[0, :8].numpy().astype(float), [str(i) for i in range(8)], font_size=12,
                     shape_opacity=0.4, always_visible=True)
 pl.add_text("the first 8 centres, in FPS order", font_size=10)
-viz.y_up(pl)
+vis.y_up(pl)
 pl.subplot(0, 1)
-viz.add_points(pl, X[0], color="lightgray", size=3)
-viz.add_points(pl, centres[0], color="red", size=9)
+vis.add_points(pl, X[0], color="lightgray", size=3)
+vis.add_points(pl, centres[0], color="red", size=9)
 pl.add_text(f"all N = {N} centres", font_size=10)
-viz.y_up(pl)
+vis.y_up(pl)
 pl.link_views()
 pl.show()
 
@@ -213,14 +213,14 @@ palette = np.random.default_rng(1).uniform(0.15, 0.95, (N, 3))
 colours = np.where((membership > 0).numpy()[:, None], palette[owner.numpy()], 0.85)
 
 pl = pv.Plotter(window_size=(520, 420), off_screen=pv.OFF_SCREEN)
-viz.add_points(pl, X[0], scalars=(colours * 255).astype(np.uint8), rgb=True, size=6, name="patch")
-viz.add_points(pl, centres[0], color="black", size=4)
+vis.add_points(pl, X[0], scalars=(colours * 255).astype(np.uint8), rgb=True, size=6, name="patch")
+vis.add_points(pl, centres[0], color="black", size=4)
 pl.add_text(f"{N} patches of K = {K} (grey: in no patch)", font_size=10)
-viz.y_up(pl)
+vis.y_up(pl)
 pl.show()
 
 # %%
-fig = viz.new_figure(figsize=(9.0, 2.6))
+fig = vis.new_figure(figsize=(9.0, 2.6))
 axes = fig.subplots(1, 4, sharex=True, sharey=True)
 for ax, n in zip(axes, [0, 1, N // 2, N - 1]):
     o = offsets[0, n].numpy()
@@ -277,16 +277,16 @@ centre_part = labels[idx[0].numpy()]
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 for k, (name, tokens) in enumerate((("f_l (local)", f_l), ("f_g (after ViT 1)", f_g))):
     pl.subplot(0, k)
-    viz.add_points(pl, X[0], color="lightgray", size=2)
-    viz.add_points(pl, centres[0], scalars=(pca_rgb(tokens[0]) * 255).astype(np.uint8), rgb=True, size=13, name="pca")
+    vis.add_points(pl, X[0], color="lightgray", size=2)
+    vis.add_points(pl, centres[0], scalars=(pca_rgb(tokens[0]) * 255).astype(np.uint8), rgb=True, size=13, name="pca")
     pl.add_text(f"{name}: PCA colours", font_size=10)
-    viz.y_up(pl)
+    vis.y_up(pl)
 pl.link_views()
 pl.show()
 
 # %%
 order = np.argsort(centre_part, kind="stable")
-fig = viz.new_figure(figsize=(9.0, 3.8))
+fig = vis.new_figure(figsize=(9.0, 3.8))
 axes = fig.subplots(1, 2)
 for ax, (name, tokens) in zip(axes, (("f_l", f_l), ("f_g", f_g))):
     t = F.normalize(tokens[0], dim=-1)[order]
@@ -358,10 +358,10 @@ pl = pv.Plotter(shape=(1, len(shown)), window_size=(1200, 320), off_screen=pv.OF
 for k, m in enumerate(shown):
     pl.subplot(0, k)
     w = last[N + m, :N].numpy()
-    viz.add_points(pl, centres[0], scalars=N * w / w.sum(), cmap="inferno", clim=[0, 2], size=11, name=f"attention {m}")
-    viz.cuboid_plotter(cuboids.subset([m]), plotter=pl, opacity=0.35,
+    vis.add_points(pl, centres[0], scalars=N * w / w.sum(), cmap="inferno", clim=[0, 2], size=11, name=f"attention {m}")
+    vis.cuboid_plotter(cuboids.subset([m]), plotter=pl, opacity=0.35,
                        title=f"latent {int(active[m])}: gamma {float(gamma[m]):.2f}")
-    viz.y_up(pl)
+    vis.y_up(pl)
 pl.link_views()
 pl.show()
 
@@ -379,23 +379,23 @@ def attention_view(token, layer, head):
     w = maps[layer][0].mean(0) if head == "mean" else maps[layer][0, int(head)]
     row = w[N + token, :N].numpy()
     pl = pv.Plotter(window_size=(480, 380), off_screen=True)
-    viz.add_points(pl, centres[0], scalars=N * row / row.sum(), cmap="inferno", clim=[0, 2], size=11)
-    viz.cuboid_plotter(cuboids.subset([token]), plotter=pl, opacity=0.35,
+    vis.add_points(pl, centres[0], scalars=N * row / row.sum(), cmap="inferno", clim=[0, 2], size=11)
+    vis.cuboid_plotter(cuboids.subset([token]), plotter=pl, opacity=0.35,
                        title=f"latent {int(active[token])}, layer {layer}, head {head}")
     share = float(row.sum())
     return pl, f"<p>share of this token's attention on the N shape tokens: <b>{share:.2f}</b> (uniform {N / (N + M):.2f})</p>"
 
 
-attention_panel = viz.slider_panel(attention_view, token=viz.dropdown("cuboid token", token_options, order_by_gamma[0]),
-                                   layer=viz.int_slider("layer of ViT 2", 0, len(maps) - 1, len(maps) - 1),
-                                   head=viz.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"),
+attention_panel = vis.slider_panel(attention_view, token=vis.dropdown("cuboid token", token_options, order_by_gamma[0]),
+                                   layer=vis.int_slider("layer of ViT 2", 0, len(maps) - 1, len(maps) - 1),
+                                   head=vis.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"),
                                    title="Attention of a cuboid token on the shape tokens")
 attention_panel
 
 # %%
-probe = viz.slider_panel(attention_view, token=viz.dropdown("cuboid token", token_options, order_by_gamma[0]),
-                         layer=viz.int_slider("layer", 0, len(maps) - 1, len(maps) - 1),
-                         head=viz.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"))
+probe = vis.slider_panel(attention_view, token=vis.dropdown("cuboid token", token_options, order_by_gamma[0]),
+                         layer=vis.int_slider("layer", 0, len(maps) - 1, len(maps) - 1),
+                         head=vis.dropdown("head", ["mean"] + [str(h) for h in range(heads_of)], "mean"))
 before = probe.pngs[0]
 probe.set(layer=0)
 assert probe.pngs[0] != before, "another layer shows other attention"
@@ -430,11 +430,11 @@ if not TRAINED:
 # `cfg.min_half_size`), and the existence probability γ = sigmoid(·).
 
 # %%
-viz.cuboid_plotter(cuboids.existing(), points=X[0], point_size=2, opacity=0.6,
+vis.cuboid_plotter(cuboids.existing(), points=X[0], point_size=2, opacity=0.6,
                    title=f"{len(cuboids.existing())} cuboids with gamma > 0.5 (unmerged)").show()
 
 # %%
-fig = viz.new_figure(figsize=(7.0, 2.6))
+fig = vis.new_figure(figsize=(7.0, 2.6))
 ax = fig.add_subplot()
 ax.bar(np.arange(M), gamma.numpy(), color=np.where(gamma.numpy() > 0.5, "tab:blue", "lightgray"))
 ax.axhline(0.5, color="k", lw=0.6, ls="--")

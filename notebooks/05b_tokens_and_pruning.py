@@ -59,7 +59,7 @@ import time
 import pyvista as pv
 import torch
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.model import build_model, count_parameters
@@ -238,11 +238,11 @@ kept = CuboidSet(*(after[k][0].double().numpy() for k in ("rotation", "translati
                  after["index"].numpy())
 pl = pv.Plotter(shape=(1, 2), window_size=(900, 400), off_screen=pv.OFF_SCREEN)
 pl.subplot(0, 0)
-viz.cuboid_plotter(before.existing(), plotter=pl, opacity=0.7, title=f"before: {M} latents, gamma > 0.5 shown")
-viz.y_up(pl)
+vis.cuboid_plotter(before.existing(), plotter=pl, opacity=0.7, title=f"before: {M} latents, gamma > 0.5 shown")
+vis.y_up(pl)
 pl.subplot(0, 1)
-viz.cuboid_plotter(kept.existing(), plotter=pl, opacity=0.7, title=f"after pruning: {len(kept)} latents, gamma > 0.5 shown")
-viz.y_up(pl)
+vis.cuboid_plotter(kept.existing(), plotter=pl, opacity=0.7, title=f"after pruning: {len(kept)} latents, gamma > 0.5 shown")
+vis.y_up(pl)
 pl.link_views()
 pl.show()
 

@@ -73,7 +73,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
@@ -165,7 +165,7 @@ if live:
         snap_points = test_set[0]["surface_points"].numpy()
     snap_path = Path(RUN) / "snapshots.json"
     recorder = SnapshotRecorder.first_test_shape(snap_path, DATA, cfg, CATEGORY, count=6)
-    monitor = viz.TrainingMonitor(every=max(1, cfg.epochs // 50), also=recorder, title=f"{CATEGORY}, live")
+    monitor = vis.TrainingMonitor(every=max(1, cfg.epochs // 50), also=recorder, title=f"{CATEGORY}, live")
     train(cfg, RUN, data=DATA, category=CATEGORY, on_epoch_end=monitor, progress=False)
     monitor.show()
     log = read_log(RUN)
@@ -190,7 +190,7 @@ print(f"{'trained live' if live else 'loaded'}: {meta['epoch']} epochs on {meta[
 
 # %%
 epochs = [r["epoch"] for r in log]
-fig = viz.new_figure((9, 3.5))
+fig = vis.new_figure((9, 3.5))
 ax1, ax2 = fig.subplots(1, 2)
 for key in ("loss", "L_surf", "L_vol", "L_abs"):
     ax1.plot(epochs, [r[key] for r in log], label=key)
@@ -215,7 +215,7 @@ fig
 # shipped chair run all three are at κ_min = 8 from epoch 38 on, through the whole of stage 2.
 
 # %%
-fig = viz.new_figure((6.4, 3.6))
+fig = vis.new_figure((6.4, 3.6))
 ax = fig.subplots()
 ax.plot(epochs, [r["target_count"] for r in log], drawstyle="steps-post", label="Γ(φ) (integer)")
 ax.plot(epochs, [r["mean_cuboids"] for r in log], label="mean cuboids with γ > 0.5")
@@ -237,17 +237,17 @@ fig
 def snapshot_view(snapshot):
     epoch, count, cs = snapshots[snapshot]
     kept = cs.existing()
-    return viz.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(420, 360),
+    return vis.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(420, 360),
                               title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
 
 
-snapshot_panel = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0),
+snapshot_panel = vis.slider_panel(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0),
                                   title=f"the recorded snapshots of the run ({len(snapshots)}, epochs "
                                         f"{snapshots[0][0]} to {snapshots[-1][0]})")
 snapshot_panel
 
 # %%
-probe = viz.slider_panel(snapshot_view, snapshot=viz.int_slider("snapshot", 0, len(snapshots) - 1, 0))
+probe = vis.slider_panel(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0))
 first = probe.pngs[0]
 probe.set(snapshot=len(snapshots) - 1)
 assert probe.pngs[0] != first, "the first and the last snapshot differ"
@@ -256,7 +256,7 @@ assert probe.pngs[0] != first, "the first and the last snapshot differ"
 # ## Watch a run live
 #
 # A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
-# with `viz.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
+# with `vis.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
 # while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
 # down; the shipped run above is the same preset for 10000 steps, 78 epochs of the 512-shape variety corpus, followed
 # by 20000 steps held at κ_min.)
@@ -266,7 +266,7 @@ live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
 if FAST:
     live_cfg = live_cfg.override(["epochs=3", "num_points=256", "num_volume_points=256", "num_centres=16",
                                   "num_neighbours=8", "kappa_max=16", "primitive_samples=256", "warmup_epochs=1"])
-live_monitor = viz.TrainingMonitor(every=2, title=f"{CATEGORY}, {live_cfg.epochs} epochs")
+live_monitor = vis.TrainingMonitor(every=2, title=f"{CATEGORY}, {live_cfg.epochs} epochs")
 train(live_cfg, course.output(None, "notebook_06_live"), data=DATA, category=CATEGORY, on_epoch_end=live_monitor,
       progress=False)
 live_monitor.show()
@@ -323,7 +323,7 @@ display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts
 # %%
 sets = predict_cuboid_sets(model, [it["surface_points"].numpy() for it in items[:4]])
 for i, cs in enumerate(sets):
-    viz.cuboid_plotter(cs.existing(), points=items[i]["surface_points"].numpy(), point_size=2, window_size=(320, 280),
+    vis.cuboid_plotter(cs.existing(), points=items[i]["surface_points"].numpy(), point_size=2, window_size=(320, 280),
                        title=test_set.records[i]["source"]).show()
 
 # %% [markdown]

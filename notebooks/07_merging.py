@@ -48,7 +48,7 @@ import pyvista as pv
 import torch
 import trimesh
 
-from fine2coarse import course, geometry, viz
+from fine2coarse import course, geometry, vis
 from fine2coarse.abstraction import abstract_batch, abstract_points, coverage_shares, discard_surplus, keep_at_least_one
 from fine2coarse.checkpoints import load_model
 from fine2coarse.config import Config
@@ -94,9 +94,9 @@ def ratio_of(cs, eps):
 
 
 pairs = {
-    "touching": viz.box_set([[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
-    "overlapping": viz.box_set([[-0.06, 0, 0], [0.06, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
-    "apart": viz.box_set([[-0.2, 0, 0], [0.2, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
+    "touching": vis.box_set([[-0.1, 0, 0], [0.1, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
+    "overlapping": vis.box_set([[-0.06, 0, 0], [0.06, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
+    "apart": vis.box_set([[-0.2, 0, 0], [0.2, 0, 0]], [[0.1, 0.05, 0.05]] * 2),
 }
 for name, cs in pairs.items():
     print(f"{name:12s} V_ratio = {ratio_of(cs, 0.0):.3f}   with ε_size = 0.01: {ratio_of(cs, 0.01):.3f}")
@@ -126,7 +126,7 @@ assert np.isclose(ratio_of(pairs["touching"], 0.0), 1.0)
 
 # %%
 a, h = 0.07, 0.2
-twisted = viz.box_set([[0, 0, 0], [0, 0, 0]], [[a, h, a]] * 2, [viz.axis_angle([0, 1, 0], 0), viz.axis_angle([0, 1, 0], 45)])
+twisted = vis.box_set([[0, 0, 0], [0, 0, 0]], [[a, h, a]] * 2, [vis.axis_angle([0, 1, 0], 0), vis.axis_angle([0, 1, 0], 45)])
 r, t, s_ = twisted.tensors(torch.float64)
 corners16 = geometry.corners(r, t, s_)[0].reshape(-1, 3).numpy()
 pair_volume = 2 * 8 * a * a * h
@@ -155,14 +155,14 @@ pl = pv.Plotter(shape=(1, 4), window_size=(1200, 300), off_screen=pv.OFF_SCREEN)
 for k, (name, cs) in enumerate(pairs.items()):
     pl.subplot(0, k)
     ratio = library_ratio if cs is twisted else ratio_of(cs, 0.01)
-    viz.cuboid_plotter(cs, plotter=pl, opacity=0.6, title=f"{name}\nV_ratio {ratio:.2f}")
+    vis.cuboid_plotter(cs, plotter=pl, opacity=0.6, title=f"{name}\nV_ratio {ratio:.2f}")
     if cs is twisted:  # the library's minimal box as a wire frame
         frame = np.eye(4)
         frame[:3, :3] = geometry.quaternion_to_matrix(torch.as_tensor(box_q)).numpy()
         frame[:3, 3] = box_t
         box = trimesh.creation.box(extents=2 * box_s, transform=frame)
         pl.add_mesh(pv.wrap(box).extract_feature_edges(), color="black", line_width=2)
-    viz.y_up(pl)
+    vis.y_up(pl)
 pl.show()
 
 # %% [markdown]
@@ -175,7 +175,7 @@ pl.show()
 # Three boxes in a row, predicted from latents 3, 5 and 9:
 
 # %%
-row = viz.box_set([[-0.2, 0, 0], [0, 0, 0], [0.2, 0, 0]], [[0.1, 0.05, 0.05]] * 3, index=[3, 5, 9])
+row = vis.box_set([[-0.2, 0, 0], [0, 0, 0], [0.2, 0, 0]], [[0.1, 0.05, 0.05]] * 3, index=[3, 5, 9])
 trace = merge_trace(row, stop_below=1.0, eps_size=cfg.eps_size)
 for step in trace.steps:
     print(f"merge position {step.drop} into {step.keep} at V_ratio = {step.ratio:.4f}")
@@ -332,9 +332,9 @@ def merge_view(theta):
                        shape_trace.initial.existence, merged.index[groups])  # colour = the merged cuboid's index
     pl = pv.Plotter(shape=(1, 2), window_size=(900, 420), off_screen=True)
     pl.subplot(0, 0)
-    viz.cuboid_plotter(before, plotter=pl, title=f"predicted: {len(before)} cuboids")
+    vis.cuboid_plotter(before, plotter=pl, title=f"predicted: {len(before)} cuboids")
     pl.subplot(0, 1)
-    viz.cuboid_plotter(merged, plotter=pl, title=f"merged at theta_merge = {theta:.2f}: {len(merged)} cuboids")
+    vis.cuboid_plotter(merged, plotter=pl, title=f"merged at theta_merge = {theta:.2f}: {len(merged)} cuboids")
     pl.link_views()
     m = shape_metrics(merged, shape, seed=0)
     text = (f"<p>θ_merge = {theta:.2f}: <b>Num {m['num']}</b>, CD {m['cd']:.4f}, IoU {100 * m['iou']:.1f}%"
@@ -342,7 +342,7 @@ def merge_view(theta):
     return pl, text
 
 
-panel = viz.slider_panel(merge_view, theta=viz.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02),
+panel = vis.slider_panel(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02),
                          title="Merging primitives")
 panel
 
@@ -351,7 +351,7 @@ panel
 # slider above stays where you put it): a lower θ_merge never leaves more cuboids than a higher one.
 
 # %%
-probe = viz.slider_panel(merge_view, theta=viz.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02))
+probe = vis.slider_panel(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02))
 first = probe.pngs[0]
 probe.set(theta=0.8)
 assert probe.pngs[0] != first or len(shape_trace.at(0.8)) == len(shape_trace.at(theta0))

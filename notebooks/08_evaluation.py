@@ -51,7 +51,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pyvista as pv
 
-from fine2coarse import grid, viz
+from fine2coarse import grid, vis
 from fine2coarse.baselines import single_box
 
 # %% [markdown]
@@ -262,7 +262,7 @@ def methods_of(shape):
 
 def side_by_side(shape, title=""):
     """One column per method: its cuboids over the shape's points, with Num, CD and IoU."""
-    return viz.methods_plotter(methods_of(shape), shape, title)
+    return vis.methods_plotter(methods_of(shape), shape, title)
 
 
 side_by_side(shape, shape["source"]).show()
@@ -272,13 +272,13 @@ side_by_side(shape, shape["source"]).show()
 
 # %%
 sources = [str(rec["source"]) for rec in records]
-shape_panel = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
-                               source=viz.dropdown("test shape", sources), title=f"{CATEGORY}: the methods per shape")
+shape_panel = vis.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                               source=vis.dropdown("test shape", sources), title=f"{CATEGORY}: the methods per shape")
 shape_panel
 
 # %%
-probe = viz.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
-                         source=viz.dropdown("test shape", sources))
+probe = vis.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
+                         source=vis.dropdown("test shape", sources))
 first = probe.pngs[0]
 probe.set(source=sources[-1])
 assert probe.pngs[0] != first, "another shape, another picture"
@@ -339,7 +339,7 @@ for name, r in (("best", best), ("worst", worst)):
 pl = pv.Plotter(shape=(1, 2), window_size=(560, 280), off_screen=True)
 for k, (title, cs) in enumerate((("f2c", plain.merged), ("f2c_refined", refined.merged))):
     pl.subplot(0, k)
-    viz.cuboid_plotter(cs, points=shape_r["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2, title=title)
+    vis.cuboid_plotter(cs, points=shape_r["surface_points"][::4], plotter=pl, opacity=0.55, point_size=2, title=title)
 pl.link_views()
 pl.show()
 

@@ -55,7 +55,7 @@ CHECKPOINTS = course.resolve(CHECKPOINTS, course.checkpoints_dir())
 
 import numpy as np
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.config import Config
 from fine2coarse.data.generators import generate_shape
 from fine2coarse.downstream import clustering, cosegmentation, pictures, retrieval, symmetry
@@ -158,13 +158,13 @@ def symmetry_at(log10_theta):
     return pictures.symmetry_view(view), f"<p>θ_sym = {theta:.1e}: symmetric groups {names}</p>"
 
 
-theta_panel = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider(
+theta_panel = vis.slider_panel(symmetry_at, log10_theta=vis.float_slider(
     "log10 θ_sym", -5.0, -2.0, float(np.log10(cfg.symmetry_threshold_for("chair"))), step=0.1),
     title="partial symmetry of the reference chair")
 theta_panel
 
 # %%
-probe = viz.slider_panel(symmetry_at, log10_theta=viz.float_slider("log10 θ_sym", -5.0, -2.0, -5.0, step=0.1))
+probe = vis.slider_panel(symmetry_at, log10_theta=vis.float_slider("log10 θ_sym", -5.0, -2.0, -5.0, step=0.1))
 few = probe.result[1]
 probe.set(log10_theta=-2.0)
 assert probe.result[1] != few, "a larger θ_sym groups more parts"
@@ -258,11 +258,11 @@ def clusters_at(k):
     return grid_view, f"<p>k = {k}: purity {c.purity:.3f}, adjusted Rand {c.adjusted_rand:.3f}</p>"
 
 
-k_panel = viz.slider_panel(clusters_at, k=viz.int_slider("k (clusters)", 2, 6, 3), title="k-means on the cuboid features")
+k_panel = vis.slider_panel(clusters_at, k=vis.int_slider("k (clusters)", 2, 6, 3), title="k-means on the cuboid features")
 k_panel
 
 # %%
-probe = viz.slider_panel(clusters_at, k=viz.int_slider("k", 2, 6, 2))
+probe = vis.slider_panel(clusters_at, k=vis.int_slider("k", 2, 6, 2))
 two_clusters = probe.pngs[0]
 probe.set(k=5)
 assert probe.pngs[0] != two_clusters

@@ -68,7 +68,7 @@ import pyvista as pv
 import trimesh
 from IPython.display import HTML, display
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cli import main as fine2coarse_main
 from fine2coarse.cuboids import CuboidSet
 
@@ -198,7 +198,7 @@ if train_now:
     from fine2coarse.train import read_log
 
     log = read_log(run)
-    fig = viz.new_figure(figsize=(9.0, 3.0))
+    fig = vis.new_figure(figsize=(9.0, 3.0))
     ax1, ax2 = fig.subplots(1, 2)
     epochs = [r["epoch"] for r in log]
     ax1.plot(epochs, [r["loss"] for r in log], "o-")
@@ -315,11 +315,11 @@ for k, n in enumerate(shown):
     pl.subplot(0, k)
     pl.add_mesh(mesh_of(sources[n]), color="#c8c8c8", show_edges=False)
     pl.add_text(f"{sources[n].name}", font_size=9)
-    viz.y_up(pl, up=UP)  # the one camera, turned with the file's up axis
+    vis.y_up(pl, up=UP)  # the one camera, turned with the file's up axis
     pl.subplot(1, k)
     pl.add_mesh(mesh_of(sources[n]), color="#c8c8c8")
-    viz.cuboid_plotter(cs, plotter=pl, opacity=0.55, title=f"{len(cs)} cuboids over the mesh")
-    viz.y_up(pl, up=UP)
+    vis.cuboid_plotter(cs, plotter=pl, opacity=0.55, title=f"{len(cs)} cuboids over the mesh")
+    vis.y_up(pl, up=UP)
     pl.link_views([len(shown) + k, k])  # mesh and cuboids of one shape share the camera framing both
 pl.show()
 

@@ -11,7 +11,7 @@
 
 Task-specific layouts live beside their task (`fine2coarse.downstream.pictures`, `fine2coarse.data.views`) and draw
 with these helpers. matplotlib, pyvista, imageio and ipywidgets are imported inside the functions, so
-``import fine2coarse.vis`` works without them. ``fine2coarse.viz`` is the same namespace under its former name.
+``import fine2coarse.vis`` works without them.
 
     >>> from fine2coarse import vis
     >>> fig = vis.plot_schedules(128, 7, 1000)              # the four target functions Gamma(phi)

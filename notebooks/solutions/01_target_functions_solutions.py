@@ -26,7 +26,7 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"
 # %%
 import numpy as np
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.schedules import count_at_epoch, target_count
 
 K_MAX, K_MIN, EPOCHS = 128, 7, 1000
@@ -82,4 +82,4 @@ def exp_to_min(phi, kappa_max, kappa_min):
 
 assert np.isclose(target_count(0.0, exp_to_min, K_MAX, K_MIN), K_MAX)
 assert np.isclose(target_count(1.0, exp_to_min, K_MAX, K_MIN), K_MIN)
-viz.plot_schedules(K_MAX, K_MIN, EPOCHS, kinds=["exp", exp_to_min])
+vis.plot_schedules(K_MAX, K_MIN, EPOCHS, kinds=["exp", exp_to_min])

@@ -29,13 +29,13 @@ import numpy as np
 import torch
 
 from fine2coarse import geometry as G
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cuboids import CuboidSet
 
 _ = torch.manual_seed(0)
 
 
-axis_angle = viz.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
+axis_angle = vis.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
 legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from fine2coarse import course, viz
+from fine2coarse import course, vis
 from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.data.dataset import PreparedDataset, ShapeDataset
@@ -148,7 +148,7 @@ for name, r in runs.items():
         print(f"   epoch {rec['epoch']:3d}  Γ {rec['target_count']:3d}  mean cuboids with γ > 0.5 {rec['mean_cuboids']:6.2f}"
               f"  active latents {rec['active_latents']:3d}")
 
-fig = viz.new_figure((6.4, 3.4))
+fig = vis.new_figure((6.4, 3.4))
 ax = fig.subplots()
 for (name, r), color in zip(runs.items(), ("C0", "C3")):
     e = [x["epoch"] for x in r["log"]]
@@ -198,7 +198,7 @@ log = [json.loads(line) for line in (course.checkpoints_dir() / f"{CATEGORY}.log
 model, cfg, _ = load_model(course.checkpoint(CATEGORY))
 M = np.array([r["active_latents"] for r in log])
 J = np.array([samples_per_cuboid(cfg.primitive_samples, m, cfg.min_samples_per_cuboid) for m in M])
-fig = viz.new_figure((6.4, 3.0))
+fig = vis.new_figure((6.4, 3.0))
 ax1 = fig.subplots()
 ax1.plot(M, label="active latents M")
 ax1.set_xlabel("epoch")

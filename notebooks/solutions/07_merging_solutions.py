@@ -29,12 +29,12 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"
 import numpy as np
 import torch
 
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import corners
 from fine2coarse.merge import merge_trace, pair_ratios
 
-box_set = viz.box_set  # CuboidSet from centres, half sizes (identity rotations, γ = 1, indices 0..M-1)
+box_set = vis.box_set  # CuboidSet from centres, half sizes (identity rotations, γ = 1, indices 0..M-1)
 
 
 # %% [markdown]

@@ -1,4 +1,4 @@
-"""fine2coarse.viz: the helpers build the right objects, and the sliders really redraw."""
+"""fine2coarse.vis: the helpers build the right objects, and the sliders really redraw."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from fine2coarse import geometry as G
-from fine2coarse import viz
+from fine2coarse import vis
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.schedules import count_at_epoch, target_count
 
@@ -28,7 +28,7 @@ def _two_cuboids() -> CuboidSet:
 
 # -------------------------------------------------------------------------------------------------
 def test_plot_schedules_draws_gamma_and_counts():
-    fig = viz.plot_schedules(128, 7, 100)
+    fig = vis.plot_schedules(128, 7, 100)
     lines = {ln.get_gid(): ln for ln in fig.axes[0].lines if ln.get_gid()}
     for kind in ("linear", "exp", "cosine", "half-cos"):
         x, y = lines[f"gamma:{kind}"].get_data()
@@ -36,7 +36,7 @@ def test_plot_schedules_draws_gamma_and_counts():
         np.testing.assert_allclose(y, target_count(np.arange(101) / 100, kind, 128, 7))
         _, c = lines[f"count:{kind}"].get_data()
         assert c[37] == count_at_epoch(37, 100, kind, 128, 7)
-    img = _png_array(viz.figure_png(fig))
+    img = _png_array(vis.figure_png(fig))
     assert img.shape[0] > 200 and img.std() > 10
     # the figure displays itself in a notebook without pyplot
     assert fig._repr_png_()[:4] == b"\x89PNG"
@@ -46,11 +46,11 @@ def test_plot_schedules_kinds_and_callables():
     def steps(phi, kappa_max, kappa_min):
         return np.where(phi < 0.5, kappa_max, kappa_min)
 
-    fig = viz.plot_schedules(32, 4, 10, kinds=["half-cos", steps], integer=False, highlight="half-cos", epoch=5)
+    fig = vis.plot_schedules(32, 4, 10, kinds=["half-cos", steps], integer=False, highlight="half-cos", epoch=5)
     gids = sorted(ln.get_gid() for ln in fig.axes[0].lines if ln.get_gid())
     assert gids == ["gamma:half-cos", "gamma:steps"]
     with pytest.raises(ValueError, match="kappa_min"):
-        viz.plot_schedules(4, 32, 10)
+        vis.plot_schedules(4, 32, 10)
 
 
 def test_schedule_command_plot(tmp_path, capsys):
@@ -63,14 +63,14 @@ def test_schedule_command_plot(tmp_path, capsys):
 
 
 def test_count_table_html_lists_counts():
-    html = viz.count_table_html(128, 7, 1000, "half-cos", rows=11)
+    html = vis.count_table_html(128, 7, 1000, "half-cos", rows=11)
     assert html.count("<tr>") == 12
     assert f"<b>{count_at_epoch(500, 1000, 'half-cos', 128, 7)}</b>" in html
 
 
 # -------------------------------------------------------------------------------------------------
 def test_schedule_explorer_redraws_on_every_control():
-    ex = viz.schedule_explorer(kappa_max=64, kappa_min=5, epochs=100)
+    ex = vis.schedule_explorer(kappa_max=64, kappa_min=5, epochs=100)
     labels = {c.description for c in ex.controls.values()}
     assert {"κ_max", "κ_min", "kind", "epochs", "epoch"} <= labels
     first = ex.pngs[0]
@@ -87,7 +87,7 @@ def test_schedule_explorer_redraws_on_every_control():
 
 
 def test_schedule_explorer_keeps_kappa_min_below_kappa_max():
-    ex = viz.schedule_explorer(kappa_max=64, kappa_min=30, epochs=100)
+    ex = vis.schedule_explorer(kappa_max=64, kappa_min=30, epochs=100)
     ex.set(kappa_max=20)
     assert ex.controls["kappa_min"].max == 20 and ex.controls["kappa_min"].value <= 20
     assert ex.error is None
@@ -102,11 +102,11 @@ def test_slider_panel_generic_and_errors():
         calls.append((a, b))
         if a > 5:
             raise ValueError("a too large")
-        fig = viz.new_figure((2, 2))
+        fig = vis.new_figure((2, 2))
         fig.add_subplot().plot([0, 1], [0, a * b])
         return fig, f"<p>{a}·{b}</p>"
 
-    panel = viz.slider_panel(render, a=viz.int_slider("a", 0, 10, 1), b=viz.float_slider("b", 0, 1, 0.5))
+    panel = vis.slider_panel(render, a=vis.int_slider("a", 0, 10, 1), b=vis.float_slider("b", 0, 1, 0.5))
     assert calls == [(1, 0.5)] and len(panel.pngs) == 1
     before = panel.pngs[0]
     panel.set(a=3)
@@ -120,7 +120,7 @@ def test_slider_panel_generic_and_errors():
 # -------------------------------------------------------------------------------------------------
 def test_cuboid_plotter_from_cuboid_set_and_tensors():
     cs = _two_cuboids()
-    pl = viz.cuboid_plotter(cs, points=np.random.rand(50, 3) - 0.5, labels=True, off_screen=True)
+    pl = vis.cuboid_plotter(cs, points=np.random.rand(50, 3) - 0.5, labels=True, off_screen=True)
     datasets = (getattr(getattr(a, "mapper", None), "dataset", None) for a in pl.renderer.actors.values())
     meshes = [d for d in datasets if d is not None]
     cub = next(m for m in meshes if "index" in m.cell_data)
@@ -131,16 +131,16 @@ def test_cuboid_plotter_from_cuboid_set_and_tensors():
     pl.close()
     # the same from batched tensors (1, M, .) with an index
     r, t, s = cs.tensors()
-    pl2 = viz.cuboid_plotter((r, t, s, torch.tensor([3, 40])), off_screen=True)
+    pl2 = vis.cuboid_plotter((r, t, s, torch.tensor([3, 40])), off_screen=True)
     pl2.close()
     with pytest.raises(ValueError, match="batch size 1"):
-        viz.cuboid_plotter((r.repeat(2, 1, 1), t.repeat(2, 1, 1), s.repeat(2, 1, 1)), off_screen=True)
+        vis.cuboid_plotter((r.repeat(2, 1, 1), t.repeat(2, 1, 1), s.repeat(2, 1, 1)), off_screen=True)
 
 
 def test_plotter_png_renders_cuboids_in_their_index_colours(tmp_path):
     cs = _two_cuboids()
-    pl = viz.cuboid_plotter(cs, window_size=(320, 240), off_screen=True, show_edges=False)
-    img = _png_array(viz.plotter_png(pl))
+    pl = vis.cuboid_plotter(cs, window_size=(320, 240), off_screen=True, show_edges=False)
+    img = _png_array(vis.plotter_png(pl))
     assert img.shape[:2] == (240, 320)
     rgb = img[..., :3].reshape(-1, 3).astype(int)
     background = np.median(rgb[:50], axis=0)
@@ -150,7 +150,7 @@ def test_plotter_png_renders_cuboids_in_their_index_colours(tmp_path):
         c = G.index_colors(i)[:3].astype(float)
         cos = rgb @ c / (np.linalg.norm(rgb, axis=1) * np.linalg.norm(c) + 1e-9)
         assert (cos > 0.995).sum() > 50, i
-    path = viz.save_png(pl, tmp_path / "pics" / "cuboids.png")
+    path = vis.save_png(pl, tmp_path / "pics" / "cuboids.png")
     assert _png_array(open(path, "rb").read()).shape == img.shape
     pl.close()
 
@@ -160,9 +160,9 @@ def test_slider_panel_with_a_plotter():
 
     def render(scale):
         moved = CuboidSet(cs.rotation, cs.translation, cs.half_size * scale, cs.existence, cs.index)
-        return viz.cuboid_plotter(moved, window_size=(200, 150), off_screen=True)
+        return vis.cuboid_plotter(moved, window_size=(200, 150), off_screen=True)
 
-    panel = viz.slider_panel(render, scale=viz.float_slider("scale", 0.5, 2.0, 1.0))
+    panel = vis.slider_panel(render, scale=vis.float_slider("scale", 0.5, 2.0, 1.0))
     before = panel.pngs[0]
     panel.set(scale=1.8)
     assert panel.pngs[0] != before and _png_array(panel.pngs[0]).shape[:2] == (150, 200)
@@ -170,7 +170,7 @@ def test_slider_panel_with_a_plotter():
 
 def test_to_png_rejects_other_objects():
     with pytest.raises(TypeError, match="Figure"):
-        viz.to_png(42)
+        vis.to_png(42)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -192,7 +192,7 @@ def test_every_picture_looks_through_the_one_y_up_camera():
     cs = _two_cuboids()
     xyz = np.random.default_rng(0).uniform(-0.3, 0.3, (50, 3))
     plotters = {
-        "cuboid_plotter": viz.cuboid_plotter(cs, points=xyz, off_screen=True),
+        "cuboid_plotter": vis.cuboid_plotter(cs, points=xyz, off_screen=True),
         "points_plotter": points_plotter(xyz, off_screen=True),
         "segmentation_view": pictures.segmentation_view(xyz, np.arange(50) % 3, off_screen=True),
         "cluster_grid": pictures.cluster_grid([cs, cs], [0, 1], per_cluster=1, off_screen=True),
@@ -215,14 +215,13 @@ def test_the_z_up_camera_is_the_y_up_camera_turned_with_the_shape():
         camera_for("x")
 
 
-def test_vis_and_viz_are_one_namespace_and_import_without_drawing_libraries():
+def test_vis_imports_without_drawing_libraries_and_is_the_one_drawing_module():
+    import importlib.util
     import subprocess
     import sys
 
-    from fine2coarse import vis
-
-    assert all(getattr(viz, name) is getattr(vis, name) for name in vis.__all__)
-    code = ("import sys; import fine2coarse, fine2coarse.vis, fine2coarse.viz; "
+    assert importlib.util.find_spec("fine2coarse.viz") is None, "one drawing module: fine2coarse.vis"
+    code = ("import sys; import fine2coarse, fine2coarse.vis; "
             "print(sorted(m for m in ('pyvista', 'matplotlib', 'ipywidgets', 'imageio') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out
