@@ -94,6 +94,8 @@ def read_checkpoint(path: str | Path, device="cpu") -> dict:
             raise ValueError(f"{path}: not a fine2coarse checkpoint (no '{key}' entry)")
         if not isinstance(ckpt[key], kind):
             raise ValueError(f"{path}: not a fine2coarse checkpoint ('{key}' is a {type(ckpt[key]).__name__})")
+    if ckpt.get("meta") is not None and not isinstance(ckpt["meta"], dict):
+        raise ValueError(f"{path}: not a fine2coarse checkpoint ('meta' is a {type(ckpt['meta']).__name__})")
     return ckpt
 
 

@@ -371,6 +371,15 @@ CASES = [
                                                  "--data", str(_dataset_with(w, t, lambda d: _manifest_file(
                                                      d, "table/table_1.npz")))],
      2, ["rows 2 and 3 both name file 'table/table_1.npz'"]),
+    ("manifest-binary", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--out", str(t / "m.json"),
+                                      "--data", str(_dataset_with(w, t, lambda d: (d / "manifest.csv").write_bytes(
+                                          b"source,file\n\xff\xfe\x00bad\n")))],
+     2, ["manifest.csv: not a readable manifest (UnicodeDecodeError"]),
+    ("checkpoint-meta-a-list", lambda w, t: (torch.save({**torch.load(w.infer, weights_only=True), "meta": [1]},
+                                                        t / "meta.pt"),
+                                             ["abstract", "--checkpoint", str(t / "meta.pt"), str(w.data),
+                                              "--out", str(t / "o")])[-1],
+     2, ["meta.pt: not a fine2coarse checkpoint ('meta' is a list)"]),
     # --- outputs are regular files -----------------------------------------------------------------
     ("evaluate-out-symlink", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--data", str(w.data),
                                            "--out", str(_symlink(t, "link.json")), "--no-progress"],

@@ -43,8 +43,12 @@ class PreparedDataset:
             hint = (" (an unfinished prepare: run it again to finish)" if (self.root / "progress.jsonl").is_file()
                     else " (make one with `fine2coarse prepare INPUT --out DATASET`)")
             raise FileNotFoundError(f"{manifest}: no manifest.csv in the dataset folder{hint}")
-        with open(manifest, newline="") as f:
-            self.rows = list(csv.DictReader(f))
+        try:
+            with open(manifest, newline="") as f:
+                self.rows = list(csv.DictReader(f))
+        except (UnicodeDecodeError, csv.Error) as e:
+            raise ValueError(f"{manifest}: not a readable manifest ({type(e).__name__}: {str(e)[:120]}); expected the "
+                             "CSV file `fine2coarse prepare` writes") from None
         missing = {"source", "status", "reason", "category", "split", "file"} - set(self.rows[0] if self.rows else {})
         if self.rows and missing:
             raise ValueError(f"{manifest}: missing column(s) {sorted(missing)}")
