@@ -157,7 +157,7 @@ def methods_of(shape: dict, model, category: str, fixed_model=None) -> dict:
     fixed-count network (when `fixed_model` is given, merged), and the fine-to-coarse network's kept cuboids
     (f2c_unmerged) and merged abstraction (f2c), both through `abstraction.abstract_points`.
 
-    model, fixed_model: `evaluate.Predictor`s (anything with `.model` and `.cfg`)."""
+    model, fixed_model: `evaluate.LoadedCheckpoint` objects (anything with `.model` and `.cfg`)."""
     from fine2coarse.abstraction import abstract_points
     from fine2coarse.baselines import kmeans_obb, single_box
     from fine2coarse.metrics import shape_seed

@@ -48,7 +48,7 @@ def sweep_key(theta: float) -> str:
 
 # -------------------------------------------------------------------------------------------------
 # Checkpoints
-class Predictor:
+class LoadedCheckpoint:
     """A loaded checkpoint and what the table needs from it: category, κ_min, θ_merge, ε_size."""
 
     def __init__(self, path: str | Path, device: str = "cpu"):
@@ -96,13 +96,13 @@ def expand_checkpoints(paths: list) -> tuple[list[Path], list[Path]]:
     return f2c, fixed
 
 
-def find_fixed_count(predictor: Predictor) -> Path | None:
-    """The fixed-count baseline of `predictor`'s category beside its checkpoint, if any (checkpoints.find_fixed_count:
+def find_fixed_count(loaded: LoadedCheckpoint) -> Path | None:
+    """The fixed-count baseline of `loaded`'s category beside its checkpoint, if any (checkpoints.find_fixed_count:
     a schedule=constant *.pt in the same folder or RUN/checkpoint.pt of a sibling run; several: the name decides
     or ValueError)."""
     from fine2coarse.checkpoints import find_fixed_count as beside
 
-    return beside(predictor.path, predictor.category)
+    return beside(loaded.path, loaded.category)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -271,7 +271,7 @@ def evaluate(
     from tqdm.auto import tqdm
 
     checkpoints, fixed_in_folders = expand_checkpoints(checkpoints)
-    predictors = [Predictor(p, device) for p in checkpoints]
+    predictors = [LoadedCheckpoint(p, device) for p in checkpoints]
     if not predictors:
         raise ValueError("evaluate: give at least one checkpoint")
     named_fixed = list(fixed_count or [])  # given by the caller: checked for their schedule and category below
@@ -281,7 +281,7 @@ def evaluate(
 
     if fixed_count is None and with_baselines:
         fixed_count = [f for f in (find_fixed_count(p) for p in predictors) if f is not None]
-    fixed = [Predictor(p, device) for p in (fixed_count or [])]
+    fixed = [LoadedCheckpoint(p, device) for p in (fixed_count or [])]
     ds = PreparedDataset(data)
     if split not in ("train", "test", "all"):
         raise ValueError(f"evaluate: split {split!r}: expected 'train', 'test' or 'all'")

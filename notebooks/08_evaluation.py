@@ -248,11 +248,11 @@ assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in 
 
 # %%
 from fine2coarse.abstraction import abstract_points
-from fine2coarse.evaluate import Predictor
+from fine2coarse.evaluate import LoadedCheckpoint
 from fine2coarse.metrics import shape_seed
 
-model = Predictor(ckpt)
-fixed_model = Predictor(fixed_ckpt) if fixed_ckpt else None
+model = LoadedCheckpoint(ckpt)
+fixed_model = LoadedCheckpoint(fixed_ckpt) if fixed_ckpt else None
 
 
 def methods_of(shape):

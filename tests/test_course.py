@@ -96,12 +96,12 @@ def test_finders_pick_the_test_split_and_the_two_checkpoints_of_a_category(tmp_p
 def test_methods_of_scores_like_the_evaluation_table():
     """The f2c and baseline cuboids of course.methods_of are the ones `evaluate` scores (same Num, CD, IoU)."""
     from fine2coarse.data.dataset import PreparedDataset
-    from fine2coarse.evaluate import Predictor, score_shape
+    from fine2coarse.evaluate import LoadedCheckpoint, score_shape
     from fine2coarse.metrics import shape_metrics, shape_seed
 
     ds = PreparedDataset(course.shapes_dir())
     shape = ds.load(ds.records(split="test", category="chair")[0])
-    model = Predictor(course.checkpoint("chair"))
+    model = LoadedCheckpoint(course.checkpoint("chair"))
     sets = course.methods_of(shape, model, "chair")
     assert list(sets) == ["single_box", "kmeans_obb", "f2c_unmerged", "f2c"]
     table = score_shape(shape, sets["f2c_unmerged"], model.cfg, "chair", seed=0)

@@ -50,7 +50,7 @@ from fine2coarse.abstraction import abstract_points
 from fine2coarse.baselines import kmeans_obb
 from fine2coarse.checkpoints import find_checkpoint
 from fine2coarse.data.dataset import PreparedDataset
-from fine2coarse.evaluate import Predictor, evaluate
+from fine2coarse.evaluate import LoadedCheckpoint, evaluate
 from fine2coarse.metrics import cuboid_chamfer, shape_metrics, shape_seed
 
 
@@ -78,7 +78,7 @@ def locate():
 data, ckpt = locate()
 ds = PreparedDataset(data)
 records = ds.records(split="test", category=CATEGORY)[:LIMIT]
-model = Predictor(ckpt)
+model = LoadedCheckpoint(ckpt)
 theta = model.cfg.merge_threshold_for(CATEGORY)
 print("data", data, "checkpoint", ckpt, "shapes", len(records))
 
