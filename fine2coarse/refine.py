@@ -389,17 +389,22 @@ def cluster_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: float | None = None):
     """One round of structure moves on one shape. -> (new CuboidSet, {"reseated", "added", "removed"}).
 
-    points (N, 3): the shape's surface points. While an uncovered cluster remains (largest first), a spare cuboid
+    points (N, 3): the shape's surface points. The spare cuboids are the stray ones (metrics.stray_cuboids) and
+    those spare_cuboids finds among the rest. While an uncovered cluster remains (largest first), a spare cuboid
     is re-seated on it (it starts as the cluster's box), or, when none is spare and fewer than `cap` cuboids stand,
     a cuboid is added for it; the spare cuboids left over are removed. A re-seated or added cuboid takes a fresh
     global index first_index, first_index + 1, ... (no latent predicted it: its index and its ancestor bit
     1 << index mean "placed by refinement", so co-segmentation votes for it apart from every network cuboid).
     """
-    from fine2coarse.metrics import UNCOVERED_DISTANCE
+    from fine2coarse.metrics import UNCOVERED_DISTANCE, stray_cuboids
 
     radius = UNCOVERED_DISTANCE if radius is None else radius
     points = np.asarray(points, dtype=np.float64)
-    spare = spare_cuboids(cs, points, radius)
+    # a stray cuboid (its surface mostly away from the shape) goes first, whatever it covers: the points it covered
+    # alone join the uncovered clusters, each of which gets a box of its own (a bar across two legs: two legs)
+    stray = [int(m) for m in np.flatnonzero(stray_cuboids(cs, points))] if len(cs) > 1 else []
+    rest = [m for m in range(len(cs)) if m not in stray]
+    spare = stray + [rest[k] for k in spare_cuboids(cs.subset(rest), points, radius)] if rest else stray
     keep = [m for m in range(len(cs)) if m not in spare]
     base = cs.subset(keep)
     rows = {k: list(getattr(base, k)) for k in ("rotation", "translation", "half_size", "existence", "index")}

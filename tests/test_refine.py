@@ -255,3 +255,20 @@ def test_refinement_with_moves_covers_the_legs_and_records_its_moves():
     assert info["moves"]["reseated"] + info["moves"]["added"] == 3 and len(out) == 5
     (again,), _ = refine_with_moves([start], [pts], None, CFG, steps=20, caps=[6], first_index=32)
     np.testing.assert_array_equal(again.translation, out.translation)  # deterministic
+
+
+def test_a_stray_bar_across_two_legs_becomes_the_two_legs():
+    from fine2coarse.metrics import stray_cuboids, uncovered_share
+    from fine2coarse.refine import restructure
+
+    pts = table_points()
+    front = [leg for leg in LEGS if leg[0][2] > 0]  # the two legs at +z
+    bar = ([0.0, -0.25, 0.15], [0.27, 0.02, 0.03])  # across both front feet: it covers their bottoms alone
+    start = boxes([TOP, LEGS[0], LEGS[2], bar], [1, 2, 3, 4])
+    assert stray_cuboids(start, pts).tolist() == [False, False, False, True]
+    out, moves = restructure(start, pts, cap=5, first_index=32)
+    assert moves == {"reseated": 1, "added": 1, "removed": 0}
+    assert uncovered_share(out, pts) == 0.0 and not stray_cuboids(out, pts).any()
+    placed = out.translation[out.index >= 32]
+    for t, _ in front:  # one placed box per front leg
+        assert np.min(np.linalg.norm((placed - np.array(t))[:, [0, 2]], axis=1)) < 0.005
