@@ -380,6 +380,12 @@ CASES = [
                                              ["abstract", "--checkpoint", str(t / "meta.pt"), str(w.data),
                                               "--out", str(t / "o")])[-1],
      2, ["meta.pt: not a fine2coarse checkpoint ('meta' is a list)"]),
+    ("sidecar-nested-labels", lambda w, t: (shutil.copytree(w.meshes / "triangle", t / "m"),
+                                            (t / "m" / "triangle.parts.json").write_text(
+                                                '{"format": "fine2coarse-parts/1", "part_names": ["a"], '
+                                                '"face_labels": [[0, [0]]]}'),
+                                            ["prepare", str(t / "m"), "--out", str(t / "ds"), "--quiet"])[-1],
+     1, ["skipped triangle.obj", "triangle.parts.json: 'face_labels' must be a list of whole numbers"]),
     # --- outputs are regular files -----------------------------------------------------------------
     ("evaluate-out-symlink", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--data", str(w.data),
                                            "--out", str(_symlink(t, "link.json")), "--no-progress"],

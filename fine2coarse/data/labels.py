@@ -23,6 +23,7 @@ with ``process=False``, Blender with "keep vertex order", MeshLab without cleani
 from __future__ import annotations
 
 import json
+import reprlib
 from pathlib import Path
 
 import numpy as np
@@ -53,23 +54,41 @@ def write_sidecar(path: str | Path, face_labels, part_names, category="", subtyp
     atomic_write_json(path, data, separators=(",", ":"), default=_json_default)
 
 
+MAX_SIDECAR_BYTES = 256 << 20  # a label per face: tens of millions of faces
+
+
 def read_sidecar(path: str | Path, num_faces: int | None = None) -> dict:
     """Read and check a sidecar: returns the dict with `face_labels` as an int16 array.
 
     Raises ValueError naming the file and the key when the content is not what is expected.
     """
     path = Path(path)
+    size = path.stat().st_size
+    if size > MAX_SIDECAR_BYTES:
+        raise ValueError(f"{path}: {size} bytes, expected a part-label file of at most {MAX_SIDECAR_BYTES} bytes")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(errors="replace"))
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not a JSON part-label file ({e})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not a part-label file (nested too deep)") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: key 'format' must be {FORMAT!r}, "
-                         f"got {data.get('format') if isinstance(data, dict) else data!r}")
+        got = data.get("format") if isinstance(data, dict) else data
+        raise ValueError(f"{path}: key 'format' must be {FORMAT!r}, got {reprlib.repr(got)}")
     for key in ("part_names", "face_labels"):
         if not isinstance(data.get(key), list):
             raise ValueError(f"{path}: key {key!r} must be a list")
-    labels = np.asarray(data["face_labels"], dtype=np.int64)
+    if not all(isinstance(n, str) for n in data["part_names"]):
+        raise ValueError(f"{path}: 'part_names' must be a list of strings")
+    for key in ("category", "subtype"):
+        if not isinstance(data.get(key, ""), str):
+            raise ValueError(f"{path}: key {key!r} must be a string")
+    try:
+        labels = np.asarray(data["face_labels"], dtype=np.int64).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{path}: 'face_labels' must be a list of whole numbers") from None
+    if len(labels) != len(data["face_labels"]):
+        raise ValueError(f"{path}: 'face_labels' must be a flat list of whole numbers")
     L = len(data["part_names"])
     if len(labels) and (labels.min() < -1 or labels.max() >= L):
         raise ValueError(f"{path}: 'face_labels' must lie in [-1, {L - 1}] (there are {L} part names)")
