@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from fine2coarse.config import CATEGORIES
+from fine2coarse.refine import DEFAULT_STEPS as REFINE_STEPS  # the refinement default, as `--refine` alone
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -293,9 +294,6 @@ def _pictures(out: Path, files: dict, force: bool, items_of) -> dict:
         side_by_side_png(items_of(cat), path)
         _log(f"wrote {path}")
     return pics
-
-
-REFINE_STEPS = 200  # the refinement default (fine2coarse.refine), as `--refine` alone
 
 
 def _real_shapes(out: Path, samples: Path | None, checkpoints: Path, categories, force: bool, limit, progress: bool,

@@ -74,9 +74,12 @@ def output_file(path, option: str = "--out", inputs=()) -> Path:
 def add_abstraction_options(p: argparse.ArgumentParser) -> None:
     """--device, --refine [STEPS] and --keep-surplus, as the downstream commands (cosegment, cluster, retrieve,
     symmetry) take them before their own work: fine2coarse.abstraction's options."""
+    from fine2coarse.refine import DEFAULT_STEPS
+
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
-    p.add_argument("--refine", type=refine_steps, nargs="?", const=200, default=0, metavar="STEPS",
-                   help="refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: 200 steps; "
+    p.add_argument("--refine", type=refine_steps, nargs="?", const=DEFAULT_STEPS, default=0, metavar="STEPS",
+                   help=f"refine the kept cuboids on each shape first (fine2coarse.refine; --refine alone: "
+                        f"{DEFAULT_STEPS} steps; "
                         f"at most {MAX_REFINE_STEPS})")
     p.add_argument("--keep-surplus", action="store_true",
                    help="keep cuboids that cover < 1%% of the surface points (default: discard them)")

@@ -36,9 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="where the network runs")
     p.add_argument("--per-shape", metavar="JSONL",
                    help="per-shape rows (default: OUT with suffix .per_shape.jsonl); a rerun resumes from it")
-    p.add_argument("--refine", type=refine_steps, nargs="?", const=200, default=0, metavar="STEPS",
+    from fine2coarse.refine import DEFAULT_STEPS
+
+    p.add_argument("--refine", type=refine_steps, nargs="?", const=DEFAULT_STEPS, default=0, metavar="STEPS",
                    help="also score f2c_refined: the cuboids refined on each shape for STEPS steps "
-                        "(fine2coarse.refine; --refine alone: 200)")
+                        f"(fine2coarse.refine; --refine alone: {DEFAULT_STEPS})")
     p.add_argument("--keep-surplus", action="store_true",
                    help="keep the cuboids that cover < 1%% of the surface (the paper's Num; default: discard them "
                         "and report f2c_with_surplus beside f2c)")
