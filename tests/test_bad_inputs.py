@@ -439,7 +439,7 @@ CASES = [
      2, ["--points", "expected a whole number in [1, 1048576]"]),
     ("generate-count-1e9", lambda w, t: ["generate", "--category", "chair", "--count", "1000000000",
                                          "--out", str(t / "g")],
-     2, ["--count", "expected a whole number in [1, 100000]"]),
+     2, ["--count 1000000000: expected at most 100000 shapes per category"]),
     ("snapshots-1e9", lambda w, t: ["train", "--data", str(w.data), "--out", str(t / "r"), *SMOKE_TRAIN,
                                     "--snapshots", "1000000000"], 2, ["--snapshots must be >= 0 and at most 10000"]),
     ("set-width-65536", lambda w, t: ["config", "smoke", "--set", "width=65536"],

@@ -21,7 +21,7 @@ from fine2coarse.data.generators import CATEGORIES, PART_NAMES, SUBTYPES, VARIET
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--category", required=True, choices=CATEGORIES + ("all",), help="which collection")
-    p.add_argument("--count", type=bounded_int(1, 100_000), default=64, help="shapes per category (default: 64)")
+    p.add_argument("--count", type=int, default=64, help="shapes per category (default: 64)")
     p.add_argument("--seed", type=seed_int, default=0, help="collection seed (default: 0)")
     p.add_argument("--start", type=bounded_int(0, 10**9), default=0, help="index of the first shape (default: 0)")
     p.add_argument("--format", default="ply", choices=FORMATS, help="mesh file format (default: ply)")
@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.count < 1:
         raise ValueError(f"--count {args.count}: expected at least 1")
+    if args.count > 100_000:
+        raise ValueError(f"--count {args.count}: expected at most 100000 shapes per category")
     if args.start < 0 or args.seed < 0:
         raise ValueError(f"--start {args.start} and --seed {args.seed}: expected values >= 0")
     cats = CATEGORIES if args.category == "all" else (args.category,)
