@@ -34,7 +34,7 @@
 # per category, built once and re-sampled every epoch):
 # 1. **fine to coarse**: this preset for 10000 steps, that is 78 epochs of 512 shapes (128 steps each), Γ(φ) falling
 #    from κ_max to κ_min over the first half;
-# 2. **held at κ_min** (every category, and the fixed-count twins too): stage 1's checkpoint fine-tuned for
+# 2. **held at κ_min** (every category, and the fixed-count networks too): stage 1's checkpoint fine-tuned for
 #    20000 more steps with Γ = κ_min, `fine2coarse train --init STAGE1 --set schedule=constant steps=20000
 #    warmup_steps=10`, that is 156 more epochs.
 #

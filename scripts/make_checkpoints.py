@@ -54,7 +54,7 @@ HOLD_SET = ["schedule=constant", "warmup_steps=10"]  # stage 2 is `train --init 
 VARIANTS = {"": [], FIXED_COUNT_SUFFIX: [f"schedule={FIXED_COUNT}"]}  # file names: checkpoints.conventional_name
 # per shipped network (file stem), after --set (a key --set names stays the user's): the start that scored better
 # for that network (docs/results.md): both airplane networks and the fine-to-coarse human network from twice kappa_min;
-# the human twin from twice kappa_min scored lower everywhere, so it keeps the preset's 32
+# the human fixed-count network from twice kappa_min scored lower everywhere, so it keeps the preset's 32
 NETWORK_SET = {"airplane": ["kappa_max=14"], "airplane_fixed_count": ["kappa_max=14"], "human": ["kappa_max=14"],
                # DECISION: kappa_min 10 for "any" (an animal or a vehicle has 8-11 parts, a chair 5-7), from twice that
                "any": ["kappa_min=10", "kappa_max=20"], "any_fixed_count": ["kappa_min=10", "kappa_max=20"]}

@@ -24,7 +24,7 @@ puts an upright skeleton on them. Measured on the 39 TOSCA bodies of docs/real_m
 evaluate --split all`, per-shape rows): with the human networks pre-trained before these sub-types existed,
 the 8 lowest-scoring bodies (17-26 % each) all lie, dive, kick high or leap, the others scored 31-56 %.
 Both networks pre-trained again with them (scripts/make_checkpoints.py, both stages; one run each), mean
-IoU of those 8 fine-to-coarse 21.8 -> 29.2 %, fixed-count twin 23.1 -> 28.4 %; the other 31 41.8 -> 43.3
+IoU of those 8 fine-to-coarse 21.8 -> 29.2 %, fixed-count network 23.1 -> 28.4 %; the other 31 41.8 -> 43.3
 and 42.4 -> 41.4; the 8 procedural test humans (upright, data_samples) 61.5 -> 61.5 and 67.8 -> 65.5.
 
 Built in metres, y up, facing +z (the whole-body sub-types turned from that frame about the pelvis); the
