@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fine2coarse.commands import add_abstraction_options, output_file, positive_int, seed_int
+from fine2coarse.commands import _quoted, add_abstraction_options, output_file, positive_int, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +39,7 @@ def find_queries(shapes, wanted: list[str]) -> list[int]:
     for w in wanted:
         hits = [i for i, s in enumerate(shapes) if w in (s.source, s.name, Path(s.name).name, Path(s.source).name)]
         if not hits:
-            raise ValueError(f"--query {w!r}: no shape of the dataset has this source or name "
+            raise ValueError(f"--query {_quoted(w)}: no shape of the dataset has this source or name "
                              f"(e.g. {shapes[0].source!r}, {shapes[0].name!r})")
         out += hits
     return list(dict.fromkeys(out))
