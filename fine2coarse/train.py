@@ -911,8 +911,8 @@ def existing_run(out: str | Path) -> str | None:
 def check_run_folder(out: str | Path, resume: bool, overwrite: bool) -> None:
     """Refuse to train into a folder that holds a run unless resuming it or replacing it was asked for.
 
-    With overwrite, the old run's checkpoint, log and snapshots are removed first, so a new run that stops
-    early never leaves the old checkpoint beside the new log.
+    With overwrite, the old run's checkpoint, log, snapshots and keep-best files are removed first, so a new run
+    that stops early never leaves the old checkpoint beside the new log.
     """
     out = Path(out)
     if resume and overwrite:
@@ -925,5 +925,5 @@ def check_run_folder(out: str | Path, resume: bool, overwrite: bool) -> None:
     if not overwrite:
         raise ValueError(f"{out} already holds a run ({held}); pass --resume to continue it or --overwrite to "
                          "replace it, or choose another --out")
-    for name in ("checkpoint.pt", "log.jsonl", "snapshots.json"):
+    for name in ("checkpoint.pt", "log.jsonl", "snapshots.json", "holdout.json", "best.pt", "last.pt"):
         (out / name).unlink(missing_ok=True)

@@ -92,6 +92,11 @@ def test_the_start_is_kept_when_finetuning_only_makes_the_holdout_worse(tmp_path
     assert meta["holdout"]["kept"] == {"step": 0, "iou": ho["checks"][0]["iou"]} and meta["epoch"] == 2
     log = read_log(out)
     assert log[-1]["kept_step"] == 0 and log[-1]["holdout_iou"] == ho["checks"][-1]["iou"]
+    # --overwrite without keep-best leaves none of its files behind
+    assert main(["train", "--init", str(INIT), "--data", str(DATA), "--category", "table", "--out", str(out),
+                 "--overwrite", "--holdout", "0", "--set", "schedule=constant", "steps=4", "threads=1",
+                 "--no-progress"]) == 0
+    assert not any((out / n).exists() for n in ("holdout.json", "last.pt", "best.pt"))
 
 
 def test_a_better_step_is_kept_with_its_own_weights(tmp_path, monkeypatch):
