@@ -3,12 +3,12 @@
     fit the point count -> predict -> keep at least one -> discard surplus -> [refine] -> merge
 
     >>> ab = abstract_points(model, cfg, points, category="chair")              # doctest: +SKIP
-    >>> ab.merged, ab.kept, ab.unmerged, ab.empty                                # doctest: +SKIP
+    >>> ab.merged, ab.kept, ab.active, ab.empty                                  # doctest: +SKIP
     >>> abs_ = abstract_batch(model, cfg, shapes, seed=0, refine_steps=100)      # doctest: +SKIP
 
 1. fit the point count: the network sees a seeded subset of cfg.num_points surface points
    (inference.fit_point_count; the subset seed is metrics.shape_seed(seed, source) unless given).
-2. predict: every active latent's cuboid with its gamma (inference.predict_cuboid_sets), `unmerged`.
+2. predict: every active latent's cuboid with its gamma (inference.predict_cuboid_sets), `active`.
 3. keep at least one: the cuboids with gamma > 0.5 (the paper); when none, the most likely one stands in
    and the abstraction is marked `empty` (keep_at_least_one).
 4. discard surplus (a departure from the paper, keep_surplus=False): a kept cuboid that is the nearest
@@ -55,7 +55,7 @@ SURPLUS_SHARE = EMPTY_SHARE
 class Abstraction:
     """One shape's abstraction and the steps that made it (normalised frame)."""
 
-    unmerged: CuboidSet  # every active latent with its gamma as predicted (the existing ones refined, if refined)
+    active: CuboidSet  # every active latent with its gamma as predicted (the existing ones refined, if refined)
     existing: CuboidSet  # gamma > 0.5 (at least one), as predicted: the paper's C
     kept: CuboidSet  # existing without the surplus cuboids (all of them with keep_surplus), refined when asked
     merged: CuboidSet  # Ĉ: kept, merged at merge_threshold (kept itself when merge_threshold <= 0)

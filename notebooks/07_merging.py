@@ -310,7 +310,7 @@ theta0, eps = Config().merge_threshold_for(CATEGORY), Config().eps_size
 best = int(np.nanargmax(largest[CATEGORY]))
 best_ab, shape = cases[best]
 prediction = best_ab.kept  # the cuboids merging starts from
-print(f"{shape['source']}: {len(best_ab.unmerged)} active latents, {len(best_ab.existing)} with γ > 0.5, "
+print(f"{shape['source']}: {len(best_ab.active)} active latents, {len(best_ab.existing)} with γ > 0.5, "
       f"{len(prediction)} kept; largest pair ratio {largest[CATEGORY][best]:.3f}, θ_merge = {theta0}")
 
 # %% [markdown]

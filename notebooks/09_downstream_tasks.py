@@ -303,8 +303,8 @@ for category in ("chair", "airplane", "table"):
     co, _ = cosegmentation.cosegment(as_labelled(train_pred), as_labelled(test_pred), key="ancestors")
     every = predict_dataset(ckpt, data, progress=False)[0].shapes  # all shapes, in manifest order (as the CLI)
     k = min(5, len(every))
-    cl = clustering.cluster_shapes([s.unmerged for s in every], k=k, subtypes=[s.subtype for s in every])
-    rt = retrieval.retrieve([s.unmerged for s in every], k=3, subtypes=[s.subtype for s in every])
+    cl = clustering.cluster_shapes([s.active for s in every], k=k, subtypes=[s.subtype for s in every])
+    rt = retrieval.retrieve([s.active for s in every], k=3, subtypes=[s.subtype for s in every])
     network[category] = dict(test=test_pred, cfg=mcfg, every=every, clusters=cl, co=co)
     print(f"{category:9s} mAcc {co['mAcc']:.3f} mIoU {co['mIoU']:.3f} | k={k} purity {cl.purity:.3f} "
           f"ARI {cl.adjusted_rand:.3f} | precision@3 {rt.precision:.3f} (random {rt.chance:.3f})")

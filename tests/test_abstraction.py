@@ -89,9 +89,9 @@ def test_surplus_and_refinement_inside_the_pipeline_keep_indices(chair):
         if f.refine["kept_start"]:
             np.testing.assert_array_equal(f.kept.translation, c.kept.translation)
         # the refined cuboids sit in their slots of the unmerged prediction
-        slot = {int(i): k for k, i in enumerate(f.unmerged.index)}
+        slot = {int(i): k for k, i in enumerate(f.active.index)}
         for k, i in enumerate(f.kept.index):
-            np.testing.assert_allclose(f.unmerged.translation[slot[int(i)]], f.kept.translation[k])
+            np.testing.assert_allclose(f.active.translation[slot[int(i)]], f.kept.translation[k])
 
 
 def test_abstract_and_evaluate_commands_refine(tmp_path):

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cluster: skipped {s['source']}: {s['reason']}")
     if not pred.shapes:
         raise ValueError(f"{args.data}: no shape could be read ({len(pred.skipped)} skipped, reasons above)")
-    sets = [s.unmerged for s in pred.shapes]
+    sets = [s.active for s in pred.shapes]
     res = cluster_shapes(sets, k=args.k, subtypes=[s.subtype for s in pred.shapes], seed=args.seed)
     out = {"category": args.category or meta.get("category"), "checkpoint": str(args.checkpoint), **res.to_dict(),
            "skipped": pred.skipped}

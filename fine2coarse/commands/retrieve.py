@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if not pred.shapes:
         raise ValueError(f"{args.data}: no shape could be read ({len(pred.skipped)} skipped, reasons above)")
     queries = find_queries(pred.shapes, args.query) if args.query else None
-    res = retrieve([s.unmerged for s in pred.shapes], k=args.top_k, queries=queries,
+    res = retrieve([s.active for s in pred.shapes], k=args.top_k, queries=queries,
                    subtypes=[s.subtype for s in pred.shapes])
     out = {"category": args.category or meta.get("category"), "checkpoint": str(args.checkpoint), **res.to_dict(),
            "skipped": pred.skipped}

@@ -1,7 +1,7 @@
 """Cuboid predictions for the shapes of a prepared dataset, as the downstream commands use them.
 
     >>> shapes, cfg, meta = predict_dataset("data_samples/checkpoints/chair.pt", "data_samples/chair")  # doctest: +SKIP
-    >>> shapes[0].unmerged, shapes[0].merged, shapes[0].arrays["surface_labels"]                      # doctest: +SKIP
+    >>> shapes[0].active, shapes[0].merged, shapes[0].arrays["surface_labels"]                      # doctest: +SKIP
 
 Each shape is abstracted exactly as `fine2coarse abstract` does it, by the one pipeline of
 fine2coarse/abstraction.py: the network sees a seeded subset of `cfg.num_points` stored surface points
@@ -25,7 +25,7 @@ class PredictedShape:
     name: str  # the npz path relative to the dataset, without suffix
     record: dict
     arrays: dict
-    unmerged: CuboidSet  # every active latent, with its gamma
+    active: CuboidSet  # every active latent, with its gamma (not the table's f2c_unmerged: those are the kept ones)
     merged: CuboidSet  # the abstraction: gamma > 0.5, merged at theta_merge
     empty: bool = False  # no cuboid had gamma > 0.5
     abstraction: object = None  # the abstraction.Abstraction the cuboids come from
@@ -92,7 +92,7 @@ def predict_dataset(
     out = Predictions(skipped=skipped)
     for rec, arrays, ab in items:
         name = str(Path(rec["file"]).with_suffix(""))
-        out.shapes.append(PredictedShape(name, rec, arrays, ab.unmerged, ab.merged, ab.empty, ab))
+        out.shapes.append(PredictedShape(name, rec, arrays, ab.active, ab.merged, ab.empty, ab))
         out.empty += int(ab.empty)
     return out, cfg, meta
 
