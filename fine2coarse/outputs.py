@@ -1,6 +1,6 @@
 """What the batch commands write: `fine2coarse abstract` one shape's abstraction as JSON and meshes, a batch of
 inputs abstracted into a folder, resumable (`abstract_inputs`); `fine2coarse symmetry` the partial symmetry groups
-of each input's abstraction (`symmetry_inputs`, same resume rule).
+of each input's abstraction (`detect_input_symmetries`, same resume rule).
 
     >>> items = inputs.list_inputs(Path("meshes"))                                           # doctest: +SKIP
     >>> report = abstract_inputs(model, cfg, items, Path("out"), checkpoint="chair.pt")     # doctest: +SKIP
@@ -207,10 +207,11 @@ def abstract_inputs(model, cfg, items, out: Path, *, checkpoint, formats=("json"
     return run_batch("abstract", items, out, settings, formats, work, overwrite=overwrite, progress=progress, log=log)
 
 
-def symmetry_inputs(model, cfg, items, out: Path, *, checkpoint, category: str | None = None,
-                    threshold: float | None = None, merge_threshold: float | None = None, seed: int = 0,
-                    refine: int = 0, keep_surplus: bool = False, pictures: bool = False, overwrite: bool = False,
-                    progress: bool = True, settings_category: str | None = None, log=print) -> BatchReport:
+def detect_input_symmetries(model, cfg, items, out: Path, *, checkpoint, category: str | None = None,
+                            threshold: float | None = None, merge_threshold: float | None = None, seed: int = 0,
+                            refine: int = 0, keep_surplus: bool = False, pictures: bool = False,
+                            overwrite: bool = False, progress: bool = True, settings_category: str | None = None,
+                            log=print) -> BatchReport:
     """Per (name, ShapeInput): its merged abstraction (as abstract_inputs makes it), the partial symmetry groups
     (downstream/symmetry.detect_symmetries at theta_sym = threshold or the category's) into OUT/<name>.json, and with
     `pictures` OUT/<name>.png. A shape whose JSON has the same settings (and picture, when asked) is kept; the caller

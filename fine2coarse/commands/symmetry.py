@@ -16,7 +16,7 @@ into that "cuboids" list; every cuboid is in exactly one group (a group of one i
 A shape whose JSON records the same settings (checkpoint content hash, --threshold, --merge-threshold,
 --category, --seed, the input file's size and time) and, with --pictures, whose PNG exists is skipped
 (resume); otherwise, or with --overwrite, it is redone. `--pictures` adds OUT/<name>.png. OUT is locked
-while symmetry runs. The per-shape work and the writing: fine2coarse/outputs.py (symmetry_inputs).
+while symmetry runs. The per-shape work and the writing: fine2coarse/outputs.py (detect_input_symmetries).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from fine2coarse.checkpoints import load_model
     from fine2coarse.files import FolderLock, check_apart, ensure_output_dir
     from fine2coarse.inputs import list_inputs
-    from fine2coarse.outputs import symmetry_inputs
+    from fine2coarse.outputs import detect_input_symmetries
 
     if (args.input is None) == (args.data is None):
         raise ValueError("give either a mesh file / folder or --data DATASET (exactly one)")
@@ -65,10 +65,10 @@ def run(args: argparse.Namespace) -> int:
                         seed=args.seed)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "symmetry"):
-        report = symmetry_inputs(model, cfg, items, out, checkpoint=args.checkpoint, category=category,
-                                 threshold=args.threshold, merge_threshold=args.merge_threshold, seed=args.seed,
-                                 refine=args.refine, keep_surplus=args.keep_surplus, pictures=args.pictures,
-                                 overwrite=args.overwrite, progress=not args.no_progress,
-                                 settings_category=args.category)
+        report = detect_input_symmetries(model, cfg, items, out, checkpoint=args.checkpoint, category=category,
+                                         threshold=args.threshold, merge_threshold=args.merge_threshold,
+                                         seed=args.seed, refine=args.refine, keep_surplus=args.keep_surplus,
+                                         pictures=args.pictures, overwrite=args.overwrite,
+                                         progress=not args.no_progress, settings_category=args.category)
     print(f"symmetry: {report.done} shapes in {out}" + (f", {report.skipped} skipped" if report.skipped else ""))
     return 0 if report.done else 2
