@@ -89,12 +89,14 @@ for name, fixed in (("fine to coarse", False), ("fixed count", True)):
         print(f"    latent {index:3d}: mostly {part_names[int(np.argmax(counts))]:6s} ({max(counts) / sum(counts):.0%} of "
               f"its {sum(counts)} points)")
 
-# the shipped checkpoints' summary (scripts/make_checkpoints.py --summaries) holds the same numbers
-shipped = json.loads((course.checkpoints_dir() / "summary.json").read_text())
-for name, fixed in (("fine to coarse", False), ("fixed count", True)):
-    recorded = shipped[CATEGORY + ("_fixed_count" if fixed else "")]
-    for key in ("mean_cuboids", "mean_covering", "empty", "degenerate"):
-        assert np.isclose(results[name][key], recorded[key]), (name, key, results[name][key], recorded[key])
+# on the bundled test split the shipped checkpoints' summary (scripts/make_checkpoints.py --summaries) holds the same
+summary = course.checkpoints_dir() / "summary.json"
+if Path(DATA) == Path(course.shapes_dir()) and summary.is_file():
+    shipped = json.loads(summary.read_text())
+    for name, fixed in (("fine to coarse", False), ("fixed count", True)):
+        recorded = shipped[CATEGORY + ("_fixed_count" if fixed else "")]
+        for key in ("mean_cuboids", "mean_covering", "empty", "degenerate"):
+            assert np.isclose(results[name][key], recorded[key]), (name, key, results[name][key], recorded[key])
 f2c, fixed_count = results["fine to coarse"], results["fixed count"]
 assert f2c["mean_covering"] > fixed_count["mean_covering"] and f2c["degenerate"] < fixed_count["degenerate"]
 assert f2c["purity"] > fixed_count["purity"]

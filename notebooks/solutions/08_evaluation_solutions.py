@@ -182,18 +182,20 @@ for a in angles:
           f"{100 * np.mean([m['iou'] for m in scores[a]]):6.1f} {np.mean(with_surplus[a]):17.2f}")
 iou = {a: np.mean([m["iou"] for m in scores[a]]) for a in angles}
 cd = {a: np.mean([m["cd"] for m in scores[a]]) for a in angles}
-assert iou[90] < iou[0] and iou[45] < 0.5 * iou[0], "turned inputs lose half the IoU by 45°"
-assert cd[45] > cd[0] and cd[90] > cd[0]
+assert iou[90] < iou[0]
+shipped = Path(data) == Path(course.shapes_dir())  # the bundled shapes and the shipped checkpoint, not a stand-in
+if shipped:
+    assert iou[45] < 0.5 * iou[0] and cd[45] > cd[0] and cd[90] > cd[0], "turned inputs lose half the IoU by 45°"
 # unturned, on every bundled test chair, this is the evaluation table's f2c_unmerged (`make results`)
 results = Path(course.__file__).resolve().parents[1] / "docs" / "results" / "bundled.json"
-if results.is_file() and Path(data) == Path(course.shapes_dir()) and len(records) == len(ds.records(split="test", category=CATEGORY)):
+if results.is_file() and shipped and len(records) == len(ds.records(split="test", category=CATEGORY)):
     table = json.loads(results.read_text())["results"][CATEGORY]["f2c_unmerged"]
     assert np.isclose(iou[0], table["iou"]) and np.isclose(np.mean([m["num"] for m in scores[0]]), table["num"])
     print(f"0°: the table's f2c_unmerged (docs/results/bundled.json): IoU {100 * table['iou']:.1f}%, Num {table['num']:.2f}")
 
 # %% [markdown]
 # Expected output: the scores are best at 0° and fall fast with the angle: by 45° the IoU is less than half of
-# the unturned one, and CD grows (the cell asserts both). Unturned, on the 8 test chairs, the row is the evaluation
+# the unturned one, and CD grows (the cell asserts both for the shipped checkpoint). Unturned, on the 8 test chairs, the row is the evaluation
 # table's `f2c_unmerged` (`docs/results/bundled.json`, which the cell checks). A chair turned by 90° has its parts
 # along the axes again, but the cuboids come at the places and orientations of an unturned chair, so 90° stays far
 # below 0°. The count with the surplus stays at κ_min (γ is learned per latent and does not care about the
