@@ -310,12 +310,11 @@ display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts
 # What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 7.25 of them cover
 # points on average; the others (6 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
 # by its area, so a surplus cuboid that has shrunk costs almost nothing. 1 of the 64 is degenerate: a flat plate
-# standing in for a thicker part (the chair network shipped before the corpus had thick-seated chairs had 4, plates
-# among the legs of the sled chairs; with the paper's κ_min = 10 for chairs, chosen for ShapeNet,
-# whose chairs have more parts, earlier runs on the bundled shapes ended with four of the ten empty and about one in
-# seven as a sheet spanning two legs; `config.py` lists them). Tables end with 7 cuboids, 5.75 covering; planes and
-# humans keep all 7 covering (the airplane network shipped before, pre-trained from κ_max = 32, 6.12 of 7). (At inference the package discards the empty specks by default, notebook 07:
-# the *surplus* cuboids.)
+# standing in for a thicker part (with the paper's κ_min = 10 for chairs, chosen for ShapeNet, whose chairs have more
+# parts, runs on the bundled shapes ended with more empty and more degenerate cuboids: `docs/results.md`, "The cpu
+# preset"). Tables end with 7 cuboids, 5.75 covering; planes and humans keep all 7 covering
+# (`data_samples/checkpoints/summary.json` holds these counts). (At inference the package discards the empty specks
+# by default, notebook 07: the *surplus* cuboids.)
 # A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
