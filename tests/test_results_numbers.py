@@ -172,6 +172,33 @@ def test_every_quoted_number_is_in_a_results_file(path, prose):
     assert pending <= untied, f"{name}: {sorted(pending - untied)} no longer quoted untied: drop them from NOT_YET_TIED"
 
 
+SOURCE = re.compile(r"docs/results/(\w+)\.json|<!-- results:(\w+)")
+
+
+def sections(text: str) -> list[tuple[str, str]]:
+    """(heading, body) of every `## ` section of a markdown document (the text above the first one too)."""
+    parts = re.split(r"^## (.*)$", text, flags=re.M)
+    return [("", parts[0])] + list(zip(parts[1::2], parts[2::2]))
+
+
+def section_untied(body: str) -> set[str]:
+    """The numbers of a section's prose that are not in the results files the section names (its tables and the
+    docs/results/*.json it cites; every file when it names none)."""
+    names = {a or b for a, b in SOURCE.findall(body)}
+    files = [ROOT / "docs" / "results" / f"{n}.json" for n in sorted(names)]
+    files = [f for f in files if f.is_file()] or _result_files()
+    values, texts = _known(files + [CKPTS / "summary.json"])
+    return {n for n in NUMBER.findall(markdown_prose(body)) if not is_tied(n, values, texts)}
+
+
+@pytest.mark.parametrize("path", make_results.documents(), ids=lambda p: p.name)
+def test_a_section_quotes_the_results_files_it_names(path):
+    """Stricter for README and docs/: a section with results tables or citing a results file quotes those files."""
+    for heading, body in sections(path.read_text()):
+        untied = section_untied(body)
+        assert not untied, f"{path.name}, section {heading!r}: {sorted(untied)} are not in the results files it names"
+
+
 def test_a_changed_number_fails(tmp_path):
     """Both rules fail when a quoted number and the file differ."""
     values, texts = _known(_result_files())
@@ -189,6 +216,12 @@ def test_a_changed_number_fails(tmp_path):
     assert make_results.fill(text) == text
     stale = text.replace(f"{iou:.1f}", wrong, 1)
     assert make_results.fill(stale) != stale
+    # a section that names bundled.json may not quote the co-segmentation file's numbers
+    in_bundled = _known([ROOT / "docs" / "results" / "bundled.json", CKPTS / "summary.json"])
+    cosegment = json.loads((ROOT / "docs" / "results" / "cosegment.json").read_text())["results"]
+    other = next(n for n in (f"{r['mAcc']:.3f}" for r in cosegment.values()) if not is_tied(n, *in_bundled))
+    assert section_untied(f"{text}\n\nchairs {iou:.1f} %, co-segmentation {other}\n") == {other}
+    assert section_untied(f"chairs {iou:.1f} %, co-segmentation {other}\n") == set()  # no file named: all of them
 
 
 def test_every_document_has_prose_the_check_reads():
