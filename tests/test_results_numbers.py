@@ -64,11 +64,7 @@ EXTRA_SOURCES = {
 
 # Numbers quoted but not in a results file yet, with what they are. The list must be exact: the test fails when
 # one of them is no longer quoted (take it out) as well as when an unlisted one is.
-NOT_YET_TIED = {
-    "notebooks/solutions/04_loss_terms_solutions.py": {"0.17", "0.078"},  # loss terms of a moved cuboid, no network
-    "notebooks/solutions/06_cpu_training_solutions.py": {"8.7", "13.2"},  # retraining time; a 500-epoch run
-    "notebooks/solutions/09_downstream_tasks_solutions.py": {"0.62"},  # purity of the reference chairs
-}
+NOT_YET_TIED: dict[str, set[str]] = {}
 
 
 def _load_make_results():

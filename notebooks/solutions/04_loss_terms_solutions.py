@@ -69,13 +69,14 @@ growth = {k: rows[1.5][k] - rows[1.0][k] for k in rows[1.0]}
 print("growth from scale 1 to 1.5:", {k: round(v, 4) for k, v in growth.items()})
 assert all(rows[f]["vol X→P"] == 0.0 for f in rows)          # X_V stays inside the box
 assert max(growth, key=growth.get) == "surf P→X"              # the surface P→X term dominates
+assert 4 < rows[1.5]["surf P→X"] / rows[1.0]["surf P→X"] < 6  # about five times
 
 # %% [markdown]
 # Expected output: vol X→P stays exactly 0 (every point of X_V stays inside the growing box); the three other terms
 # grow. **surf P→X dominates**: it is an integral over the box's surface (S_m = the area grows with the square of the
-# scale) of a mean distance that also grows, so it rises from 0.17 to about 0.88, five times; vol P→X grows fastest
-# relative to itself (the volume grows with the cube) but is on a smaller scale (0.015 → 0.078); surf X→P grows only
-# with the mean distance of the chair's points to the faces (0.05 → 0.16). With α = β = 1 instead of (1.2, 0.8) the
+# scale) of a mean distance that also grows, so it rises about five times (the cell asserts four to six); vol P→X
+# grows fastest relative to itself (the volume grows with the cube) but is on a smaller scale; surf X→P grows only
+# with the mean distance of the chair's points to the faces. With α = β = 1 instead of (1.2, 0.8) the
 # ordering does not change: P→X is what stops a cuboid from growing past the shape.
 
 # %% [markdown]

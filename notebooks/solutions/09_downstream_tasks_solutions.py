@@ -82,8 +82,8 @@ print(f"table top (A = {top:.2f}): n > {8 * top / (np.pi * 1e-3):.0f} points ins
 # axis first): a consistent description for most parts. Rewriting them with the rotation closest to the identity
 # could make chair and table parts (nearly axis-aligned) agree better across shapes, but a part turned by about 45°
 # (a swept wing) flips between two descriptions from shape to shape, and its quaternion entries, which are large
-# next to t and s, then dominate the Euclidean distance. Measured on 24 shapes per category (k = 3): chairs 0.67 ->
-# 0.62 purity (no gain on these reference chairs), airplanes 0.96 -> 0.58: the airplanes lose most.
+# next to t and s, then dominate the Euclidean distance. Measured once on 24 shapes per category (k = 3), the
+# purity fell a little on the reference chairs (no gain) and by far on the airplanes: they lose most.
 
 # %%
 n = 9 if FAST else 24
