@@ -172,17 +172,25 @@ METHODS = {
 }
 COLUMNS = (("num", "Num", lambda v: f"{v:.3g}" if v < 10 else f"{v:.1f}"), ("cd", "CD", lambda v: f"{v:.4f}"),
            ("iou", "IoU %", lambda v: f"{100 * v:.1f}"))
+# the structure metrics (fine2coarse.metrics), shown when every row of a table has them
+EXTRA_COLUMNS = (("fscore", "F-score %", lambda v: f"{100 * v:.1f}"), ("stray", "stray cuboids", lambda v: f"{v:.2f}"),
+                 ("uncovered", "uncovered %", lambda v: f"{100 * v:.1f}"))
+
+
+def _columns(rows) -> tuple:
+    return COLUMNS + tuple(c for c in EXTRA_COLUMNS if all(c[0] in r for r in rows))
 
 
 def metrics_table(results: dict) -> str:
     """One row per method, one column per metric, the categories side by side (`a / b / c`)."""
     cats = [c for c in CATEGORIES if c in results]
-    head = [f"{label} {' / '.join(cats)}" if i == 0 else label for i, (_, label, _) in enumerate(COLUMNS)]
-    lines = ["| method | " + " | ".join(head) + " |", "| --- |" + " --- |" * len(COLUMNS)]
-    for method, label in METHODS.items():
-        if not all(method in results[c] for c in cats):
-            continue
-        cells = [" / ".join(fmt(results[c][method][key]) for c in cats) for key, _, fmt in COLUMNS]
+    methods = [m for m in METHODS if all(m in results[c] for c in cats)]
+    columns = _columns([results[c][m] for c in cats for m in methods])
+    head = [f"{label} {' / '.join(cats)}" if i == 0 else label for i, (_, label, _) in enumerate(columns)]
+    lines = ["| method | " + " | ".join(head) + " |", "| --- |" + " --- |" * len(columns)]
+    for method in methods:
+        label = METHODS[method]
+        cells = [" / ".join(fmt(results[c][method][key]) for c in cats) for key, _, fmt in columns]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -197,9 +205,10 @@ def cosegment_table(results: dict) -> str:
 
 def rows_table(results: dict, labels: dict) -> str:
     """One row per entry of `results` ({name: {"num", "cd", "iou"}}), named by `labels`."""
-    lines = ["| | " + " | ".join(label for _, label, _ in COLUMNS) + " |", "| --- |" + " --- |" * len(COLUMNS)]
+    columns = _columns([results[name] for name in labels])
+    lines = ["| | " + " | ".join(label for _, label, _ in columns) + " |", "| --- |" + " --- |" * len(columns)]
     for name, label in labels.items():
-        lines.append(f"| {label} | " + " | ".join(fmt(results[name][key]) for key, _, fmt in COLUMNS) + " |")
+        lines.append(f"| {label} | " + " | ".join(fmt(results[name][key]) for key, _, fmt in columns) + " |")
     return "\n".join(lines)
 
 
