@@ -173,7 +173,8 @@ METHODS = {
 COLUMNS = (("num", "Num", lambda v: f"{v:.3g}" if v < 10 else f"{v:.1f}"), ("cd", "CD", lambda v: f"{v:.4f}"),
            ("iou", "IoU %", lambda v: f"{100 * v:.1f}"))
 # the structure metrics (fine2coarse.metrics), shown when every row of a table has them
-EXTRA_COLUMNS = (("fscore", "F-score %", lambda v: f"{100 * v:.1f}"), ("stray", "stray cuboids", lambda v: f"{v:.2f}"),
+EXTRA_COLUMNS = (("fscore", "F-score %", lambda v: f"{100 * v:.1f}"),
+                 ("stray_shapes", "shapes with a stray cuboid %", lambda v: f"{100 * v:.0f}"),
                  ("uncovered", "uncovered %", lambda v: f"{100 * v:.1f}"))
 
 
