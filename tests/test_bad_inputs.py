@@ -182,6 +182,20 @@ def _short_occupancy(a: dict) -> None:
     a["occupancy"] = a["occupancy"][:1000]
 
 
+def _header_bomb(d: Path) -> None:
+    """The first test shape replaced by 200 bytes whose array header declares 12 GB."""
+    import csv
+    import io
+    import zipfile
+
+    with open(d / "manifest.csv", newline="") as f:
+        rec = next(r for r in csv.DictReader(f) if r["split"] == "test")
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f4", "fortran_order": False, "shape": (10**9, 3)})
+    with zipfile.ZipFile(d / rec["file"], "w") as zf:
+        zf.writestr("surface_points.npy", buf.getvalue() + b"\0" * 100)
+
+
 def _copy(w, t) -> Path:
     return _dataset_with(w, t, lambda d: None)
 
@@ -415,6 +429,10 @@ CASES = [
                                                "--no-progress",
                                                "--data", str(_dataset_with(w, t, _edit_npz(_short_occupancy)))],
      0, ["'occupancy' has shape (1000,)", "1 shapes; wrote"]),
+    ("npz-header-bomb-evaluate", lambda w, t: ["evaluate", "--checkpoint", str(w.infer), "--out", str(t / "m.json"),
+                                               "--no-progress", "--data", str(_dataset_with(w, t, _header_bomb))],
+     0, ["table_4.npz: not a readable shape file (ValueError: its arrays declare 12000000000 bytes",
+         "1 shapes; wrote"]),
     ("nan-npz-cosegment", lambda w, t: ["cosegment", "--checkpoint", str(w.infer), "--out", str(t / "c.json"),
                                         "--no-progress", "--data", str(_dataset_with(w, t, _edit_npz(_nan_point)))],
      0, ["skipped", "'surface_points' holds NaN", "wrote"]),

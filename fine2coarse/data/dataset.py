@@ -92,6 +92,9 @@ class PreparedDataset:
         if not path.is_file():
             raise FileNotFoundError(f"{path}: listed in {self.root / 'manifest.csv'} but missing")
         try:
+            size = npz_array_bytes(path)
+            if size > MAX_SHAPE_BYTES:  # a few kB that would unpack to gigabytes
+                raise ValueError(f"its arrays declare {size} bytes, expected at most {MAX_SHAPE_BYTES}")
             with np.load(path, allow_pickle=False) as z:
                 out = {k: z[k] for k in z.files}
         except Exception as e:  # noqa: BLE001 - truncated or corrupt: zipfile, zlib, numpy and OS errors alike
@@ -108,6 +111,28 @@ class PreparedDataset:
 
     def __len__(self) -> int:
         return len(self.records())
+
+
+MAX_SHAPE_BYTES = 1 << 30  # a prepared shape holds a few MB (4096 points and a 128^3 bit grid)
+
+
+def npz_array_bytes(path) -> int:
+    """The bytes the arrays of an .npz file declare in their headers, read before any array is (np.load allocates
+    an array's full size from its header first)."""
+    import zipfile
+
+    total = 0
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            with zf.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
+                    np.lib.format.read_array_header_2_0
+                shape, _, dtype = read(f)
+                total += int(np.prod(shape, dtype=np.float64)) * dtype.itemsize
+    return total
 
 
 # name -> (columns, may be empty, must be finite) of the point arrays a shape file holds
