@@ -213,12 +213,8 @@ def prune_decision(max_gamma: torch.Tensor, threshold: float, kappa_min: int) ->
 # (κ_min below the checkpoint's, e.g. `--set kappa_min=6` on the 7-cuboid human network) first drops the surplus
 # latents itself, one at a time, each time the one whose removal raises L_rec = λ_surf L_surf + λ_vol L_vol least on
 # the training shapes (one forward pass over them per candidate: seconds for a finished network).
-# Left to L_abs with Γ held at κ_min, the latent whose γ fell first was pruned, and which one that was depended on
-# the seed: on the real humans (fine2coarse train --init data_samples/checkpoints/human.pt --set threads=1
-# schedule=constant steps=2000 warmup_steps=10 kappa_min=6 seed=S) seed 0 kept both legs (test IoU 47.8 %, refined
-# 59.0), seeds 1 and 2 dropped a leg and stretched the torso to the floor (38.9 / 37.7 %, refined 51.6 / 50.6).
-# Dropped by L_rec, every seed keeps head, torso, both arms and both legs: 47.0 / 47.2 / 47.3 %, refined 59.0 / 58.6
-# / 58.3 (the airplanes 41.3 / 42.6 / 42.5 %, refined 59.3 / 59.2 / 60.7, against 56.6 / 56.9 / 56.4 before).
+# Left to L_abs, which latent went depended on the seed (a human lost a leg); by L_rec every seed keeps every part
+# (evidence: docs/results.md#the-papers-count).
 REDUCE_SHAPES = 64  # the first training shapes decide which latents go (fixed samples and FPS starts)
 
 
