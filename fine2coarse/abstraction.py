@@ -27,13 +27,8 @@
 
 `Abstraction.existing` holds the cuboids after step 3 (the paper's C, with the surplus), `kept` after step 5.
 
-DECISION: the surplus cuboids go before refinement. Measured on the bundled chairs and tables (with the
-checkpoints then shipped, trained on the bundled collections)
-(`fine2coarse cosegment ... --refine 200`, mAcc / mIoU; `fine2coarse evaluate ... --refine 200`, refined IoU %):
-surplus discarded after refinement, specks that refinement grows onto a part in some shapes and not in others
-cost consistency: chairs 0.948 / 0.940 (unrefined 0.980 / 0.968), 9 of 64 refined test cuboids changed part,
-IoU 76.9; discarded before: chairs 0.982 / 0.975, 0 of 46 changed, IoU 76.7; tables 0.903 / 0.861 and IoU 62.6
-either way within 0.2.
+DECISION: the surplus cuboids go before refinement: specks that refinement grows onto a part in some shapes and
+not in others cost co-segmentation consistency (evidence: docs/results.md#surplus-cuboids).
 """
 
 from __future__ import annotations

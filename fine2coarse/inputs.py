@@ -20,9 +20,7 @@ when asked for, with prepare's occupancy-guided candidates; a mesh that encloses
 then uses L_surf alone) where prepare would skip it.
 
 Measured on the 47 CC0 furniture meshes that data_samples/real was prepared from: every shape's cuboids and
-normalisation are identical through both routes, with the chair and with the table checkpoint. Before this path
-(16384 points sampled on the uncleaned mesh), `abstract` on the meshes gave the 5 test chairs Num 7.40, CD 0.0544,
-IoU 15.2 % against `evaluate`'s 6.80, 0.0553, 14.7 % on the prepared shapes.
+normalisation are identical through both routes, with the chair and with the table checkpoint.
 
 Reruns: `run_settings` is everything besides the input file that decides a shape's output, `ShapeInput.identity`
 the input file by content, `up_to_date` says whether OUT/<name>.json was written with those settings.
