@@ -13,9 +13,8 @@ Core modules (only torch, numpy, scipy and trimesh are needed to import them):
 
 __version__ = "0.1.0"
 
-# Before torch loads OpenMP: waiting threads sleep instead of spinning. Two trainings side by side on 2 cores
-# (or one beside a busy notebook) ran 9.8 and 13.4 s per cpu-preset step with torch's default and 0.23 and
-# 0.27 s with PASSIVE (benchmarks/bench_threads.py; fine2coarse.threads). A value the user set is kept.
+# DECISION: before torch loads OpenMP, waiting threads sleep instead of spinning: two trainings side by side on 2
+# cores ran tens of times faster (evidence: docs/results.md#threads). A value the user set is kept.
 import os as _os
 import sys as _sys
 

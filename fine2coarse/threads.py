@@ -14,13 +14,7 @@ missing). On a busy machine `choose_threads` says so in a one-line note, which `
 The first decision holds for the rest of the process, so two trainings in one process (a run and its
 resumed continuation, a notebook's runs) use the same thread count and stay bit-for-bit comparable.
 
-The larger effect is OpenMP's wait policy. benchmarks/bench_threads.py, 2 cores busy with other work
-(load 11-12), seconds per cpu-preset step (two runs of the benchmark):
-
-    one process:    1 thread 0.55 / 0.86;  2 threads 7.6 / 8.8 (torch's policy), 0.30 (PASSIVE)
-    two processes:  1 thread each 0.80, 0.78 / 0.53, 0.51;  2 threads each 9.8, 13.4 / 4.7, 3.8 (torch's
-                    policy), 0.23, 0.27 / 0.31, 0.45 (PASSIVE);  free cores (1 thread each) 0.55, 0.60
-
+The larger effect is OpenMP's wait policy (benchmarks/bench_threads.py; docs/results.md#threads).
 So with PASSIVE a training keeps every core (fewer threads were slower here), and without it (spinning
 waits) it takes only the free ones: 2 spinning threads on a busy machine were 10-15x slower than one.
 `import fine2coarse` sets PASSIVE unless the environment names a policy; the policy is read when torch
