@@ -20,12 +20,9 @@ thicknesses. Sub-types are pose types (each with random variation):
 
 DECISION: the two whole-body sub-types are there because posed-body collections hold such frames
 (a sequence of a person lying down, jumping or kicking) and a network that has only seen upright bodies
-puts an upright skeleton on them. Measured on the 39 TOSCA bodies of docs/real_meshes.md (`fine2coarse
-evaluate --split all`, per-shape rows): with the human networks pre-trained before these sub-types existed,
-the 8 lowest-scoring bodies (17-26 % each) all lie, dive, kick high or leap, the others scored 31-56 %.
-Both networks pre-trained again with them (scripts/make_checkpoints.py, both stages; one run each), mean
-IoU of those 8 fine-to-coarse 21.8 -> 29.2 %, fixed-count network 23.1 -> 28.4 %; the other 31 41.8 -> 43.3
-and 42.4 -> 41.4; the 8 procedural test humans (upright, data_samples) 61.5 -> 61.5 and 67.8 -> 65.5.
+puts an upright skeleton on them: on the 39 TOSCA bodies of docs/real_meshes.md, the human networks pre-trained
+before these sub-types existed scored lowest on exactly the bodies that lie, dive, kick high or leap. The shipped
+human networks are pre-trained with them (scripts/make_checkpoints.py; their scores: docs/results.md).
 
 Built in metres, y up, facing +z (the whole-body sub-types turned from that frame about the pelvis); the
 skeleton is human.py's (`limb_direction`).
