@@ -320,12 +320,14 @@ def evaluate(
         write_jsonl(rows_path, [{"fine2coarse_per_shape": settings}, *done.values()])
     rows: list[dict] = []
     for cat in cats:
-        f2c = [p for p in predictors if p.covers(cat)]
+        # a network of the category itself before one that covers it among others (a folder with chair.pt and any.pt
+        # scores chairs with chair.pt), and the fixed-count network of the same kind as the one chosen
+        f2c = sorted((p for p in predictors if p.covers(cat)), key=lambda p: p.category != cat)
         if not f2c:
             print(f"evaluate: no checkpoint covers category '{cat}'; skipped")
             continue
         pred = f2c[0]
-        fc = next((p for p in fixed if p.covers(cat)), None)
+        fc = next((p for p in sorted(fixed, key=lambda p: p.category != pred.category) if p.covers(cat)), None)
         recs = [r for r in records if r["category"] == cat][: limit or None]
         todo = [r for r in recs if (cat, _source(r)) not in done]
         bar = tqdm(total=len(todo), desc=f"evaluate {cat}", disable=not progress or not todo)
