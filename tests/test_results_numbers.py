@@ -195,6 +195,24 @@ def test_a_section_quotes_the_results_files_it_names(path):
         assert not untied, f"{path.name}, section {heading!r}: {sorted(untied)} are not in the results files it names"
 
 
+def markdown_cells(text: str) -> list[str]:
+    """The markdown cells of a jupytext percent notebook, each as its markdown (code spans kept)."""
+    cells = re.split(r"^# %%.*$", text, flags=re.M)
+    heads = re.findall(r"^# %%.*$", text, flags=re.M)
+    return ["\n".join(line[2:] for line in c.split("\n") if line.startswith("#"))
+            for h, c in zip(heads, cells[1:]) if "[markdown]" in h]
+
+
+@pytest.mark.parametrize("path", [p for p, prose in documents() if prose is notebook_prose], ids=lambda p: p.name)
+def test_a_notebook_cell_quotes_the_results_files_it_cites(path):
+    """A markdown cell that cites docs/results/X.json quotes that file's numbers (not any file's)."""
+    for cell in markdown_cells(path.read_text()):
+        if SOURCE.search(cell) is None:
+            continue
+        untied = section_untied(cell)
+        assert not untied, f"{path.name}: {sorted(untied)} are not in the results files the cell cites:\n{cell[:300]}"
+
+
 def test_a_changed_number_fails(tmp_path):
     """Both rules fail when a quoted number and the file differ."""
     values, texts = _known(_result_files())
@@ -218,6 +236,8 @@ def test_a_changed_number_fails(tmp_path):
     other = next(n for n in (f"{r['mAcc']:.3f}" for r in cosegment.values()) if not is_tied(n, *in_bundled))
     assert section_untied(f"{text}\n\nchairs {iou:.1f} %, co-segmentation {other}\n") == {other}
     assert section_untied(f"chairs {iou:.1f} %, co-segmentation {other}\n") == set()  # no file named: all of them
+    cell = f"# %% [markdown]\n# chairs {iou:.1f} %, coseg {other} (`docs/results/bundled.json`)\n# %%\nx = 1\n"
+    assert [section_untied(c) for c in markdown_cells(cell)] == [{other}]
 
 
 def test_every_document_has_prose_the_check_reads():
