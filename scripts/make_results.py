@@ -9,7 +9,7 @@ wrote. The tables between `<!-- results:NAME -->` and `<!-- /results -->` in REA
 from these files (`--docs`, also after every run); tests/test_results_numbers.py fails when a table or a number
 quoted in the prose differs from them. Studies on data outside the repository (docs/real_meshes.md) keep recorded
 values in docs/results/real_meshes.json, with the command and the commit that made them.
-Runs with one torch thread (`make results`, about 3 minutes on one core).
+Runs with one torch thread (`make results`: 10-20 minutes on a 2-core machine shared with other work).
 """
 
 from __future__ import annotations
