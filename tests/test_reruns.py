@@ -443,12 +443,17 @@ def test_a_kill_while_writing_a_shape_leaves_no_done_marker(w, tmp_path, monkeyp
     assert main([*base, "--checkpoint", str(ckpt_b)]) == 130  # killed at the first shape's mesh
     first = sorted(out.rglob("*.obj"))[0]
     assert not first.with_suffix(".json").exists()  # before: the JSON of ckpt_b beside the mesh of ckpt_a
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    litter = first.with_name(f"{first.name}.f2c-tmp-{gone.pid}-0123abcd")  # a half-written file of a killed run
+    litter.write_text("v 0 0")
     monkeypatch.setattr(trimesh.Trimesh, "export", real)
     capsys.readouterr()
     assert main([*base, "--checkpoint", str(ckpt_b)]) == 0
     assert "up to date" not in capsys.readouterr().out
     for obj in sorted(out.rglob("*.obj")):
         assert obj.read_text() == CuboidSet.load_json(obj.with_suffix(".json")).to_trimesh().export(file_type="obj")
+    assert not litter.exists()
 
 
 def test_prepare_removes_only_its_own_stray_temporaries(tmp_path):

@@ -79,7 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fine2coarse.checkpoints import load_model
-    from fine2coarse.files import FolderLock, check_apart, ensure_output_dir
+    from fine2coarse.files import FolderLock, check_apart, ensure_output_dir, remove_stray_temporaries
     from fine2coarse.inputs import list_inputs
     from fine2coarse.outputs import abstract_inputs, parse_formats
 
@@ -102,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
                         volume_points=bool(args.refine), seed=args.seed)
     out = ensure_output_dir(args.out)
     with FolderLock(out, "abstract"):
+        remove_stray_temporaries(out)  # what killed runs left half-written (only names files.temporary_path makes)
         report = abstract_inputs(model, cfg, items, out, checkpoint=args.checkpoint, formats=formats, frame=args.frame,
                                  category=category, merge_threshold=args.merge_threshold, seed=args.seed,
                                  refine=args.refine, keep_surplus=args.keep_surplus, overwrite=args.overwrite,
