@@ -10,6 +10,8 @@ pytestmark = pytest.mark.slow
 def test_demo_on_two_categories_writes_report_pictures_and_real_shapes(tmp_path, monkeypatch):
     monkeypatch.setenv("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     monkeypatch.setenv("PYVISTA_OFF_SCREEN", "true")
+    from fine2coarse import course
+    from fine2coarse.checkpoints import load_model
     from fine2coarse.demo import run_demo
 
     out = tmp_path / "demo"
@@ -22,8 +24,11 @@ def test_demo_on_two_categories_writes_report_pictures_and_real_shapes(tmp_path,
     assert set(real) >= {"chair", "table"}
     for cat in ("chair", "table"):
         raw, refined = real[cat]["f2c_unmerged"], real[cat]["f2c_refined_unmerged"]
-        assert refined["num"] == pytest.approx(raw["num"])  # refinement keeps the cuboids it was given
-        assert refined["cd"] < raw["cd"]  # and fits them to the shape
+        # refinement fits the cuboids to the shape; its structure moves cover more of the surface with at most
+        # 2 kappa_min cuboids (refine.max_cuboids)
+        assert refined["cd"] < raw["cd"] and refined["uncovered"] < raw["uncovered"]
+        cfg = load_model(course.checkpoint(cat))[1]
+        assert 1 <= refined["num"] <= 2 * cfg.kappa_min_for(cat)
         # merged at theta_merge, a refined set can merge more than the network's (touching cuboids)
         assert real[cat]["f2c_refined"]["num"] <= refined["num"] + 1e-9
     assert result["real"] == real
