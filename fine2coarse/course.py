@@ -234,3 +234,90 @@ def lesson_shape(data: str | os.PathLike, category: str, index: int, cfg):
     print(f"shape {record['source']} ({record['subtype']}): X_S {tuple(X.shape)}, parts {part_names}")
     return item, record, X, item["surface_labels"].numpy(), part_names, ds
 
+
+
+# -------------------------------------------------------------------------------------------------
+# Implement-it exercises: the learner's function against the package's on random inputs
+def check_exercise(mine, reference, cases, name: str = "your function", atol: float = 1e-9,
+                   fast: bool | None = None) -> bool | None:
+    """Run `mine(*case)` and `reference(*case)` on every case (a tuple of arguments) and say what differs.
+
+    Outputs are compared as float64 arrays (max abs difference <= atol, same shape) when numeric, else with ==
+    (dicts, lists of groups). Prints one line per failing case (which case, its argument shapes, the difference)
+    and a final verdict. Returns True (all agree), False (some differ), or None when `mine` is still a stub
+    (raises NotImplementedError): then it prints how to go on, and with `fast` (default: F2C_FAST=1, the
+    tests) it checks `reference` against itself instead, so the checker itself runs in test mode.
+    """
+    if fast is None:
+        fast = os.environ.get("F2C_FAST", "0") == "1"
+    cases = [c if isinstance(c, tuple) else (c,) for c in cases]
+    try:
+        mine(*cases[0])
+    except NotImplementedError:
+        print(f"{name}: not written yet (it raises NotImplementedError); fill it in and run this cell again.")
+        if not fast:
+            return None
+        print("(test mode: checking the package's own function instead)")
+        mine = reference
+    except Exception:  # reported case by case below
+        pass
+    bad = 0
+    for k, case in enumerate(cases):
+        what = _describe(case)
+        try:
+            got = mine(*case)
+        except Exception as e:  # the learner's code: report, go on with the other cases
+            print(f"case {k} ({what}): {name} raised {type(e).__name__}: {e}")
+            bad += 1
+            continue
+        want = reference(*case)
+        problem = _difference(got, want, atol)
+        if problem:
+            print(f"case {k} ({what}): {problem}")
+            bad += 1
+    if bad:
+        print(f"{name}: {bad} of {len(cases)} cases differ from the package's function")
+        return False
+    print(f"{name}: agrees with the package's function on all {len(cases)} random cases (atol {atol:g})")
+    return True
+
+
+def _describe(case: tuple) -> str:
+    """Short description of a case's arguments: shapes of arrays, lengths of sequences, scalar values."""
+    out = []
+    for a in case:
+        if hasattr(a, "shape") and getattr(a, "ndim", 0) > 0:
+            out.append("x".join(str(n) for n in a.shape))
+        elif hasattr(a, "__len__") and not isinstance(a, str):
+            out.append(f"{type(a).__name__}[{len(a)}]")
+        else:
+            out.append(repr(a) if not isinstance(a, float) else f"{a:g}")
+    return ", ".join(out)
+
+
+def _difference(got, want, atol: float) -> str:
+    """'' when `got` equals `want` (numerically within atol, or exactly), else what differs."""
+    import numpy as np
+
+    def numeric(x):
+        if hasattr(x, "detach"):
+            x = x.detach().cpu().numpy()
+        try:
+            a = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            return None
+        return a
+
+    g, w = numeric(got), numeric(want)
+    if g is None or w is None or isinstance(want, dict):
+        return "" if got == want else f"got {got!r}, expected {want!r}"
+    if g.shape != w.shape:
+        return f"shape {g.shape}, expected {w.shape}"
+    if not np.isfinite(g).all() and not np.array_equal(np.isfinite(g), np.isfinite(w)):
+        return "non-finite values where the package's are finite"
+    diff = np.abs(g - w)
+    worst = float(np.nanmax(diff)) if diff.size else 0.0
+    if worst <= atol:
+        return ""
+    at = np.unravel_index(int(np.nanargmax(diff)), diff.shape) if diff.ndim else ()
+    return f"max abs difference {worst:.3g} at {tuple(int(i) for i in at)}: got {g[at]:.6g}, expected {w[at]:.6g}"

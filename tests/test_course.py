@@ -136,3 +136,46 @@ def test_lesson_network_is_the_shipped_checkpoint_or_an_untrained_cpu_network(tm
     item, record, X, labels, names, ds = course.lesson_shape(course.shapes_dir(), "chair", 0, cfg)
     assert X.shape == (1, cfg.num_points, 3) and labels.shape == (cfg.num_points,) and record["split"] == "test"
     assert len(names) == len(record["part_names"].split("|")) and len(ds) == len(ds.records)
+
+
+# -------------------------------------------------------------------------------------------------
+# The checker of the implement-it exercises
+def test_check_exercise_passes_the_package_function_and_names_what_a_wrong_one_gets_wrong(capsys):
+    import numpy as np
+
+    from fine2coarse.losses import abstraction_targets
+    from fine2coarse.schedules import target_count
+
+    rng = np.random.default_rng(0)
+    cases = [(rng.uniform(0, 1, 50), 128.0, 7.0) for _ in range(3)]
+    ref = lambda phi, a, b: target_count(phi, "half-cos", a, b)  # noqa: E731
+    assert course.check_exercise(ref, ref, cases, fast=False) is True
+    # cosine is not half-cos: it agrees at phi = 0 and 1 only.
+    cosine = lambda phi, a, b: b + (a - b) * 0.5 * (np.cos(np.pi * phi) + 1)  # noqa: E731
+    assert course.check_exercise(cosine, ref, cases, name="cosine", fast=False) is False
+    out = capsys.readouterr().out
+    assert "case 0 (50, 128, 7): max abs difference" in out and "3 of 3 cases differ" in out
+
+    # Ties in L_abs: a top-k without a stable order picks other latents; a wrong shape is reported as such.
+    logits = [(torch.tensor([[0.0, 1.0, 1.0, 1.0, -1.0]], dtype=torch.float64), 2)]
+    assert course.check_exercise(abstraction_targets, abstraction_targets, logits, fast=False)
+    last_ties = lambda x, k: torch.zeros_like(x).scatter_(-1, torch.tensor([[2, 3]]), 1.0)  # noqa: E731
+    assert course.check_exercise(last_ties, abstraction_targets, logits, fast=False) is False
+    assert course.check_exercise(lambda x, k: x[0], abstraction_targets, logits, fast=False) is False
+    assert "shape (5,), expected (1, 5)" in capsys.readouterr().out
+
+    # Non-numeric outputs (dicts) compare with ==; an exception in the learner's code is a failing case.
+    assert course.check_exercise(lambda d: dict(d), lambda d: dict(d), [({1: 2},)], fast=False)
+    assert course.check_exercise(lambda d: {1: 3}, lambda d: dict(d), [({1: 2},)], fast=False) is False
+    assert course.check_exercise(lambda d: 1 / 0, lambda d: dict(d), [({1: 2},)], fast=False) is False
+    assert "raised ZeroDivisionError" in capsys.readouterr().out
+
+
+def test_check_exercise_on_a_stub_skips_or_in_test_mode_checks_the_reference(capsys):
+    def stub(x):
+        raise NotImplementedError
+
+    assert course.check_exercise(stub, abs, [(-1.0,), (2.0,)], fast=False) is None
+    assert "not written yet" in capsys.readouterr().out
+    assert course.check_exercise(stub, abs, [(-1.0,), (2.0,)], fast=True) is True
+    assert "checking the package's own function instead" in capsys.readouterr().out
