@@ -369,11 +369,11 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 # rounder and more varied: `data_samples/real` holds 27 chairs (with benches, stools and couches) and 20 tables
 # from two CC0 furniture kits, prepared like any folder of yours (`data_samples/real/LICENSE.md`). Abstracted as the network predicts
 # them, and then with `--refine`: the kept cuboids are fitted to each shape with the training losses (L_surf + L_vol),
-# keeping each cuboid's index (`fine2coarse/refine.py`, a step beyond the paper). The network's cuboids do follow
+# keeping each cuboid's index, and a cuboid that covers nothing on its own is re-seated on an uncovered part or
+# removed (`fine2coarse/refine.py`, a step beyond the paper; a re-seated or added cuboid gets a fresh index). The network's cuboids do follow
 # each shape's big parts (a long seat box and a long back for the couch and the bench, a seat and a back for the desk
 # chair), but its leg cuboids are short bars and specks that float under or beside the seat, away from the real legs.
-# Watch how much of the fit refinement recovers (CD falls by 15–16 % on the desk chair and the couch, by more than a
-# third on the bench).
+# Watch how much of the fit refinement recovers (the cell prints each shape's CD before and after).
 
 # %%
 real = course.samples_dir() / "real"
@@ -382,17 +382,20 @@ for steps, folder in ((0, work / "real_network"), (50 if FAST else 200, work / "
     fine2coarse("abstract", real, "--checkpoint", CHECKPOINTS / f"{real_cat}.pt", "--out", folder, "--split", "test",
                 "--category", real_cat, "--format", "json", "--refine", steps, "--no-progress")
 
+from fine2coarse.checkpoints import load_model
 from fine2coarse.data.dataset import PreparedDataset
 from fine2coarse.demo import side_by_side_png
 from fine2coarse.metrics import cuboid_chamfer
 
+kappa_max = load_model(CHECKPOINTS / f"{real_cat}.pt")[1].kappa_max  # indices from κ_max on: cuboids a move placed
 real_ds = PreparedDataset(real)
 items, cds = [], []
 for rec in real_ds.records("test", real_cat)[:SHOW]:
     arrays, name = real_ds.load(rec), str(Path(rec["file"]).with_suffix(""))
     raw = CuboidSet.load_json(work / "real_network" / f"{name}.json")
     refined = CuboidSet.load_json(work / "real_refined" / f"{name}.json")
-    assert sorted(refined.index.tolist()) == sorted(raw.index.tolist())  # refinement keeps the cuboids' indices
+    # refinement keeps the network's cuboids' indices (a spare one may go, a re-seated or added one gets a fresh one)
+    assert {i for i in refined.index.tolist() if i < kappa_max} <= set(raw.index.tolist())
     cds.append((cuboid_chamfer(raw, arrays["surface_points"]), cuboid_chamfer(refined, arrays["surface_points"])))
     items.append((Path(rec["source"]).stem, arrays, None, [("network: ", raw), ("refined: ", refined)]))
 for (title, *_), (a, b) in zip(items, cds):
