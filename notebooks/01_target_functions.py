@@ -147,6 +147,58 @@ def halving(phi, kappa_max, kappa_min):
 vis.plot_schedules(k_max, k_min, EPOCHS, kinds=["half-cos", halving])
 
 # %% [markdown]
+# ## Implement it
+#
+# Two functions to write; each checker cell runs yours and the package's on random inputs (float64) and prints
+# what differs (which case, the largest difference and where). A stub that still raises `NotImplementedError`
+# is skipped with a message.
+#
+# **★ Half-cos.** Write the paper's default target function as a kind `f(phi, kappa_max, kappa_min)` (`phi` an
+# array in [0, 1]): κ_min + (κ_max − κ_min)(cos(π/2 + π/2·φ) + 1). The checker compares it with
+# `target_count(phi, "half-cos", κ_max, κ_min)`.
+
+# %%
+def my_half_cos(phi, kappa_max, kappa_min):
+    raise NotImplementedError  # your code: return an array shaped like phi
+
+
+# %%
+from fine2coarse.course import check_exercise
+
+rng = np.random.default_rng(1)
+cases = [(rng.uniform(0, 1, 64), float(rng.integers(16, 257)), float(rng.integers(1, 16))) for _ in range(5)]
+check_exercise(my_half_cos, lambda phi, a, b: target_count(phi, "half-cos", a, b), cases, name="my_half_cos")
+
+# %% [markdown]
+# **★★ The integer count.** Write `my_count(gamma, kappa_min, kappa_max)`: the integer number of cuboids L_abs asks
+# for, from an array of real Γ values (round to nearest with halves up, then clamp to [κ_min, κ_max]). Beware of
+# `np.round`: it rounds halves to even. The cases hold exact halves such as 42.5.
+
+# %%
+def my_count(gamma, kappa_min, kappa_max):
+    raise NotImplementedError  # your code: an int64 array shaped like gamma
+
+
+# %%
+cases = [(np.concatenate([rng.uniform(0, 140, 60), [0.5, 7.5, 42.5, 127.5]]), 7, 128),
+         (rng.integers(0, 60, 64) + 0.5, 10, 50), (rng.uniform(-5, 300, 64), 1, 256)]
+check_exercise(my_count, integer_count, cases, name="my_count")
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# What this lesson's code reads or adds where the paper is silent (the DECISION notes of the code):
+#
+# - **The integer count** (`schedules.integer_count`): the paper's L_abs needs an integer number of targets and
+#   does not say how Γ is rounded. fine2coarse rounds to the nearest integer (halves up: floor(Γ + 0.5)), never
+#   below κ_min and never above κ_max, so `exp`, whose formula ignores κ_min, still ends at κ_min or above.
+# - **The schedule span** (`Config.schedule_span`): "1.0 is the paper (Gamma reaches kappa_min at the last
+#   epoch). A smaller span lets Gamma fall over that fraction of training and then holds kappa_min, leaving the
+#   final cuboids epochs to settle; short CPU runs need this (see the cpu preset)."
+# - **Your own kind**: a callable kind is the package's addition; training names one of the paper's kinds (or
+#   `constant`, the fixed-count baseline: Γ = κ_min throughout).
+
+# %% [markdown]
 # ## Summary
 #
 # - Γ(φ) is the number of cuboids training aims for at progress φ = epoch / epoch_max; it starts at κ_max

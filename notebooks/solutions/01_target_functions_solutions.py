@@ -27,7 +27,8 @@ FAST = os.environ.get("F2C_FAST", "0") == "1"
 import numpy as np
 
 from fine2coarse import vis
-from fine2coarse.schedules import count_at_epoch, target_count
+from fine2coarse.course import check_exercise
+from fine2coarse.schedules import count_at_epoch, integer_count, target_count
 
 K_MAX, K_MIN, EPOCHS = 128, 7, 1000
 PAPER_KINDS = ("linear", "exp", "cosine", "half-cos")
@@ -83,3 +84,28 @@ def exp_to_min(phi, kappa_max, kappa_min):
 assert np.isclose(target_count(0.0, exp_to_min, K_MAX, K_MIN), K_MAX)
 assert np.isclose(target_count(1.0, exp_to_min, K_MAX, K_MIN), K_MIN)
 vis.plot_schedules(K_MAX, K_MIN, EPOCHS, kinds=["exp", exp_to_min])
+
+
+# %% [markdown]
+# ## Implement it: ★ half-cos and ★★ the integer count
+#
+# The lesson's checker cells, run on the answers (they must agree with the package on every case).
+
+# %%
+def my_half_cos(phi, kappa_max, kappa_min):
+    return kappa_min + (kappa_max - kappa_min) * (np.cos(np.pi / 2 + np.pi / 2 * np.asarray(phi)) + 1)
+
+
+def my_count(gamma, kappa_min, kappa_max):
+    # floor(Γ + 0.5) rounds halves up; np.round would send 42.5 to 42 (halves to even)
+    return np.clip(np.floor(np.asarray(gamma) + 0.5), kappa_min, kappa_max).astype(np.int64)
+
+
+rng = np.random.default_rng(1)
+cases = [(rng.uniform(0, 1, 64), float(rng.integers(16, 257)), float(rng.integers(1, 16))) for _ in range(5)]
+assert check_exercise(my_half_cos, lambda phi, a, b: target_count(phi, "half-cos", a, b), cases, name="my_half_cos")
+cases = [(np.concatenate([rng.uniform(0, 140, 60), [0.5, 7.5, 42.5, 127.5]]), 7, 128),
+         (rng.integers(0, 60, 64) + 0.5, 10, 50), (rng.uniform(-5, 300, 64), 1, 256)]
+assert check_exercise(my_count, integer_count, cases, name="my_count")
+# np.round is the classic mistake: the checker catches it on the exact halves
+assert not check_exercise(lambda g, lo, hi: np.clip(np.round(g), lo, hi), integer_count, cases, name="np.round")
