@@ -121,3 +121,8 @@ def test_module_docstrings_are_at_most_40_lines():
     long = long_module_docstrings(paths)
     assert not long, f"module docstrings over {MAX_MODULE_DOCSTRING} lines (move the evidence to docs/results.md):\n" \
         + "\n".join(long)
+
+
+def test_the_checkpoint_script_says_what_it_does_in_20_lines():
+    """scripts/make_checkpoints.py tells how the shipped checkpoints are made; the history is in docs/results.md."""
+    assert not long_module_docstrings([ROOT / "scripts" / "make_checkpoints.py"], limit=20)
