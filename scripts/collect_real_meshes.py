@@ -290,7 +290,9 @@ OTHER_SOURCE_QUARTERS = {"hd": 2}
 OTHER_QUARTERS = {"ufo_4x4": 1, "ufo_buggy": 1, "ufo_golf_car1": 1, "ufo_jeep": 1,  # modelled nose at -x
                   "ufo_hummer": 3, "ufo_policecar": 3, "ufo_van3_van": 3, "ufo_tractor": 3,  # nose at +x
                   # homedecor beds (upright by ROTATION_OVERRIDES) lie along x, pillow at -x: head to -z as the kits'
-                  "hd_homedecor_bed_extended": 3, "hd_homedecor_bed_kingsize": 3, "hd_homedecor_bed_regular": 3}
+                  "hd_homedecor_bed_extended": 3, "hd_homedecor_bed_kingsize": 3, "hd_homedecor_bed_regular": 3,
+                  # UFO:AI's toilet and sink have their tank and tap at +z; its urinal opens towards +x
+                  "ufo_bathroom_toilet": 2, "ufo_bathroom_sink": 2, "ufo_bathroom_urinal": 3}
 
 
 def other_quarter(name: str) -> int:
