@@ -81,7 +81,9 @@ cfg = preset("paper")  # alpha, beta, lambda_vol, lambda_surf as in the paper
 # $$S_m = 8\,(s_x s_y + s_y s_z + s_z s_x) \ \text{(surface area, for } \mathcal{L}_{surf}) \qquad
 #   S_m = 8\,s_x s_y s_z \ \text{(volume, for } \mathcal{L}_{vol})$$
 #
-# with s the half sizes (`geometry.surface_area`, `geometry.volume`; `losses.size_weights` with the default
+# with s the half sizes. **Which size goes with which term is fine2coarse's reading:** the paper says "either ... or"
+# and does not pair them; the code weights L_surf by the area and L_vol by the volume (`geometry.surface_area`,
+# `geometry.volume`; `losses.size_weights` with the default
 # `size_mode="raw"` uses them as they are, `"normalized"` divides by their sum over the cuboids, a choice the paper
 # leaves open). *"we sample the surface of each primitive uniformly to obtain P_S and compare it with the target
 # surface point cloud X_S"*, and the volume likewise:
@@ -367,9 +369,87 @@ print("targets for count 3:", losses.abstraction_targets(logits, 3).tolist())
 print("L_abs:", losses.abstraction_loss(logits, 3).item())
 
 # %% [markdown]
+# ## Implement it
+#
+# Three functions to write in numpy (float64); each checker cell runs yours and the package's (`fine2coarse.losses`)
+# on random inputs and prints what differs. A stub that still raises `NotImplementedError` is skipped.
+#
+# **★ Eq. 1, primitives → points.** `prim_points` (B, M, J, 3) are the cuboid samples p_j^m, `points` (B, N, 3) the
+# target X, `gamma` (B, M), `size` (B, M) the S_m as given. Return L_{P→X} per shape, (B,): Δ_j^m is the distance
+# of p_j^m to its nearest target point (Eq. 2).
+
+# %%
+def my_primitives_to_points(prim_points, points, gamma, size):
+    raise NotImplementedError  # your code: (B,)
+
+
+# %%
+from fine2coarse.course import check_exercise
+
+
+def torch_fn(fn):
+    """The package's torch function on numpy float64 arrays (ints pass through), the result as numpy."""
+    return lambda *a: fn(*[torch.from_numpy(x) if isinstance(x, np.ndarray) else x for x in a]).numpy()
+
+
+rng = np.random.default_rng(4)
+cases = [(rng.normal(size=(B, M, J, 3)), rng.normal(size=(B, N, 3)), rng.uniform(0, 1, (B, M)),
+          rng.uniform(0.1, 2, (B, M))) for B, M, J, N in ((1, 1, 5, 7), (2, 4, 16, 50), (3, 9, 8, 120))]
+check_exercise(my_primitives_to_points, torch_fn(losses.primitives_to_points), cases,
+               name="my_primitives_to_points")
+
+# %% [markdown]
+# **★★ Eq. 3, points → primitives.** `prim_dist` (B, N, M) holds Δ_i^m (Eq. 4), `gamma` (B, M). Return L_{X→P} per
+# shape, (B,), averaged over the N points as fine2coarse does: for every point sort its M distances, weight the
+# k-th closest cuboid by γ_(k) Π_{j<k} (1 − γ_(j)) and sum. Equal distances keep their cuboid order (a stable sort).
+
+# %%
+def my_points_to_primitives(prim_dist, gamma):
+    raise NotImplementedError  # your code: (B,)
+
+
+# %%
+cases = [(rng.uniform(0, 1, (B, N, M)), rng.uniform(0, 1, (B, M))) for B, N, M in ((1, 5, 1), (2, 40, 6), (3, 64, 12))]
+cases.append((np.round(rng.uniform(0, 1, (2, 30, 5)), 1), np.array([[1, 0, 0.5, 0.5, 1], [0, 0, 0, 0, 0.9]])))
+check_exercise(my_points_to_primitives, torch_fn(losses.points_to_primitives), cases, name="my_points_to_primitives")
+
+# %% [markdown]
+# **★★ The L_abs targets.** `logits` (B, M) are the existence logits, `count` the integer Γ(φ). Return t (B, M):
+# 1.0 for the `count` cuboids of largest γ in each shape, 0.0 for the rest; among equal logits the lower latent
+# position wins. The last cases have ties, a count of 0 and a count above M.
+
+# %%
+def my_abstraction_targets(logits, count):
+    raise NotImplementedError  # your code: (B, M) of 0.0 / 1.0
+
+
+# %%
+cases = [(rng.normal(size=(B, M)), k) for B, M, k in ((1, 5, 2), (4, 16, 7), (3, 128, 10))]
+cases += [(np.round(rng.normal(size=(3, 12)), 0), 5), (rng.normal(size=(2, 6)), 0), (rng.normal(size=(2, 6)), 9)]
+check_exercise(my_abstraction_targets, torch_fn(losses.abstraction_targets), cases, name="my_abstraction_targets")
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# The readings and changes of this lesson's code where the paper is vague (the DECISION notes of
+# `fine2coarse.losses` and `fine2coarse.config`):
+#
+# - **Which size weights which term**: the paper computes S_m "either as the surface area or its volume"; the code
+#   weights L_surf by the area and L_vol by the volume.
+# - **S_m as given** (`Config.primitive_size_weight`): "the paper weights by 'its size S_m' (area or volume)
+#   without a normalisation; we take it literally ('raw')". `"normalized"` (S_m / Σ S_m, as superquadric_parsing)
+#   is the alternative.
+# - **Eq. 3 averaged over the points**, not summed: the term does not grow with the number of points.
+# - **Eq. 4 exact** (`x_to_p_distance="analytic"`, the cpu preset): the exact point–cuboid distance replaces the
+#   nearest sample; `"sampled"` is the paper.
+# - **Sample density** (`Config.primitive_samples`): "the paper keeps the sample density constant; we keep
+#   M_active * J = this total".
+# - **Ties in L_abs**: equal logits go to the lower latent position (a stable sort); the paper does not say.
+
+# %% [markdown]
 # ## Summary
 #
-# - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (area for L_surf, volume for L_vol) and by
+# - P→X (Eq. 1) weighs each cuboid's mean sample distance by its size S_m (here area for L_surf, volume for L_vol) and by
 #   γ_m: an integral of the distance over the cuboids, so cuboids that stick out of the shape pay for it.
 # - X→P (Eq. 3) sorts each point's cuboid distances and weights the k-th by γ_(k)·Π_{j<k}(1 − γ_(j)): the expected
 #   distance to the closest existing cuboid. It rewards the nearest cuboid of every point for existing, so the

@@ -105,3 +105,56 @@ both = losses.points_to_primitives(d, torch.tensor([[1.0, 0.0]], dtype=torch.flo
 none = losses.points_to_primitives(d, torch.tensor([[0.0, 0.0]], dtype=torch.float64))
 print(only_first.item(), both.item(), none.item())
 assert np.isclose(only_first.item(), both.item()) and none.item() == 0.0
+
+# %% [markdown]
+# ## Implement it: ★ Eq. 1, ★★ Eq. 3 and ★★ the L_abs targets
+#
+# The answers, run through the lesson's checker cells (every case must agree with `fine2coarse.losses`).
+
+# %%
+from scipy.spatial import cKDTree
+
+from fine2coarse.course import check_exercise
+
+
+def my_primitives_to_points(prim_points, points, gamma, size):
+    B, M, J, _ = prim_points.shape
+    # Δ_j^m (Eq. 2): distance of every sample to its nearest target point, one k-d tree per shape
+    delta = np.stack([cKDTree(points[b]).query(prim_points[b].reshape(-1, 3))[0].reshape(M, J) for b in range(B)])
+    return (size / J * delta.sum(-1) * gamma).sum(-1)
+
+
+def my_points_to_primitives(prim_dist, gamma):
+    order = np.argsort(prim_dist, axis=-1, kind="stable")               # (B, N, M): k-th closest cuboid
+    d = np.take_along_axis(prim_dist, order, -1)
+    g = np.take_along_axis(np.broadcast_to(gamma[:, None, :], prim_dist.shape), order, -1)
+    # Π_{j<k}(1 − γ_(j)): an exclusive cumulative product (1 for the closest cuboid)
+    none_closer = np.concatenate([np.ones_like(g[..., :1]), np.cumprod(1 - g, -1)[..., :-1]], -1)
+    return (d * g * none_closer).sum(-1).mean(-1)
+
+
+def my_abstraction_targets(logits, count):
+    order = np.argsort(-logits, axis=-1, kind="stable")  # descending; equal logits keep the lower position first
+    t = np.zeros_like(logits)
+    np.put_along_axis(t, order[:, :max(0, min(count, logits.shape[1]))], 1.0, -1)
+    return t
+
+
+def torch_fn(fn):
+    """The package's torch function on numpy float64 arrays (ints pass through), the result as numpy."""
+    return lambda *a: fn(*[torch.from_numpy(x) if isinstance(x, np.ndarray) else x for x in a]).numpy()
+
+
+rng = np.random.default_rng(4)
+cases = [(rng.normal(size=(B, M, J, 3)), rng.normal(size=(B, N, 3)), rng.uniform(0, 1, (B, M)),
+          rng.uniform(0.1, 2, (B, M))) for B, M, J, N in ((1, 1, 5, 7), (2, 4, 16, 50), (3, 9, 8, 120))]
+assert check_exercise(my_primitives_to_points, torch_fn(losses.primitives_to_points), cases,
+                      name="my_primitives_to_points")
+cases = [(rng.uniform(0, 1, (B, N, M)), rng.uniform(0, 1, (B, M))) for B, N, M in ((1, 5, 1), (2, 40, 6), (3, 64, 12))]
+cases.append((np.round(rng.uniform(0, 1, (2, 30, 5)), 1), np.array([[1, 0, 0.5, 0.5, 1], [0, 0, 0, 0, 0.9]])))
+assert check_exercise(my_points_to_primitives, torch_fn(losses.points_to_primitives), cases,
+                      name="my_points_to_primitives")
+cases = [(rng.normal(size=(B, M)), k) for B, M, k in ((1, 5, 2), (4, 16, 7), (3, 128, 10))]
+cases += [(np.round(rng.normal(size=(3, 12)), 0), 5), (rng.normal(size=(2, 6)), 0), (rng.normal(size=(2, 6)), 9)]
+assert check_exercise(my_abstraction_targets, torch_fn(losses.abstraction_targets), cases,
+                      name="my_abstraction_targets")
