@@ -144,3 +144,50 @@ def test_inside_degenerate_inputs():
     assert not inside(box.vertices, box.faces, far).any()
     assert inside(box.vertices, box.faces, np.zeros((1, 3))).all()
     assert winding_number(box.vertices, box.faces, np.zeros((0, 3))).shape == (0,)
+
+
+def _plane_cells_one_by_one(V, F, resolution=grid.RESOLUTION):
+    """surface_cells' plane test for the large triangles, one triangle at a time (the reference)."""
+    T = V[F]
+    step = 2 * grid.EXTENT / resolution
+    lo = np.clip(np.floor((T.min(1) + grid.EXTENT) / step - 1e-6).astype(np.int64), 0, resolution - 1)
+    hi = np.clip(np.floor((T.max(1) + grid.EXTENT) / step + 1e-6).astype(np.int64), 0, resolution - 1)
+    mark = np.zeros((resolution,) * 3, dtype=bool)
+    c = grid.cell_centres(resolution)
+    for tri, l0, h0 in zip(T, lo, hi):
+        if (h0 - l0).max() <= 2:
+            continue
+        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        X, Y, Z = np.meshgrid(c[l0[0]:h0[0] + 1], c[l0[1]:h0[1] + 1], c[l0[2]:h0[2] + 1], indexing="ij")
+        dist = np.abs(n[0] * (X - tri[0, 0]) + n[1] * (Y - tri[0, 1]) + n[2] * (Z - tri[0, 2]))
+        mark[l0[0]:h0[0] + 1, l0[1]:h0[1] + 1, l0[2]:h0[2] + 1] |= dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9)
+    return mark
+
+
+def test_surface_cells_mark_the_cells_of_the_one_by_one_plane_test_and_every_face():
+    from fine2coarse.data import inside as inside_module
+
+    rng = np.random.default_rng(3)
+    V = rng.uniform(-0.5, 0.5, (300, 3))
+    F = rng.integers(0, len(V), (200, 3))  # large slanted triangles everywhere
+    small = trimesh.creation.icosphere(2, radius=0.1)
+    V = np.vstack([V, small.vertices])
+    F = np.vstack([F, small.faces + 300])
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
+    res = 48
+    got = inside_module.surface_cells(V, F, res)
+    ref = _plane_cells_one_by_one(V, F, res)
+    assert (ref & ~got).sum() == 0
+    # small chunks (many passes) mark the same cells as one pass
+    T, step = V[F], 2 * grid.EXTENT / res
+    lo = np.clip(np.floor((T.min(1) + grid.EXTENT) / step - 1e-6).astype(np.int64), 0, res - 1)
+    hi = np.clip(np.floor((T.max(1) + grid.EXTENT) / step + 1e-6).astype(np.int64), 0, res - 1)
+    big = (hi - lo).max(1) > 2
+    for chunk in (1, 997, 1 << 21):
+        mark = np.zeros((res,) * 3, dtype=bool)
+        inside_module._mark_plane_cells(mark, T[big], lo[big], hi[big], grid.cell_centres(res), step, chunk=chunk)
+        assert np.array_equal(mark, ref)
+    # every sampled surface point lies in a marked cell
+    P = trimesh.Trimesh(V, F, process=False).sample(20000, seed=0)
+    idx = np.clip(np.floor((P + grid.EXTENT) / step).astype(int), 0, res - 1)
+    assert got[idx[:, 0], idx[:, 1], idx[:, 2]].all()

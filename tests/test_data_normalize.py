@@ -81,3 +81,54 @@ def test_clean_zero_area_sliver_removed():
     F = np.array([[0, 1, 2], [0, 1, 3]])
     Vc, Fc, _ = clean_mesh(V, F)
     assert len(Fc) == 1
+
+
+def _moebius(n=24):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    V = []
+    for s in (-0.2, 0.2):
+        V.append(np.stack([(1 + s * np.cos(t / 2)) * np.cos(t), (1 + s * np.cos(t / 2)) * np.sin(t),
+                           s * np.sin(t / 2)], 1))
+    V = np.vstack(V)
+    F = []
+    for i in range(n):
+        j = (i + 1) % n
+        a, b, c, d = i, j, i + n, j + n
+        if j == 0:  # the half twist: the strip's two rims swap
+            b, d = d, b
+        F += [[a, b, c], [b, d, c]]
+    return V, np.array(F)
+
+
+@pytest.mark.parametrize("case", ["pieces", "sheet", "moebius", "consistent"])
+def test_consistent_winding_gives_trimesh_fix_winding_faces(case):
+    from fine2coarse.data.normalize import consistent_winding
+
+    rng = np.random.default_rng(7)
+    if case == "moebius":  # cannot be wound consistently: the walk's order decides, as in trimesh
+        V, F = _moebius()
+        pieces = [(V, F)]
+    else:
+        pieces = [(trimesh.creation.icosphere(3).vertices, trimesh.creation.icosphere(3).faces),
+                  (trimesh.creation.box().vertices + 3, trimesh.creation.box().faces),
+                  (trimesh.creation.cylinder(0.3, 1.0, sections=12).vertices - 3,
+                   trimesh.creation.cylinder(0.3, 1.0, sections=12).faces)]
+        if case == "sheet":  # open: a grid of quads
+            g = np.stack(np.meshgrid(np.arange(12.0), np.arange(9.0), indexing="ij"), -1).reshape(-1, 2)
+            Vs = np.c_[g, np.sin(g[:, 0])]
+            idx = np.arange(12 * 9).reshape(12, 9)
+            a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
+            pieces.append((Vs, np.r_[np.c_[a, b, c], np.c_[b, d, c]]))
+    V = np.vstack([p[0] for p in pieces])
+    offsets = np.cumsum([0] + [len(p[0]) for p in pieces])[:-1]
+    F = np.vstack([p[1] + o for p, o in zip(pieces, offsets)])
+    F = F[rng.permutation(len(F))]
+    if case != "consistent":
+        flip = rng.random(len(F)) < 0.3
+        F[flip] = F[flip][:, ::-1]
+    ref = trimesh.Trimesh(V, F, process=False)
+    trimesh.repair.fix_winding(ref)
+    got = consistent_winding(trimesh.Trimesh(V, F, process=False))
+    np.testing.assert_array_equal(got, ref.faces)
+    if case in ("pieces", "sheet"):
+        assert trimesh.Trimesh(V, got, process=False).is_winding_consistent

@@ -79,14 +79,34 @@ def surface_cells(vertices: np.ndarray, faces: np.ndarray, resolution: int = gri
     cells = lo[small][:, None, :] + offs[None]  # (K, 27, 3)
     cells = cells[np.all(cells <= hi[small][:, None, :], axis=2)]
     mark[cells[:, 0], cells[:, 1], cells[:, 2]] = True
-    c = grid.cell_centres(resolution)
-    for tri, l0, h0 in zip(T[~small], lo[~small], hi[~small]):
-        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-        X, Y, Z = np.meshgrid(c[l0[0] : h0[0] + 1], c[l0[1] : h0[1] + 1], c[l0[2] : h0[2] + 1], indexing="ij")
-        dist = np.abs(n[0] * (X - tri[0, 0]) + n[1] * (Y - tri[0, 1]) + n[2] * (Z - tri[0, 2]))
-        mark[l0[0] : h0[0] + 1, l0[1] : h0[1] + 1, l0[2] : h0[2] + 1] |= (
-            dist <= 0.5 * step * np.abs(n).sum() * (1 + 1e-9))
+    _mark_plane_cells(mark, T[~small], lo[~small], hi[~small], grid.cell_centres(resolution), step)
     return mark
+
+
+def _mark_plane_cells(mark, T, lo, hi, c, step, chunk: int = 1 << 21) -> None:
+    """Marks, for every triangle of T (K, 3, 3), the cells of its cell box [lo, hi] (K, 3) that meet its plane
+    (surface_cells' test, in the same float64 operations: the same cells), all triangles at once in chunks of
+    about `chunk` cells."""
+    if len(T) == 0:
+        return
+    n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])  # (K, 3)
+    tol = 0.5 * step * ((np.abs(n[:, 0]) + np.abs(n[:, 1])) + np.abs(n[:, 2])) * (1 + 1e-9)
+    dims = hi - lo + 1  # (K, 3)
+    size = dims.prod(1)
+    ends = np.cumsum(size)
+    start = 0
+    while start < len(T):  # triangles [start, stop): at least one, about `chunk` cells
+        base = ends[start] - size[start]
+        stop = max(start + 1, int(np.searchsorted(ends, base + chunk, side="right")))
+        t = np.repeat(np.arange(start, stop), size[start:stop])  # (C,) the triangle of each cell
+        k = base + np.arange(len(t)) - np.repeat(ends[start:stop] - size[start:stop], size[start:stop])  # 'ij' order
+        dy, dz = dims[t, 1], dims[t, 2]
+        i, j, m = lo[t, 0] + k // (dy * dz), lo[t, 1] + (k // dz) % dy, lo[t, 2] + k % dz
+        a = T[t, 0]
+        dist = np.abs(n[t, 0] * (c[i] - a[:, 0]) + n[t, 1] * (c[j] - a[:, 1]) + n[t, 2] * (c[m] - a[:, 2]))
+        hit = dist <= tol[t]
+        mark[i[hit], j[hit], m[hit]] = True
+        start = stop
 
 
 def occupancy_grid(vertices: np.ndarray, faces: np.ndarray, resolution: int = grid.RESOLUTION) -> np.ndarray:

@@ -102,7 +102,78 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray | Non
     V, F = V[used], remap[F]
     if len(F):
         mesh = trimesh.Trimesh(V, F, process=False)
-        trimesh.repair.fix_winding(mesh)  # consistent winding inside each connected piece (keeps face order)
+        mesh.faces = consistent_winding(mesh)  # consistent winding inside each connected piece (keeps face order)
         trimesh.repair.fix_inversion(mesh, multibody=True)  # closed pieces with negative volume are flipped
         F = np.asarray(mesh.faces, dtype=np.int64)
     return V, F, lab
+
+
+
+def _same_direction(F: np.ndarray, pairs: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Per face pair (P, 2) sharing the edge (P, 2): whether both faces run along it in the same direction
+    (an inconsistent winding). -> bool (P,)"""
+    def forward(f):  # face f has the directed edge u -> v
+        T = F[f]
+        return np.any((T == edges[:, :1]) & (np.roll(T, -1, axis=1) == edges[:, 1:]), axis=1)
+
+    return forward(pairs[:, 0]) == forward(pairs[:, 1])
+
+
+def consistent_winding(mesh) -> np.ndarray:
+    """The faces of a trimesh.Trimesh with the winding made consistent inside each connected piece: the faces
+    `trimesh.repair.fix_winding` leaves (the same walk, so the same faces even on a piece that cannot be wound
+    consistently), without its numpy calls per face pair (20-100k faces: 2-30 s there, 0.1-0.5 s here).
+
+    The walk (trimesh's, through networkx 3): faces are the nodes of the graph of `mesh.face_adjacency` (faces
+    across edges shared by exactly two faces) in the order first seen there, neighbours in the order added;
+    each connected piece starts at networkx's first node of its subgraph and is walked breadth first; a face
+    reached from its parent is flipped when both run along their shared edge in the same direction.
+    -> (F, 3) int64"""
+    F = np.asarray(mesh.faces, dtype=np.int64)
+    pairs = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    edges = np.asarray(mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2)
+    same = _same_direction(F, pairs, edges) if len(pairs) else np.zeros(0, dtype=bool)
+    if not same.any():
+        return F.copy()  # already consistent: fix_winding returns at once
+    adj: dict = {}  # networkx's adjacency of nx.from_edgelist(pairs): insertion-ordered dicts
+    for u, v, e in zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), same.tolist()):
+        if u not in adj:
+            adj[u] = {}
+        if v not in adj:
+            adj[v] = {}
+        adj[u][v] = e
+        adj[v][u] = e
+    flip = np.zeros(len(F), dtype=bool)
+    seen: set = set()
+    for v in adj:  # nx.connected_components
+        if v in seen:
+            continue
+        piece = {v}  # nx's _plain_bfs: the same set, built in the same order
+        level = [v]
+        while level:
+            nxt = []
+            for a in level:
+                for b in adj[a]:
+                    if b not in piece:
+                        piece.add(b)
+                        nxt.append(b)
+            level = nxt
+        seen.update(piece)
+        # next(iter(subgraph.nodes())): networkx iterates the set it built from the piece (one node at a time,
+        # nbunch_iter) when the piece holds fewer than half the graph's nodes, else the graph's nodes (v first)
+        start = next(iter({b for b in piece})) if 2 * len(piece) < len(adj) else v
+        reached = {start}
+        level = [start]
+        while level:  # nx.bfs_edges: flip[child] = flip[parent] xor (same direction on their shared edge)
+            nxt = []
+            for a in level:
+                fa = flip[a]
+                for b, e in adj[a].items():
+                    if b not in reached:
+                        reached.add(b)
+                        flip[b] = fa ^ e
+                        nxt.append(b)
+            level = nxt
+    out = F.copy()
+    out[flip] = out[flip][:, ::-1]
+    return out
