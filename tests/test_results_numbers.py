@@ -249,3 +249,19 @@ def test_every_document_has_prose_the_check_reads():
     assert make_results.BLOCK.search((ROOT / "README.md").read_text()), "README.md has no generated results table"
     results_prose = markdown_prose((ROOT / "docs" / "results.md").read_text())
     assert all(is_tied(n, values, texts) for n in NUMBER.findall(results_prose))
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a markdown heading: lower case, punctuation dropped, spaces as hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_pointer_to_docs_results_names_a_section():
+    """Every pointer to a section of docs/results.md (the evidence of a DECISION) names a heading there."""
+    anchors = {_anchor(h) for h, _ in sections((ROOT / "docs" / "results.md").read_text()) if h}
+    files = [p for d in ("fine2coarse", "scripts", "benchmarks", "tests", "notebooks", "docs")
+             for p in (ROOT / d).rglob("*") if p.suffix in (".py", ".md")] + [ROOT / "README.md"]
+    missing = [f"{p.relative_to(ROOT)}: #{a}" for p in files
+               for a in re.findall(r"results\.md#([\w-]+)", p.read_text(errors="replace")) if a not in anchors]
+    assert not missing, "pointers to sections docs/results.md does not have:\n" + "\n".join(missing)
+    assert _anchor("The paper's count") == "the-papers-count" and _anchor("Merging at θ_merge") == "merging-at-θ_merge"
