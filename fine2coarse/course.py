@@ -321,3 +321,17 @@ def _difference(got, want, atol: float) -> str:
         return ""
     at = np.unravel_index(int(np.nanargmax(diff)), diff.shape) if diff.ndim else ()
     return f"max abs difference {worst:.3g} at {tuple(int(i) for i in at)}: got {g[at]:.6g}, expected {w[at]:.6g}"
+
+
+def random_cuboid_set(rng, num_cuboids: int, spread: float = 0.15, half_sizes: tuple = (0.02, 0.15)):
+    """A CuboidSet of `num_cuboids` randomly turned boxes (uniform random unit quaternions), centres uniform in
+    [-spread, spread]^3 and half sizes uniform in `half_sizes`, γ = 1: random inputs for the exercise checkers.
+    rng: a numpy Generator."""
+    import numpy as np
+
+    from fine2coarse.cuboids import CuboidSet
+
+    q = rng.normal(size=(num_cuboids, 4))
+    centres = rng.uniform(-spread, spread, (num_cuboids, 3))
+    return CuboidSet.from_boxes(centres, rng.uniform(*half_sizes, (num_cuboids, 3)),
+                                q / np.linalg.norm(q, axis=1, keepdims=True))

@@ -410,6 +410,76 @@ axes[0].legend()
 fig.tight_layout()
 
 # %% [markdown]
+# ## Implement it
+#
+# Two functions to write; each checker cell runs yours and the package's (`fine2coarse.merge`) on random sets of
+# turned boxes (`course.random_cuboid_set`, float64) and prints what differs. A stub that still raises
+# `NotImplementedError` is skipped.
+#
+# **★★ V^ratio with a minimal box.** `my_pair_ratio(cub, i, j, eps_size)` for cuboids i and j of the CuboidSet
+# `cub` (`cub.rotation` (M, 4) unit quaternions (w, x, y, z), `cub.translation` (M, 3), `cub.half_size` (M, 3)):
+# enlarge both half sizes by ε_size, take their 16 corners (corner = t + R (±s_x, ±s_y, ±s_z),
+# `geometry.quaternion_to_matrix` gives R), find BB_ij with `geometry.minimal_bounding_box(corners16,
+# candidate_frames)` (pass the two rotation matrices (2, 3, 3) as candidates, as the package does) and return
+# (V(C_i) + V(C_j)) / V(BB_ij) with V = 8 s_x s_y s_z.
+
+# %%
+def my_pair_ratio(cub, i, j, eps_size):
+    raise NotImplementedError  # your code: a float
+
+
+# %%
+from fine2coarse.course import check_exercise, random_cuboid_set
+
+rng = np.random.default_rng(7)
+cases = [(random_cuboid_set(rng, 6), i, j, eps) for i, j in ((0, 1), (2, 5), (3, 4)) for eps in (0.0, 0.01)]
+check_exercise(my_pair_ratio, lambda c, i, j, eps: float(set_pair_ratios(c, eps, [[i, j]])[0]), cases, atol=1e-7,
+               name="my_pair_ratio")
+
+# %% [markdown]
+# **★★★ The greedy merge.** `my_merge_groups(cub, threshold, eps_size)`: merge greedily while the largest V^ratio
+# (your `my_pair_ratio`) is above θ_merge = `threshold`. The larger of the two cuboids (by volume) is replaced by
+# BB_ij of the two cuboids *as given* (not enlarged; the minimal box of their 16 corners, their frames as
+# candidates) and takes part in later rounds; the other is dropped. Return which input cuboids ended up together:
+# a sorted list of sorted lists of positions, e.g. `[[0, 2], [1]]`. The package's answer comes from the ancestor
+# masks of `merge_trace(cub, threshold, eps_size)`.
+
+# %%
+def my_merge_groups(cub, threshold, eps_size):
+    raise NotImplementedError  # your code: e.g. [[0, 2], [1]]
+
+
+# %%
+def package_groups(cub, threshold, eps_size):
+    """The input positions that merge_trace puts into each final cuboid, as a sorted list of sorted lists."""
+    ended_in = merge_trace(cub, threshold, eps_size).groups(threshold)  # (K,) final cuboid of every input
+    return sorted(sorted(np.flatnonzero(ended_in == k).tolist()) for k in np.unique(ended_in))
+
+
+cases = [(random_cuboid_set(rng, M), theta, 0.01) for M, theta in ((3, 0.5), (5, 0.6), (6, 0.7), (8, 0.8))]
+check_exercise(my_merge_groups, package_groups, cases, name="my_merge_groups")
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# The readings of this lesson's code where the paper is vague (the DECISION notes of `fine2coarse.merge`,
+# `fine2coarse.config`, `fine2coarse.geometry` and `fine2coarse.abstraction`):
+#
+# - **ε_size**: "the paper calls eps_size 'a small fraction' without a value. We enlarge every half-size by this
+#   absolute amount, on shapes normalised to unit bounding-box diagonal (about 1% of the diagonal)."
+# - **The merged box**: "the ratio uses cuboids enlarged by ε_size (the paper), but the merged cuboid is the
+#   bounding box of the cuboids as predicted, so merging never grows the abstraction by ε_size."
+# - **Which cuboid plays C_i**: "the larger of the two (by volume; ties: the earlier one) plays C_i and keeps its
+#   global index, so a merged cuboid carries the index of its dominant part."
+# - **BB_ij** is the minimal-volume oriented box of the 16 corners (the paper says "oriented bounding box"); "a
+#   tie within a relative 1e-9 goes to the earlier candidate (the given frames, then PCA), so boxes that share a
+#   frame merge into a box in that frame."
+# - **Surplus cuboids**: "a kept cuboid is surplus below the 1 % of the surface points that
+#   diagnostics.summarize_prediction calls 'empty'"; they go before merging (`keep_surplus=True` keeps them).
+# - **Degenerate cuboids**: "a half size of 0 is merged (MIN_HALF_SIZE above), a negative one or a zero quaternion
+#   is refused."
+
+# %% [markdown]
 # ## Summary
 #
 # - V^ratio = (V(C_i) + V(C_j)) / V(BB_ij) is 1 for face-touching cuboids, above 1 for cuboids overlapping along

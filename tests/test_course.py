@@ -179,3 +179,25 @@ def test_check_exercise_on_a_stub_skips_or_in_test_mode_checks_the_reference(cap
     assert "not written yet" in capsys.readouterr().out
     assert course.check_exercise(stub, abs, [(-1.0,), (2.0,)], fast=True) is True
     assert "checking the package's own function instead" in capsys.readouterr().out
+
+
+def test_check_exercise_on_random_cuboids_tells_the_minimal_box_from_an_axis_aligned_one():
+    """random_cuboid_set gives turned boxes; the V^ratio of an axis-aligned bounding box is not the package's."""
+    import numpy as np
+
+    from fine2coarse.merge import set_pair_ratios
+
+    rng = np.random.default_rng(0)
+    cases = [(course.random_cuboid_set(rng, 4), 0, k) for k in (1, 2, 3)]
+    assert all(np.allclose(np.linalg.norm(c[0].rotation, axis=1), 1) for c in cases)
+    ref = lambda c, i, j: float(set_pair_ratios(c, 0.0, [[i, j]])[0])  # noqa: E731
+
+    def aabb_ratio(c, i, j):
+        r, t, s = c.tensors(torch.float64)
+        from fine2coarse.geometry import corners
+
+        pts = corners(r, t, s)[0, [i, j]].reshape(-1, 3).numpy()
+        return float((8 * np.prod(c.half_size[i]) + 8 * np.prod(c.half_size[j])) / np.prod(np.ptp(pts, 0)))
+
+    assert course.check_exercise(ref, ref, cases, fast=False)
+    assert course.check_exercise(aabb_ratio, ref, cases, fast=False) is False

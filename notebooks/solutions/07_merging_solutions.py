@@ -185,3 +185,61 @@ assert any(o > 1.0 for _, _, o, _ in rows) and all(a <= 1.0 for _, _, _, a in ro
 # minimal-volume box, so its box is never larger than the AABB, which holds empty corners). The cell asserts it for
 # every pair, and that some pair scores above 1 with the minimal box while no pair does with the AABB: an AABB-only
 # merge at θ_merge = 1.0 would merge nothing on this shape. For axis-aligned pairs both agree (the first print).
+
+# %% [markdown]
+# ## Implement it: ★★ V^ratio with a minimal box and ★★★ the greedy merge
+#
+# The answers, run through the lesson's checker cells (every case must agree with `fine2coarse.merge`).
+
+# %%
+from fine2coarse import geometry
+from fine2coarse.course import check_exercise, random_cuboid_set
+from fine2coarse.merge import set_pair_ratios
+
+SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)  # (8, 3)
+
+
+def corners_of(cub, i, grow=0.0):
+    """The 8 corners (8, 3) of cuboid i with half sizes grown by `grow`, and its rotation matrix (3, 3)."""
+    R = geometry.quaternion_to_matrix(torch.as_tensor(cub.rotation[i])).numpy()
+    return cub.translation[i] + (SIGNS * (cub.half_size[i] + grow)) @ R.T, R
+
+
+def my_pair_ratio(cub, i, j, eps_size):
+    ci, Ri = corners_of(cub, i, eps_size)
+    cj, Rj = corners_of(cub, j, eps_size)
+    _, _, s_bb = geometry.minimal_bounding_box(np.concatenate([ci, cj]), np.stack([Ri, Rj]))
+    return (8 * np.prod(cub.half_size[i] + eps_size) + 8 * np.prod(cub.half_size[j] + eps_size)) / (8 * np.prod(s_bb))
+
+
+def my_merge_groups(cub, threshold, eps_size):
+    cub = CuboidSet.from_boxes(cub.translation.copy(), cub.half_size.copy(), cub.rotation.copy())  # a copy to edit
+    groups = [[k] for k in range(len(cub))]
+    alive = list(range(len(cub)))
+    while len(alive) > 1:
+        best, i, j = max((my_pair_ratio(cub, a, b, eps_size), a, b) for a, b in itertools.combinations(alive, 2))
+        if not best > threshold:
+            break
+        keep, drop = (i, j) if np.prod(cub.half_size[i]) >= np.prod(cub.half_size[j]) else (j, i)
+        ci, Ri = corners_of(cub, i)
+        cj, Rj = corners_of(cub, j)
+        q, t, s = geometry.minimal_bounding_box(np.concatenate([ci, cj]), np.stack([Ri, Rj]))  # BB_ij as given
+        cub.rotation[keep], cub.translation[keep], cub.half_size[keep] = q, t, s
+        groups[keep] += groups[drop]
+        alive.remove(drop)
+    return sorted(sorted(groups[k]) for k in alive)
+
+
+def package_groups(cub, threshold, eps_size):
+    """The input positions that merge_trace puts into each final cuboid, as a sorted list of sorted lists."""
+    ended_in = merge_trace(cub, threshold, eps_size).groups(threshold)
+    return sorted(sorted(np.flatnonzero(ended_in == k).tolist()) for k in np.unique(ended_in))
+
+
+rng = np.random.default_rng(7)
+cases = [(random_cuboid_set(rng, 6), i, j, eps) for i, j in ((0, 1), (2, 5), (3, 4)) for eps in (0.0, 0.01)]
+assert check_exercise(my_pair_ratio, lambda c, i, j, eps: float(set_pair_ratios(c, eps, [[i, j]])[0]), cases,
+                      atol=1e-7, name="my_pair_ratio")
+cases = [(random_cuboid_set(rng, M), theta, 0.01) for M, theta in ((3, 0.5), (5, 0.6), (6, 0.7), (8, 0.8))]
+print("the package's groups:", [package_groups(*c) for c in cases])
+assert check_exercise(my_merge_groups, package_groups, cases, name="my_merge_groups")
