@@ -50,17 +50,18 @@ def _evaluate_study(data: str, question: str):
 
 def _cosegment_study():
     args = ["cosegment", "--checkpoint", "data_samples/checkpoints/CAT[_fixed_count].pt", "--data",
-            "data_samples/shapes", "--category", "CAT"]
+            "data_samples/shapes", "--category", "CAT", "[--keep-surplus]"]
 
     def run(tmp: Path) -> dict:
         found = {}
         for cat in CATEGORIES:
-            for name in (cat, f"{cat}_fixed_count"):
-                out = tmp / f"{name}.json"
+            for name, extra in ((cat, []), (f"{cat}_fixed_count", []), (cat, ["--keep-surplus"])):
+                key = name + ("_keep_surplus" if extra else "")
+                out = tmp / f"{key}.json"
                 _cli(["cosegment", "--checkpoint", f"data_samples/checkpoints/{name}.pt", "--data",
-                      "data_samples/shapes", "--category", cat, "--out", str(out), "--no-progress"])
+                      "data_samples/shapes", "--category", cat, "--out", str(out), "--no-progress", *extra])
                 r = json.loads(out.read_text())[cat]
-                found[name] = {"mAcc": r["mAcc"], "mIoU": r["mIoU"], "per_part": r["per_part"], "shapes": r["shapes"]}
+                found[key] = {"mAcc": r["mAcc"], "mIoU": r["mIoU"], "per_part": r["per_part"], "shapes": r["shapes"]}
         return found
 
     question = ("Do the shipped networks' cuboids keep their part from shape to shape (co-segmentation of the "
@@ -198,7 +199,11 @@ def metrics_table(results: dict) -> str:
 
 def cosegment_table(results: dict) -> str:
     lines = ["| mAcc / mIoU | " + " | ".join(CATEGORIES) + " |", "| --- |" + " --- |" * len(CATEGORIES)]
-    for suffix, label in (("", "`f2c` (`CAT.pt`)"), ("_fixed_count", "`fixed_count` (`CAT_fixed_count.pt`)")):
+    rows = (("", "`f2c` (`CAT.pt`)"), ("_fixed_count", "`fixed_count` (`CAT_fixed_count.pt`)"),
+            ("_keep_surplus", "`f2c`, surplus cuboids kept (`--keep-surplus`)"))
+    for suffix, label in rows:
+        if not all(c + suffix in results for c in CATEGORIES):
+            continue
         cells = [f"{results[c + suffix]['mAcc']:.3f} / {results[c + suffix]['mIoU']:.3f}" for c in CATEGORIES]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
