@@ -308,8 +308,17 @@ def _difference(got, want, atol: float) -> str:
             return None
         return a
 
+    if isinstance(want, dict):
+        if not isinstance(got, dict):
+            return f"got a {type(got).__name__}, expected a dict"
+        missing, extra = sorted(want.keys() - got.keys()), sorted(got.keys() - want.keys())
+        both = sorted(want.keys() & got.keys())
+        wrong = [f"{k}: {got[k]!r} (expected {want[k]!r})" for k in both if got[k] != want[k]]
+        parts = ([f"missing keys {missing}"] if missing else []) + ([f"extra keys {extra}"] if extra else []) + \
+            ([f"{len(wrong)} values differ, e.g. " + ", ".join(wrong[:3])] if wrong else [])
+        return "; ".join(parts)
     g, w = numeric(got), numeric(want)
-    if g is None or w is None or isinstance(want, dict):
+    if g is None or w is None:
         return "" if got == want else f"got {got!r}, expected {want!r}"
     if g.shape != w.shape:
         return f"shape {g.shape}, expected {w.shape}"
@@ -335,3 +344,21 @@ def random_cuboid_set(rng, num_cuboids: int, spread: float = 0.15, half_sizes: t
     centres = rng.uniform(-spread, spread, (num_cuboids, 3))
     return CuboidSet.from_boxes(centres, rng.uniform(*half_sizes, (num_cuboids, 3)),
                                 q / np.linalg.norm(q, axis=1, keepdims=True))
+
+
+def random_labelled_shapes(rng, num_shapes: int, part_names=("seat", "back", "leg"), num_points: int = 300,
+                           num_cuboids: int = 5, num_indices: int = 12) -> list:
+    """Random co-segmentation training shapes (`downstream.cosegmentation.LabelledShape`): points uniform in
+    [-0.3, 0.3]^3 with random part labels (about one in ten -1, unlabelled), and `random_cuboid_set` cuboids whose
+    global indices are drawn from 0..num_indices-1 without repeats, so shapes share some indices and not others."""
+    from fine2coarse.downstream.cosegmentation import LabelledShape
+
+    out = []
+    for k in range(num_shapes):
+        cub = random_cuboid_set(rng, num_cuboids)
+        cub.index = rng.choice(num_indices, num_cuboids, replace=False)
+        labels = rng.integers(0, len(part_names), num_points)
+        labels[rng.uniform(size=num_points) < 0.1] = -1
+        out.append(LabelledShape(rng.uniform(-0.3, 0.3, (num_points, 3)), labels, list(part_names), cub,
+                                 source=f"random_{k}"))
+    return out

@@ -374,6 +374,59 @@ for category, net in network.items():
     pictures.cluster_grid([s.merged for s in net["every"]], net["clusters"].clusters, per_cluster=2).show()
 
 # %% [markdown]
+# ## Implement it
+#
+# **★★ The co-segmentation vote.** Write `my_vote(train, part_names)`: `train` is a list of
+# `cosegmentation.LabelledShape` (`.points` (N, 3), `.labels` (N,) ids into `part_names`, −1 = unlabelled,
+# `.cuboids` a CuboidSet with global indices `.cuboids.index`). Every labelled point votes for its label at the
+# global index of its nearest cuboid (`cosegmentation.nearest_cuboid(points, cuboids)` gives each point's cuboid
+# position); return {global index: the label with most votes}, ties to the smaller label id, only indices that got
+# a vote. The checker compares it with `cosegmentation.vote_index_labels(train, part_names).label_of_key` on random
+# labelled shapes (`course.random_labelled_shapes`: random labels make close votes, so ties matter) and prints the
+# keys that differ.
+
+# %%
+def my_vote(train, part_names):
+    raise NotImplementedError  # your code: {global index: label id}
+
+
+# %%
+from fine2coarse.course import check_exercise, random_labelled_shapes
+
+rng = np.random.default_rng(9)
+vote_cases = [(random_labelled_shapes(rng, n), ["seat", "back", "leg"]) for n in (1, 3, 6)]
+check_exercise(my_vote, lambda train, names: cosegmentation.vote_index_labels(train, names).label_of_key, vote_cases,
+               name="my_vote")
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# The readings of this lesson's code where the paper is vague (the DECISION notes of `fine2coarse.downstream` and
+# `fine2coarse.config`):
+#
+# - **Δ of the symmetry test is squared and summed over both directions** (PyTorch3D's `chamfer_distance`
+#   default), Δ = mean_X min_Y |x − y|² + mean_Y min_X |x − y|², whereas the CD of notebook 08 (the evaluation) is
+#   unsquared and averaged over the two directions. θ_sym refers to the squared one.
+# - **The scale of θ_sym**: "Delta is measured on the shape scaled to bounding-box diagonal `frame_scale` = 2
+#   (`config.symmetry_frame_scale`): our unit-diagonal frame times 2, about the [-1, 1] frame of 3DILG".
+# - **The sampling floor**: "the symmetry test compares theta_sym with the excess over the floor,
+#   Delta*_ij = Delta_ij - (S_i + S_j) / 4" (`floor_correction=False` applies θ_sym to the raw Δ, as the paper's
+#   text reads).
+# - **Reflections**: the ICP registers by every orthogonal map (det A = ±1); the paper's ICP (Besl & McKay) by
+#   rigid motions.
+# - **ICP cost**: "each X_m is subsampled to at most `max_points` (fixed seed) to bound the cost".
+# - **The vote**: the paper gives no formula; every labelled training point votes for its nearest cuboid's key,
+#   each key takes the majority label (ties: the smaller label id).
+# - **Nearest cuboid**: "the smallest solid distance (0 inside the cuboid), ties among the cuboids that contain
+#   the point broken by the smallest distance to the cuboid's surface".
+# - **Unseen keys**: "an ancestor code that no training shape produced takes the label with most votes summed over
+#   its member indices [...] and a key with no votes at all takes the category's most frequent label."
+# - **Clustering on the unmerged predictions**: "only there is gamma a probability and every slot a single
+#   latent"; a slot the shape has no cuboid for is all zeros, and the feature uses the parameters "as predicted,
+#   as the paper does, with only the sign fixed (w >= 0)" (`canonical=True` rewrites every cuboid in the form
+#   whose rotation is closest to the identity). The figure caption's [r, t, s, γ] is `append_existence=True`.
+
+# %% [markdown]
 # ## Summary
 #
 # - A consistent global cuboid index turns the abstraction into a shared coordinate system of parts: one vote per

@@ -201,3 +201,26 @@ def test_check_exercise_on_random_cuboids_tells_the_minimal_box_from_an_axis_ali
 
     assert course.check_exercise(ref, ref, cases, fast=False)
     assert course.check_exercise(aabb_ratio, ref, cases, fast=False) is False
+
+
+def test_check_exercise_on_random_labelled_shapes_catches_a_vote_that_counts_unlabelled_points(capsys):
+    import numpy as np
+
+    from fine2coarse.downstream import cosegmentation
+
+    rng = np.random.default_rng(0)
+    names = ["seat", "back", "leg"]
+    cases = [(course.random_labelled_shapes(rng, n, names), names) for n in (1, 4)]
+    assert all((sh.labels == -1).any() and len(set(sh.cuboids.index)) == 5 for sh in cases[1][0])
+    ref = lambda train, part_names: cosegmentation.vote_index_labels(train, part_names).label_of_key  # noqa: E731
+
+    def unlabelled_votes_too(train, part_names):  # -1 counts as the last label: a classic slip
+        votes = {}
+        for sh in train:
+            for label, m in zip(sh.labels, cosegmentation.nearest_cuboid(sh.points, sh.cuboids)):
+                votes.setdefault(int(sh.cuboids.index[m]), np.zeros(len(part_names)))[label] += 1
+        return {k: int(np.argmax(v)) for k, v in votes.items()}
+
+    assert course.check_exercise(ref, ref, cases, fast=False)
+    assert course.check_exercise(unlabelled_votes_too, ref, cases, fast=False) is False
+    assert "values differ, e.g." in capsys.readouterr().out

@@ -93,3 +93,28 @@ for category in ("chair", "airplane"):
     for canonical in (False, True):
         c = clustering.cluster_shapes(sets, k=3, subtypes=subtypes, canonical=canonical)
         print(f"{category} canonical={canonical}: purity {c.purity:.3f}  adjusted Rand {c.adjusted_rand:.3f}")
+
+# %% [markdown]
+# ## Implement it: ★★ the co-segmentation vote
+#
+# The answer, run through the lesson's checker cell (every case must agree with `vote_index_labels`).
+
+# %%
+from fine2coarse.course import check_exercise, random_labelled_shapes
+from fine2coarse.downstream import cosegmentation
+
+
+def my_vote(train, part_names):
+    votes = {}  # global index -> (L,) vote counts
+    for sh in train:
+        ok = sh.labels >= 0
+        owner = cosegmentation.nearest_cuboid(sh.points[ok], sh.cuboids)  # each labelled point's cuboid position
+        for label, m in zip(sh.labels[ok], owner):
+            votes.setdefault(int(sh.cuboids.index[m]), np.zeros(len(part_names), dtype=np.int64))[label] += 1
+    return {key: int(np.argmax(v)) for key, v in votes.items()}  # argmax: ties to the smaller label id
+
+
+rng = np.random.default_rng(9)
+vote_cases = [(random_labelled_shapes(rng, n), ["seat", "back", "leg"]) for n in (1, 3, 6)]
+assert check_exercise(my_vote, lambda train, names: cosegmentation.vote_index_labels(train, names).label_of_key,
+                      vote_cases, name="my_vote")
