@@ -315,9 +315,10 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
 
 # -------------------------------------------------------------------------------------------------
 # Structure moves: what gradient steps cannot do (a cuboid in the air cannot slide onto a missing leg)
-# DECISION: a cuboid is spare when fewer than SPARE_SHARE of the shape's surface points are covered by it alone
-# (within metrics.UNCOVERED_DISTANCE of it and of no other cuboid): a box floating beside the shape, a speck, a box
-# inside another. One rule for the three, and a box around a thin part that no other covers is never spare.
+# DECISION: a cuboid is spare when it is stray, or when fewer than SPARE_SHARE of the shape's surface points are
+# covered by it alone (within metrics.UNCOVERED_DISTANCE of it and of no other) and as few have it as their nearest
+# cuboid: a box floating beside the shape, a speck, a box inside another. A cuboid that is the nearest of a part's
+# points stays (the points' part follows their nearest cuboid in co-segmentation: evidence in docs/results.md).
 SPARE_SHARE = 0.01
 # DECISION: an uncovered cluster (surface points farther than UNCOVERED_DISTANCE from every cuboid, linked within
 # CLUSTER_LINK) earns a cuboid when it holds at least MIN_CLUSTER_SHARE of the surface points: the 1 % of a speck.
@@ -341,19 +342,25 @@ def _covered(cs, points: np.ndarray, radius: float) -> np.ndarray:
 
 
 def spare_cuboids(cs, points: np.ndarray, radius: float, share: float = SPARE_SHARE) -> list[int]:
-    """Positions of the cuboids that can go without uncovering `share` of the points, removed one at a time (the
-    one covering fewest points alone first, ties: the smaller volume): after each removal the others' sole
-    coverage is counted again, so of two copies of a box one stays. At least one cuboid stays."""
+    """Positions of the cuboids that can go without changing what covers `share` of the points: a cuboid is spare
+    while fewer than `share` of the points are covered by it alone (within `radius`) and fewer than `share` have it
+    as their nearest cuboid (the surplus rule of abstraction.py). Removed one at a time (fewest points alone first,
+    ties: the smaller volume), the others counted again after each removal, so of two copies of a box one stays.
+    At least one cuboid stays."""
     cov = _covered(cs, points, radius)  # (N, M)
+    r, t, s = cs.tensors(torch.float64)
+    dist = geometry._point_cuboid_distance(torch.as_tensor(points, dtype=torch.float64)[None], r, t, s)[0].numpy()
     alive = list(range(len(cs)))
     volume = np.prod(cs.half_size, axis=1)
     spare = []
     while len(alive) > 1:
         c = cov[:, alive]
         alone = (c & (c.sum(1, keepdims=True) == 1)).sum(0)  # points covered by this cuboid only
-        k = min(range(len(alive)), key=lambda j: (alone[j], volume[alive[j]]))
-        if alone[k] >= share * len(points):
+        nearest = np.bincount(dist[:, alive].argmin(1), minlength=len(alive))  # points it is nearest to
+        free = [j for j in range(len(alive)) if alone[j] < share * len(points) and nearest[j] < share * len(points)]
+        if not free:
             break
+        k = min(free, key=lambda j: (alone[j], volume[alive[j]]))
         spare.append(alive.pop(k))
     return spare
 

@@ -224,7 +224,7 @@ def test_a_cuboid_inside_another_and_a_copy_are_removed_and_one_cuboid_always_st
     pts = box_points(*TOP, n=3000)[0]
     inner = ([0.1, 0.2, 0.0], [0.05, 0.02, 0.05])
     cs = boxes([TOP, inner, TOP], [0, 1, 2])
-    assert spare_cuboids(cs, pts, 0.03) == [1, 0]  # the box inside first (it covers nothing alone), then a copy
+    assert spare_cuboids(cs, pts, 0.03) == [1, 2]  # the box inside first (nothing alone), then the second copy
     out, moves = restructure(cs, pts, cap=3, first_index=10)
     assert moves == {"reseated": 0, "added": 0, "removed": 2} and len(out) == 1
     far = boxes([([2.0, 2.0, 2.0], [0.1, 0.1, 0.1])], [4])  # covers nothing, but the only cuboid
