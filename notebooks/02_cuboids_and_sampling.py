@@ -61,11 +61,13 @@ _ = torch.manual_seed(0)
 axis_angle = vis.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
-legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]
+# y is up (the course's frame, as in the data sets): the top at height y = 0.18, the legs along y, each
+# tilted by 6° about the horizontal axis (sx, 0, sz) × y, so that its foot splays outwards.
+legs = [(sx, sz) for sx in (-1, 1) for sz in (-1, 1)]
 table = CuboidSet(
-    rotation=[axis_angle([0, 0, 1], 0)] + [axis_angle([-sy, sx, 0], 6) for sx, sy in legs],
-    translation=[[0, 0, 0.18]] + [[0.3 * sx, 0.18 * sy, -0.05] for sx, sy in legs],
-    half_size=[[0.4, 0.25, 0.03]] + [[0.03, 0.03, 0.2]] * 4,
+    rotation=[axis_angle([0, 1, 0], 0)] + [axis_angle([-sz, 0, sx], 6) for sx, sz in legs],
+    translation=[[0, 0.18, 0]] + [[0.3 * sx, -0.05, 0.18 * sz] for sx, sz in legs],
+    half_size=[[0.4, 0.03, 0.25]] + [[0.03, 0.2, 0.03]] * 4,
     existence=[1.0] * 5,
     index=[3, 17, 42, 64, 101],
 )
@@ -140,13 +142,13 @@ print("all volume samples inside their cuboid:",
 # %%
 r_, t_, s_ = (a.clone().requires_grad_(True) for a in (r, t, s))
 p = G.sample_surface(r_, t_, s_, J)[0, 0]                 # (J, 3) samples of the top
-goal = torch.tensor([0.0, 0.0, 0.5], dtype=torch.float64)
+goal = torch.tensor([0.0, 0.5, 0.0], dtype=torch.float64)
 loss = (p - goal).norm(dim=-1).mean()
 loss.backward()
 print("d loss / d t (top):", t_.grad[0, 0].numpy().round(3), "  d loss / d s (top):", s_.grad[0, 0].numpy().round(3))
 
 # %% [markdown]
-# The centre wants to move up (negative z gradient) and the top wants to shrink in x and y.
+# The centre wants to move up (negative y gradient) and the top wants to shrink in x and z.
 #
 # ## Exact point-to-cuboid distances
 #
@@ -209,7 +211,7 @@ for i, j in [(1, 2), (1, 3), (0, 1)]:
 def two_legs(gap):
     legs2 = CuboidSet(
         rotation=[[1, 0, 0, 0]] * 2, translation=[[-gap / 2 - 0.03, 0, 0], [gap / 2 + 0.03, 0, 0]],
-        half_size=[[0.03, 0.03, 0.2]] * 2, existence=[1, 1], index=[17, 42],
+        half_size=[[0.03, 0.2, 0.03]] * 2, existence=[1, 1], index=[17, 42],
     )
     ratio, (bb_r, bb_t, bb_s) = pair_ratio(0, 1, legs2)
     pl = vis.cuboid_plotter(legs2, window_size=(480, 360), off_screen=True, title=f"gap {gap:.2f}: V_ratio = {ratio:.2f}")
@@ -219,6 +221,22 @@ def two_legs(gap):
 
 gap_panel = vis.slider_panel(two_legs, gap=vis.float_slider("gap", 0.0, 0.6, 0.1, step=0.02))
 gap_panel
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# The paper gives a cuboid as p = [r, t, s, γ] and samples its surface "uniformly"; the rest of this lesson is
+# the code's reading (its DECISION notes):
+#
+# - **Arrays**: "a CuboidSet is numpy (float64), because it is what the library passes around, writes and
+#   compares; the geometry (geometry.py, merge.py, metrics.py, losses.py) is torch, because it is batched and
+#   differentiated."
+# - **The frame**: y up, front at +z, shapes "normalised to unit bounding-box diagonal and centred, so they fit in
+#   [-0.5, 0.5]^3" (notebook 03); the paper does not say.
+# - **Uniform surface samples** are stratified by face: each face gets its area share of J up to one sample.
+# - **The box of a pair** here is `cuboids_bounding_box` (the cuboids' own frames and the PCA frame); merging
+#   scores pairs with the *minimal* box instead (`geometry.minimal_bounding_box`, notebook 07), which the paper's
+#   45° case needs.
 
 # %% [markdown]
 # ## Summary

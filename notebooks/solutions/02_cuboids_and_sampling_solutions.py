@@ -38,11 +38,13 @@ _ = torch.manual_seed(0)
 axis_angle = vis.axis_angle  # quaternion (w, x, y, z) of a rotation by `degrees` about `axis`
 
 
-legs = [(sx, sy) for sx in (-1, 1) for sy in (-1, 1)]
+# y is up (the course's frame, as in the data sets): the top at height y = 0.18, the legs along y, each
+# tilted by 6° about the horizontal axis (sx, 0, sz) × y, so that its foot splays outwards.
+legs = [(sx, sz) for sx in (-1, 1) for sz in (-1, 1)]
 table = CuboidSet(
-    rotation=[axis_angle([0, 0, 1], 0)] + [axis_angle([-sy, sx, 0], 6) for sx, sy in legs],
-    translation=[[0, 0, 0.18]] + [[0.3 * sx, 0.18 * sy, -0.05] for sx, sy in legs],
-    half_size=[[0.4, 0.25, 0.03]] + [[0.03, 0.03, 0.2]] * 4,
+    rotation=[axis_angle([0, 1, 0], 0)] + [axis_angle([-sz, 0, sx], 6) for sx, sz in legs],
+    translation=[[0, 0.18, 0]] + [[0.3 * sx, -0.05, 0.18 * sz] for sx, sz in legs],
+    half_size=[[0.4, 0.03, 0.25]] + [[0.03, 0.2, 0.03]] * 4,
     existence=[1.0] * 5,
     index=[3, 17, 42, 64, 101],
 )
