@@ -25,10 +25,10 @@
 # **What it builds on.** Notebook 02 sampled points on *cuboids*; here we sample the *shapes* the cuboids must fit.
 #
 # **Paper.** *Experimental Evaluation*: the collections (ShapeNet airplanes, chairs, tables and DFAUST humans,
-# split 4:1 into train and test, shapes normalised to a unit bounding-box diagonal) and the co-segmentation parts
-# (airplane: body, wing, tail, engine; chair: back, seat, leg, arm; table: top, support; human: head, torso, arm,
-# leg). *Cuboid Shape Abstraction*: the input point cloud X_S and the volume samples X_V of the losses L_surf and
-# L_vol; the IoU on a 128³ grid.
+# split 4:1 into train and test) and the co-segmentation parts (airplane: body, wing, tail, engine; chair: back,
+# seat, leg, arm; table: top, support). *Cuboid Shape Abstraction*: the input point cloud X_S and the volume samples
+# X_V of the losses L_surf and L_vol; the IoU on a 128³ grid. The unit-diagonal normalisation and the human part
+# names (head, torso, arm, leg) are fine2coarse's, not the paper's (see "Departures from the paper" below).
 #
 # **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 11 s, fast mode (`F2C_FAST=1`) 10 s.
 
@@ -246,6 +246,25 @@ if arr is not None:
     fig.colorbar(im, label="winding number w")
     ax.set_title("w on the plane z = 0; black: w = 1/2")
     plt.show()
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# What this lesson's data carry that the paper does not state (the DECISION notes of the code):
+#
+# - **Normalisation**: "shapes are normalised to unit bounding-box diagonal and centred, so they fit in
+#   [-0.5, 0.5]^3" (`fine2coarse/model.py`), y up. The paper does not give its frame.
+# - **Human part names**: the paper lists co-segmentation parts for planes, chairs and tables only; the humans'
+#   head, torso, arm and leg are the procedural generator's labels.
+# - **Procedural collections** stand in for ShapeNet and DFAUST (not bundled); "styles correlate with the
+#   sub-type as in real collections", and every shape "is checked (watertight, one component, every declared part
+#   present)".
+# - **Inside test**: "|w| rather than w, so a mesh whose orientation is inverted everywhere is still" filled
+#   (`data/inside.py`), and "the occupancy is precomputed" once per shape (`data/prepare.py`).
+# - **Stored points**: "point coordinates are rounded to multiples of 2^-precision_bits (2^-14 = 6e-5 of the unit
+#   diagonal)" (`data/prepare.py`).
+# - **Part labels of `.seg` files**: ".seg files carry no part names, so label k becomes part id k - 1 named
+#   'part_k'".
 
 # %% [markdown]
 # ## Summary
