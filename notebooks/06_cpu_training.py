@@ -95,10 +95,23 @@ torch.manual_seed(0)
 # have fewer parts than ShapeNet's; with 10, four of them ended empty and some as sheets spanning two legs). With the
 # paper's tiny latents, a long descent and λ_abs = 0.3 the network learned one input-independent template; the
 # comment in `config.py` lists the measurements.
+#
+# The "paper" column is `preset("paper")`. The paper states most of its values (2048 input points, N = 128 centres,
+# K = 32 neighbours, width 128, two ViTs of 6 layers, κ_max = 128, κ_min = 7 and 10 for chairs, λ_abs, 1000
+# epochs, batch 16); the rows marked *not stated* are the project's readings, where the paper gives no number.
 
 # %%
 paper, cpu = preset("paper").to_dict(), preset("cpu").to_dict()
-rows = "".join(f"<tr><td>{k}</td><td>{paper[k]}</td><td>{cpu[k]}</td></tr>" for k in paper if paper[k] != cpu[k])
+# Values of preset("paper") that the paper never gives (the DECISION notes of config.py say why these).
+NOT_STATED = {
+    "num_volume_points": "the size of X_V is not given",
+    "patch_hidden": "'a small PointNet'; 3DILG's 256 hidden channels",
+    "latent_init_std": "the latents are 'random vectors'; their scale is not given",
+    "primitive_samples": "a constant sample density; its total M·J is not given",
+}
+note = {k: f" <i>(not stated: {why})</i>" for k, why in NOT_STATED.items()}
+rows = "".join(f"<tr><td>{k}</td><td>{paper[k]}{note.get(k, '')}</td><td>{cpu[k]}</td></tr>"
+               for k in paper if paper[k] != cpu[k])
 from IPython.display import HTML, display  # noqa: E402
 
 display(HTML(f"<table><tr><th>key</th><th>paper</th><th>cpu</th></tr>{rows}</table>"))
@@ -344,6 +357,29 @@ if fixed_path.is_file():
               f"{s['degenerate']} degenerate, purity {s['purity']:.2f}")
 else:
     print(f"{fixed_path}: not shipped (`python scripts/make_checkpoints.py` makes it)")
+
+# %% [markdown]
+# ## Departures from the paper
+#
+# What this lesson's training reads or changes where the paper is vague (the DECISION notes of `config.py`,
+# `transformer.py`, `diagnostics.py`):
+#
+# - **The "paper" column** is `preset("paper")`; its values marked *not stated* above are readings: "the paper only
+#   says 'a small PointNet'; 3DILG uses 256 hidden channels", "the paper's latents are 'random vectors'; their scale
+#   is not given", "the paper keeps the sample density constant; we keep M_active * J = this total".
+# - **The cpu preset** is smaller and shorter, with λ_abs raised, `latent_init_std` larger, the exact X→P distance
+#   and κ_min = 8 for chairs (the preset's comment in `config.py` says why).
+# - **Schedule span**: "1.0 is the paper (Gamma reaches kappa_min at the last epoch). A smaller span lets Gamma fall
+#   over that fraction of training and then holds kappa_min"; the cpu preset uses it.
+# - **Steps instead of epochs**: "a budget of optimisation steps instead of epochs, so that a collection of 50 or
+#   500 shapes trains in the same time."
+# - **Half-size floor**: "the paper's head (from CAS) uses a bare sigmoid; we add this floor to every half-size so
+#   that no cuboid degenerates to zero area or volume."
+# - **Optimiser and regularisation**: "the paper does not give AdamW's weight decay; PyTorch's default 0.01", and
+#   "no dropout and no drop-path. The paper gives none".
+# - **Judging a run** (`diagnostics`): empty, thin and degenerate cuboids are the project's rules for "about κ_min
+#   cuboids, none degenerate, each a part"; the fit along a run is L_rec, "without lambda_abs L_abs, which depends
+#   on the count".
 
 # %% [markdown]
 # ## Summary
