@@ -380,6 +380,24 @@ for title, cs in (("f2c", plain.merged), ("f2c_refined", refined.merged)):
     assert 0 <= m["fscore"] <= 1 and 0 <= m["uncovered"] <= 1
 
 # %% [markdown]
+# ## Departures from the paper
+#
+# The readings of this lesson's code where the paper is vague (`fine2coarse/metrics.py` and its DECISION notes):
+#
+# - **The CD formula**: "the paper does not define its CD". fine2coarse reports the unsquared distance, the mean of
+#   the two directions (½ (a→b + b→a)), on shapes of unit diagonal; `squared=True` and `reduction="sum"` give the
+#   other conventions. (Notebook 09's symmetry Δ is the squared, summed variant.)
+# - **The frame**: every metric works in the normalised frame (unit bounding-box diagonal, centred), on the kept
+#   cuboids (γ > 0.5, after merging when asked), seeded.
+# - **Edge cases**: "an empty prediction of an empty shape is a perfect reconstruction"; "a half size of exactly 0
+#   is allowed here: the k-means baseline's box of a cluster of one or of collinear points is flat".
+# - **Beyond the paper, structure metrics**: "tau = 2 % of the diagonal, the F-score distance of Tatarchenko et al.
+#   (CVPR 2019)"; "a cuboid is stray when the median distance of its surface to the shape exceeds 5 % of the
+#   diagonal"; "a surface point is uncovered when it is farther than 3 % of the diagonal from every solid cuboid".
+# - **Beyond the paper, surplus cuboids and refinement**: cuboids nearest to fewer than 1 % of the surface points go
+#   before merging (notebook 07); test-time refinement is the project's addition (section above).
+
+# %% [markdown]
 # ## Summary
 #
 # - CD: 2048 ↔ 2048 points, unsquared, mean of both directions, on shapes of unit diagonal; the squared and summed
