@@ -99,3 +99,50 @@ def test_estimated_normals_of_a_sphere_point_cloud():
     P /= np.linalg.norm(P, axis=1, keepdims=True)
     N = estimate_normals(P)
     assert np.einsum("ij,ij->i", N, P).min() > 0.95
+
+
+def _sample_volume_whole_batches(V, F, count, rng, cells=None, max_candidates=4_000_000):
+    """sample_volume with every candidate of a batch tested (the reference for its early stop)."""
+    from fine2coarse import grid
+    from fine2coarse.data.inside import inside
+
+    lo, hi = V.min(0), V.max(0)
+    step = 2 * grid.EXTENT / grid.RESOLUTION
+
+    def propose(k):
+        if cells is None:
+            return lo + (hi - lo) * rng.random((k, 3))
+        return -grid.EXTENT + (cells[rng.integers(0, len(cells), k)] + rng.random((k, 3))) * step
+
+    got, tried, n = [], 0, 0
+    batch = max(4 * count, 20000)
+    while n < count and tried < max_candidates:
+        q = propose(batch)
+        keep = q[inside(V, F, q)]
+        got.append(keep)
+        n += len(keep)
+        tried += batch
+        if n < count:
+            rate = max(n / tried, 1.0 / max_candidates)
+            batch = max(1, int(min(max_candidates - tried, 8 * batch, max(batch, 1.2 * (count - n) / rate))))
+    return np.concatenate(got)[:count].astype(np.float32)
+
+
+@pytest.mark.parametrize("count, shape", [(4096, "ball, cells"), (30000, "ball"), (500, "two balls")])
+def test_sample_volume_stops_testing_early_and_keeps_the_same_points(count, shape):
+    """The inside test stops once `count` points are in: the same points (and the same generator state after)
+    as testing every candidate, with candidate cells, in one batch and in several (two small balls in opposite
+    corners of their box: 0.3 % of the candidates inside)."""
+    ball = trimesh.creation.icosphere(2)
+    if shape == "two balls":
+        small = trimesh.creation.icosphere(2, radius=0.1)
+        ball = trimesh.util.concatenate([small, small.copy().apply_translation([2.0, 2.0, 2.0])])
+    V, *_ = normalize_vertices(ball.vertices)
+    F = ball.faces
+    with_cells = shape.endswith("cells")
+    cells = candidate_cells(occupancy_grid(V, F), V, F) if with_cells else None
+    a, b = np.random.default_rng(11), np.random.default_rng(11)
+    got = sample_volume(V, F, count, a, cells)
+    ref = _sample_volume_whole_batches(V, F, count, b, cells)
+    np.testing.assert_array_equal(got, ref)
+    assert a.random() == b.random()

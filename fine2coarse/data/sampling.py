@@ -91,9 +91,19 @@ def sample_volume(vertices, faces, count: int, rng: np.random.Generator, cells: 
     batch = max(4 * count, 20000) if first_batch is None else max(1, int(first_batch))
     while n < count and tried < max_candidates:
         q = propose(batch)
-        keep = q[inside(V, faces, q)]
-        got.append(keep)
-        n += len(keep)
+        # the inside test in order, stopping once `count` are in: the points kept are the first `count` inside
+        # ones either way (the generator draws the whole batch), with fewer winding numbers
+        done, at = 0, n
+        while done < batch and at < count:
+            rate = (at - n) / done if done else 0.5
+            k = batch - done if rate <= 0 else min(batch - done, max(2048, int(1.25 * (count - at) / rate)))
+            keep = q[done:done + k][inside(V, faces, q[done:done + k])]
+            got.append(keep)
+            at += len(keep)
+            done += k
+        n = at
+        if n >= count:
+            break
         tried += batch
         if n == 0 and tried >= 200_000:
             break  # nothing inside after 200k tries: give up early
