@@ -445,6 +445,23 @@ ax.set_title("existence probability of every active latent on this shape")
 fig
 
 # %% [markdown]
+# ## Departures from the paper
+#
+# The readings of the network's code where the paper gives no value (the DECISION notes of `config.py`,
+# `model.py` and `transformer.py`):
+#
+# - **The patch PointNet**: "the paper only says 'a small PointNet'; 3DILG uses 256 hidden channels."
+# - **Attention heads**: "the paper gives no head count; 4 heads of width 32 divide the width 128 exactly."
+# - **The cuboid latents**: "the paper's latents are 'random vectors'; their scale is not given" (`latent_init_std`;
+#   the cpu preset's larger value is explained in 06).
+# - **The output ranges**: "shapes are normalised to unit bounding-box diagonal and centred, so they fit in
+#   [-0.5, 0.5]^3. Translations t = TRANSLATION_RANGE * tanh(.) cover that cube; half-sizes s = floor +
+#   HALF_SIZE_RANGE * sigmoid(.) reach a half-extent of 0.5"; "the half-size head starts at s ~ 0.1".
+# - **The half-size floor**: "the paper's head (from CAS) uses a bare sigmoid; we add this floor to every half-size
+#   so that no cuboid degenerates to zero area or volume".
+# - **No dropout**: "no dropout and no drop-path. The paper gives none; our training sets are small and short."
+
+# %% [markdown]
 # ## Summary
 #
 # - The encoder picks N centres by furthest point sampling (deterministic in evaluation), takes the K nearest
