@@ -76,3 +76,51 @@ def test_the_networks_named_start_from_twice_kappa_min_unless_set():
             assert mk.same_recipe(shipped, cfg, mk.TRAIN_DATA.format(category=category), category,
                                   mk.HOLD_STEPS), target
             assert shipped["config"]["kappa_max"] == (32 if name == "human_fixed_count" else 14)
+
+
+def test_the_any_pair_is_one_network_for_every_category():
+    """data_samples/checkpoints/any.pt and any_fixed_count.pt: trained on the "any" corpus (the four categories and
+    the random part assemblies) by the recipe, category "any", and evaluate scores every category with them."""
+    from fine2coarse import evaluate
+    from fine2coarse.checkpoints import checkpoint_info
+    from fine2coarse.config import preset
+    from fine2coarse.data.generators import CORPUS_CATEGORIES
+
+    mk = _script()
+    assert mk.recipe_overrides("any", ["threads=1"]) == ["threads=1", "kappa_min=10", "kappa_max=20"]
+    folder = ROOT / "data_samples" / "checkpoints"
+    loaded = getattr(evaluate, "LoadedCheckpoint", None) or evaluate.Predictor
+    for suffix in mk.VARIANTS:
+        name = f"any{suffix}"
+        target = folder / f"{name}.pt"
+        shipped = read_checkpoint(target)
+        assert shipped["meta"]["category"] == "any" and shipped["meta"]["kappa_min"] == 10, target
+        assert shipped["meta"]["train_data"] == mk.TRAIN_DATA_BY_CATEGORY["any"] == "procedural:any:640:0:cached"
+        cfg = preset("cpu").override(mk.recipe_overrides(name, mk.TRAIN_SET) + mk.VARIANTS[suffix])
+        # the recipe, with the stage 2 the file records (its summary says how many held steps ran)
+        hold = shipped["meta"].get("hold_steps", 0)
+        assert mk.same_recipe(shipped, cfg, mk.TRAIN_DATA_BY_CATEGORY["any"], "any", hold), target
+        summary = json.loads((folder / f"{name}.summary.json").read_text())
+        assert summary["hold_steps"] == hold and summary["steps"] == cfg.steps == 10000
+        assert checkpoint_info(target).schedule == (FIXED_COUNT if suffix else "half-cos")
+        p = loaded(target)
+        assert all(p.covers(c) for c in CORPUS_CATEGORIES) and p.covers("lamp")
+        assert not loaded(folder / "chair.pt").covers("table")
+    assert find_checkpoint(folder, "any") == folder / "any.pt"
+    assert find_checkpoint(folder, "any", FIXED_COUNT) == folder / "any_fixed_count.pt"
+    assert find_checkpoint(folder, "chair") == folder / "chair.pt"  # the category networks are found as before
+
+
+def test_a_folder_with_the_any_network_scores_each_category_with_its_own(tmp_path):
+    import shutil
+
+    from fine2coarse.evaluate import evaluate
+
+    folder, data = ROOT / "data_samples" / "checkpoints", ROOT / "data_samples" / "shapes"
+    for name in ("chair.pt", "any.pt"):
+        shutil.copy(folder / name, tmp_path / name)
+    kw = dict(data=data, categories=["chair"], limit=1, with_baselines=False, progress=False)
+    both, _ = evaluate([tmp_path], **kw)
+    own, _ = evaluate([folder / "chair.pt"], **kw)
+    anyone, _ = evaluate([folder / "any.pt"], **kw)
+    assert both["chair"]["f2c"] == own["chair"]["f2c"] != anyone["chair"]["f2c"]

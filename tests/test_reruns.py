@@ -44,7 +44,7 @@ def w(tmp_path_factory):
 @pytest.mark.skipif(not SHIPPED.is_dir(), reason="needs data_samples/checkpoints")
 def test_shipped_checkpoints_load_weights_only():
     paths = sorted(SHIPPED.glob("*.pt"))
-    assert len(paths) == 8
+    assert len(paths) == 10  # four categories and the any network, each with its fixed-count twin
     for p in paths:
         ckpt = torch.load(p, weights_only=True)
         assert {"model", "config", "epoch", "meta"} <= set(ckpt), p
