@@ -284,3 +284,17 @@ def test_shape_metrics_carry_the_structure_metrics():
     m = shape_metrics(cs, {"surface_points": gt, "occupancy": occ}, resolution=32)
     assert m["num"] == 2 and m["stray"] == 1 and m["uncovered"] == 0.0
     assert 0.5 < m["precision"] < 1.0 and m["recall"] > 0.99
+
+
+def test_the_thresholds_docs_quote_are_the_code_constants():
+    import json
+    from pathlib import Path
+
+    from fine2coarse import metrics, refine
+
+    recorded = json.loads((Path(__file__).resolve().parents[1] / "docs/results/structure.json").read_text())
+    assert recorded["thresholds"] == {
+        "fscore_tau": metrics.FSCORE_TAU, "stray_distance": metrics.STRAY_DISTANCE,
+        "uncovered_distance": metrics.UNCOVERED_DISTANCE, "cluster_link": refine.CLUSTER_LINK,
+        "spare_share": refine.SPARE_SHARE, "min_cluster_share": refine.MIN_CLUSTER_SHARE,
+        "move_rounds": refine.MOVE_ROUNDS}
