@@ -10,9 +10,8 @@ same way in two stages on the procedural variety corpus (TRAIN_DATA, fine2coarse
 STAGE1 --set schedule=constant`). DECISION: two stages, because with schedule_span 0.5 the fine-to-coarse network
 spends half of stage 1 above kappa_min; the held steps paid for both networks (evidence: docs/results.md). The
 shipped file keeps stage 1's config and records hold_steps in its meta. NETWORK_SET holds per-network overrides
-(the start from twice kappa_min where it scored better). About 20-45 min per network on one core. `--categories any`
-makes one network for every category: trained on the four and the random part assemblies mixed
-(TRAIN_DATA_BY_CATEGORY), meta category "any", which evaluate lets score every category.
+(the start from twice kappa_min where it scored better). About 20-45 min per network on one core. `any` is one
+network for every category, trained on the four and the random part assemblies (TRAIN_DATA_BY_CATEGORY).
 
 Runs live in RUNS/<name>/ (default outputs/checkpoint_runs) and resume; a checkpoint is up to date when its config,
 training data and stages match (a change to the generators is not seen: rerun with `--force --categories CAT`).
