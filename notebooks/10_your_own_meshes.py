@@ -413,7 +413,10 @@ display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", 
 # already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`, as in the second stage of
 # every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (`docs/results.md` compares
 # it with training from scratch on real development meshes). Here: the real training chairs (or tables) of
-# `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no baselines); on the 5
+# `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no baselines). Fine-tuning
+# never hands back something worse than it started from: `train --init` holds out a fifth of the training shapes
+# (seeded, listed in `RUN/holdout.json`), scores the start and every 250 steps on them, keeps the best of these in
+# `RUN/checkpoint.pt` and prints what it kept and why (`--holdout 0` trains on every shape). On the 5
 # real test chairs 1000 steps took IoU from 63.3 to 71.2 % and CD from 0.0251 to 0.0207
 # (`docs/results/real_fine_tune.json`, measured again by `make results`).
 
