@@ -373,7 +373,9 @@ def uncovered_clusters(cs, points: np.ndarray, radius: float, link: float = CLUS
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    lone = points[~_covered(cs, points, radius).any(1)] if len(cs) else points
+    from fine2coarse.metrics import cuboid_distances
+
+    lone = points[cuboid_distances(points, cs, solid=True) > radius]  # every point when there is no cuboid
     if len(lone) < max(2, min_share * len(points)):
         return []
     pairs = cKDTree(lone).query_pairs(link, output_type="ndarray")
