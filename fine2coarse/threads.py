@@ -11,6 +11,8 @@ looks at how busy the machine is right now and takes only the cores that are fre
 cores: the CPUs this process may run on (os.sched_getaffinity); busy: the cores' utilisation by
 everything else, measured from /proc/stat over 0.2 s (the 1-minute load average where /proc/stat is
 missing). On a busy machine `choose_threads` says so in a one-line note, which `fine2coarse train` prints.
+With threads = 0 and OMP_NUM_THREADS set to a positive integer N, a training takes N threads (the user's choice,
+as torch itself would read it) and measures nothing.
 The first decision holds for the rest of the process, so two trainings in one process (a run and its
 resumed continuation, a notebook's runs) use the same thread count and stay bit-for-bit comparable.
 
@@ -83,17 +85,41 @@ def wait_policy_note() -> str:
             "both down tens of times; start Python with OMP_WAIT_POLICY=PASSIVE (or import fine2coarse first)")
 
 
+def omp_num_threads() -> tuple[int | None, str]:
+    """(N, '') when OMP_NUM_THREADS is a positive integer N; (None, '') when unset or empty; (None, note) else."""
+    raw = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if not raw:
+        return None, ""
+    try:
+        n = int(raw.split(",")[0])  # OpenMP allows a list (one count per nesting level): the outer level
+    except ValueError:
+        n = 0
+    if n > 0:
+        return n, ""
+    return None, f"OMP_NUM_THREADS={raw!r} is not a positive integer: ignored, threads chosen from the machine"
+
+
 _DECIDED: int | None = None  # the first measured decision of this process
 
 
 def choose_threads(requested: int = 0, cores: int | None = None, busy: float | None = None,
                    passive: bool | None = None) -> tuple[int, str]:
     """(threads, note): `requested` when > 0; else every core when waiting threads sleep (passive, the
-    default after `import fine2coarse`), and only the free cores (at least 1) when they spin. note is ''
-    or one line, when the machine is busy."""
-    global _DECIDED
+    default after `import fine2coarse`), and only the free cores (at least 1) when they spin; with
+    `requested` 0 and OMP_NUM_THREADS a positive integer, that number (a malformed value is ignored with a note).
+    note is '' or one line, when the machine is busy or OMP_NUM_THREADS cannot be read."""
     if requested > 0:
         return int(requested), ""
+    env, env_note = omp_num_threads()
+    if env is not None:
+        return env, ""
+    threads, note = _auto_threads(cores, busy, passive)
+    return threads, "; ".join(x for x in (env_note, note) if x)
+
+
+def _auto_threads(cores: int | None, busy: float | None, passive: bool | None) -> tuple[int, str]:
+    """choose_threads with threads = 0 and no OMP_NUM_THREADS: from the cores, their load and the wait policy."""
+    global _DECIDED
     measured = cores is None and busy is None and passive is None
     if measured and _DECIDED is not None:
         return _DECIDED, ""  # one decision per process: runs in one process stay bit-for-bit comparable
