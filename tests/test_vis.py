@@ -168,6 +168,48 @@ def test_slider_panel_with_a_plotter():
     assert panel.pngs[0] != before and _png_array(panel.pngs[0]).shape[:2] == (150, 200)
 
 
+def test_live_scene_replaces_the_actors_and_keeps_the_camera():
+    """Static backend (the tests): one plotter for the scene's life, actors replaced on every change, the camera
+    the learner left kept, the picture and the HTML updated."""
+    cs = _two_cuboids()
+
+    def draw(pl, scale):
+        moved = CuboidSet(cs.rotation, cs.translation, cs.half_size * scale, cs.existence, cs.index)
+        vis.cuboid_plotter(moved, plotter=pl)  # sets the y-up camera, as every picture does
+        return f"<p>scale {scale:.2f}</p>"
+
+    scene = vis.live_scene(draw, scale=vis.float_slider("scale", 0.5, 2.0, 1.0), window_size=(200, 150))
+    assert not scene.live and scene.viewer is None and scene.text == "<p>scale 1.00</p>"
+    plotter, actors = scene.plotter, len(scene.plotter.renderer.actors)
+    before = scene.pngs[0]
+    assert _png_array(before).shape[:2] == (150, 200) and scene.image.value == before
+    scene.plotter.camera_position = [(0.0, 0.0, 3.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)]  # the learner turns the view
+    turned = scene.plotter.camera_position.to_list()
+    scene.set(scale=1.8)
+    assert scene.plotter is plotter and len(plotter.renderer.actors) == actors, "the actors are replaced, not added"
+    assert np.allclose(scene.plotter.camera_position.to_list(), turned), "the turned camera stays"
+    assert scene.pngs[0] != before and scene.image.value == scene.pngs[0] and scene.html.value == "<p>scale 1.80</p>"
+    assert scene.redraws == 2 and scene.snapshot()[:4] == b"\x89PNG"
+    with pytest.raises(KeyError, match="scale"):
+        scene.set(size=1.0)
+
+
+def test_methods_plotter_draws_into_a_given_plotter():
+    from fine2coarse import course
+    from fine2coarse.baselines import single_box
+    from fine2coarse.data.dataset import PreparedDataset
+
+    ds = PreparedDataset(course.shapes_dir())
+    shape = ds.load(ds.records(split="test", category="chair")[0])
+    sets = {"single_box": single_box(shape), "two": _two_cuboids()}
+    pl = vis.new_plotter((1, 2), (300, 150), off_screen=True)
+    assert vis.methods_plotter(sets, shape, plotter=pl) is pl
+    assert all(len(r.actors) >= 3 for r in pl.renderers)  # faces, edges, points (and the title) in each column
+    with pytest.raises(ValueError, match=r"expected \(1, 3\)"):
+        vis.methods_plotter({**sets, "three": _two_cuboids()}, shape, plotter=pl)
+    pl.close()
+
+
 def test_to_png_rejects_other_objects():
     with pytest.raises(TypeError, match="Figure"):
         vis.to_png(42)

@@ -5,7 +5,7 @@
     images            matplotlib figures that display themselves; PNG bytes of figures and plotters
     scene             PyVista plotters, cuboids, point clouds, hand-made cuboid sets (`cuboid_plotter`, `box_set`)
     compare           methods side by side on one shape (`methods_plotter`)
-    sliders           ipywidgets controls and `SliderPanel` (redraw on every change)
+    sliders           ipywidgets controls, `SliderPanel` (redraw on every change), `LiveScene` (one live 3D view)
     target_functions  Γ(φ) curves, the count table and the slider explorer
     training          `TrainingMonitor`, a live picture of a training run
 
@@ -35,7 +35,16 @@ from fine2coarse.vis.scene import (
     cuboid_plotter,
     new_plotter,
 )
-from fine2coarse.vis.sliders import SliderPanel, dropdown, float_slider, int_slider, slider_panel
+from fine2coarse.vis.sliders import (
+    LiveScene,
+    SliderPanel,
+    dropdown,
+    float_slider,
+    int_slider,
+    live_backend,
+    live_scene,
+    slider_panel,
+)
 from fine2coarse.vis.style import (
     EDGE_STYLE,
     PALETTE,
@@ -61,7 +70,7 @@ __all__ = [
     "Y_UP_CAMERA", "Z_UP_CAMERA", "camera_for", "y_up", "methods_plotter",
     "figure_png", "new_figure", "plotter_png", "save_png", "to_png",
     "add_cuboid_edges", "add_cuboids", "add_points", "axis_angle", "box_set", "cuboid_plotter", "new_plotter",
-    "SliderPanel", "dropdown", "float_slider", "int_slider", "slider_panel",
+    "LiveScene", "SliderPanel", "dropdown", "float_slider", "int_slider", "live_backend", "live_scene", "slider_panel",
     "EDGE_STYLE", "PALETTE", "POINT_COLOR", "POINT_SIZE", "POINT_STYLE", "SINGLE", "palette", "vtk_text",
     "KIND_COLORS", "PAPER_KINDS", "ScheduleExplorer", "count_table_html", "plot_schedules", "schedule_curves",
     "schedule_explorer", "TrainingMonitor",

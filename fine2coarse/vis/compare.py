@@ -8,15 +8,19 @@ from fine2coarse.vis.scene import cuboid_plotter, new_plotter
 
 
 def methods_plotter(sets: Mapping, shape: dict, title: str = "", seed: int = 0, cell=(260, 280), every: int = 4,
-                    opacity: float = 0.55, point_size: float = 2.0, off_screen: bool | None = True):
+                    opacity: float = 0.55, point_size: float = 2.0, off_screen: bool | None = True, plotter=None):
     """A pyvista.Plotter with one column per method: its cuboids over every `every`-th surface point of `shape`.
 
     sets: {method: CuboidSet} (e.g. `fine2coarse.course.methods_of`); shape: a prepared shape (its
     ``surface_points`` (N, 3)); each title carries `metrics.shape_metrics(cuboids, shape, seed)`.
+    plotter: draw into this plotter (one row of len(sets) subplots, e.g. a `LiveScene`'s) instead of a new one.
     """
     from fine2coarse.metrics import shape_metrics
 
-    pl = new_plotter((1, len(sets)), (cell[0] * len(sets), cell[1]), off_screen=off_screen)
+    pl = plotter if plotter is not None else new_plotter((1, len(sets)), (cell[0] * len(sets), cell[1]),
+                                                          off_screen=off_screen)
+    if pl.shape != (1, len(sets)):
+        raise ValueError(f"methods_plotter: the plotter has subplots {pl.shape}, expected (1, {len(sets)})")
     for k, (name, cs) in enumerate(sets.items()):
         pl.subplot(0, k)
         m = shape_metrics(cs, shape, seed=seed)
