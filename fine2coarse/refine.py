@@ -207,6 +207,38 @@ def refine_cuboid_sets(
     return out, info
 
 
+def cosine_factor(k: int, steps: int) -> float:
+    """The learning rate of step k (0-based) of `steps`, as a factor of the initial one: cosine from 1 to 1/10."""
+    return 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * k / steps))
+
+
+class Adam:
+    """Adam (Kingma & Ba 2015) with torch.optim.Adam's defaults (betas 0.9 / 0.999, eps 1e-8), the same arithmetic in
+    the same order as torch's CPU implementation, so the steps are identical (a test compares them).
+    DECISION: written out here because the first torch.optim.Adam of a process imports torch._dynamo, about 1.9 s of
+    one core: more than a third of `abstract --refine`'s budget for one mesh (evidence: benchmarks/bench_eval.py)."""
+
+    def __init__(self, params: list[Tensor], betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8):
+        self.params, self.betas, self.eps, self.k = list(params), betas, eps, 0
+        self.m = [torch.zeros_like(p) for p in self.params]  # first moments
+        self.v = [torch.zeros_like(p) for p in self.params]  # second moments
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    @torch.no_grad()
+    def step(self, lr: float) -> None:
+        b1, b2 = self.betas
+        self.k += 1
+        bias1, bias2 = 1 - b1 ** float(self.k), 1 - b2 ** float(self.k)
+        for p, m, v in zip(self.params, self.m, self.v):
+            g = p.grad
+            m.lerp_(g, 1 - b1)
+            v.mul_(b2).addcmul_(g, g, value=1 - b2)
+            p.addcdiv_(m, (v.sqrt() / bias2**0.5).add_(self.eps), value=-(lr / bias1))
+
+
 def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar):
     B = len(sets)
     counts = [len(cs) for cs in sets]
@@ -235,8 +267,7 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
         ]), dtype=dtype)
         vol_w = torch.tensor(has_vol, dtype=dtype)
     params = [r.requires_grad_(), t.requires_grad_(), u.requires_grad_()]
-    opt = torch.optim.Adam(params, lr=lr)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * k / steps)))
+    opt = Adam(params)
     gens = [torch.Generator().manual_seed(int(s)) for s in seeds]
 
     from scipy.spatial import cKDTree
@@ -254,11 +285,10 @@ def _refine_batch(sets, surfaces, volumes, cfg, steps, lr, seeds, J, dtype, bar)
             return objective(fixed, subset=None).tolist()
 
     before = measure()
-    for _ in range(steps):
-        opt.zero_grad(set_to_none=True)
+    for k in range(steps):
+        opt.zero_grad()
         objective(gens).sum().backward()
-        opt.step()
-        sched.step()
+        opt.step(lr * cosine_factor(k, steps))
         with torch.no_grad():
             r.copy_(geometry.normalize_quaternion(r))
         bar.update(B)

@@ -11,7 +11,7 @@ from common import quat_z
 from fine2coarse.config import preset
 from fine2coarse.cuboids import CuboidSet
 from fine2coarse.geometry import corners, quaternion_to_matrix, sample_surface, sample_volume
-from fine2coarse.refine import _pool, part_changes, refine_cuboid_sets, refine_objective
+from fine2coarse.refine import Adam, _pool, cosine_factor, part_changes, refine_cuboid_sets, refine_objective
 
 CFG = preset("cpu")
 
@@ -71,6 +71,34 @@ def test_the_objective_on_subsets_of_the_points_float64():
     assert f(points_only, (8, 8), seed=1).item() != f(points_only, (8, 8), seed=2).item()
     rr, tt, ss = (x.clone().requires_grad_() for x in (r, t, s))
     assert torch.autograd.gradcheck(lambda a, b, c: f(CFG, (8, 8), 3, a, b, c), (rr, tt, ss), eps=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_adam_steps_are_torch_adam_with_its_cosine_schedule_bit_for_bit(dtype):
+    gen = torch.Generator().manual_seed(3)
+    target = torch.randn(5, 3, generator=gen, dtype=dtype)
+    start = [torch.randn(5, 3, generator=gen, dtype=dtype), torch.randn(4, generator=gen, dtype=dtype)]
+    steps, lr = 40, 0.02
+
+    def loss(a, b):  # a non-quadratic loss, so the moments vary from step to step
+        return ((a - target) ** 2).sum().sqrt() + (b.sin() * a[:4, 0]).sum() + (b**4).sum()
+
+    mine = [x.clone().requires_grad_() for x in start]
+    theirs = [x.clone().requires_grad_() for x in start]
+    opt = Adam(mine)
+    ref = torch.optim.Adam(theirs, lr=lr)
+    sched = torch.optim.lr_scheduler.LambdaLR(ref, lambda k: cosine_factor(k, steps))
+    for k in range(steps):
+        opt.zero_grad()
+        loss(*mine).backward()
+        opt.step(lr * cosine_factor(k, steps))
+        ref.zero_grad(set_to_none=True)
+        loss(*theirs).backward()
+        ref.step()
+        sched.step()
+    for a, b in zip(mine, theirs):
+        assert torch.equal(a.detach(), b.detach())
+    assert not torch.equal(mine[0].detach(), start[0])  # the steps moved the parameters
 
 
 def test_the_point_pool_keeps_every_point_of_a_small_cloud():
