@@ -19,7 +19,8 @@
 # **What you will understand.** Why a trained network still predicts redundant cuboids, how the volume ratio
 # V^ratio detects cuboids that overlap or touch, how the greedy merge turns the predicted set C into the abstraction
 # Ĉ, what ε_size is for, and how the *ancestor bit masks* remember which predicted cuboids became one.
-# A θ_merge slider re-merges a real prediction live while Num, CD and IoU update.
+# A θ_merge slider re-merges a real prediction inside one 3D view (turn it with the mouse under `make lab`) while
+# Num, CD and IoU update.
 #
 # **What it builds on.** 02 (cuboids as (r, t, s), their volume, corners and oriented bounding boxes), 05/06 (the
 # network and a trained checkpoint). The metrics (CD, IoU) are explained in 08; here we only watch them move.
@@ -121,7 +122,7 @@ assert np.isclose(ratio_of(pairs["touching"], 0.0), 1.0)
 # the overlap. fine2coarse scores pairs with the minimal box: `geometry.minimal_bounding_box(points)` tries every box
 # with a face flush with a face of the points' convex hull (the method of `trimesh.bounds.oriented_bounds`,
 # vectorised), and `merge.pair_ratios` uses it on the 16 corners (`geometry.cuboids_minimal_box`). We read the ratio
-# from the library, check the box against trimesh's, and contrast it with the box an earlier version used
+# from the library, check the box against trimesh's, and contrast it with a box that only tries a few frames
 # (`geometry.cuboids_bounding_box`: the best of the cuboids' own frames and the PCA frame of the corners).
 
 # %%
@@ -273,34 +274,14 @@ assert max(largest_with["chair"]) < Config().merge_threshold_for("chair"), "no c
 assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "discarding never adds cuboids"
 
 # %% [markdown]
-# **What the surplus step changes.** Tables lose the most: their κ_min = 7 is more than most procedural tables have
-# parts, so up to 3 of a table's cuboids are specks (kept cuboids 7 → 5.62; after merging, Num 6.25 → 5.00); a chair
-# keeps 7.38 of its 8, planes and humans lose none (7 → 7). CD and IoU barely
-# move (chairs: CD 0.0133 and IoU 65.4 % either way; a speck covers almost no surface and no volume; notebook
-# 08's table has both rows). What it can change is consistency: which latents end as specks varies from chair to
-# chair, so with them kept a training chair carries keys no test chair shares for the same part (notebook 09); the
-# shipped chair network leaves few specks and gives 0.932 / 0.905 either way (`fine2coarse cosegment --checkpoint data_samples/checkpoints/chair.pt
-# --data data_samples/shapes`, with and without `--keep-surplus`). Num in the paper's sense is the count *with* the surplus; fine2coarse's `f2c` row is the count
-# without.
-#
-# **Why almost nothing merges at the paper's θ_merge.** Once the specks are gone, five test shapes of the shipped
-# categories have a pair above their θ_merge, all of them tables (the second check above: a shape merges exactly when
-# its largest ratio is above θ_merge). The paper's chair threshold is θ_merge = 1.4: a pair merges only
-# if the two cuboids overlap so much that 40 % of their summed volume is counted twice in their box. The shipped
-# chair abstractions have no such pair: their largest ratios (above) are 0.22–0.61 once the specks are gone
-# (0.22–1.005 with them kept: a speck inside or against another cuboid's box scores high, and one pair just touches),
-# so even each chair's best pair leaves much of its box empty. The cpu preset trains with κ_min = 8 for
-# chairs (notebook 06), which leaves about seven covering cuboids for a seat, a back, legs and arms: one cuboid per
-# part, tiling the chair rather than overlapping. The paper's ShapeNet chairs end with κ_min = 10 cuboids on more
-# complex chairs, and its merge table (below) shows them merge from 10.00 to 8.37 at θ_merge = 1.4. The planes
-# (largest ratios 0.54–1.085 against θ_merge = 1.2) come closest of the rest: three of them have a pair that overlaps
-# (V^ratio 1.003, 1.028 and 1.085, the last in `airplane_0013`, drawn below), which would merge at any θ_merge below
-# its ratio; they keep no specks, so the surplus changes nothing there. The tables pass their θ_merge = 1.0 in five of eight: in each a
-# thin stick (always latent 2) lies along one edge of the top, touching it (V^ratio 1.002–1.015), and merging folds it
-# into the top (kept cuboids 5.62 → 5.00 at the same IoU); the other three stay at 0.90–0.96 (with the specks kept
-# one more passes 1.0). The humans stay
-# below it (0.58–0.95): their cuboids sit side by side, one part each (torso, head, arms, legs), so no cuboid sits
-# inside another.
+# **What the shipped networks do** (the lines above; `docs/results.md#merging-at-θ_merge` lists every shape's
+# ratio). Discarding the specks lowers Num where κ_min is more than a shape has parts (the tables lose the most, the
+# planes and humans nothing) at the same CD and IoU, since a speck covers almost no surface and no volume. At the
+# paper's thresholds almost nothing merges: the shipped cuboids tile the parts, one cuboid per part, instead of
+# overlapping, so a chair's best pair leaves much of its box empty, far below the chairs' θ_merge. The pairs that do
+# pass are a thin stick lying along one edge of a table top (it folds into the top) and a few planes' slightly
+# overlapping pairs, which merge only below the planes' θ_merge. The paper's ShapeNet abstractions overlap more, which
+# is why its merge table (below) keeps changing over the whole range of θ_merge.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 
@@ -319,42 +300,51 @@ print(f"{shape['source']}: {len(best_ab.active)} active latents, {len(best_ab.ex
 # Left: the predicted cuboids with γ > 0.5, each coloured like the merged cuboid it ends in (so cuboids of one
 # colour are *ancestors* of one cuboid of Ĉ). Right: Ĉ. Below: Num, CD and IoU of Ĉ against the ground truth.
 # Moving the slider replays the recorded merge sequence (`trace.at(θ)`); nothing is predicted again. For the plane
-# above nothing merges at its θ_merge = 1.2: move the slider below 1.085 to see its overlapping pair become one box.
+# above nothing merges at its θ_merge: move the slider below its largest pair ratio (printed above) to see its
+# overlapping pair become one box.
+#
+# Both sides are one PyVista view (`vis.live_scene`): `merge_view` draws into it and every slider move replaces its
+# cuboids. With `make lab` (PyVista's trame backend) the view is live: drag it with the mouse to turn both sides
+# (their cameras are linked), and the slider re-merges inside the view you turned. Under the static backend (the
+# headless tests) each move shows a new PNG of the same view.
 
 # %%
 shape_trace = merge_trace(prediction, stop_below=0.8, eps_size=eps)
 
 
-def merge_view(theta):
+def merge_view(pl, theta):
+    """Draw the predicted cuboids (left) and Ĉ at `theta` (right) into the live plotter `pl`; the numbers as HTML."""
     merged = shape_trace.at(theta)
     groups = shape_trace.groups(theta)  # predicted cuboid -> its merged cuboid
-    before = type(shape_trace.initial)(shape_trace.initial.rotation, shape_trace.initial.translation, shape_trace.initial.half_size,
-                       shape_trace.initial.existence, merged.index[groups])  # colour = the merged cuboid's index
-    pl = pv.Plotter(shape=(1, 2), window_size=(900, 420), off_screen=True)
+    initial = shape_trace.initial
+    before = type(initial)(initial.rotation, initial.translation, initial.half_size, initial.existence,
+                           merged.index[groups])  # colour = the merged cuboid's index
     pl.subplot(0, 0)
     vis.cuboid_plotter(before, plotter=pl, title=f"predicted: {len(before)} cuboids")
     pl.subplot(0, 1)
     vis.cuboid_plotter(merged, plotter=pl, title=f"merged at theta_merge = {theta:.2f}: {len(merged)} cuboids")
     pl.link_views()
     m = shape_metrics(merged, shape, seed=0)
-    text = (f"<p>θ_merge = {theta:.2f}: <b>Num {m['num']}</b>, CD {m['cd']:.4f}, IoU {100 * m['iou']:.1f}%"
+    return (f"<p>θ_merge = {theta:.2f}: <b>Num {m['num']}</b>, CD {m['cd']:.4f}, IoU {100 * m['iou']:.1f}%"
             f" &nbsp; (merges done: {len(before) - len(merged)})</p>")
-    return pl, text
 
 
-panel = vis.slider_panel(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02),
-                         title="Merging primitives")
-panel
+merge_scene = vis.live_scene(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02),
+                             shape=(1, 2), window_size=(900, 420), title="Merging primitives")
+merge_scene
 
 # %% [markdown]
-# The slider is an ordinary widget value, so code can move it too. The check moves a second, hidden panel (your
-# slider above stays where you put it): a lower θ_merge never leaves more cuboids than a higher one.
+# The slider is an ordinary widget value, so code can move it too. The check moves a second, hidden scene that
+# always draws PNGs (`live=False`; your slider above stays where you put it): the picture and the numbers follow
+# θ_merge, and a lower θ_merge never leaves more cuboids than a higher one.
 
 # %%
-probe = vis.slider_panel(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02))
-first = probe.pngs[0]
+probe = vis.live_scene(merge_view, theta=vis.float_slider("θ_merge", 0.8, 1.6, theta0, step=0.02), shape=(1, 2),
+                       window_size=(900, 420), live=False)
+first, first_text = probe.pngs[0], probe.text
 probe.set(theta=0.8)
-assert probe.pngs[0] != first or len(shape_trace.at(0.8)) == len(shape_trace.at(theta0))
+if len(shape_trace.at(0.8)) < len(shape_trace.at(theta0)):
+    assert probe.pngs[0] != first and probe.text != first_text, "fewer cuboids, another picture and other numbers"
 assert len(shape_trace.at(1.6)) >= len(shape_trace.at(0.8))
 
 # %% [markdown]
@@ -392,10 +382,9 @@ for t, ms in rows.items():
 assert all(m["num"] == w["num"] for m, w in zip(rows[1.1], rows["w/o"])), "no pair is above 1.1"
 
 # %% [markdown]
-# On all 8 test planes (learner mode): Num 7.00 without merging, 6.62 at θ_merge = 1.0 (CD 0.0093 against 0.0092,
-# IoU 70.9 against 71.3 %), and nothing merges at θ_merge ≥ 1.1 (the check above): the three pairs that merge are at
-# 1.003–1.085, and their bounding boxes are hardly larger than the two cuboids. The paper's sweep keeps
-# merging up to 1.5 because its ShapeNet abstractions overlap; ours tile the parts.
+# Read the rows against the paper's: merging at the lowest θ_merge takes a few planes one cuboid lower at almost
+# the same CD and IoU, and from 1.1 on nothing merges (the check above): the pairs that merge overlap little, so
+# their bounding boxes are hardly larger than the two cuboids.
 
 # %%
 import matplotlib.pyplot as plt
@@ -488,10 +477,8 @@ check_exercise(my_merge_groups, package_groups, cases, name="my_merge_groups")
 #   what `merge.pair_ratios` uses), 1.000 with a box in one cuboid's frame.
 # - Merging starts from what inference keeps (`abstraction.abstract_points`): γ > 0.5, and by default without the
 #   surplus cuboids that cover < 1 % of the surface (a departure from the paper; the paper's Num counts them).
-# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. Shipped test shapes merge at
-#   their category's θ_merge only among the tables: 5 of the 8 (largest ratios 1.002–1.015 against 1.0: a thin stick
-#   along one edge of the top); the largest ratios are at most 0.61 for the cpu-preset chairs (one cuboid per part, against 1.4), 1.085 for the planes
-#   (against 1.2) and 0.95 for the humans (against 1.0); θ_merge = 1.0 merges three planes.
+# - Whether a shape merges at all depends on its largest pair ratio against θ_merge. The shipped networks' cuboids
+#   tile the parts, so at the paper's thresholds only a few tables (a thin stick along the top) merge.
 # - The greedy merge repeatedly replaces the best pair by its bounding box while V^ratio > θ_merge; the order of
 #   merges does not depend on θ_merge, so one recorded trace serves every threshold.
 # - Ancestor bit masks (Python ints, one bit per latent) record which predicted cuboids became one; they are what
