@@ -7,11 +7,13 @@ any meshes named by the environment variable F2C_BENCH_MESHES (a glob, e.g. real
 Per mesh:
 - `<name>_faces`;
 - `<name>_input_cpu_s`: CPU seconds of `inputs.mesh_shape(..., volume_points=True)` (what `abstract --refine`
-  does to a raw mesh before the network sees it: read, clean, normalise, X_S, the occupancy-guided X_V), median of
-  `repeats`, after an untimed call (imports); and its stages (`_clean_s`, `_occupancy_s`, `_surface_cells_s`,
-  `_volume_s`: one call each);
-- `<name>_abstract_wall_s`, `<name>_abstract_cpu_s`: the whole command (a new process: imports, the chair
-  checkpoint, `--refine`) with OMP_NUM_THREADS=1, wall-clock and CPU (user + system) seconds.
+  does to a raw mesh before the network sees it: read, clean, normalise, X_S, X_V from box candidates), median of
+  `repeats`, after an untimed call (imports); and its stages (`_clean_s`, `_volume_box_s`: one call each), with
+  what `prepare` spends beside them (`_occupancy_s`, `_surface_cells_s`, `_volume_s`: the 128^3 grid and the
+  occupancy-guided X_V it stores);
+- `<name>_abstract_wall_s`, `<name>_abstract_cpu_s`: the whole command `fine2coarse abstract MESH --out OUT` (a new
+  process: imports, the default any.pt with refinement and its structure moves) with OMP_NUM_THREADS=1,
+  wall-clock and CPU (user + system) seconds.
 
 CPU seconds are what one core spends; wall-clock depends on what else the machine runs.
 """
@@ -77,6 +79,7 @@ def _stages(path: Path) -> dict:
     out["surface_cells_s"] = _cpu(lambda: marks.append(surface_cells(Vn, F2)))
     cells = np.argwhere(occ[0].reshape(marks[0].shape) | marks[0])
     out["volume_s"] = _cpu(lambda: sample_volume(Vn, F2, 4096, shape_rng(0, path.name), cells))
+    out["volume_box_s"] = _cpu(lambda: sample_volume(Vn, F2, 4096, shape_rng(0, path.name)))
     return out
 
 
@@ -84,8 +87,7 @@ def _command(path: Path, out: Path) -> tuple[float, float]:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "fine2coarse.cli", "abstract", str(path), "--checkpoint",
-                    str(ROOT / "data_samples/checkpoints/chair.pt"), "--out", str(out), "--refine", "--no-progress",
+    subprocess.run([sys.executable, "-m", "fine2coarse.cli", "abstract", str(path), "--out", str(out), "--no-progress",
                     "--overwrite"], check=True, env=env, capture_output=True, cwd=ROOT)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -16,8 +16,11 @@ with prepare's per-shape seed, rounded as prepare stores them), named as prepare
 with the network's point subset seeded by prepare's `source` (the path relative to the input folder). So
 `abstract INPUT` and `abstract` on the dataset `prepare INPUT` made give the same cuboids (tests/test_inputs.py),
 for the same INPUT (a sub-folder gives other relative paths, so other subsets). X_V (refinement) is sampled only
-when asked for, with prepare's occupancy-guided candidates; a mesh that encloses no volume gets none (refinement
-then uses L_surf alone) where prepare would skip it.
+when asked for, and a mesh that encloses no volume gets none (refinement then uses L_surf alone) where prepare would
+skip it. DECISION: X_V of a raw mesh is drawn from candidates uniform in its bounding box, not from prepare's
+occupancy-guided ones: the same distribution (uniform inside, the same inside test) without the 128^3 occupancy
+grid, a third of a raw mesh's time to its refined cuboids (benchmarks/bench_mesh_input.py). So with refinement a raw
+mesh and its prepared shape fit their cuboids to two draws of X_V; X_S, the network's input, is the same.
 
 Measured on the 47 CC0 furniture meshes that data_samples/real was prepared from: every shape's cuboids and
 normalisation are identical through both routes, with the chair and with the table checkpoint.
@@ -104,7 +107,7 @@ def mesh_shape(item, input: Path, volume_points: bool = False, seed: int = 0) ->
     occupancy grid, and X_V only when `volume_points`."""
     from fine2coarse.data.prepare import PrepareSettings, read_and_prepare, source_of
 
-    settings = PrepareSettings(seed=seed, occupancy=bool(volume_points))
+    settings = PrepareSettings(seed=seed, occupancy=False)  # X_V from box candidates (module docstring)
     if not volume_points:
         settings = dataclasses.replace(settings, volume_points=0)
     from fine2coarse.metrics import shape_seed

@@ -1,6 +1,6 @@
 """One mesh -> samples path (fine2coarse/inputs.py): a raw mesh given to `abstract` is read, cleaned, normalised and
-sampled exactly as `prepare` stores it, so `abstract MESH` and `abstract` on the prepared dataset give the same
-cuboids; and the cuboids carry their frame back to the mesh."""
+its X_S sampled exactly as `prepare` stores it, so `abstract MESH` and `abstract` on the prepared dataset give the same
+network cuboids; X_V (refinement) is another draw uniform inside; and the cuboids carry their frame back to the mesh."""
 
 import json
 from pathlib import Path
@@ -42,13 +42,36 @@ def test_a_mesh_gives_the_samples_and_frame_prepare_stores(meshes):
     assert sorted(raw) == sorted(stored) == ["chair_a", "sub/chair_b"]  # named as prepare names the files
     for name, load in raw.items():
         got, want = load(), stored[name]
-        for key in ("surface_points", "volume_points", "center", "up_rotation"):
+        for key in ("surface_points", "center", "up_rotation"):
             np.testing.assert_array_equal(got[key], want[key], err_msg=f"{name}: {key}")
         assert got["scale"] == float(want["scale"])
+        # X_V: as many points as prepare stores, inside the normalised mesh (the same winding-number test),
+        # uniform inside like prepare's: the two draws have the same centroid up to sampling noise
+        mesh = ds.load(next(r for r in ds.records() if str(Path(r["file"]).with_suffix("")) == name))
+        x_v = np.asarray(got["volume_points"], np.float64)
+        assert x_v.shape == want["volume_points"].shape
+        assert not np.array_equal(x_v, want["volume_points"])
+        # inside up to the storage rounding (2^-precision_bits), which moves prepare's own X_V out at the same rate
+        assert inside_normalised(folder, name, x_v).mean() >= 0.999
+        spread = want["volume_points"].std(0) / np.sqrt(len(x_v))
+        assert np.all(np.abs(x_v.mean(0) - want["volume_points"].mean(0)) < 6 * spread + 1e-3), mesh["source"]
     # without refinement no X_V is drawn, and X_S stays the same (it is drawn first)
     got = dict(list_inputs(folder))["sub/chair_b"]()
     np.testing.assert_array_equal(got["surface_points"], stored["sub/chair_b"]["surface_points"])
     assert len(got["volume_points"]) == 0
+
+
+def inside_normalised(folder: Path, name: str, points: np.ndarray) -> np.ndarray:
+    """Whether points of the normalised frame lie inside the mesh folder/name.* brought into that frame."""
+    from fine2coarse.data.inside import inside
+    from fine2coarse.data.io import load_mesh
+    from fine2coarse.data.normalize import apply_normalization, clean_mesh, normalization
+
+    raw = load_mesh(next(folder.glob(f"{name}.*")))
+    V = np.asarray(raw.vertices, np.float64)
+    frame = normalization(V, "y")  # of the raw vertices, as prepare_arrays does
+    V, F, _ = clean_mesh(V, np.asarray(raw.faces))
+    return inside(apply_normalization(V, *frame), F, points)
 
 
 def test_abstract_on_a_mesh_and_on_its_prepared_shape_agree(meshes, tmp_path, capsys):
