@@ -27,27 +27,16 @@
 # at the end of every epoch) and *Hyper-Parameters* (AdamW, cosine annealing with warm-up, half-cos Γ from κ_max to
 # κ_min, κ_min = 10 for chairs).
 #
-# The `cpu` preset is a smaller network and shorter run than the paper's (see the table below) so that one category
-# of `data_samples/` trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its
-# training log** (`data_samples/checkpoints/`, made by `python scripts/make_checkpoints.py`). The shipped checkpoints
-# were made in two stages, both on the procedural *variety corpus* (`procedural:{category}:512:0:cached`: 512 shapes
-# per category, built once and re-sampled every epoch):
-# 1. **fine to coarse**: this preset for 10000 steps, that is 78 epochs of 512 shapes (128 steps each), Γ(φ) falling
-#    from κ_max to κ_min over the first half;
-# 2. **held at κ_min** (every category, and the fixed-count networks too): stage 1's checkpoint fine-tuned for
-#    20000 more steps with Γ = κ_min, `fine2coarse train --init STAGE1 --set schedule=constant steps=20000
-#    warmup_steps=10`, that is 156 more epochs.
-#
-# So the shipped chair log below has 234 epochs: 78 from fine to coarse, then 156 held at κ_min (those records carry
-# `"stage": "hold"`, their epochs continue and φ = 1), about 23 + 21 min on one torch thread. The shipped file holds
-# stage 2's weights under stage 1's config (schedule half-cos: the schedule that made the abstraction); its meta
-# records stage 2 (`hold_steps`, `hold_epochs`). Set `TRAIN = True` to train live here
-# instead: that is the plain cpu preset on the 32 bundled training shapes (4000 steps = 500 epochs of 8 steps, about
-# 5 min on one thread in the log of an earlier run on them), not the shipped recipe.
+# The `cpu` preset is a smaller network and a shorter run than the paper's (the table below), so that one category
+# trains in minutes on two cores. By default this notebook **loads the shipped checkpoint and its training log**
+# (`data_samples/checkpoints/`; `docs/training.md` gives the recipe). The shipped network went from fine to coarse on
+# the procedural *variety corpus* (512 shapes per category, re-sampled every epoch) and was then trained on with Γ
+# held at κ_min, so its log has one record per epoch of both stages (those of the second carry `"stage": "hold"`).
+# Set `TRAIN = True` to train the plain cpu preset live on the 32 bundled training shapes instead (minutes).
 #
 # **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 23 s (loading the
 # shipped run; the live section trains 20 epochs), fast mode (`F2C_FAST=1`) 13 s; `TRAIN = True` trains the full preset
-# on the bundled shapes (about 5 min more).
+# on the bundled shapes (minutes more).
 
 # %% tags=["parameters"]
 import os
@@ -91,10 +80,8 @@ torch.manual_seed(0)
 # point sets, the number of latents κ_max, the run length, and choices explained beside the preset in `config.py`: a
 # stronger abstraction weight λ_abs (a run of a few thousand steps needs it for the count to follow Γ), Γ falling over
 # the first half of training (`schedule_span`) so the final cuboids have epochs to settle, larger random latents
-# (`latent_init_std`), the exact X→P distance, and κ_min = 8 for chairs instead of the paper's 10 (the procedural chairs
-# have fewer parts than ShapeNet's; with 10, four of them ended empty and some as sheets spanning two legs). With the
-# paper's tiny latents, a long descent and λ_abs = 0.3 the network learned one input-independent template; the
-# comment in `config.py` lists the measurements.
+# (`latent_init_std`), the exact X→P distance, and κ_min = 8 for chairs instead of the paper's 10 (the procedural
+# chairs have fewer parts than ShapeNet's; `docs/results.md#the-cpu-preset`). `config.py` says why beside each value.
 #
 # The "paper" column is `preset("paper")`. The paper states most of its values (2048 input points, N = 128 centres,
 # K = 32 neighbours, width 128, two ViTs of 6 layers, κ_max = 128, κ_min = 7 and 10 for chairs, λ_abs, 1000
@@ -197,9 +184,8 @@ print(f"{'trained live' if live else 'loaded'}: {meta['epoch']} epochs on {meta[
 #
 # One line of `RUN/log.jsonl` per epoch holds the mean of every loss term over the epoch's batches. L_abs jumps up
 # whenever Γ asks for one cuboid fewer (a cuboid that was a target 1 becomes a target 0), then falls again.
-# In the shipped chair log stage 2 begins at epoch 78 with the learning rate back at 1e-3 (stage 1 had annealed it to
-# 0), so the loss first jumps (0.064 in epoch 77, 0.094 in epoch 78), is below stage 1's end again from epoch 129 on,
-# and ends at 0.047 in epoch 233, with both L_surf and L_vol lower than after stage 1.
+# Where the shipped log's second stage begins, the learning rate is back at its peak, so the loss jumps once and then
+# falls below where the first stage ended.
 
 # %%
 epochs = [r["epoch"] for r in log]
@@ -225,7 +211,7 @@ fig
 # Three curves: the integer Γ(φ) the abstraction loss asks for, the mean number of cuboids with γ > 0.5 on the training
 # shapes, and the number of active latents (those not pruned yet). The mean count follows Γ closely; pruning trails
 # behind, because a latent is only pruned when its γ is below 0.01 on *every* training shape of the epoch. In the
-# shipped chair run all three are at κ_min = 8 from epoch 38 on, through the whole of stage 2.
+# shipped chair run all three reach κ_min = 8 during the first stage and stay there.
 
 # %%
 fig = vis.new_figure((6.4, 3.6))
@@ -243,27 +229,36 @@ fig
 #
 # The same test shape at the epochs the run recorded, all cuboids with γ > 0.5, coloured by their global latent
 # index. Move the slider through the snapshots: early on many small cuboids reconstruct the shape; at the end a few
-# remain, each covering a part. The shipped snapshots were recorded during stage 1 (epochs 0 to 77, from fine to
-# coarse); stage 2 records none, so the final cuboids (below) are those of the shipped checkpoint.
+# remain, each covering a part. The shipped snapshots cover the first stage (from fine to coarse); the final cuboids
+# (below) are those of the shipped checkpoint.
+#
+# The snapshots are drawn into one PyVista view (`vis.live_scene`): every slider move replaces its cuboids. With
+# `make lab` (PyVista's trame backend) the view is live: turn and zoom it with the mouse, and the slider steps
+# through the epochs inside the view you turned. Under the static backend (the headless tests) each move shows a new
+# PNG of the same view.
 
 # %%
-def snapshot_view(snapshot):
+def snapshot_view(pl, snapshot):
+    """Draw snapshot number `snapshot` (its cuboids with γ > 0.5 over the test shape's points) into `pl`."""
     epoch, count, cs = snapshots[snapshot]
     kept = cs.existing()
-    return vis.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, window_size=(420, 360),
-                              title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
+    vis.cuboid_plotter(kept, points=snap_points, point_size=2, opacity=0.9, plotter=pl,
+                       title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
+    return f"<p>epoch {epoch}: Γ = {count}, {len(kept)} cuboids with γ > 0.5</p>"
 
 
-snapshot_panel = vis.slider_panel(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0),
-                                  title=f"the recorded snapshots of the run ({len(snapshots)}, epochs "
-                                        f"{snapshots[0][0]} to {snapshots[-1][0]})")
-snapshot_panel
+snapshot_scene = vis.live_scene(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0),
+                                window_size=(480, 400), title=f"the recorded snapshots of the run ({len(snapshots)}, "
+                                                              f"epochs {snapshots[0][0]} to {snapshots[-1][0]})")
+snapshot_scene
 
 # %%
-probe = vis.slider_panel(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0))
+probe = vis.live_scene(snapshot_view, snapshot=vis.int_slider("snapshot", 0, len(snapshots) - 1, 0),
+                       window_size=(480, 400), live=False)  # always PNGs: a check, not a second live view
 first = probe.pngs[0]
 probe.set(snapshot=len(snapshots) - 1)
 assert probe.pngs[0] != first, "the first and the last snapshot differ"
+assert str(snapshots[-1][0]) in probe.text, "the numbers follow the slider"
 
 # %% [markdown]
 # ## Watch a run live
@@ -271,8 +266,7 @@ assert probe.pngs[0] != first, "the first and the last snapshot differ"
 # A short run of the cpu preset (20 epochs here, a few epochs of a tiny network in the fast mode of the tests)
 # with `vis.TrainingMonitor` as the epoch callback: the loss terms and the cuboid count against Γ(φ) are redrawn
 # while it trains. (20 epochs only show the start: the count rising to where Γ allows, L_abs starting to pull it
-# down; the shipped run above is the same preset for 10000 steps, 78 epochs of the 512-shape variety corpus, followed
-# by 20000 steps held at κ_min.)
+# down; the shipped network is the same preset trained far longer on the variety corpus.)
 
 # %%
 live_cfg = preset("cpu").override(["epochs=20", "threads=1"])
@@ -320,14 +314,11 @@ for index, counts in sorted(summary["parts"].items(), key=lambda kv: -sum(kv[1])
 display(HTML(f"<table><tr><th>latent</th><th>points</th><th>mostly</th><th>parts</th></tr>{rows}</table>"))
 
 # %% [markdown]
-# What the shipped chair run shows: every test chair keeps exactly κ_min = 8 cuboids, but only 7.25 of them cover
-# points on average; the others (6 of the 64) are empty. L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid
-# by its area, so a surplus cuboid that has shrunk costs almost nothing. 1 of the 64 is degenerate: a flat plate
-# standing in for a thicker part (with the paper's κ_min = 10 for chairs, chosen for ShapeNet, whose chairs have more
-# parts, runs on the bundled shapes ended with more empty and more degenerate cuboids: `docs/results.md`, "The cpu
-# preset"). Tables end with 7 cuboids, 5.75 covering; planes and humans keep all 7 covering
-# (`data_samples/checkpoints/summary.json` holds these counts). (At inference the package discards the empty specks
-# by default, notebook 07: the *surplus* cuboids.)
+# **What the shipped network does.** Every test chair keeps exactly κ_min = 8 cuboids, but only 7.25 of them cover
+# points on average; the others are empty: L_abs keeps κ_min cuboids alive, and Eq. 1 weights a cuboid by its area,
+# so a surplus cuboid that has shrunk costs almost nothing (at inference the package discards these specks by
+# default, notebook 07). Few are degenerate. Tables end with 7 cuboids, 5.75 covering; planes and humans keep all 7
+# covering (`data_samples/checkpoints/summary.json` holds these counts).
 # A collection's κ_min is a choice about its parts: `kappa_min_by_category` sets it per category.
 #
 # Four test shapes side by side: the same colour is the same latent l_c^m, so the same part gets the same colour.
@@ -342,10 +333,10 @@ for i, cs in enumerate(sets):
 # ## The fixed-count baseline
 #
 # The paper's point is that starting fine and ending coarse beats training with κ_min cuboids from the start. The same
-# preset with `schedule=constant` (Γ = κ_min from epoch 0, with the same stage 2) is shipped beside the fine-to-coarse
-# checkpoint as `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares both on Chamfer
-# distance and IoU. On the chairs fine to coarse puts more of its 8 cuboids to use (7.25 covering against 6.38: 6
-# empty against 13), leaves far fewer degenerate ones (1 against 10) and gives purer parts (0.97 against 0.93).
+# preset with `schedule=constant` (Γ = κ_min from epoch 0, then held there like the shipped network) is shipped beside
+# the fine-to-coarse checkpoint as `<category>_fixed_count.pt`. Here is the same summary for it; notebook 08 compares
+# both on Chamfer distance and IoU. On the test chairs fine to coarse puts more of its cuboids to use, leaves fewer
+# degenerate ones and gives purer parts (the two lines below).
 
 # %%
 fixed_path = Path(CHECKPOINTS) / f"{CATEGORY}_fixed_count.pt"

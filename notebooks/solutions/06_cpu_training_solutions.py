@@ -173,8 +173,7 @@ assert abs(strong["mean_cuboids"] - strong["target_count"]) < 1, "with λ_abs 0.
 # %% [markdown]
 # Expected output (the cached runs): with λ_abs = 1e-3 the count with γ > 0.5 does **not** follow Γ(φ). It rises to
 # all 32 latents while Γ falls, and ends at 16.8 cuboids against Γ = 8, with not one latent pruned (32 active); with
-# the preset's λ_abs = 0.03 it follows Γ down to 8.00 and pruning leaves 8 latents. (On the full 500-epoch preset the
-# same weak λ_abs also ended far above Γ = 8, nothing pruned.)
+# the preset's λ_abs = 0.03 it follows Γ down to 8.00 and pruning leaves 8 latents.
 #
 # Why *above* Γ and not below: the reconstruction loss does not push the γ down. In Eq. 3 the nearest existing cuboid
 # of a point makes the expected distance small, so X→P rewards every cuboid that is the nearest one for some points
