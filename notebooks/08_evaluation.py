@@ -175,8 +175,8 @@ print("\n".join(check_against_kmeans(table)))
 # fine2coarse's merged abstraction (f2c) with the shipped cpu-preset checkpoints on the bundled procedural test shapes,
 # computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
 # shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained on the
-# 512 procedural shapes of the variety corpus (10000 steps = 78 epochs from fine to coarse, then 20000 more steps =
-# 156 epochs held at κ_min; notebook 06), and κ_min = 8 for chairs instead of 10. The
+# procedural variety corpus (from fine to coarse, then held at κ_min; notebook 06), and κ_min = 8 for chairs instead
+# of 10. The
 # comparison shows the scale, not a ranking.
 
 # %%
@@ -202,41 +202,14 @@ assert all(ours[c]["f2c"]["num"] >= 1 for c in all_cats)
 assert all(ours[c]["f2c_with_surplus"]["num"] >= ours[c]["f2c"]["num"] for c in all_cats)
 
 # %% [markdown]
-# Read the rows with the caveats above: our CD is computed exactly as the formula above (unsquared mean of both
-# directions on unit-diagonal shapes, the convention under which the paper's values make sense), our Num is the mean
-# over 8 test shapes after merging at the paper's θ_merge and after discarding the surplus cuboids (notebook 07; the
-# last row counts them as the paper does: 7.00 / 8.00 / 6.25 / 7.00 for plane / chair / table / human against
-# 7.00 / 7.38 / 5.00 / 7.00 without, on all 8 test shapes at the same CD and IoU), and our IoU is on procedural shapes
-# whose thin legs and frames are hard for 7–8 cuboids. On these shapes our CD is less than half the paper's in every
-# category (0.009 / 0.013 / 0.016 / 0.013 against 0.026 / 0.036 / 0.035 / 0.032) and our IoU is above the paper's in
-# every category (71.3 / 65.4 / 65.7 / 67.0 % against 56.0 / 54.9 / 45.1 / 58.8 %), the humans by the smallest margin.
-#
-# The paper's own claim, that fine to coarse beats a fixed count, holds at this scale in three categories of four:
-# against the fixed-count network, pre-trained the same way (same corpus, same stages; both plane networks and the
-# fine-to-coarse human network start from κ_max = 14, the human fixed-count network from 32),
-# fine to coarse scores the higher IoU on planes, chairs and humans (71.3 / 65.4 / 67.0 % against 70.8 / 63.4 / 65.5
-# %) and the lower CD on chairs and humans (0.0133 against 0.0151, 0.0134 against 0.0138; planes 0.0093 against
-# 0.0092); the fixed count is 0.2 points ahead on tables (IoU 65.9 against 65.7 %, CD 0.0161 against 0.0155;
-# `fine2coarse evaluate ... --baselines`, row `fixed_count`, per category; `docs/results.md`). Fine to coarse also
-# pays in consistency: its chair cuboids keep their meaning from shape to shape a little better, co-segmentation
-# (notebook 09) mAcc 0.932 against the fixed count's 0.904 (`fine2coarse cosegment --checkpoint
-# data_samples/checkpoints/chair_fixed_count.pt --data data_samples/shapes`), and its human cuboids much better,
-# 0.896 against 0.802.
-#
-# From a random start the picture changes. Both schedules trained from scratch on the real training splits, over
-# five seeds (`python scripts/compare_schedules.py --from-scratch`, `docs/results.md`), fine to coarse leads
-# tables and airplanes on the mean IoU by 4.0 / 2.0 points at fewer cuboids and has the better worst seed, the
-# paper's "overcomes local minima introduced through suboptimal initialization"; chairs are level (−0.7 ± 7.1) and
-# the fixed count leads the humans, where two of the five fine-to-coarse runs ended with one tall box over the whole
-# body.
-# The seeds spread a network by up to 10 points, so one run of each says nothing about the order.
-#
-# Fine-tuned from the pre-trained pair instead (`docs/training.md`) and scored over every real shape by
-# cross-validation (`python scripts/compare_schedules.py --folds 5`: five folds, each shape scored by networks
-# that never saw it, three seeds), fine to coarse leads humans, airplanes and tables by 3.5 / 3.2 / 1.7 points and
-# the fixed count leads chairs by 2.5, also when both keep about as many cuboids. The fine-to-coarse network draws
-# more and thinner parts: that pays on wings, limbs, table legs and office chairs and costs on the upholstered,
-# slab-like seats (sofas, benches, stools) that make up most of those chairs.
+# **What the shipped network does.** Read the rows with the caveats above: our CD is the formula above (unsquared,
+# the mean of both directions, on unit-diagonal shapes), our Num counts the cuboids after merging and without the
+# surplus specks (the last row counts them, as the paper does), and our shapes are procedural. On them the shipped
+# network's CD is below the paper's and its IoU above it in every category. Against the fixed-count network,
+# pre-trained the same way, fine to coarse scores the higher IoU in most categories and its cuboids keep their
+# meaning better from shape to shape (co-segmentation, notebook 09): `docs/results.md#bundled-procedural-test-shapes`
+# has the table for every category, and `docs/results.md#real-meshes-every-shape-seeds-and-folds` the same comparison
+# on real meshes, trained from scratch over seeds and fine-tuned over folds.
 
 # %% [markdown]
 # The claim to check: **f2c beats kmeans_obb on IoU and CD with the same or fewer cuboids.** If it did not, that
@@ -268,17 +241,33 @@ def side_by_side(shape, title=""):
 side_by_side(shape, shape["source"]).show()
 
 # %% [markdown]
-# **Browse the test shapes.** Pick any test shape of the category: each method's cuboids and its numbers.
+# **Browse the test shapes.** Pick any test shape of the category: each method's cuboids and its numbers, all in
+# one PyVista view (`vis.live_scene`; the columns' cameras are linked). With `make lab` (PyVista's trame backend) the
+# view is live: turn it with the mouse and every method turns with it, and picking another shape replaces the
+# cuboids inside the view you turned. Under the static backend (the headless tests) each pick shows a new PNG.
 
 # %%
 sources = [str(rec["source"]) for rec in records]
-shape_panel = vis.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
-                               source=vis.dropdown("test shape", sources), title=f"{CATEGORY}: the methods per shape")
-shape_panel
+columns = len(methods_of(shape))  # one subplot per method
+
+
+def shape_view(pl, source):
+    """Draw every method's cuboids of the test shape `source` into `pl`, one column each."""
+    shape_i = ds.load(records[sources.index(source)])
+    vis.methods_plotter(methods_of(shape_i), shape_i, source, plotter=pl)
+    pl.link_views()
+
+
+def shape_browser(live=None):
+    return vis.live_scene(shape_view, source=vis.dropdown("test shape", sources), shape=(1, columns),
+                          window_size=(260 * columns, 280), title=f"{CATEGORY}: the methods per shape", live=live)
+
+
+shape_scene = shape_browser()
+shape_scene
 
 # %%
-probe = vis.slider_panel(lambda source: side_by_side(ds.load(records[sources.index(source)]), source),
-                         source=vis.dropdown("test shape", sources))
+probe = shape_browser(live=False)  # always PNGs: a check, not a second live view
 first = probe.pngs[0]
 probe.set(source=sources[-1])
 assert probe.pngs[0] != first, "another shape, another picture"
