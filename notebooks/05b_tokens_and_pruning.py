@@ -247,6 +247,100 @@ pl.link_views()
 pl.show()
 
 # %% [markdown]
+# ### Prune as hard as you like
+#
+# The slider sets how many latents stay (those of largest γ over the shapes above, as by hand before). Each move
+# prunes a fresh copy of the network, runs it on the shape and redraws the cuboids with γ > 0.5; the numbers below
+# the view say how far the kept cuboids moved and how much attention they paid to the dropped tokens. A trained
+# checkpoint is already pruned to the latents it uses, so every latent dropped here held a part: watch how the
+# others move, and whether one of them takes over the part that lost its cuboid.
+
+# %%
+by_gamma = torch.argsort(max_gamma, descending=True)  # positions, the most likely latent first
+
+
+def prune_to(n):
+    """A copy of the network with the n active latents of largest max γ; -> (copy, keep (M,) bool)."""
+    keep = torch.zeros(M, dtype=torch.bool)
+    keep[by_gamma[:n]] = True
+    net = copy.deepcopy(model)
+    net.prune(keep)
+    return net, keep
+
+
+def draw_pruned(plotter, kept_latents):
+    net, keep = prune_to(kept_latents)
+    out = net(X)
+    cs = CuboidSet(*(out[k][0].double().numpy() for k in ("rotation", "translation", "half_size", "existence")),
+                   out["index"].numpy())
+    vis.cuboid_plotter(cs.existing(), points=X[0].numpy()[::2], point_size=2, plotter=plotter, opacity=0.8)
+    moved = (out["translation"][0] - full["translation"][0, torch.nonzero(keep).squeeze(-1)]).norm(dim=-1)
+    seen = torch.stack([w[0, :, N + torch.nonzero(keep).squeeze(-1)][..., N + torch.nonzero(~keep).squeeze(-1)]
+                        .sum(-1).mean() for w in maps]).mean() if bool((~keep).any()) else torch.tensor(0.0)
+    return (f"{kept_latents} of {M} latents kept, {len(cs.existing())} cuboids with γ > 0.5; kept centres moved by "
+            f"median {float(moved.median()):.4f}, max {float(moved.max()):.4f}; attention on the dropped tokens "
+            f"{float(seen):.3f} (mean over layers)")
+
+
+pruning_view = vis.live_scene(draw_pruned, kept_latents=vis.int_slider("latents kept", 1, M, (M + 1) // 2),
+                              title="pruning ViT 2's cuboid tokens", window_size=(560, 420))
+pruning_view
+
+# %% [markdown]
+# A slider move from code does the same (this check moves a second, hidden copy of the view): keeping every latent
+# changes nothing, and keeping one moves the kept cuboid.
+
+# %%
+probe = vis.live_scene(draw_pruned, kept_latents=vis.int_slider("latents kept", 1, M, M), live=False)
+assert "moved by median 0.0000, max 0.0000" in probe.text, probe.text
+before_png = probe.pngs[0]
+probe.set(kept_latents=1)
+assert probe.pngs[0] != before_png and "1 of" in probe.text
+print(probe.text)
+
+# %% [markdown]
+# ## Implement it
+#
+# **★ The pruning rule.** `my_prune_decision(max_gamma, threshold, kappa_min)`: `max_gamma` (M,) is each active
+# latent's largest γ over the training shapes. Return keep (M,) bool: a latent stays when its max γ ≥ `threshold`;
+# when fewer than κ_min would stay, the κ_min latents of largest max γ stay instead (ties: the lower position
+# first); with M ≤ κ_min every latent stays. The checker compares it with `train.prune_decision` on random γ (some
+# with ties).
+
+# %%
+def my_prune_decision(max_gamma, threshold, kappa_min):
+    raise NotImplementedError  # your code: a (M,) bool tensor
+
+
+# %%
+from fine2coarse.course import check_exercise
+
+gen = torch.Generator().manual_seed(5)
+prune_cases = [(torch.rand(m, generator=gen) ** p, 0.01, k) for m, p, k in ((16, 1, 4), (16, 8, 4), (32, 20, 8),
+                                                                              (6, 3, 8), (12, 50, 3))]
+prune_cases.append((torch.tensor([0.5, 0.001, 0.3, 0.3, 0.3, 0.002]), 0.4, 3))  # ties at the cut
+check_exercise(lambda g, t, k: my_prune_decision(g, t, k).double(),
+               lambda g, t, k: prune_decision(g, t, k).double(), prune_cases, name="my_prune_decision")
+
+# %% [markdown]
+# **★★ Parameters by hand.** `my_vit_parameters(D, heads, mlp_ratio, layers)`: the number of parameters of one of
+# the network's ViTs (`fine2coarse/transformer.py`: read `Attention`, `Block` and `ViT`) as a formula in the width
+# D, the head count H (head width D // H), the MLP ratio and the number of layers. The checker builds ViTs of random
+# sizes and counts their parameters with `count_parameters`.
+
+# %%
+def my_vit_parameters(D, heads, mlp_ratio, layers):
+    raise NotImplementedError  # your code: an int
+
+
+# %%
+from fine2coarse.transformer import ViT
+
+vit_cases = [(64, 4, 2.0, 2), (128, 8, 4.0, 6), (96, 6, 2.0, 1), (80, 8, 1.5, 3), (48, 5, 3.0, 0)]
+check_exercise(my_vit_parameters, lambda D, H, r, n: count_parameters(ViT(D, n, H, r)), vit_cases,
+               name="my_vit_parameters")
+
+# %% [markdown]
 # ## Summary
 #
 # - Most parameters sit in the two ViTs; the latents are a small table (κ_max × D); attention costs grow with the
@@ -257,7 +351,10 @@ pl.show()
 #
 # ## Exercises
 #
-# 1. **Parameters by hand.** Write the parameter count of one ViT block as a formula in D, the head count H (head
-#    width D // H) and the MLP ratio, and check it against `count_parameters` for the `cpu` and `paper` presets.
+# 1. **★ Where pruning starts to hurt.** With the slider (or `prune_to(n)`), find the smallest number of kept
+#    latents for which every kept cuboid's centre moves by less than 1 % of the diagonal. Compare it with the number
+#    of cuboids with γ > 0.5 and with κ_min. Why is the answer what it is for a trained checkpoint?
+# 2. **★★ Parameters at the paper's size.** With your `my_vit_parameters`, how many parameters do the paper's two
+#    ViTs have, and which share of the whole paper network is that? How does the share change with D?
 #
-# Solutions: `notebooks/solutions/05_architecture_solutions.py` (exercise 3).
+# Solutions: `notebooks/solutions/05b_tokens_and_pruning_solutions.py`.

@@ -46,7 +46,7 @@ from fine2coarse.checkpoints import load_model
 from fine2coarse.config import preset
 from fine2coarse.data.dataset import ShapeDataset
 from fine2coarse.encoder import furthest_point_sampling, gather_points, k_nearest_neighbours
-from fine2coarse.model import build_model, count_parameters
+from fine2coarse.model import build_model
 
 _ = torch.set_grad_enabled(False)
 
@@ -127,34 +127,3 @@ permuted.latents[active] = model.latents[active[perm]]  # row active[i] now hold
 out = permuted(X)
 print("permuted latents: output i = old output perm[i]:",
       all(torch.allclose(out[k][0], base[k][0, perm], atol=1e-5) for k in ("translation", "half_size", "existence")))
-
-# %% [markdown]
-# ## 3. Parameters by hand
-#
-# With head width d = D // H and inner width I = d·H, MLP hidden width h = round(D · mlp_ratio):
-#
-# * attention: qkv weight 3·D·I (no bias), q and v biases 2·I, output projection I·D + D;
-# * MLP: D·h + h + h·D + D;
-# * two LayerNorms per block: 2 · 2D; and one final LayerNorm per ViT: 2D.
-#
-# block = 3DI + 2I + ID + D + 2Dh + h + D + 4D, ViT = layers · block + 2D.
-
-# %%
-def vit_parameters(D, heads, mlp_ratio, layers):
-    d = max(1, D // heads)
-    inner = d * heads
-    h = int(round(D * mlp_ratio))
-    attention = 3 * D * inner + 2 * inner + inner * D + D
-    mlp = D * h + h + h * D + D
-    block = attention + mlp + 4 * D
-    return layers * block + (2 * D if layers > 0 else 0)
-
-
-for name in ("cpu", "paper"):
-    c = preset(name)
-    m = build_model(c)
-    for vit, layers in ((m.vit1, c.encoder_layers), (m.vit2, c.decoder_layers)):
-        formula = vit_parameters(c.width, c.heads, c.mlp_ratio, layers)
-        assert formula == count_parameters(vit), (name, formula, count_parameters(vit))
-    print(f"{name:5s}: one ViT of {c.encoder_layers} layers, D = {c.width}, H = {c.heads}: "
-          f"{vit_parameters(c.width, c.heads, c.mlp_ratio, c.encoder_layers):,} parameters (formula = count_parameters)")
