@@ -3,8 +3,9 @@
 The suite starts JupyterLab on 127.0.0.1 (a token, a free port) over a temporary copy of notebooks/, drives Debian's
 Chromium through Playwright, opens a notebook, runs all cells, moves a slider and checks that the picture in the
 slider panel changed. A second JupyterLab runs its kernels with PyVista's trame backend (as `make lab` does) and
-checks that a live 3D view follows a slider: the view's pixels before and after the move differ. Screenshots go to
-the test's temporary folder and to outputs/browser/.
+checks that live 3D views follow their sliders (04's cuboid, 07's θ_merge re-merging inside the view) and turn when
+the mouse drags them: the view's pixels before and after differ. Screenshots go to the test's temporary folder and
+to outputs/browser/.
 
 Run alone with `pytest -m browser tests/test_browser.py`. Needs `/usr/bin/chromium` (`apt-get install chromium`;
 `.ci/run` installs it) and the Python package `playwright` (its own browser download is not used).
@@ -251,17 +252,19 @@ def _readout(slider) -> str:
     return slider.locator(".widget-readout").first.inner_text().strip()
 
 
-def _move_slider(page, slider, steps: int = 3) -> None:
-    """Move the handle like a user: drag it to the right; fall back to the arrow keys if it did not move."""
+def _move_slider(page, slider, steps: int = 3, share: float = 0.15, left: bool = False) -> None:
+    """Move the handle like a user: drag it by `share` of the track to the right (or left); fall back to `steps`
+    arrow keys if it did not move."""
     slider.scroll_into_view_if_needed()
     handle = slider.locator(".noUi-handle").first
     before = _readout(slider)
     box = handle.bounding_box()
     track = slider.locator(".noUi-target").first.bounding_box()
     x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    x1 = min(x0 + max(30.0, 0.15 * track["width"]), track["x"] + track["width"] - 2)
-    if x1 - x0 < 10:  # the handle sits at the right end: move left instead
-        x1 = x0 - max(30.0, 0.15 * track["width"])
+    shift = max(30.0, share * track["width"])
+    x1 = max(x0 - shift, track["x"] + 2) if left else min(x0 + shift, track["x"] + track["width"] - 2)
+    if abs(x1 - x0) < 10:  # the handle sits at that end: move the other way
+        x1 = x0 + shift if left else x0 - shift
     page.mouse.move(x0, y0)
     page.mouse.down()
     page.mouse.move(x1, y0, steps=8)
@@ -270,7 +273,7 @@ def _move_slider(page, slider, steps: int = 3) -> None:
     if _readout(slider) == before:
         handle.focus()
         for _ in range(steps):
-            page.keyboard.press("ArrowRight")
+            page.keyboard.press("ArrowLeft" if left else "ArrowRight")
         page.wait_for_timeout(500)
     assert _readout(slider) != before, f"the slider did not move (readout stayed {before!r})"
 
@@ -406,3 +409,90 @@ def test_live_3d_view_follows_a_slider(browser_context, live_lab, tmp_path):
         raise
     finally:
         page.close()
+
+
+# -------------------------------------------------------------------------------------------------
+# Notebook 07 under the trame backend: its θ_merge scene is one live view (vis.live_scene).
+def _settled(page, frame, what: str, region=None) -> bytes:
+    """The frame's pixels once they are the same twice in a row (drawn and still, not loading or moving)."""
+    def shot():
+        return page.screenshot(clip=region) if region else frame.screenshot()
+
+    def same_twice():
+        a = shot()
+        page.wait_for_timeout(1500)
+        return a if shot() == a else None
+
+    return _wait(page, same_twice, REDRAW_S, what, poll_s=0.5)
+
+
+def _live_frame(page, label: str):
+    """The live view's iframe after the slider labelled `label`, scrolled into view."""
+    slider = _slider(page, label)
+    slider.scroll_into_view_if_needed()
+    frame = slider.locator("xpath=following::iframe").first
+    _wait(page, lambda: frame.count() > 0, REDRAW_S, f"the live view after {label!r}")
+    frame.scroll_into_view_if_needed()
+    return slider, frame
+
+
+@pytest.fixture(scope="module")
+def live_merging(browser_context, live_lab, tmp_path_factory):
+    """Notebook 07 run in the trame JupyterLab; one page for the tests below."""
+    page = browser_context.new_page()
+    try:
+        _open_and_run(page, live_lab, "notebooks/07_merging.ipynb")
+        yield page
+    except BaseException:
+        _screenshot(page, tmp_path_factory.mktemp("live_merging"), "07_live_failed.png")
+        raise
+    finally:
+        page.close()
+
+
+def test_live_view_follows_the_merge_slider(live_merging, tmp_path):
+    """Dragging θ_merge below the plane's largest pair ratio re-merges inside the live view: its pixels change and
+    the numbers under it count a merge."""
+    page = live_merging
+    slider, frame = _live_frame(page, MERGE_LABEL)
+    numbers = frame.locator("xpath=following::*[contains(., 'merges done')]").last
+    _wait(page, lambda: numbers.count() > 0, REDRAW_S, "the numbers under the live view")
+    assert "merges done: 0" in numbers.inner_text(), numbers.inner_text()
+    page.wait_for_timeout(3000)  # the trame page loads and draws its first image
+    before = _settled(page, frame, "the live view to settle")
+    (tmp_path / "07_live_before.png").write_bytes(before)
+    _move_slider(page, slider, steps=15, share=0.35, left=True)  # θ_merge 1.2 -> about 0.9: below every ratio > 1
+    assert float(_readout(slider)) <= 1.0, _readout(slider)
+
+    def changed():
+        shot = frame.screenshot()
+        return shot if shot != before else None
+
+    after = _wait(page, changed, REDRAW_S, "the live view to change after moving θ_merge")
+    _wait(page, lambda: "merges done: 0" not in numbers.inner_text(), REDRAW_S, "the numbers to count a merge")
+    (tmp_path / "07_live_after.png").write_bytes(after)
+    _screenshot(page, tmp_path, "07_live_after_page.png")
+    assert len(before) > 5_000 and len(after) > 5_000, "the live view shows a picture, not an empty frame"
+
+
+def test_live_view_turns_when_the_mouse_drags_it(live_merging, tmp_path):
+    """A mouse drag over the live view turns the camera: the view (below its toolbar) shows other pixels, and keeps
+    them after the mouse has left (a rotation, not a hover effect)."""
+    page = live_merging
+    _, frame = _live_frame(page, MERGE_LABEL)
+    box = frame.bounding_box()
+    below_toolbar = {"x": box["x"], "y": box["y"] + 0.3 * box["height"], "width": box["width"],
+                     "height": 0.7 * box["height"]}
+    page.mouse.move(box["x"] + box["width"] + 40, box["y"] + box["height"] + 40)  # away from the view
+    before = _settled(page, frame, "the live view to settle", below_toolbar)
+    (tmp_path / "07_turn_before.png").write_bytes(before)
+    x, y = box["x"] + 0.25 * box["width"], box["y"] + 0.6 * box["height"]
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 0.2 * box["width"], y - 0.1 * box["height"], steps=12)
+    page.mouse.up()
+    page.mouse.move(box["x"] + box["width"] + 40, box["y"] + box["height"] + 40)
+    after = _settled(page, frame, "the turned view to settle", below_toolbar)
+    (tmp_path / "07_turn_after.png").write_bytes(after)
+    _screenshot(page, tmp_path, "07_turned_page.png")
+    assert after != before, "the live view did not turn when the mouse dragged it"
