@@ -79,6 +79,33 @@ for k, (epoch, count, cs) in enumerate(picks):
                        title=f"epoch {epoch}: Gamma {count}, {len(kept)} cuboids")
 pl.show()
 
+# %% [markdown]
+# **Slide through training yourself.** Every snapshot the training recorded, one slider step each: the count of
+# cuboids with γ > 0.5 follows Γ(φ) down, and the cuboids grow from many small boxes that trace the surface
+# (reconstruction) to a few boxes that stand for parts (abstraction). Under `make lab` the view is live: turn it with
+# the mouse while you slide.
+
+# %%
+def draw_snapshot(plotter, snapshot):
+    epoch, count, cs = frames[snapshot]
+    kept = cs.existing()
+    vis.cuboid_plotter(kept, points=snap_points, point_size=1.5, plotter=plotter, opacity=0.9)
+    return f"epoch {epoch}: Γ = {count}, {len(kept)} cuboids with γ > 0.5 (of {len(cs)} active latents)"
+
+
+training_view = vis.live_scene(draw_snapshot, snapshot=vis.int_slider("snapshot", 0, len(frames) - 1, 0),
+                               title=f"{source}: the shipped chair network while it trained", window_size=(520, 420))
+training_view
+
+# %%
+# What a slider move does, on a second, hidden copy (your slider above stays where you put it): the last snapshot
+# holds fewer cuboids than the first, and the picture changes with them.
+probe = vis.live_scene(draw_snapshot, snapshot=vis.int_slider("snapshot", 0, len(frames) - 1, 0), live=False)
+first_png, first_text = probe.pngs[0], probe.text
+probe.set(snapshot=len(frames) - 1)
+assert probe.pngs[0] != first_png and len(frames[-1][2].existing()) < len(frames[0][2].existing())
+print(first_text, "\n" + probe.text)
+
 # %%
 tiles = []
 for category in CATEGORIES:

@@ -405,6 +405,40 @@ from IPython.display import Image
 display(Image(filename=str(side_by_side_png(items, work / "real_furniture.png", tile=(260, 260)))))
 
 # %% [markdown]
+# **Browse them.** Every real test shape, as the network predicted it or refined: pick a shape and switch between the
+# two, and read under the view what refinement changed (CD, F-score, stray cuboids, uncovered surface: notebook 11
+# explains the last three). Under `make lab` the view is live and keeps your camera while you switch.
+
+# %%
+from fine2coarse.metrics import structure_metrics
+
+real_shapes = {str(Path(rec["file"]).with_suffix("")): real_ds.load(rec) for rec in real_ds.records("test", real_cat)}
+
+
+def draw_real(plotter, name, version):
+    arrays = real_shapes[name]
+    cs = CuboidSet.load_json(work / ("real_network" if version == "network" else "real_refined") / f"{name}.json")
+    vis.cuboid_plotter(cs, points=arrays["surface_points"][::2], point_size=2, plotter=plotter, opacity=0.8)
+    m = structure_metrics(cs, arrays["surface_points"])
+    return (f"{name}, {version}: {len(cs)} cuboids, CD {cuboid_chamfer(cs, arrays['surface_points']):.4f}, "
+            f"F-score {m['fscore']:.3f}, {m['stray']} stray, {100 * m['uncovered']:.1f} % of the surface uncovered")
+
+
+real_view = vis.live_scene(draw_real, name=vis.dropdown("shape", sorted(real_shapes)),
+                           version=vis.dropdown("cuboids", ["network", "refined"]), window_size=(520, 420),
+                           title=f"real {real_cat}s of data_samples/real, test split")
+real_view
+
+# %%
+# The same from code, on a second, hidden copy: switching to the refined cuboids changes the picture and the numbers.
+probe = vis.live_scene(draw_real, name=vis.dropdown("shape", sorted(real_shapes)),
+                       version=vis.dropdown("cuboids", ["network", "refined"]), live=False)
+network_png, network_text = probe.pngs[0], probe.text
+probe.set(version="refined")
+assert probe.pngs[0] != network_png and probe.text != network_text
+print(network_text, "\n" + probe.text)
+
+# %% [markdown]
 # ## 8. Adapting the checkpoint to your collection: fine-tuning
 #
 # Refinement fits each shape on its own; fine-tuning teaches the *network* your collection.
