@@ -53,31 +53,43 @@ lo, hi = XS[0].min(0).values, XS[0].max(0).values
 centre, half = (lo + hi) / 2, (hi - lo) / 2
 
 # %% [markdown]
-# ## 1. α = β = 1 while the cuboid grows past the shape
+# ## 1. α and β move the best size (★★)
 #
-# The same terms as in the lesson (S_m raw: the area for L_surf, the volume for L_vol), with α = β = 1, while the
-# bounding-box cuboid grows to 1.25 and 1.5 times its size.
+# The four unweighted terms are computed once per scale f (S_m raw: the area for L_surf, the volume for L_vol; the
+# same seeded samples for every f); each (α, β) only reweighs them, L_rec(f) = λ_surf (α P→X_surf + β X→P_surf) +
+# λ_vol (α P→X_vol + β X→P_vol) with the paper's λ_surf = 1, λ_vol = 10.
 
 # %%
-rows = {}
-for f in (1.0, 1.25, 1.5):
-    surf, vol = terms(centre, half * f, 1.0, 1.0)
-    rows[f] = {k: v.item() for k, v in (("surf P→X", surf["p_to_x"]), ("surf X→P", surf["x_to_p"]),
-                                        ("vol P→X", vol["p_to_x"]), ("vol X→P", vol["x_to_p"]))}
-    print(f"scale {f:.2f}: " + "   ".join(f"{k} {v:.4f}" for k, v in rows[f].items()))
-growth = {k: rows[1.5][k] - rows[1.0][k] for k in rows[1.0]}
-print("growth from scale 1 to 1.5:", {k: round(v, 4) for k, v in growth.items()})
-assert all(rows[f]["vol X→P"] == 0.0 for f in rows)          # X_V stays inside the box
-assert max(growth, key=growth.get) == "surf P→X"              # the surface P→X term dominates
-assert 4 < rows[1.5]["surf P→X"] / rows[1.0]["surf P→X"] < 6  # about five times
+from fine2coarse.config import preset
+
+paper = preset("paper")
+scales = np.round(np.arange(0.3, 1.3001, 0.005), 3)
+parts = []
+for f in scales:
+    surf, vol = terms(centre, half * f, 1.0, 1.0)  # α = β = 1: the unweighted terms
+    parts.append([surf["p_to_x"].item(), surf["x_to_p"].item(), vol["p_to_x"].item(), vol["x_to_p"].item()])
+parts = np.array(parts)  # (F, 4): surf P→X, surf X→P, vol P→X, vol X→P
+best = {}
+for a, b in ((1.2, 0.8), (1.0, 1.0), (0.8, 1.2)):
+    L = paper.lambda_surf * (a * parts[:, 0] + b * parts[:, 1]) + paper.lambda_vol * (a * parts[:, 2] + b * parts[:, 3])
+    best[(a, b)] = scales[int(np.argmin(L))]
+    print(f"α = {a}, β = {b}: the best cuboid is the bounding box scaled by f = {best[(a, b)]:.3f} (L_rec {L.min():.4f})")
+assert best[(1.2, 0.8)] < best[(1.0, 1.0)] < best[(0.8, 1.2)]  # a larger α shrinks the best cuboid
+k1, k15 = int(np.argmin(np.abs(scales - 1.0))), int(np.argmin(np.abs(scales - 1.3)))
+growth = parts[k15] - parts[k1]
+print("growth of the four terms from f = 1 to 1.3:",
+      ", ".join(f"{k} {v:+.4f}" for k, v in zip(("surf P→X", "surf X→P", "vol P→X", "vol X→P"), growth)))
+assert parts[k1, 3] == 0.0 and parts[k15, 3] == 0.0  # X_V stays inside a box at least as large as the bounding box
+assert int(np.argmax(growth)) == 0  # surf P→X dominates past the shape
 
 # %% [markdown]
-# Expected output: vol X→P stays exactly 0 (every point of X_V stays inside the growing box); the three other terms
-# grow. **surf P→X dominates**: it is an integral over the box's surface (S_m = the area grows with the square of the
-# scale) of a mean distance that also grows, so it rises about five times (the cell asserts four to six); vol P→X
-# grows fastest relative to itself (the volume grows with the cube) but is on a smaller scale; surf X→P grows only
-# with the mean distance of the chair's points to the faces. With α = β = 1 instead of (1.2, 0.8) the
-# ordering does not change: P→X is what stops a cuboid from growing past the shape.
+# A larger α (the weight of P→X: samples on the cuboid must lie near the shape) **shrinks** the best cuboid, a
+# larger β (X→P: every point of the shape must lie near a cuboid) **grows** it: a one-box abstraction of a chair
+# trades empty space inside the box (P→X) against points outside it (X→P), and α : β sets the exchange rate. The
+# effect is a few percent of the size here because λ_vol weighs the volume terms ten times, and vol X→P falls to 0
+# as soon as the box contains X_V. Past the shape (f > 1) vol X→P stays exactly 0 and **surf P→X dominates**: it is
+# an integral over the box's surface (S_m = the area grows with the square of f) of a mean distance that also grows.
+# P→X is what stops a cuboid from growing past the shape, for every α > 0.
 
 # %% [markdown]
 # ## 2. Raw versus normalised S_m
