@@ -202,9 +202,9 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 #
 # ## Exercises
 #
-# 1. In the first row, how many cuboids exist at each snapshot, and how does that compare with Γ? (The titles say;
+# 1. ★ In the first row, how many cuboids exist at each snapshot, and how does that compare with Γ? (The titles say;
 #    notebook 06 explains the gap.)
-# 2. Which colours (latents) appear in both chairs of the second row, and on which parts?
+# 2. ★ Which colours (latents) appear in both chairs of the second row, and on which parts?
 #
 # (Short answers: at every snapshot the count equals Γ: 32 at epoch 0, 11 at epoch 26, then κ_min = 8 from epoch 51
 # on. The snapshot of epoch 0 is taken at its end, after 128 steps on the 512 shapes of the variety corpus; averaged

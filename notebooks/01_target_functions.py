@@ -208,11 +208,11 @@ check_exercise(my_count, integer_count, cases, name="my_count")
 #
 # ## Exercises
 #
-# 1. At which epoch does each of the four kinds first ask for at most 2·κ_min cuboids (κ_max = 128, κ_min = 7,
+# 1. ★ At which epoch does each of the four kinds first ask for at most 2·κ_min cuboids (κ_max = 128, κ_min = 7,
 #    1000 epochs)? What does that say about how long the network trains with few cuboids?
-# 2. The cost of a training epoch grows with the number of active cuboids. Compute the mean integer count over a
+# 2. ★★ The cost of a training epoch grows with the number of active cuboids. Compute the mean integer count over a
 #    1000-epoch run for each kind, relative to training with κ_max cuboids throughout.
-# 3. Write an "exp" variant that does end at κ_min: Γ = κ_min + (κ_max − κ_min)·((φ + 1)^−4 − 1/16)/(15/16).
+# 3. ★★ Write an "exp" variant that does end at κ_min: Γ = κ_min + (κ_max − κ_min)·((φ + 1)^−4 − 1/16)/(15/16).
 #    Check Γ(0) and Γ(1) and plot it next to the paper's exp.
 #
 # Solutions: `notebooks/solutions/01_target_functions_solutions.py`.

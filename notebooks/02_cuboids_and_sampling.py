@@ -249,11 +249,11 @@ gap_panel
 #
 # ## Exercises
 #
-# 1. Estimate the volume of the table (the union of its cuboids; top and legs overlap) by Monte Carlo with
+# 1. ★★ Estimate the volume of the table (the union of its cuboids; top and legs overlap) by Monte Carlo with
 #    `points_inside`, and compare it with the sum of the cuboid volumes.
-# 2. Outside a cuboid the distance field has unit gradient (‖∇_x d‖ = 1). Check it with autograd for random points
+# 2. ★★ Outside a cuboid the distance field has unit gradient (‖∇_x d‖ = 1). Check it with autograd for random points
 #    outside a rotated cuboid, and show that inside the *surface* distance also has unit gradient.
-# 3. Check the sampler: with J = 6000 samples on a cuboid with half sizes (0.4, 0.1, 0.05), compare the number of
+# 3. ★ Check the sampler: with J = 6000 samples on a cuboid with half sizes (0.4, 0.1, 0.05), compare the number of
 #    samples per face with its area share, and the mean of the volume samples with the centre t.
 #
 # Solutions: `notebooks/solutions/02_cuboids_and_sampling_solutions.py`.

@@ -279,13 +279,13 @@ if arr is not None:
 #
 # ## Exercises
 #
-# 1. Cut a hole into a box mesh (drop the two triangles of one face) and compare the inside test of
+# 1. ★★ Cut a hole into a box mesh (drop the two triangles of one face) and compare the inside test of
 #    `fine2coarse.data.inside.inside` with ray parity (`trimesh.ray.ray_triangle.RayMeshIntersector(...).contains_points`)
 #    on random points: which one still says "inside" for points in the box?
-# 2. Are the sub-types of a collection visible without any learning? For 30 chairs, compute a 4×4×4 histogram of
+# 2. ★★ Are the sub-types of a collection visible without any learning? For 30 chairs, compute a 4×4×4 histogram of
 #    X_S in the normalised cube and cluster with k-means (k = 3). Measure the purity of the clusters against the
 #    sub-types.
-# 3. Write a generator for a three-legged stool with `fine2coarse.data.parts.Assembly` (a round seat and three
+# 3. ★★★ Write a generator for a three-legged stool with `fine2coarse.data.parts.Assembly` (a round seat and three
 #    splayed legs that overlap it by a centimetre) and check that it is watertight, one piece, and labelled on every
 #    face.
 #

@@ -463,9 +463,9 @@ check_exercise(my_abstraction_targets, torch_fn(losses.abstraction_targets), cas
 #    f from 0.3 to 1.3, and find the f that minimises λ_surf L_surf + λ_vol L_vol for (α, β) = (1.2, 0.8) (the
 #    paper), (1, 1) and (0.8, 1.2). Which way does a larger α move the best cuboid, and why? Which direction
 #    dominates when the cuboid grows beyond the shape?
-# 2. For the bounding-box cuboid, compute vol P→X with `size_mode="normalized"` (S_m divided by its sum over the
+# 2. ★ For the bounding-box cuboid, compute vol P→X with `size_mode="normalized"` (S_m divided by its sum over the
 #    cuboids, see `losses.size_weights`) and explain the difference to the default (S_m = the volume itself).
-# 3. With two cuboids and γ = (1, 0) the second should not matter in Eq. 3. Check it numerically, then set γ = (0, 0)
+# 3. ★ With two cuboids and γ = (1, 0) the second should not matter in Eq. 3. Check it numerically, then set γ = (0, 0)
 #    and explain why the loss is 0.
 #
 # Solutions: `notebooks/solutions/04_loss_terms_solutions.py`.

@@ -478,10 +478,10 @@ fig
 #
 # ## Exercises
 #
-# 1. **Patch coverage.** For the paper's N = 128, K = 32 on 2048 points and the `cpu` preset's N = 64, K = 16 on
+# 1. **★★ Patch coverage.** For the paper's N = 128, K = 32 on 2048 points and the `cpu` preset's N = 64, K = 16 on
 #    1024 points, what fraction of the input points lies in no patch? Which K would the `cpu` preset need to cover
 #    99 % of the points?
-# 2. **Order does not matter.** Shuffle the order of the input points: are the cuboids the same? Now permute the
+# 2. **★ Order does not matter.** Shuffle the order of the input points: are the cuboids the same? Now permute the
 #    cuboid latents (the rows of `model.latents`): how do the outputs change? Explain both with what you saw above.
 #
 # Solutions: `notebooks/solutions/05_architecture_solutions.py` (exercises 1 and 2).

@@ -439,11 +439,11 @@ check_exercise(my_vote, lambda train, names: cosegmentation.vote_index_labels(tr
 #
 # ## Exercises
 #
-# 1. Read θ_sym on the unit-diagonal frame instead (`frame_scale=1`) for the chair above. Which parts become
+# 1. ★ Read θ_sym on the unit-diagonal frame instead (`frame_scale=1`) for the chair above. Which parts become
 #    "symmetric" that are not, and why does the scale matter for an absolute threshold?
-# 2. Δ has a sampling floor: sample one leg's box twice with n points each and measure Δ for n = 128 … 4096.
+# 2. ★★ Δ has a sampling floor: sample one leg's box twice with n points each and measure Δ for n = 128 … 4096.
 #    Compare with 2A / (πn) (A the box's area). How many points does a table top need for θ_sym = 1e-3?
-# 3. A box has 24 equivalent (rotation, half size) descriptions. Cluster the reference chairs and airplanes with
+# 3. ★★★ A box has 24 equivalent (rotation, half size) descriptions. Cluster the reference chairs and airplanes with
 #    `canonical=True` (each cuboid rewritten with the rotation closest to the identity). Which category gains,
 #    which loses, and why?
 #

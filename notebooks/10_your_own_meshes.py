@@ -484,13 +484,13 @@ for label, ckpt in (("shipped", CHECKPOINTS / f"{real_cat}.pt"), (f"fine-tuned {
 #
 # ## Exercises
 #
-# 1. **A z-up folder.** Write a copy of the demo meshes with +z up (swap y and z), prepare it with `--up z`, abstract
+# 1. **★★ A z-up folder.** Write a copy of the demo meshes with +z up (swap y and z), prepare it with `--up z`, abstract
 #    it with `--frame original` and check that the cuboids still line up with the meshes.
-# 2. **How many cuboids?** Abstract the dataset without merging, with the category's θ_merge, and with a high
+# 2. **★ How many cuboids?** Abstract the dataset without merging, with the category's θ_merge, and with a high
 #    θ_merge, and compare the number of cuboids per shape. Which shapes merge most? (Careful: on the command line
 #    `--merge-threshold 0` is a switch, "0 or less: no merging". It is *not* θ_merge = 0: by the rule of notebook 07,
 #    merge while V^ratio > θ_merge, a smaller θ merges *more*, and θ = 0 would merge nearly every pair.)
-# 3. **How well do the cuboids fit your meshes?** In the original frame, sample points on each mesh and compute their
+# 3. **★★ How well do the cuboids fit your meshes?** In the original frame, sample points on each mesh and compute their
 #    distance to the nearest cuboid (`geometry.point_cuboid_distance`); report the mean and the 95th percentile as a
 #    fraction of the mesh's diagonal.
 #
