@@ -183,13 +183,14 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 # | 08 evaluation | CD, IoU, Num; the paper's reconstruction table beside ours; baselines | Structured Shape Reconstruction (Table reconstruction) |
 # | 09 downstream tasks | co-segmentation by voting, clustering, retrieval, partial symmetry (ICP, θ_sym) | Shape Co-Segmentation; Clustering and Retrieval; Partial Symmetry Detection |
 # | 10 your own meshes | preparing, abstracting and training on a folder of meshes | Limitations and Future Work (axis-aligned data) |
+# | 11 structure | what IoU misses (F-score, stray cuboids, uncovered surface), re-seating cuboids, one network for every category | beyond the paper (its metrics: Structured Shape Reconstruction) |
 #
 # Where fine2coarse departs from or adds to the paper, the lesson says so: the exact X→P distance and the mean over
 # points in Eq. 3 (04), the cpu preset's choices: a smaller network, λ_abs = 0.03, Γ falling over the first half
 # of training, larger random latents, κ_min = 8 for chairs (06), the fixed-count baseline (06, 08), the minimal
 # box for V^ratio, ε_size added to the half sizes and the surplus cuboids discarded at inference (07), the CD
 # convention and test-time refinement (08), reflection-allowing ICP, the scale of θ_sym and the sampling-floor
-# correction (09).
+# correction (09), the structure measures and moves and the network for every category (11).
 
 # %% [markdown]
 # ## Summary

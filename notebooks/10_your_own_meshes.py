@@ -373,7 +373,8 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 # removed (`fine2coarse/refine.py`, a step beyond the paper; a re-seated or added cuboid gets a fresh index). The network's cuboids do follow
 # each shape's big parts (a long seat box and a long back for the couch and the bench, a seat and a back for the desk
 # chair), but its leg cuboids are short bars and specks that float under or beside the seat, away from the real legs.
-# Watch how much of the fit refinement recovers (the cell prints each shape's CD before and after).
+# Watch how much of the fit refinement recovers (the cell prints each shape's CD before and after). Notebook 11
+# shows why the gradient steps alone cannot move a floating bar onto a leg, and how the re-seating does.
 
 # %%
 real = course.samples_dir() / "real"
