@@ -137,6 +137,43 @@ abstraction_plotter(points, [("good", good), ("one leg removed", no_leg), ("a st
 # real development meshes (`docs/results.md#structure-floating-cuboids-and-missing-parts`, `docs/results/structure.json`) the shipped
 # networks alone leave a stray cuboid on 18 % of the chairs and 41 % of the tables, which IoU does not show.
 #
+# **τ decides what counts as covered.** The slider sets τ; the shape's surface points are drawn green where a
+# cuboid's surface is within τ (they count for recall) and red where none is. Switch between the abstractions above:
+# at a small τ only a tight fit counts, at a large one a missing leg next to a cuboid counts as if it were covered.
+# Under `make lab` the view is live: turn it while you slide.
+
+# %%
+abstractions = {"network": network, "good": good, "one leg removed": no_leg, "a stick added": with_stick}
+
+
+def draw_tau(plotter, tau, which):
+    cs = abstractions[which]
+    near = metrics.cuboid_distances(points, cs) <= tau
+    vis.add_points(plotter, points[near], color="#2a9d3a", size=3)
+    vis.add_points(plotter, points[~near], color="#d62828", size=4)
+    vis.add_cuboids(plotter, cs, opacity=0.35)
+    vis.y_up(plotter)
+    f = metrics.fscore(cs, points, tau)
+    return (f"{which}, τ = {tau:.3f}: precision {f['precision']:.3f}, recall {f['recall']:.3f}, "
+            f"F-score {f['fscore']:.3f}")
+
+
+tau_view = vis.live_scene(draw_tau, tau=vis.float_slider("τ", 0.005, 0.08, metrics.FSCORE_TAU, step=0.005),
+                          which=vis.dropdown("cuboids", list(abstractions)), window_size=(520, 420),
+                          title="the F-score's τ on the real table")
+tau_view
+
+# %%
+# The same from code, on a second, hidden copy: the picture follows τ, and a larger τ never lowers recall.
+probe = vis.live_scene(draw_tau, tau=vis.float_slider("τ", 0.005, 0.08, 0.01, step=0.005),
+                       which=vis.dropdown("cuboids", list(abstractions)), live=False)
+small_png, small = probe.pngs[0], probe.text
+probe.set(tau=0.08)
+assert probe.pngs[0] != small_png
+assert metrics.fscore(network, points, 0.08)["recall"] >= metrics.fscore(network, points, 0.01)["recall"]
+print(small, "\n" + probe.text)
+
+# %% [markdown]
 # ## 3. Why gradient steps cannot re-seat a cuboid
 #
 # Refinement (`fine2coarse/refine.py`) fits the kept cuboids to this one shape with the reconstruction losses of
