@@ -134,8 +134,9 @@ abstraction_plotter(points, [("good", good), ("one leg removed", no_leg), ("a st
 # Read the table by rows: removing a leg or adding a stick moves IoU by about one point, and CD and the F-score a
 # little: the three average over the whole shape. The two counts that look at parts say what broke: the missing leg
 # is the uncovered share (from nothing to a few percent of the surface), the stick is the one stray cuboid. On the
-# real development meshes (`docs/results.md#structure-floating-cuboids-and-missing-parts`, `docs/results/structure.json`) the shipped
-# networks alone leave a stray cuboid on 18 % of the chairs and 41 % of the tables, which IoU does not show.
+# real development meshes (`docs/results.md#structure-floating-cuboids-and-missing-parts`,
+# `docs/results/structure.json`) the shipped networks alone leave a stray cuboid on 18 % of the chairs and 41 % of
+# the tables, which IoU does not show.
 #
 # **τ decides what counts as covered.** The slider sets τ; the shape's surface points are drawn green where a
 # cuboid's surface is within τ (they count for recall) and red where none is. Switch between the abstractions above:
@@ -179,17 +180,17 @@ print(small, "\n" + probe.text)
 # Refinement (`fine2coarse/refine.py`) fits the kept cuboids to this one shape with the reconstruction losses of
 # training (Eq. 1 and Eq. 3 of notebook 04, γ held at 1). Look at what pulls on a cuboid:
 #
-# - Eq. 1 (primitives → points) pulls each sample p_j^m of cuboid m towards its **nearest** surface point. A stray
-#   cuboid's nearest points belong to a part that another cuboid already covers: it is pulled onto that part (or
-#   shrinks, since Eq. 1 weights a cuboid by its area), not towards the part nobody covers.
-# - Eq. 3 (points → primitives) pulls each surface point's **nearest** cuboid towards it. The points of an
-#   uncovered leg pull on the cuboid of the neighbouring leg, which stretches between the two (a bar across two
-#   legs), and never on the stray cuboid, which is nearer to no point of that leg.
+# - Eq. 1 (primitives → points) pulls each sample p_j^m of cuboid m towards its **nearest** surface point, and
+#   charges the cuboid its area times their mean distance: a cuboid far from everything shrinks where it stands,
+#   and one near a part that another cuboid covers is pulled onto that part, not towards the part nobody covers.
+# - Eq. 3 (points → primitives) pulls each surface point's **nearest** cuboid towards it, and only that one.
 #
-# Both terms are minima over the cuboids: only the nearest one gets a gradient. Moving a cuboid from a covered part
-# to an uncovered one would lower the loss at the end, but every small step on the way raises it first (the part
-# it leaves is covered twice, the part it goes to not yet): a local minimum. Refinement alone, for more and more
-# steps (`structure_moves=False`), lowers its loss and leaves the structure as it is:
+# The network's stray cuboid here is the thin bar under the table, from one leg to another. The points of
+# both legs have that bar as their nearest cuboid, so Eq. 3 pulls it towards both at once and it stays stretched
+# between them; shrinking it onto one leg would uncover the other, so every small step raises the loss: a local
+# minimum. What would help is a second cuboid, one per leg, and no gradient creates a cuboid or carries one across
+# the shape from where it covers nothing. Refinement alone, for more and more steps (`structure_moves=False`),
+# lowers its loss and leaves the structure as it is:
 
 # %%
 sweep = (0, STEPS // 2, STEPS) if FAST else (0, 50, 100, 200, 400)
@@ -215,8 +216,8 @@ display(table(rows))
 #    spare one left, a cuboid is **added** (up to `refine.max_cuboids`); spare cuboids left over are **removed**.
 #
 # Then gradient steps fit the new set again. A re-seated or added cuboid takes a fresh global index (from κ_max on):
-# no latent predicted it. Here is one round on the refined cuboids of section 3: the spare cuboids, the uncovered
-# points (red) and the boxes the moves put there.
+# no latent predicted it. Here is one round on the refined cuboids of section 3: the uncovered points (red, on the
+# third panel), the boxes the moves put there (fourth), and the result after the whole refinement (last).
 
 # %%
 cap = refine.max_cuboids(cfg, CATEGORY, len(no_moves))
@@ -268,8 +269,8 @@ display(table(summary))
 # `data_samples/checkpoints/any.pt` was trained on the four categories together with random assemblies of parts
 # (`docs/training.md`): it has seen no lamp and no mug. We build both from trimesh primitives (a disc, a pole and a
 # cone; a thin-walled cylinder with a bottom and a torus handle), write them as OBJ files like a user's, and read
-# them through `prepare`'s path (`inputs.list_inputs`: cleaning, normalising, sampling X_S and X_V). Top: the
-# meshes; then the network alone; then refined with the moves.
+# them through `prepare`'s path (`inputs.list_inputs`: cleaning, normalising, sampling X_S and X_V). For each
+# shape: its mesh, the network alone, and refined with the moves.
 
 # %%
 import trimesh
