@@ -426,6 +426,29 @@ def _settled(page, frame, what: str, region=None) -> bytes:
     return _wait(page, same_twice, REDRAW_S, what, poll_s=0.5)
 
 
+def _keep(tmp_path: Path, name: str, png: bytes) -> None:
+    """A frame's screenshot into the test's folder and outputs/browser/."""
+    (tmp_path / name).write_bytes(png)
+    try:
+        SHOTS.mkdir(parents=True, exist_ok=True)
+        (SHOTS / name).write_bytes(png)
+    except OSError:
+        pass
+
+
+def _drawn_share(png: bytes) -> float:
+    """The share of pixels that differ from the background (the most common colour): 0 for an empty view."""
+    import io
+
+    import imageio.v3 as iio
+    import numpy as np
+
+    rgb = np.asarray(iio.imread(io.BytesIO(png)))[..., :3].reshape(-1, 3).astype(int)
+    colours, counts = np.unique(rgb, axis=0, return_counts=True)
+    background = colours[np.argmax(counts)]
+    return float((np.abs(rgb - background).sum(1) > 40).mean())
+
+
 def _live_frame(page, label: str):
     """The live view's iframe after the slider labelled `label`, scrolled into view."""
     slider = _slider(page, label)
@@ -460,7 +483,7 @@ def test_live_view_follows_the_merge_slider(live_merging, tmp_path):
     assert "merges done: 0" in numbers.inner_text(), numbers.inner_text()
     page.wait_for_timeout(3000)  # the trame page loads and draws its first image
     before = _settled(page, frame, "the live view to settle")
-    (tmp_path / "07_live_before.png").write_bytes(before)
+    _keep(tmp_path, "07_live_before.png", before)
     _move_slider(page, slider, steps=15, share=0.35, left=True)  # θ_merge 1.2 -> about 0.9: below every ratio > 1
     assert float(_readout(slider)) <= 1.0, _readout(slider)
 
@@ -470,9 +493,9 @@ def test_live_view_follows_the_merge_slider(live_merging, tmp_path):
 
     after = _wait(page, changed, REDRAW_S, "the live view to change after moving θ_merge")
     _wait(page, lambda: "merges done: 0" not in numbers.inner_text(), REDRAW_S, "the numbers to count a merge")
-    (tmp_path / "07_live_after.png").write_bytes(after)
+    _keep(tmp_path, "07_live_after.png", after)
     _screenshot(page, tmp_path, "07_live_after_page.png")
-    assert len(before) > 5_000 and len(after) > 5_000, "the live view shows a picture, not an empty frame"
+    assert _drawn_share(before) > 0.02 and _drawn_share(after) > 0.02, "the live view shows cuboids, not an empty frame"
 
 
 def test_live_view_turns_when_the_mouse_drags_it(live_merging, tmp_path):
@@ -485,7 +508,7 @@ def test_live_view_turns_when_the_mouse_drags_it(live_merging, tmp_path):
                      "height": 0.7 * box["height"]}
     page.mouse.move(box["x"] + box["width"] + 40, box["y"] + box["height"] + 40)  # away from the view
     before = _settled(page, frame, "the live view to settle", below_toolbar)
-    (tmp_path / "07_turn_before.png").write_bytes(before)
+    _keep(tmp_path, "07_turn_before.png", before)
     x, y = box["x"] + 0.25 * box["width"], box["y"] + 0.6 * box["height"]
     page.mouse.move(x, y)
     page.mouse.down()
@@ -493,6 +516,7 @@ def test_live_view_turns_when_the_mouse_drags_it(live_merging, tmp_path):
     page.mouse.up()
     page.mouse.move(box["x"] + box["width"] + 40, box["y"] + box["height"] + 40)
     after = _settled(page, frame, "the turned view to settle", below_toolbar)
-    (tmp_path / "07_turn_after.png").write_bytes(after)
+    _keep(tmp_path, "07_turn_after.png", after)
     _screenshot(page, tmp_path, "07_turned_page.png")
+    assert _drawn_share(before) > 0.02, "the live view shows cuboids before the drag"
     assert after != before, "the live view did not turn when the mouse dragged it"
