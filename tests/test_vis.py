@@ -194,6 +194,45 @@ def test_live_scene_replaces_the_actors_and_keeps_the_camera():
         scene.set(size=1.0)
 
 
+def test_live_scene_under_a_live_backend_pushes_every_redraw_to_its_view(monkeypatch):
+    """Under trame the scene shows the plotter's viewer widget (no PNGs) and every change ends in the viewer's
+    update(); the browser test checks the same in a real JupyterLab."""
+    import ipywidgets as w
+    import pyvista as pv
+
+    from fine2coarse.vis import sliders
+
+    updates, shown = [], []
+
+    class Viewer:
+        def update(self):
+            updates.append(1)
+
+    def show(self, jupyter_backend=None, return_viewer=False, **kw):  # Plotter.show under trame: a widget
+        shown.append((jupyter_backend, return_viewer))
+        widget = w.HTML("<iframe></iframe>")
+        widget.viewer = Viewer()
+        return widget
+
+    monkeypatch.setattr(sliders, "live_backend", lambda: "trame")
+    monkeypatch.setattr(pv, "set_jupyter_backend", lambda backend: None)
+    monkeypatch.setattr(pv.Plotter, "show", show)
+    cs = _two_cuboids()
+
+    def draw(pl, scale):
+        vis.cuboid_plotter(CuboidSet(cs.rotation, cs.translation, cs.half_size * scale, cs.existence, cs.index),
+                           plotter=pl)
+
+    scene = vis.live_scene(draw, scale=vis.float_slider("scale", 0.5, 2.0, 1.0), window_size=(200, 150))
+    assert scene.live and shown == [("trame", True)] and scene.view.children == (scene.viewer,)
+    assert scene.pngs == [] and updates == []
+    scene.set(scale=1.5)
+    scene.set(scale=0.7)
+    assert updates == [1, 1] and scene.pngs == [] and scene.redraws == 3
+    assert vis.live_scene(draw, scale=vis.float_slider("scale", 0.5, 2.0, 1.0), live=False).pngs, "live=False: PNGs"
+    scene.plotter.close()
+
+
 def test_methods_plotter_draws_into_a_given_plotter():
     from fine2coarse import course
     from fine2coarse.baselines import single_box
