@@ -242,12 +242,24 @@ class LiveScene:
         """Remove the actors, draw the scene for the current values, keep the camera, show the result."""
         pl = self.plotter
         cameras = [r.camera_position for r in pl.renderers] if self.redraws else None
-        pl.clear_actors()
+        # DECISION: a live view renders nothing while the actors are replaced. Every add_mesh renders, and the
+        # view's render callback pushes each of those frames to the browser (seconds for a scene of a few dozen
+        # actors, and the learner would watch it half drawn); the callbacks are set aside and the view gets one
+        # update at the end. Off screen (PNGs) the renders stay: the snapshot is taken from them.
+        callbacks = getattr(pl, "_on_render_callbacks", None) if self.live else None
+        if callbacks is not None:
+            pl._on_render_callbacks = set()
+        pl.suppress_rendering = self.live
         try:
+            pl.clear_actors()
             text = self.draw(pl, **self.values())
             self.error = None
         except ValueError as e:  # a value the scene cannot draw: say so instead of a traceback
             text, self.error = f"<p style='color:#b00'>{e}</p>", str(e)
+        finally:
+            pl.suppress_rendering = False
+            if callbacks is not None:
+                pl._on_render_callbacks = callbacks
         if cameras is not None:
             for renderer, camera in zip(pl.renderers, cameras):
                 renderer.camera_position = camera
@@ -255,9 +267,10 @@ class LiveScene:
         self.html.value = self.text or ""
         self.redraws += 1
         if self.live:
-            pl.render()
+            if pl.render_window is not None:
+                pl.render_window.Render()  # the one render of the new actors (no callbacks: one frame to send)
             if getattr(self, "viewer", None) is not None:
-                self.viewer.viewer.update()
+                self.viewer.viewer.update()  # sends that frame to the browser
         else:
             self.pngs = [self.snapshot()]
             self.image.value = self.pngs[0]
