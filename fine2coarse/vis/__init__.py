@@ -21,6 +21,7 @@ with these helpers. matplotlib, pyvista, imageio and ipywidgets are imported ins
 
 3D views: ``Plotter.show()`` uses whatever PyVista backend the environment selects (trame in an interactive
 JupyterLab with ``pyvista[jupyter]``, ``static`` PNGs when ``PYVISTA_JUPYTER_BACKEND=static`` as in the tests).
+``live_scene(draw, **controls)`` keeps one plotter whose actors follow the controls: live under trame, PNGs otherwise.
 """
 
 from fine2coarse.vis.camera import Y_UP_CAMERA, Z_UP_CAMERA, camera_for, y_up
