@@ -278,10 +278,10 @@ assert all(n_with >= n_without for n_with, n_without, *_ in num.values()), "disc
 # ratio). Discarding the specks lowers Num where κ_min is more than a shape has parts (the tables lose the most, the
 # planes and humans nothing) at the same CD and IoU, since a speck covers almost no surface and no volume. At the
 # paper's thresholds almost nothing merges: the shipped cuboids tile the parts, one cuboid per part, instead of
-# overlapping, so a chair's best pair leaves much of its box empty, far below the chairs' θ_merge. The pairs that do
-# pass are a thin stick lying along one edge of a table top (it folds into the top) and a few planes' slightly
-# overlapping pairs, which merge only below the planes' θ_merge. The paper's ShapeNet abstractions overlap more, which
-# is why its merge table (below) keeps changing over the whole range of θ_merge.
+# overlapping, so a chair's best pair leaves much of its box empty, far below the chairs' θ_merge. What does merge is
+# a thin stick lying along one edge of a table top (it passes the tables' θ_merge and folds into the top); a few
+# planes have a slightly overlapping pair, which would merge only below the planes' θ_merge. The paper's ShapeNet
+# abstractions overlap more, which is why its merge table (below) keeps changing over the whole range of θ_merge.
 #
 # We look at the shape of `CATEGORY` whose largest ratio is highest.
 

@@ -176,8 +176,7 @@ print("\n".join(check_against_kmeans(table)))
 # computed now, beside the paper's "Ours" row. **These are not the same experiment**: other shapes (8 procedural test
 # shapes per category instead of ShapeNet / DFAUST test sets), a network a fraction of the size pre-trained on the
 # procedural variety corpus (from fine to coarse, then held at κ_min; notebook 06), and κ_min = 8 for chairs instead
-# of 10. The
-# comparison shows the scale, not a ranking.
+# of 10. The comparison shows the scale, not a ranking.
 
 # %%
 from IPython.display import HTML, display
