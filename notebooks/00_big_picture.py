@@ -26,7 +26,8 @@
 # to abstract collections of 3D shapes. Our architectural design allows us to reduce the number of primitives from
 # hundreds (fine reconstruction) to only a few (coarse abstraction) during training."*
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 7 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 10 to 15 s, fast mode (`F2C_FAST=1`) 9 to 13 s.
 
 # %% tags=["parameters"]
 import os

@@ -30,7 +30,8 @@
 #
 # Letters used in tensor shapes: **B** batch, **N** points, **M** cuboids, **J** samples per cuboid.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 8 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 10 to 15 s, fast mode (`F2C_FAST=1`) 10 to 15 s.
 
 # %% tags=["parameters"]
 import os

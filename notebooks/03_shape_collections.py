@@ -30,7 +30,8 @@
 # X_V of the losses L_surf and L_vol; the IoU on a 128³ grid. The unit-diagonal normalisation and the human part
 # names (head, torso, arm, leg) are fine2coarse's, not the paper's (see "Departures from the paper" below).
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 11 s, fast mode (`F2C_FAST=1`) 10 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 12 to 16 s, fast mode (`F2C_FAST=1`) 9 to 23 s.
 
 # %% tags=["parameters"]
 import os

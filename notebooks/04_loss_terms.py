@@ -29,7 +29,8 @@
 #
 # Everything here calls `fine2coarse.losses`; the notebook only chooses inputs and draws them.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 8 s, fast mode (`F2C_FAST=1`) 9 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 10 to 23 s, fast mode (`F2C_FAST=1`) 12 to 20 s.
 
 # %% tags=["parameters"]
 import os

@@ -37,8 +37,8 @@
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): 9 s (nothing here is heavy: `F2C_FAST=1`
-# changes nothing).
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 13 to 22 s, fast mode (`F2C_FAST=1`) 16 to 20 s.
 
 # %% [markdown]
 # ## The paper's architecture in formulas, and the code for each step

@@ -33,7 +33,8 @@
 # Letters: B batch, P input points, N centres (shape tokens), K neighbours, D token width, M active cuboid latents,
 # H attention heads, T tokens in a ViT.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 13 s, fast mode (`F2C_FAST=1`) 6 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 17 to 33 s, fast mode (`F2C_FAST=1`) 11 to 18 s.
 
 # %% tags=["parameters"]
 import os

@@ -34,7 +34,8 @@
 # built from the generators' labels, no network): it shows what each task gives when the abstraction is perfect.
 # Then we run them on the **network's** abstraction from the shipped checkpoints.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 25 s, fast mode (`F2C_FAST=1`) 23 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 31 to 44 s, fast mode (`F2C_FAST=1`) 23 to 42 s.
 
 # %% tags=["parameters"]
 import os

@@ -33,8 +33,9 @@
 # part labels), plus a broken and an empty file to show how bad input is reported. Everything is written under
 # `WORK` (in `outputs/`), never into your folder or into `data_samples/`.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 115 s (88 s of it the 1000-step
-# fine-tuning of section 8), fast mode (`F2C_FAST=1`) 12 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 124 to 198 s (95 to 126 s of it the 1000-step fine-tuning of section 8), fast mode (`F2C_FAST=1`)
+# 24 to 32 s.
 
 # %% tags=["parameters"]
 import os
@@ -168,9 +169,11 @@ print(f"{len(manifest) - len(skipped)} shapes ok "
 # κ_min; `scripts/make_checkpoints.py`, notebook 06), not on your meshes.
 # It knows chairs like the generated chairs, which vary more than the bundled ones; your chairs may still differ, and
 # then a network trained on *your* folder (or the checkpoint fine-tuned on it, section 8) does better.
-# `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 4000 steps, about five minutes on one
-# core, whatever the number of shapes). In the fast mode of the tests it runs 3 epochs, which only shows the mechanics: such a
-# network has learnt nothing yet.
+# `fine2coarse train --config cpu` trains one on the CPU (the `cpu` preset: 4000 steps, whatever the number of
+# shapes; the shipped checkpoints logged 2198.9 to 2622.8 s on one thread for their 29952 steps,
+# `data_samples/checkpoints/*.log.jsonl`, so 4000 steps take five to six minutes on a free core, and `train` prints
+# its own estimate before the first step). In the fast mode of the tests it runs 3 epochs, which only shows the
+# mechanics: such a network has learnt nothing yet.
 
 # %%
 from fine2coarse.checkpoints import read_checkpoint
@@ -446,8 +449,9 @@ print(network_text, "\n" + probe.text)
 # `fine2coarse train --init CKPT` starts from a checkpoint's weights and latents (so each cuboid index keeps its
 # meaning and the co-segmentation of notebook 09 still lines up) and trains on your prepared folder. The checkpoint has
 # already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`, as in the second stage of
-# every shipped checkpoint) and a short run does: 1000 steps, about a minute on 2 cores (`docs/results.md` compares
-# it with training from scratch on real development meshes). Here: the real training chairs (or tables) of
+# every shipped checkpoint) and a short run does: 1000 steps (the cell below, with its two evaluations, took 95 to
+# 126 s on the shared 2-core machine of `docs/results/course_times.json`; `docs/results.md` compares it with
+# training from scratch on real development meshes). Here: the real training chairs (or tables) of
 # `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no baselines). Fine-tuning
 # never hands back something worse than it started from: `train --init` holds out a fifth of the training shapes
 # (seeded, listed in `RUN/holdout.json`), scores the start and every 250 steps on them, keeps the best of these in

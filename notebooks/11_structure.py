@@ -28,8 +28,8 @@
 # **Paper.** *Structured Shape Reconstruction* (CD, IoU, Num). Everything else here is beyond the paper: it
 # evaluates with IoU and CD only and has no test-time refinement.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread; see `docs/results/course_times.json`): learner mode
-# 60 to 120 s, fast mode (`F2C_FAST=1`) 20 to 40 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 70 to 109 s, fast mode (`F2C_FAST=1`) 24 to 45 s.
 
 # %% tags=["parameters"]
 import os

@@ -16,7 +16,8 @@
 # %% [markdown]
 # # 01 · Target functions Γ(φ): solutions
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 2 s, fast mode (`F2C_FAST=1`) 2 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 6 to 7 s, fast mode (`F2C_FAST=1`) 5 to 8 s.
 
 # %% tags=["parameters"]
 import os

@@ -16,7 +16,8 @@
 # %% [markdown]
 # # 02 · Cuboids and sampling: solutions
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 3 s, fast mode (`F2C_FAST=1`) 3 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 5 to 6 s, fast mode (`F2C_FAST=1`) 5 to 6 s.
 
 # %% tags=["parameters"]
 import os

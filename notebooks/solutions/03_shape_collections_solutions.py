@@ -16,7 +16,8 @@
 # %% [markdown]
 # # 03 · Shape collections: solutions
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 3 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 3 to 7 s, fast mode (`F2C_FAST=1`) 2 to 6 s.
 
 # %% tags=["parameters"]
 import os

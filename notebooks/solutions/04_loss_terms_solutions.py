@@ -16,7 +16,8 @@
 # %% [markdown]
 # # 04 · The loss terms — solutions
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 3 s, fast mode (`F2C_FAST=1`) 4 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 6 to 9 s, fast mode (`F2C_FAST=1`) 3 to 8 s.
 
 # %% tags=["parameters"]
 import os

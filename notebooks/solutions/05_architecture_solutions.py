@@ -18,7 +18,8 @@
 #
 # Solutions to the exercises of `05_architecture`. Each section runs on its own.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 4 s, fast mode (`F2C_FAST=1`) 4 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 3 to 8 s, fast mode (`F2C_FAST=1`) 3 to 7 s.
 
 # %% tags=["parameters"]
 import os

@@ -19,8 +19,8 @@
 # Solutions to the implement-it exercises and the exercises of `05b_tokens_and_pruning`. Each section runs on its
 # own.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread; see `docs/results/course_times.json`): learner mode
-# 5 to 15 s, fast mode (`F2C_FAST=1`) 5 to 15 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 3 to 5 s, fast mode (`F2C_FAST=1`) 3 to 9 s.
 
 # %% tags=["parameters"]
 import os

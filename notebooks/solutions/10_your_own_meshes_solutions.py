@@ -19,7 +19,8 @@
 # Solutions to the exercises of `10_your_own_meshes`. This notebook makes its own demo folder, dataset and network
 # (the shipped checkpoint, or a short training run) under its own `WORK` folder, so it runs on its own.
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread): learner mode 30 s, fast mode (`F2C_FAST=1`) 6 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 40 to 60 s, fast mode (`F2C_FAST=1`) 34 to 45 s.
 
 # %% tags=["parameters"]
 import os

@@ -19,8 +19,8 @@
 # Solutions to the implement-it exercises and the exercises of `11_structure`. The first code cell loads what the
 # others use (the real table of the lesson, its network, refined and not).
 #
-# **Runtime** (measured, 2 shared CPU cores, one torch thread; see `docs/results/course_times.json`): learner mode
-# 40 to 80 s, fast mode (`F2C_FAST=1`) 20 to 40 s.
+# **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
+# learner mode 33 to 47 s, fast mode (`F2C_FAST=1`) 16 to 20 s.
 
 # %% tags=["parameters"]
 import os
