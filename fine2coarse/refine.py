@@ -28,6 +28,8 @@ DECISIONS (the measurements are in docs/results.md):
     shape (seeded by the shape's seed), so a shape refines to the same cuboids alone or in any batch.
   - Adam with a cosine-annealed learning rate (LR -> LR / 10 over the steps).
   - A shape without volume points (a prepared point cloud) refines on L_surf alone.
+Gradient steps cannot move a cuboid from the air onto a missing part: refine_with_moves adds the discrete moves
+(re-seat, add, split, remove; below) between rounds of steps, the pipeline every command runs.
 
 Shapes: B shapes, M cuboids (padded with gamma = 0 cuboids to the largest kept count of the batch),
 N surface points, N_V volume points, J samples per cuboid.
@@ -64,7 +66,8 @@ def settings() -> dict:
     abstract's and symmetry's JSON): a rerun after any of these changed refines again."""
     return {"lr": LR, "pool_points": POOL_POINTS, "samples_per_cuboid": SAMPLES_PER_CUBOID,
             "moves": {"rounds": MOVE_ROUNDS, "spare_share": SPARE_SHARE, "cluster_link": CLUSTER_LINK,
-                      "min_cluster_share": MIN_CLUSTER_SHARE, "min_half": MIN_HALF}}
+                      "min_cluster_share": MIN_CLUSTER_SHARE, "min_half": MIN_HALF, "radius": MOVE_RADIUS,
+                      "split_gain": SPLIT_GAIN, "split_quantiles": list(SPLIT_QUANTILES)}}
 
 
 # -------------------------------------------------------------------------------------------------
@@ -346,11 +349,11 @@ def part_changes(before, after, points, labels, min_share: float = 0.01) -> dict
 # -------------------------------------------------------------------------------------------------
 # Structure moves: what gradient steps cannot do (a cuboid in the air cannot slide onto a missing leg)
 # DECISION: a cuboid is spare when it is stray, or when fewer than SPARE_SHARE of the shape's surface points are
-# covered by it alone (within metrics.UNCOVERED_DISTANCE of it and of no other) and as few have it as their nearest
+# covered by it alone (within MOVE_RADIUS of it and of no other) and as few have it as their nearest
 # cuboid: a box floating beside the shape, a speck, a box inside another. A cuboid that is the nearest of a part's
 # points stays (the points' part follows their nearest cuboid in co-segmentation: evidence in docs/results.md).
 SPARE_SHARE = 0.01
-# DECISION: an uncovered cluster (surface points farther than UNCOVERED_DISTANCE from every cuboid, linked within
+# DECISION: an uncovered cluster (surface points farther than MOVE_RADIUS from every cuboid, linked within
 # CLUSTER_LINK) earns a cuboid when it holds at least MIN_CLUSTER_SHARE of the surface points: the 1 % of a speck.
 CLUSTER_LINK = 0.04
 MIN_CLUSTER_SHARE = 0.01
@@ -425,19 +428,142 @@ def cluster_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return r, t, np.maximum(s, MIN_HALF)
 
 
-def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: float | None = None):
-    """One round of structure moves on one shape. -> (new CuboidSet, {"reseated", "added", "removed"}).
+# DECISION: a cuboid is split in two when a split of the points nearest to it fits them better by SPLIT_GAIN of F-score
+# at metrics.FSCORE_TAU (_local_fscore): a box swallowing a shelf's boards or a bed's headboard, a box spanning two
+# parts (its faces in the air between them). The candidates: a 2-means split (each half boxed by cluster_box) and
+# planes across each of the box's axes at SPLIT_QUANTILES of the points (each side boxed tight in the box's frame);
+# the pieces are split again while that holds, within the cap. SPLIT_GAIN 0.05 rather than 0.03: fewer cuboids for
+# the same F-score within 0.01 (evidence: docs/results.md#structure-floating-cuboids-and-missing-parts).
+SPLIT_GAIN = 0.05
+SPLIT_QUANTILES = (0.25, 0.5, 0.75)
+
+
+_GRID = (np.arange(8) + 0.5) / 4 - 1  # 8 x 8 cell centres on each face of the unit box [-1, 1]^3, for _local_fscore
+
+
+def _box_frame(box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    q, t, h = box
+    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)  # geometry.quaternion_to_matrix, in numpy
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])  # local -> world
+    return R, np.asarray(t, np.float64), np.asarray(h, np.float64)
+
+
+def _local_fscore(boxes: list, own: np.ndarray, tree, tau: float) -> float:
+    """F-score at tau of the boxes [(rotation, translation, half_size), ...] on one part: precision of points spread
+    evenly over their faces (area-weighted) against the whole shape (tree: a cKDTree of its points), recall of the
+    part's points `own` (n, 3) against the boxes' surfaces (exact distance)."""
+    u, v = (x.ravel() for x in np.meshgrid(_GRID, _GRID, indexing="ij"))
+    samples, weights, near = [], [], np.full(len(own), np.inf)
+    for box in boxes:
+        R, t, h = _box_frame(box)
+        for axis in range(3):
+            a, b = [k for k in range(3) if k != axis]
+            for sign in (-1.0, 1.0):
+                face = np.empty((len(u), 3))
+                face[:, axis], face[:, a], face[:, b] = sign * h[axis], u * h[a], v * h[b]
+                samples.append(face @ R.T + t)
+                weights.append(np.full(len(u), 4 * h[a] * h[b] / len(u)))
+        q = np.abs((own - t) @ R)  # |local coordinates|
+        outside = np.linalg.norm(np.maximum(q - h, 0), axis=1)
+        near = np.minimum(near, np.where(outside > 0, outside, np.min(h - q, axis=1)))
+    w = np.concatenate(weights)
+    p = float(np.sum(w * (tree.query(np.concatenate(samples), k=1)[0] <= tau)) / max(np.sum(w), 1e-30))
+    r = float(np.mean(near <= tau))
+    return 0.0 if p + r == 0 else 2 * p * r / (p + r)
+
+
+def _plane_splits(box, pts: np.ndarray, min_points: int) -> list:
+    """Splits of a box's points by planes across each of its axes (at SPLIT_QUANTILES of the points' coordinates),
+    each side boxed tight in the box's frame. -> [(halves, boxes)], halves[0] the larger side."""
+    R, t, _ = _box_frame(box)
+    q = box[0]
+    local = (pts - t) @ R
+    out = []
+    for axis in range(3):
+        for cut in np.unique(np.quantile(local[:, axis], SPLIT_QUANTILES)):
+            side = local[:, axis] <= cut
+            if min(side.sum(), (~side).sum()) < min_points:
+                continue
+            parts = sorted([side, ~side], key=lambda x: -x.sum())
+            boxes = []
+            for sel in parts:
+                lo, hi = local[sel].min(0), local[sel].max(0)
+                boxes.append((np.asarray(q, np.float64), t + R @ ((lo + hi) / 2), np.maximum((hi - lo) / 2, MIN_HALF)))
+            out.append(([pts[sel] for sel in parts], boxes))
+    return out
+
+
+def split_moves(cs, points: np.ndarray, min_points: int, budget: int) -> dict[int, list]:
+    """The cuboids to split and their pieces: {position: [box, box, ...]}, each box (rotation, translation,
+    half_size), the first one with the most points. At most `budget` new cuboids in all; each piece holds at least
+    min_points of the points nearest to its cuboid."""
+    from scipy.cluster.vq import kmeans2
+    from scipy.spatial import cKDTree
+
+    from fine2coarse.metrics import FSCORE_TAU
+
+    if len(cs) == 0 or budget <= 0:
+        return {}
+    tree = cKDTree(points)
+    r, t, s = cs.tensors(torch.float64)
+    nearest = geometry._point_cuboid_distance(torch.as_tensor(points)[None], r, t, s)[0].argmin(1).numpy()
+    out: dict[int, list] = {}
+    for m in np.argsort(-np.bincount(nearest, minlength=len(cs)), kind="stable"):
+        own = points[nearest == m]
+        pieces = [((cs.rotation[m], cs.translation[m], cs.half_size[m]), own)]
+        k = 0
+        while k < len(pieces) and budget > 0:
+            box, pts = pieces[k]
+            if len(pts) < 2 * min_points:
+                k += 1
+                continue
+            whole = _local_fscore([box], pts, tree, FSCORE_TAU)
+            if whole > 1 - SPLIT_GAIN:  # no split can gain enough
+                k += 1
+                continue
+            options = _plane_splits(box, pts, min_points)
+            _, label = kmeans2(pts, 2, seed=np.random.default_rng(int(m) * 7919 + k), minit="++")
+            halves = [pts[label == j] for j in np.argsort(-np.bincount(label, minlength=2), kind="stable")]
+            if len(halves[1]) >= min_points:
+                options.append((halves, [cluster_box(h) for h in halves]))
+            if not options:
+                k += 1
+                continue
+            scores = [_local_fscore(b, pts, tree, FSCORE_TAU) for _, b in options]
+            best = int(np.argmax(scores))
+            if scores[best] < whole + SPLIT_GAIN:
+                k += 1
+                continue
+            halves, boxes = options[best]
+            pieces[k:k + 1] = [(boxes[0], halves[0]), (boxes[1], halves[1])]
+            budget -= 1
+        if len(pieces) > 1:
+            out[int(m)] = [b for b, _ in pieces]
+    return out
+
+
+# DECISION: the moves look for uncovered clusters and spare cuboids at MOVE_RADIUS = metrics.FSCORE_TAU from the solid
+# cuboids, closer than the uncovered metric's 0.03: the parts the F-score misses get a box too (evidence:
+# docs/results.md#structure-floating-cuboids-and-missing-parts).
+MOVE_RADIUS = 0.02
+
+
+def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: float = MOVE_RADIUS):
+    """One round of structure moves on one shape. -> (new CuboidSet, {"reseated", "added", "split", "removed"}).
 
     points (N, 3): the shape's surface points. The spare cuboids are the stray ones (metrics.stray_cuboids) and
     those spare_cuboids finds among the rest. While an uncovered cluster remains (largest first), a spare cuboid
     is re-seated on it (it starts as the cluster's box), or, when none is spare and fewer than `cap` cuboids stand,
-    a cuboid is added for it; the spare cuboids left over are removed. A re-seated or added cuboid takes a fresh
-    global index first_index, first_index + 1, ... (no latent predicted it: its index and its ancestor bit
+    a cuboid is added for it. Then the cuboids that fit their points loosely are split (split_moves): the first
+    piece stays in the cuboid's place, each other piece takes a spare cuboid (counted re-seated) or a new place
+    under the cap (counted added). The spare cuboids left over are removed. A re-seated or added cuboid takes a
+    fresh global index first_index, first_index + 1, ... (no latent predicted it: its index and its ancestor bit
     1 << index mean "placed by refinement", so co-segmentation votes for it apart from every network cuboid).
     """
-    from fine2coarse.metrics import UNCOVERED_DISTANCE, stray_cuboids
+    from fine2coarse.metrics import stray_cuboids
 
-    radius = UNCOVERED_DISTANCE if radius is None else radius
     points = np.asarray(points, dtype=np.float64)
     # a stray cuboid (its surface mostly away from the shape) goes first, whatever it covers: the points it covered
     # alone join the uncovered clusters, each of which gets a box of its own (a bar across two legs: two legs)
@@ -447,7 +573,7 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
     keep = [m for m in range(len(cs)) if m not in spare]
     base = cs.subset(keep)
     rows = {k: list(getattr(base, k)) for k in ("rotation", "translation", "half_size", "existence", "index")}
-    moves = {"reseated": 0, "added": 0, "removed": 0}
+    moves = {"reseated": 0, "added": 0, "split": 0, "removed": 0}
     fresh = int(first_index)
     for cluster in uncovered_clusters(base, points, radius):
         if spare:
@@ -461,6 +587,22 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
         for k, v in zip(("rotation", "translation", "half_size", "existence", "index"), (r, t, s, 1.0, fresh)):
             rows[k].append(v)
         fresh += 1
+    standing = dataclasses.replace(base, **{k: np.array(v) for k, v in rows.items()},
+                                   ancestors=[0] * len(rows["index"]))  # what stands now, placed boxes included
+    budget = len(spare) + max(0, cap - len(rows["index"]))
+    for m, pieces in split_moves(standing, points, int(MIN_CLUSTER_SHARE * len(points)), budget).items():
+        for k, v in zip(("rotation", "translation", "half_size"), pieces[0]):
+            rows[k][m] = v
+        for box in pieces[1:]:
+            if spare:
+                spare.pop(0)
+                moves["reseated"] += 1
+            else:
+                moves["added"] += 1
+            for k, v in zip(("rotation", "translation", "half_size", "existence", "index"), (*box, 1.0, fresh)):
+                rows[k].append(v)
+            fresh += 1
+        moves["split"] += len(pieces) - 1
     moves["removed"] = len(spare)
     ancestors = list(base.ancestors) + [1 << int(i) for i in rows["index"][len(base):]]
     out = dataclasses.replace(base, **{k: np.array(v) for k, v in rows.items()}, ancestors=ancestors)
@@ -484,7 +626,7 @@ def refine_with_moves(sets: list, surfaces: list, volumes: list | None, cfg, ste
     The moves see the pool refinement fits (POOL_POINTS of each shape's surface points, seeded as there).
     caps: the most cuboids per shape (max_cuboids; default: no cuboid added, only re-seated). first_index: the
     first fresh global index (the checkpoint's kappa_max). moves=False: refinement alone.
-    info per shape: refine_cuboid_sets' and "moves": {"reseated", "added", "removed"}.
+    info per shape: refine_cuboid_sets' and "moves": {"reseated", "added", "split", "removed"}.
     """
     out, info = refine_cuboid_sets(sets, surfaces, volumes, cfg, steps, lr, seeds, batch_size=batch_size,
                                    progress=progress)
@@ -495,16 +637,16 @@ def refine_with_moves(sets: list, surfaces: list, volumes: list | None, cfg, ste
     seeds = [0] * len(sets) if seeds is None else [int(s) for s in seeds]
     caps = [len(cs) for cs in sets] if caps is None else list(caps)
     pools = [_pool(p, POOL_POINTS, s).astype(np.float64) for p, s in zip(surfaces, seeds)]
-    totals = [{"reseated": 0, "added": 0, "removed": 0} for _ in sets]
+    totals = [{"reseated": 0, "added": 0, "split": 0, "removed": 0} for _ in sets]
     fresh = [int(first_index)] * len(sets)
     todo = [i for i, cs in enumerate(out) if len(cs)]
     for _ in range(MOVE_ROUNDS):
         changed = []
         for i in todo:
             cs, mv = restructure(out[i], pools[i], caps[i], fresh[i])
-            if mv["reseated"] or mv["added"]:
+            if mv["reseated"] or mv["added"] or mv["split"]:
                 changed.append(i)
-            if mv["reseated"] or mv["added"] or mv["removed"]:
+            if mv["reseated"] or mv["added"] or mv["split"] or mv["removed"]:
                 out[i] = cs
                 fresh[i] += mv["reseated"] + mv["added"]
                 totals[i] = {k: totals[i][k] + mv[k] for k in mv}
@@ -518,7 +660,7 @@ def refine_with_moves(sets: list, surfaces: list, volumes: list | None, cfg, ste
             out[i] = cs
             info[i]["loss_after"] = x["loss_after"]
         todo = changed
-    for i, cs in enumerate(out):  # what the last round's steps left spare goes
+    for i, cs in enumerate(out):  # what the last round's steps left spare (at the uncovered metric's distance) goes
         spare = spare_cuboids(cs, pools[i], UNCOVERED_DISTANCE) if len(cs) > 1 else []
         if spare:
             out[i] = cs.subset([m for m in range(len(cs)) if m not in spare])

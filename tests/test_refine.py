@@ -232,7 +232,7 @@ def test_a_floating_cuboid_is_reseated_on_a_missing_leg_and_legs_are_added_up_to
     start = boxes([TOP, LEGS[0], stick], [3, 7, 9])
     assert stray_cuboids(start, pts).tolist() == [False, False, True] and uncovered_share(start, pts) > 0.1
     out, moves = restructure(start, pts, cap=5, first_index=32)
-    assert moves == {"reseated": 1, "added": 2, "removed": 0}
+    assert moves == {"reseated": 1, "added": 2, "split": 0, "removed": 0}
     assert out.index.tolist() == [3, 7, 32, 33, 34]  # the network's keep theirs; placed ones count up from 32
     assert out.ancestors[:2] == start.ancestors[:2] and out.ancestors[2:] == [1 << 32, 1 << 33, 1 << 34]
     assert uncovered_share(out, pts) == 0.0 and not stray_cuboids(out, pts).any()
@@ -243,7 +243,7 @@ def test_a_floating_cuboid_is_reseated_on_a_missing_leg_and_legs_are_added_up_to
         assert d[k - 2] < 0.005 and np.allclose(np.sort(out.half_size[k])[:2], [0.025, 0.025], atol=0.003)
         assert abs(lo[1] - (t[1] - s[1])) < 0.005  # down to the floor
     capped, moves = restructure(start, pts, cap=3, first_index=32)  # no room: the stick is re-seated, nothing added
-    assert moves == {"reseated": 1, "added": 0, "removed": 0} and len(capped) == 3
+    assert moves == {"reseated": 1, "added": 0, "split": 0, "removed": 0} and len(capped) == 3
 
 
 def test_a_cuboid_inside_another_and_a_copy_are_removed_and_one_cuboid_always_stays():
@@ -254,7 +254,7 @@ def test_a_cuboid_inside_another_and_a_copy_are_removed_and_one_cuboid_always_st
     cs = boxes([TOP, inner, TOP], [0, 1, 2])
     assert spare_cuboids(cs, pts, 0.03) == [1, 2]  # the box inside first (nothing alone), then the second copy
     out, moves = restructure(cs, pts, cap=3, first_index=10)
-    assert moves == {"reseated": 0, "added": 0, "removed": 2} and len(out) == 1
+    assert moves == {"reseated": 0, "added": 0, "split": 0, "removed": 2} and len(out) == 1
     far = boxes([([2.0, 2.0, 2.0], [0.1, 0.1, 0.1])], [4])  # covers nothing, but the only cuboid
     assert spare_cuboids(far, pts, 0.03) == []
 
@@ -280,7 +280,10 @@ def test_refinement_with_moves_covers_the_legs_and_records_its_moves():
     (out,), (info,) = refine_with_moves([start], [pts], None, CFG, steps=20, caps=[6], first_index=32)
     assert uncovered_share(plain, pts) > 0.1  # gradient steps alone do not find the legs
     assert uncovered_share(out, pts) < 0.01 and not stray_cuboids(out, pts).any()
-    assert info["moves"]["reseated"] + info["moves"]["added"] == 3 and len(out) == 5
+    placed = info["moves"]["reseated"] + info["moves"]["added"]
+    assert placed >= 3 and len(out) == 3 + info["moves"]["added"] - info["moves"]["removed"] <= 6  # 3 legs at least
+    for t, _ in LEGS:  # a box on every leg
+        assert np.min(np.linalg.norm((out.translation - np.array(t))[:, [0, 2]], axis=1)) < 0.01
     (again,), _ = refine_with_moves([start], [pts], None, CFG, steps=20, caps=[6], first_index=32)
     np.testing.assert_array_equal(again.translation, out.translation)  # deterministic
 
@@ -295,8 +298,77 @@ def test_a_stray_bar_across_two_legs_becomes_the_two_legs():
     start = boxes([TOP, LEGS[0], LEGS[2], bar], [1, 2, 3, 4])
     assert stray_cuboids(start, pts).tolist() == [False, False, False, True]
     out, moves = restructure(start, pts, cap=5, first_index=32)
-    assert moves == {"reseated": 1, "added": 1, "removed": 0}
+    assert moves == {"reseated": 1, "added": 1, "split": 0, "removed": 0}
     assert uncovered_share(out, pts) == 0.0 and not stray_cuboids(out, pts).any()
     placed = out.translation[out.index >= 32]
     for t, _ in front:  # one placed box per front leg
         assert np.min(np.linalg.norm((placed - np.array(t))[:, [0, 2]], axis=1)) < 0.005
+
+
+# -------------------------------------------------------------------------------------------------
+# Split: a box that swallows two parts
+POST = ([-0.2, 0.0, 0.0], [0.04, 0.25, 0.04])  # an L: a post and a beam along its foot
+BEAM = ([0.06, -0.21, 0.0], [0.22, 0.04, 0.04])
+
+
+def test_the_local_fscore_is_the_fscore_of_the_boxes_on_the_part_float64():
+    from scipy.spatial import cKDTree
+
+    from fine2coarse.metrics import FSCORE_TAU, cuboid_distances, sample_cuboid_surfaces
+    from fine2coarse.refine import _local_fscore
+
+    q = geometry_quaternion(0.4)
+    items = [(q, np.array([0.05, 0.0, 0.02]), np.array([0.2, 0.1, 0.05])),
+             (np.array([1.0, 0, 0, 0]), np.array(POST[0]), np.array(POST[1]))]
+    shape = np.concatenate([box_points(*POST, n=3000)[0], box_points(*BEAM, n=3000, seed=1)[0]])
+    own = shape[::2]
+    cs = CuboidSet(np.array([b[0] for b in items]), np.array([b[1] for b in items]), np.array([b[2] for b in items]),
+                   np.ones(2), np.arange(2))
+    tree = cKDTree(shape)
+    precision = np.mean(tree.query(sample_cuboid_surfaces(cs, 200_000, seed=3))[0] <= FSCORE_TAU)  # dense reference
+    recall = np.mean(cuboid_distances(own, cs) <= FSCORE_TAU)
+    want = 2 * precision * recall / (precision + recall)
+    assert 0.3 < want < 0.95  # neither trivial case
+    assert _local_fscore(items, own, tree, FSCORE_TAU) == pytest.approx(want, abs=0.02)
+
+
+def geometry_quaternion(angle):
+    """A rotation about the axis (1, 2, 3) by `angle` radians, as (w, x, y, z)."""
+    axis = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
+    return np.r_[np.cos(angle / 2), np.sin(angle / 2) * axis]
+
+
+def test_a_box_over_an_l_is_split_into_its_arms_and_a_fitting_box_is_not():
+    from scipy.spatial import cKDTree
+
+    from fine2coarse.metrics import FSCORE_TAU, cuboid_distances, sample_cuboid_surfaces
+    from fine2coarse.refine import cluster_box, split_moves
+
+    post, beam = box_points(*POST, n=2000)[0], box_points(*BEAM, n=2000, seed=1)[0]
+    pts = np.concatenate([post, beam])
+    whole = CuboidSet.from_boxes(*(np.array([x]) for x in cluster_box(pts)[1:]), index=np.array([4]))
+    pieces = split_moves(whole, pts, min_points=40, budget=3)
+    assert list(pieces) == [0] and 2 <= len(pieces[0]) <= 4
+    split = CuboidSet(np.array([b[0] for b in pieces[0]]), np.array([b[1] for b in pieces[0]]),
+                      np.array([b[2] for b in pieces[0]]), np.ones(len(pieces[0])), np.arange(len(pieces[0])))
+    for arm in (post, beam):  # both arms on the pieces' faces
+        assert np.mean(cuboid_distances(arm, split) <= FSCORE_TAU) > 0.95
+    tree = cKDTree(pts)  # and the pieces' faces on the arms, where the single box's hung in the air
+    assert np.mean(tree.query(sample_cuboid_surfaces(whole, 4000))[0] <= FSCORE_TAU) < 0.75
+    assert np.mean(tree.query(sample_cuboid_surfaces(split, 4000))[0] <= FSCORE_TAU) > 0.9
+    assert split_moves(whole, pts, min_points=40, budget=0) == {}  # no room, no split
+    fitting = CuboidSet.from_boxes(np.array([POST[0]]), np.array([POST[1]]), index=np.array([0]))
+    assert split_moves(fitting, post, min_points=40, budget=3) == {}
+
+
+def test_restructure_splits_in_place_and_gives_the_new_pieces_fresh_indices():
+    from fine2coarse import refine
+
+    pts = np.concatenate([box_points(*POST, n=2000)[0], box_points(*BEAM, n=2000, seed=1)[0]])
+    r, t, s = refine.cluster_box(pts)
+    start = CuboidSet(np.array([r]), np.array([t]), np.array([s]), np.ones(1), np.array([6]), [0b1100000])
+    out, moves = refine.restructure(start, pts, cap=3, first_index=20)
+    assert moves["split"] == len(out) - 1 >= 1 and moves["added"] == moves["split"] and len(out) <= 3
+    assert out.index.tolist() == [6] + list(range(20, 20 + len(out) - 1))  # the first piece keeps place and index
+    assert out.ancestors == [0b1100000] + [1 << int(i) for i in out.index[1:]]
+    assert np.all(out.half_size[0] < s + 1e-9) and out.half_size[0].prod() < 0.8 * s.prod()  # tighter than the box
