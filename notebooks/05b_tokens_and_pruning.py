@@ -342,6 +342,22 @@ check_exercise(my_vit_parameters, lambda D, H, r, n: count_parameters(ViT(D, n, 
                name="my_vit_parameters")
 
 # %% [markdown]
+# ## Departures from the paper
+#
+# The readings of this lesson's code where the paper gives no rule (`fine2coarse/config.py`, `model.py`, `train.py`):
+#
+# - **The pruning rule.** The paper says only that "pruning a single primitive affects some portions of the shape
+#   and will force other neighboring primitives to approximate the affected region". Here a latent is masked when
+#   its γ stays below `prune_threshold` (0.01: "mask latents with gamma below this on every training shape"),
+#   checked after every epoch, never below κ_min ("when fewer than kappa_min would stay, the kappa_min latents of
+#   largest max gamma stay", `train.prune_decision`), and a masked latent's token leaves ViT 2.
+# - **The ablations.** `single_vit` and `no_latents` use "only one large ViT with twice the number of layers" as the
+#   paper says (encoder_layers + decoder_layers); that `no_latents` then predicts one cuboid per FPS centre, so
+#   κ_max must equal N, is our reading of "all output tokens of the ViT".
+# - **The sizes.** The loaded network is the `cpu` preset (N = 64, K = 16, D = 64, 2 + 2 layers, κ_max = 32), not
+#   the paper's; 06 says why.
+
+# %% [markdown]
 # ## Summary
 #
 # - Most parameters sit in the two ViTs; the latents are a small table (κ_max × D); attention costs grow with the

@@ -473,6 +473,25 @@ for label, ckpt in (("shipped", CHECKPOINTS / f"{real_cat}.pt"), (f"fine-tuned {
     print(f"{label:24s} {real_cat} test: Num {row['num']:.2f}  CD {row['cd']:.4f}  IoU {100 * row['iou']:.1f} %")
 
 # %% [markdown]
+# ## Departures from the paper
+#
+# The paper trains and evaluates on ShapeNet and DFAUST; driving the method on your own files needs readings it
+# does not give (the DECISION notes of `fine2coarse/data/prepare.py`, `inputs.py`, `abstraction.py`, `refine.py`
+# and `train.py`):
+#
+# - **Normalisation**: every mesh is centred on its bounding box and scaled to unit bounding-box diagonal, +y up
+#   (03); `--frame original` turns the cuboids back.
+# - **The occupancy grid**: "the occupancy is precomputed" by `prepare` for IoU; `--no-occupancy` skips it, and
+#   evaluation computes it when asked. X_V of a mesh read directly "is drawn from candidates uniform in its bounding
+#   box, not from prepare's occupancy-guided ones: the same distribution (uniform inside, the same inside test)".
+# - **Surplus cuboids**: "a kept cuboid is surplus below the 1 % of the surface points" it is nearest to, and is
+#   dropped before merging (07; `--keep-surplus` keeps the paper's C).
+# - **Refinement** (`--refine`, beyond the paper): the kept cuboids are fitted to each shape with L_surf + L_vol,
+#   γ held at 1, then the structure moves re-seat, add and remove cuboids (11).
+# - **Fine-tuning** (`train --init`, beyond the paper): Γ held at κ_min, a fifth of the training shapes held out,
+#   and "the score is the hold-out IoU of the merged cuboids": the best of the start and the checks is kept.
+
+# %% [markdown]
 # ## Summary
 #
 # - `fine2coarse prepare FOLDER --out DATASET --category C` turns any folder of meshes into a dataset; bad files
