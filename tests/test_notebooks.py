@@ -43,6 +43,7 @@ def kernel_env() -> dict[str, str]:
 def test_course_notebooks_exist():
     names = [p.stem for p in NOTEBOOKS.glob("*.py")]
     assert "00_big_picture" in names and "01_target_functions" in names and "02_cuboids_and_sampling" in names, names
+    assert "11_structure" in names and (NOTEBOOKS / "solutions" / "11_structure_solutions.py").is_file(), names
 
 
 @pytest.mark.slow
