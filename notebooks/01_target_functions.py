@@ -30,7 +30,7 @@
 # progress φ = epoch / epoch_max goes from 0 to 1, until κ_min (7; 10 for chairs) remain: a coarse *abstraction*.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 12 to 17 s, fast mode (`F2C_FAST=1`) 8 to 15 s.
+# learner mode 7 to 17 s, fast mode (`F2C_FAST=1`) 6 to 15 s.
 
 # %% tags=["parameters"]
 import os

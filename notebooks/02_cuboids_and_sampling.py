@@ -31,7 +31,7 @@
 # Letters used in tensor shapes: **B** batch, **N** points, **M** cuboids, **J** samples per cuboid.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 10 to 15 s, fast mode (`F2C_FAST=1`) 10 to 15 s.
+# learner mode 8 to 15 s, fast mode (`F2C_FAST=1`) 9 to 15 s.
 
 # %% tags=["parameters"]
 import os

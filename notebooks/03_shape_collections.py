@@ -31,7 +31,7 @@
 # names (head, torso, arm, leg) are fine2coarse's, not the paper's (see "Departures from the paper" below).
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 12 to 16 s, fast mode (`F2C_FAST=1`) 9 to 23 s.
+# learner mode 11 to 16 s, fast mode (`F2C_FAST=1`) 9 to 23 s.
 
 # %% tags=["parameters"]
 import os

@@ -30,7 +30,7 @@
 # Everything here calls `fine2coarse.losses`; the notebook only chooses inputs and draws them.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 10 to 23 s, fast mode (`F2C_FAST=1`) 12 to 20 s.
+# learner mode 10 to 23 s, fast mode (`F2C_FAST=1`) 11 to 20 s.
 
 # %% tags=["parameters"]
 import os

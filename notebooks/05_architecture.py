@@ -38,7 +38,7 @@
 # H attention heads, T tokens in a ViT.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 13 to 22 s, fast mode (`F2C_FAST=1`) 16 to 20 s.
+# learner mode 11 to 22 s, fast mode (`F2C_FAST=1`) 11 to 20 s.
 
 # %% [markdown]
 # ## The paper's architecture in formulas, and the code for each step

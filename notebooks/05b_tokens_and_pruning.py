@@ -34,7 +34,7 @@
 # H attention heads, T tokens in a ViT.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 17 to 33 s, fast mode (`F2C_FAST=1`) 11 to 18 s.
+# learner mode 12 to 33 s, fast mode (`F2C_FAST=1`) 8 to 18 s.
 
 # %% tags=["parameters"]
 import os

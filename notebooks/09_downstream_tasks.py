@@ -35,7 +35,7 @@
 # Then we run them on the **network's** abstraction from the shipped checkpoints.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 31 to 44 s, fast mode (`F2C_FAST=1`) 23 to 42 s.
+# learner mode 22 to 44 s, fast mode (`F2C_FAST=1`) 22 to 42 s.
 
 # %% tags=["parameters"]
 import os

@@ -34,8 +34,8 @@
 # `WORK` (in `outputs/`), never into your folder or into `data_samples/`.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 124 to 198 s (95 to 126 s of it the 1000-step fine-tuning of section 8), fast mode (`F2C_FAST=1`)
-# 24 to 32 s.
+# learner mode 109 to 198 s (69 to 126 s of it the 1000-step fine-tuning of section 8), fast mode (`F2C_FAST=1`)
+# 23 to 32 s.
 
 # %% tags=["parameters"]
 import os
@@ -449,7 +449,7 @@ print(network_text, "\n" + probe.text)
 # `fine2coarse train --init CKPT` starts from a checkpoint's weights and latents (so each cuboid index keeps its
 # meaning and the co-segmentation of notebook 09 still lines up) and trains on your prepared folder. The checkpoint has
 # already gone from fine to coarse, so the schedule is held at κ_min (`schedule=constant`, as in the second stage of
-# every shipped checkpoint) and a short run does: 1000 steps (the cell below, with its two evaluations, took 95 to
+# every shipped checkpoint) and a short run does: 1000 steps (the cell below, with its two evaluations, took 69 to
 # 126 s on the shared 2-core machine of `docs/results/course_times.json`; `docs/results.md` compares it with
 # training from scratch on real development meshes). Here: the real training chairs (or tables) of
 # `data_samples/real`, then its test shapes scored before and after (notebook 08's table, no baselines). Fine-tuning

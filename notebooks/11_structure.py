@@ -29,7 +29,7 @@
 # evaluates with IoU and CD only and has no test-time refinement.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 70 to 109 s, fast mode (`F2C_FAST=1`) 24 to 45 s.
+# learner mode 67 to 109 s, fast mode (`F2C_FAST=1`) 24 to 54 s.
 
 # %% tags=["parameters"]
 import os

@@ -17,7 +17,7 @@
 # # 01 · Target functions Γ(φ): solutions
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 6 to 7 s, fast mode (`F2C_FAST=1`) 5 to 8 s.
+# learner mode 6 to 7 s, fast mode (`F2C_FAST=1`) 4 to 8 s.
 
 # %% tags=["parameters"]
 import os

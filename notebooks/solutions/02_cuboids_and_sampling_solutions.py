@@ -17,7 +17,7 @@
 # # 02 · Cuboids and sampling: solutions
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 5 to 6 s, fast mode (`F2C_FAST=1`) 5 to 6 s.
+# learner mode 3 to 6 s, fast mode (`F2C_FAST=1`) 3 to 6 s.
 
 # %% tags=["parameters"]
 import os

@@ -17,7 +17,7 @@
 # # 04 · The loss terms — solutions
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 6 to 9 s, fast mode (`F2C_FAST=1`) 3 to 8 s.
+# learner mode 5 to 9 s, fast mode (`F2C_FAST=1`) 3 to 8 s.
 
 # %% tags=["parameters"]
 import os

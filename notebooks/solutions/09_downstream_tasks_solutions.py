@@ -19,7 +19,7 @@
 # Solutions to the exercises of `09_downstream_tasks`. Each cell runs on its own (it rebuilds what it needs).
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 12 to 14 s, fast mode (`F2C_FAST=1`) 10 to 13 s.
+# learner mode 9 to 14 s, fast mode (`F2C_FAST=1`) 7 to 13 s.
 
 # %% tags=["parameters"]
 import os

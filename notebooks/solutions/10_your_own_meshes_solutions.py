@@ -20,7 +20,7 @@
 # (the shipped checkpoint, or a short training run) under its own `WORK` folder, so it runs on its own.
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 40 to 60 s, fast mode (`F2C_FAST=1`) 34 to 45 s.
+# learner mode 38 to 60 s, fast mode (`F2C_FAST=1`) 26 to 45 s.
 
 # %% tags=["parameters"]
 import os

@@ -20,7 +20,7 @@
 # others use (the real table of the lesson, its network, refined and not).
 #
 # **Runtime** (measured on 2 CPU cores shared with other work, one torch thread: `docs/results/course_times.json`):
-# learner mode 33 to 47 s, fast mode (`F2C_FAST=1`) 16 to 20 s.
+# learner mode 24 to 47 s, fast mode (`F2C_FAST=1`) 12 to 20 s.
 
 # %% tags=["parameters"]
 import os
