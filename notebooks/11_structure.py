@@ -208,12 +208,15 @@ display(table(rows))
 # Refinement with moves (`refine.refine_with_moves`, what `--refine` runs) alternates the gradient steps with one
 # discrete step, `refine.restructure`:
 #
-# 1. the **spare** cuboids: the stray ones, and those that cover (within `metrics.UNCOVERED_DISTANCE`) fewer than
-#    1 % of the points on their own and are the nearest cuboid of fewer than 1 % (`refine.spare_cuboids`);
+# 1. the **spare** cuboids: the stray ones, and those that cover (within `refine.MOVE_RADIUS`, the F-score's τ)
+#    fewer than 1 % of the points on their own and are the nearest cuboid of fewer than 1 %
+#    (`refine.spare_cuboids`);
 # 2. the **uncovered clusters**: the points farther than that distance from every cuboid, linked into connected
 #    groups (`refine.uncovered_clusters`), largest first;
 # 3. each cluster gets a spare cuboid, **re-seated** as the cluster's oriented box (`refine.cluster_box`); with no
-#    spare one left, a cuboid is **added** (up to `refine.max_cuboids`); spare cuboids left over are **removed**.
+#    spare one left, a cuboid is **added** (up to `refine.max_cuboids`);
+# 4. a cuboid that fits its points loosely is **split** in two (by a plane across one of its axes or a 2-means split
+#    of its points, `refine.split_moves`) when that gains F-score at τ; spare cuboids left over are **removed**.
 #
 # Then gradient steps fit the new set again. A re-seated or added cuboid takes a fresh global index (from κ_max on):
 # no latent predicted it. Here is one round on the refined cuboids of section 3: the uncovered points (red, on the
@@ -224,7 +227,7 @@ cap = refine.max_cuboids(cfg, CATEGORY, len(no_moves))
 moved, moves = refine.restructure(no_moves, points, cap, first_index=cfg.kappa_max)
 spare = [m for m in range(len(no_moves)) if int(no_moves.index[m]) not in set(moved.index.tolist())]
 clusters = refine.uncovered_clusters(no_moves.subset([m for m in range(len(no_moves)) if m not in spare]), points,
-                                     metrics.UNCOVERED_DISTANCE)
+                                     refine.MOVE_RADIUS)
 print(f"spare cuboids (positions) {spare}; uncovered clusters of {[len(c) for c in clusters]} points; moves {moves}")
 with_moves = abstract_batch(model, cfg, [shape], category=CATEGORY, refine_steps=STEPS)[0]
 pl = abstraction_plotter(points, [("network", network), (f"{STEPS} steps, no moves", no_moves),
@@ -307,10 +310,11 @@ for s, a, r in zip(others, alone, refined):
           f"uncovered {100 * sa['uncovered']:.1f} % -> {100 * sr['uncovered']:.1f} %, moves {r.refine['moves']}")
 
 # %% [markdown]
-# The network alone finds the lamp's base, pole and shade but leaves the shade's rim uncovered; the moves put boxes
-# on what it missed. On the mug it covers the body and misses the handle, and the moves re-seat a spare cuboid on
-# the handle. The mug also shows the limit of the representation: cuboids are solid, so the hollow inside is filled
-# (the surface measures do not object: the inside has no surface points).
+# The network alone finds the lamp's base, pole and shade as boxes but leaves the shade's rim and cone uncovered; the
+# moves put boxes on what it missed and split the shade's box, so the cone becomes a few stacked boxes. On the mug it
+# covers the body and misses the handle, and the moves give the handle a box of its own. The mug also shows the
+# limit of the representation: cuboids are solid, so the hollow inside is filled (the surface measures do not
+# object: the inside has no surface points).
 #
 # ## Implement it
 #
@@ -381,7 +385,7 @@ check_exercise(my_cluster_sizes, lambda c, x, r, link, share: [len(k) for k in r
 # - **Refinement** (`fine2coarse/refine.py`): "gamma is held fixed at 1 for every kept cuboid", "Delta_i^m of
 #   Eq. 4 is the exact point-cuboid distance", Adam with a cosine-annealed learning rate.
 # - **Structure moves**: "gradient steps first, then the moves, then half as many steps for the shapes the moves
-#   changed, at most MOVE_ROUNDS times"; "for a single mesh the count follows the shape: one cuboid per uncovered
+#   changed, at most MOVE_ROUNDS times"; re-seating, adding, splitting and removing cuboids; "for a single mesh the count follows the shape: one cuboid per uncovered
 #   part, up to" 2 κ_min of the category; a re-seated or added cuboid takes a fresh index, so co-segmentation
 #   (09) votes for it apart from every network cuboid.
 # - **`any.pt`**: one network trained on every category and on random part assemblies; the paper trains one
@@ -395,7 +399,7 @@ check_exercise(my_cluster_sizes, lambda c, x, r, link, share: [len(k) for k in r
 # - Gradient steps on Eq. 1 and Eq. 3 pull only the nearest cuboid of each point and the nearest points of each
 #   cuboid: they fit the cuboids where they are and cannot carry one across the shape.
 # - The structure moves are the discrete step that can: spare cuboids are re-seated on the uncovered clusters (or
-#   cuboids added, up to a cap), then the gradient steps fit them again.
+#   cuboids added, up to a cap), loose cuboids split, then the gradient steps fit them again.
 # - `any.pt` with `--refine` gives usable abstractions of shapes outside its categories; solid cuboids still fill
 #   what is hollow.
 #
