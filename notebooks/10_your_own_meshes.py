@@ -373,7 +373,8 @@ print(f"{names[0]}.glb: {triangles} triangles = 12 × {triangles // 12} cuboids;
 # from two CC0 furniture kits, prepared like any folder of yours (`data_samples/real/LICENSE.md`). Abstracted as the network predicts
 # them, and then with `--refine`: the kept cuboids are fitted to each shape with the training losses (L_surf + L_vol),
 # keeping each cuboid's index, and a cuboid that covers nothing on its own is re-seated on an uncovered part or
-# removed (`fine2coarse/refine.py`, a step beyond the paper; a re-seated or added cuboid gets a fresh index). The network's cuboids do follow
+# removed, and one that fits its points loosely is split (`fine2coarse/refine.py`, a step beyond the paper; a
+# re-seated or added cuboid gets a fresh index). The network's cuboids do follow
 # each shape's big parts (a long seat box and a long back for the couch and the bench, a seat and a back for the desk
 # chair), but its leg cuboids are short bars and specks that float under or beside the seat, away from the real legs.
 # Watch how much of the fit refinement recovers (the cell prints each shape's CD before and after). Notebook 11
@@ -487,7 +488,7 @@ for label, ckpt in (("shipped", CHECKPOINTS / f"{real_cat}.pt"), (f"fine-tuned {
 # - **Surplus cuboids**: "a kept cuboid is surplus below the 1 % of the surface points" it is nearest to, and is
 #   dropped before merging (07; `--keep-surplus` keeps the paper's C).
 # - **Refinement** (`--refine`, beyond the paper): the kept cuboids are fitted to each shape with L_surf + L_vol,
-#   γ held at 1, then the structure moves re-seat, add and remove cuboids (11).
+#   γ held at 1, then the structure moves re-seat, add, split and remove cuboids (11).
 # - **Fine-tuning** (`train --init`, beyond the paper): Γ held at κ_min, a fifth of the training shapes held out,
 #   and "the score is the hold-out IoU of the merged cuboids": the best of the start and the checks is kept.
 
