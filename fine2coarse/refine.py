@@ -560,7 +560,9 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
     piece stays in the cuboid's place, each other piece takes a spare cuboid (counted re-seated) or a new place
     under the cap (counted added). The spare cuboids left over are removed. A re-seated or added cuboid takes a
     fresh global index first_index, first_index + 1, ... (no latent predicted it: its index and its ancestor bit
-    1 << index mean "placed by refinement", so co-segmentation votes for it apart from every network cuboid).
+    1 << index mean "placed by refinement", so co-segmentation votes for it apart from every network cuboid); a
+    split-off piece takes a fresh index too but keeps the ancestors of the cuboid it was cut from (it covers a piece
+    of that part, and co-segmentation gives it that part's label).
     """
     from fine2coarse.metrics import stray_cuboids
 
@@ -573,6 +575,7 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
     keep = [m for m in range(len(cs)) if m not in spare]
     base = cs.subset(keep)
     rows = {k: list(getattr(base, k)) for k in ("rotation", "translation", "half_size", "existence", "index")}
+    ancestors = list(base.ancestors)
     moves = {"reseated": 0, "added": 0, "split": 0, "removed": 0}
     fresh = int(first_index)
     for cluster in uncovered_clusters(base, points, radius):
@@ -586,6 +589,7 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
         r, t, s = cluster_box(cluster)
         for k, v in zip(("rotation", "translation", "half_size", "existence", "index"), (r, t, s, 1.0, fresh)):
             rows[k].append(v)
+        ancestors.append(1 << fresh)
         fresh += 1
     standing = dataclasses.replace(base, **{k: np.array(v) for k, v in rows.items()},
                                    ancestors=[0] * len(rows["index"]))  # what stands now, placed boxes included
@@ -601,10 +605,10 @@ def restructure(cs, points: np.ndarray, cap: int, first_index: int, radius: floa
                 moves["added"] += 1
             for k, v in zip(("rotation", "translation", "half_size", "existence", "index"), (*box, 1.0, fresh)):
                 rows[k].append(v)
+            ancestors.append(ancestors[m])  # a piece of what the cuboid covered: its co-segmentation key
             fresh += 1
         moves["split"] += len(pieces) - 1
     moves["removed"] = len(spare)
-    ancestors = list(base.ancestors) + [1 << int(i) for i in rows["index"][len(base):]]
     out = dataclasses.replace(base, **{k: np.array(v) for k, v in rows.items()}, ancestors=ancestors)
     return out, moves
 

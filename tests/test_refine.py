@@ -370,5 +370,5 @@ def test_restructure_splits_in_place_and_gives_the_new_pieces_fresh_indices():
     out, moves = refine.restructure(start, pts, cap=3, first_index=20)
     assert moves["split"] == len(out) - 1 >= 1 and moves["added"] == moves["split"] and len(out) <= 3
     assert out.index.tolist() == [6] + list(range(20, 20 + len(out) - 1))  # the first piece keeps place and index
-    assert out.ancestors == [0b1100000] + [1 << int(i) for i in out.index[1:]]
+    assert out.ancestors == [0b1100000] * len(out)  # the pieces keep the co-segmentation key of the cuboid they split
     assert np.all(out.half_size[0] < s + 1e-9) and out.half_size[0].prod() < 0.8 * s.prod()  # tighter than the box
