@@ -334,7 +334,7 @@ pl.show()
 # %% [markdown]
 # The same colours on both sides for the network's cuboids: refinement moved and resized them and each kept its
 # index (the checks above); a cuboid a move placed has a colour of its own. On all bundled test shapes it raises IoU
-# from 71.3 / 65.4 / 67.0 / 65.7 % to 73.4 / 86.3 / 68.6 / 78.2 % (airplane / chair / human / table; `fine2coarse
+# from 71.3 / 65.4 / 67.0 / 65.7 % to 73.4 / 86.1 / 68.6 / 84.7 % (airplane / chair / human / table; `fine2coarse
 # evaluate --checkpoint data_samples/checkpoints --data data_samples/shapes --split test --baselines --refine 200`,
 # rows `f2c_refined` and `f2c_refined_unmerged`; `docs/results/bundled.json`): much on the chairs and tables, little
 # on the planes and humans, whose cuboids already fit closely. The network's cuboids keep their index, so

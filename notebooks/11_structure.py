@@ -246,7 +246,7 @@ display(table({"network": scores(network, shape), "refined, no moves": scores(no
 #
 # The same comparison on the real test chairs and tables of `data_samples/real` (the moves cost gradient steps
 # only on the shapes they change). On the larger development collections (`docs/results/structure.json`) the
-# refined abstractions with moves reach an F-score of 0.863 on chairs and 0.885 on tables, against 0.665 and 0.676
+# refined abstractions with moves reach an F-score of 0.882 on chairs and 0.901 on tables, against 0.665 and 0.676
 # for the network alone, with no stray cuboid left.
 
 # %%

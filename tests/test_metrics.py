@@ -297,4 +297,4 @@ def test_the_thresholds_docs_quote_are_the_code_constants():
         "fscore_tau": metrics.FSCORE_TAU, "stray_distance": metrics.STRAY_DISTANCE,
         "uncovered_distance": metrics.UNCOVERED_DISTANCE, "cluster_link": refine.CLUSTER_LINK,
         "spare_share": refine.SPARE_SHARE, "min_cluster_share": refine.MIN_CLUSTER_SHARE,
-        "move_rounds": refine.MOVE_ROUNDS}
+        "move_rounds": refine.MOVE_ROUNDS, "move_radius": refine.MOVE_RADIUS, "split_gain": refine.SPLIT_GAIN}
