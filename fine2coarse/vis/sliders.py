@@ -48,7 +48,26 @@ def dropdown(description: str, options: Sequence, value=None):
                       description=description, style={"description_width": "initial"})
 
 
-class SliderPanel:
+class _Controlled:
+    """What SliderPanel and LiveScene share: named controls (self.controls) whose changes call self.redraw()."""
+
+    controls: dict
+
+    def values(self) -> dict[str, Any]:
+        return {name: c.value for name, c in self.controls.items()}
+
+    def set(self, **values) -> None:
+        """Set controls by name (each change redraws, as a slider move would)."""
+        for name, v in values.items():
+            if name not in self.controls:
+                raise KeyError(f"no control {name!r}; controls are {list(self.controls)}")
+            self.controls[name].value = v
+
+    def _changed(self, change) -> None:
+        self.redraw()
+
+
+class SliderPanel(_Controlled):
     """Controls + one output area that shows ``render(**values)`` again after every change.
 
     controls: name -> ipywidgets control; `render` gets each control's value as the keyword `name`.
@@ -87,19 +106,6 @@ class SliderPanel:
         self.ui = w.VBox(children)
         for control in self.controls.values():
             control.observe(self._changed, names="value")
-        self.redraw()
-
-    def values(self) -> dict[str, Any]:
-        return {name: c.value for name, c in self.controls.items()}
-
-    def set(self, **values) -> None:
-        """Set controls by name (each change redraws, as a slider move would)."""
-        for name, v in values.items():
-            if name not in self.controls:
-                raise KeyError(f"no control {name!r}; controls are {list(self.controls)}")
-            self.controls[name].value = v
-
-    def _changed(self, change) -> None:
         self.redraw()
 
     def redraw(self) -> None:
@@ -174,7 +180,7 @@ def live_backend() -> str | None:
     return backend if backend in LIVE_BACKENDS else None
 
 
-class LiveScene:
+class LiveScene(_Controlled):
     """Controls + one PyVista plotter whose actors ``draw(plotter, **values)`` replaces after every change.
 
     controls: name -> ipywidgets control; `draw` gets the plotter (with `shape` subplots, every actor of the last
@@ -224,19 +230,6 @@ class LiveScene:
         self.ui = w.VBox(children + [w.VBox(list(self.controls.values())), self.view, self.html])
         for control in self.controls.values():
             control.observe(self._changed, names="value")
-
-    def values(self) -> dict[str, Any]:
-        return {name: c.value for name, c in self.controls.items()}
-
-    def set(self, **values) -> None:
-        """Set controls by name (each change redraws, as a slider move would)."""
-        for name, v in values.items():
-            if name not in self.controls:
-                raise KeyError(f"no control {name!r}; controls are {list(self.controls)}")
-            self.controls[name].value = v
-
-    def _changed(self, change) -> None:
-        self.redraw()
 
     def redraw(self) -> None:
         """Remove the actors, draw the scene for the current values, keep the camera, show the result."""
