@@ -384,16 +384,18 @@ else:
 #
 # ## Exercises
 #
-# 1. Compare the shipped fixed-count baseline (`<category>_fixed_count.pt`: the same preset with `schedule=constant`)
+# Graded ★ (a few lines) to ★★★ (a small study).
+#
+# 1. ★ Compare the shipped fixed-count baseline (`<category>_fixed_count.pt`: the same preset with `schedule=constant`)
 #    with the fine-to-coarse checkpoint: counts, empty cuboids, part purity and the part table.
-# 2. Stop a live run after a few epochs (`stop_after=2`) and continue it with `resume=True`. Check that the weights
+# 2. ★★ Stop a live run after a few epochs (`stop_after=2`) and continue it with `resume=True`. Check that the weights
 #    equal those of an uninterrupted run.
-# 3. Lower λ_abs to the paper's 1e-3 (`cfg.override(["lambda_abs=0.001"])`) in a small run (100 epochs) and compare
+# 3. ★★ Lower λ_abs to the paper's 1e-3 (`cfg.override(["lambda_abs=0.001"])`) in a small run (100 epochs) and compare
 #    with the same run at the preset's 0.03: does the count still follow Γ(φ)? Above or below it, and why (think of
 #    what Eq. 3 rewards)? What does the paper's ablation say about a weaker λ_abs?
-# 4. J grows as cuboids are pruned: from the shipped log, compute J = `losses.samples_per_cuboid(primitive_samples, M)`
+# 4. ★★ J grows as cuboids are pruned: from the shipped log, compute J = `losses.samples_per_cuboid(primitive_samples, M)`
 #    for the active latents M of every epoch, plot it, and check that J·M stays at the total (a constant density).
-# 5. A real ablation: train the small run with L_surf only (`lambda_vol=0`) and with L_vol only (`lambda_surf=0`) and
+# 5. ★★★ A real ablation: train the small run with L_surf only (`lambda_vol=0`) and with L_vol only (`lambda_surf=0`) and
 #    compare Num, thin/degenerate cuboids, CD and IoU with the paper's ablation table.
 #
 # Solutions: `notebooks/solutions/06_cpu_training_solutions.py`.

@@ -403,13 +403,15 @@ for title, cs in (("f2c", plain.merged), ("f2c_refined", refined.merged)):
 #
 # ## Exercises
 #
-# 1. Report the table's f2c CD in the squared-and-summed convention (Paschalidou et al.) for the same shapes.
+# Graded ★ (a few lines) to ★★★ (a small study).
+#
+# 1. ★ Report the table's f2c CD in the squared-and-summed convention (Paschalidou et al.) for the same shapes.
 #    By which factor does it differ from fine2coarse's default?
-# 2. k-means clusters surface *and* volume points. Run kmeans_obb on surface points only for the worst shape; how do
+# 2. ★ k-means clusters surface *and* volume points. Run kmeans_obb on surface points only for the worst shape; how do
 #    IoU and CD change, and why?
-# 3. How stable is the table? Evaluate with seeds 0, 1, 2 and report the spread of CD and IoU. How many test shapes
+# 3. ★★ How stable is the table? Evaluate with seeds 0, 1, 2 and report the spread of CD and IoU. How many test shapes
 #    would you need for a difference of 0.001 in CD to mean something?
-# 4. **The paper's limitations.** *"Similar to previous work we assume our dataset to be axis-aligned. This allows
+# 4. ★★★ **The paper's limitations.** *"Similar to previous work we assume our dataset to be axis-aligned. This allows
 #    the network to learn the position and shape of common parts, but does not ensure that the network is aware of
 #    the relationships between them. Introducing rotational-invariance to the prediction of primitives would enable
 #    the network to be more approachable in real-world scenarios."* Turn the test shapes about their up axis by 0°,
