@@ -185,7 +185,12 @@ assert all(1 <= len(m) <= 16 for _, m in tiles), "every abstraction keeps a hand
 # | 09 downstream tasks | co-segmentation by voting, clustering, retrieval, partial symmetry (ICP, θ_sym) | Shape Co-Segmentation; Clustering and Retrieval; Partial Symmetry Detection |
 # | 10 your own meshes | preparing, abstracting and training on a folder of meshes | Limitations and Future Work (axis-aligned data) |
 # | 11 structure | what IoU misses (F-score, stray cuboids, uncovered surface), re-seating cuboids, one network for every category | beyond the paper (its metrics: Structured Shape Reconstruction) |
+
+# %% [markdown]
+# ## Departures from the paper
 #
+# This lesson's own: its pictures come from the shipped networks, the cpu preset trained in two stages (the second
+# holds Γ at κ_min, which the paper does not do; 06), not from the paper's GPU-sized networks.
 # Where fine2coarse departs from or adds to the paper, the lesson says so: the exact X→P distance and the mean over
 # points in Eq. 3 (04), the cpu preset's choices: a smaller network, λ_abs = 0.03, Γ falling over the first half
 # of training, larger random latents, κ_min = 8 for chairs (06), the fixed-count baseline (06, 08), the minimal
